@@ -12,6 +12,7 @@ use crate::blocks::BlockSet;
 use crate::cloud::{Bounds, CloudInfo, ColourDepth, PointChunk};
 use crate::colour::RedFilter;
 use crate::ground::{GroundCounts, GroundModel, PointClass};
+use crate::io::las::LasRecords;
 use crate::io::reader::{CloudReader, DEFAULT_CHUNK};
 use crate::{Error, Result};
 use geo::{Area, BoundingRect, MultiPolygon};
@@ -159,7 +160,8 @@ enum Cell {
 pub struct BlockIndex {
     shapes: Vec<BlockShape>,
     origin: [f64; 2],
-    cell: f64,
+    /// 1 / cell size, so locating a point multiplies instead of divides.
+    inv_cell: f64,
     dims: [usize; 2],
     cells: Vec<Cell>,
     candidates: Vec<u32>,
@@ -211,8 +213,8 @@ impl BlockIndex {
             if s.bbox[0] > s.bbox[2] {
                 continue;
             }
-            let c0 = Self::cell_of(origin, cell, dims, s.bbox[0], s.bbox[1]);
-            let c1 = Self::cell_of(origin, cell, dims, s.bbox[2], s.bbox[3]);
+            let c0 = Self::cell_of(origin, 1.0 / cell, dims, s.bbox[0], s.bbox[1]);
+            let c1 = Self::cell_of(origin, 1.0 / cell, dims, s.bbox[2], s.bbox[3]);
             for cy in c0[1]..=c1[1] {
                 for cx in c0[0]..=c1[0] {
                     lists[cy * dims[0] + cx].push(k as u32);
@@ -255,7 +257,7 @@ impl BlockIndex {
         BlockIndex {
             shapes,
             origin,
-            cell,
+            inv_cell: 1.0 / cell,
             dims,
             cells,
             candidates,
@@ -263,14 +265,16 @@ impl BlockIndex {
         }
     }
 
-    fn cell_of(origin: [f64; 2], cell: f64, dims: [usize; 2], x: f64, y: f64) -> [usize; 2] {
+    #[inline(always)]
+    fn cell_of(origin: [f64; 2], inv_cell: f64, dims: [usize; 2], x: f64, y: f64) -> [usize; 2] {
         // `as usize` truncates toward zero and saturates at 0 for negatives: floor for x ≥ origin
-        let cx = (((x - origin[0]) / cell) as usize).min(dims[0] - 1);
-        let cy = (((y - origin[1]) / cell) as usize).min(dims[1] - 1);
+        let cx = (((x - origin[0]) * inv_cell) as usize).min(dims[0] - 1);
+        let cy = (((y - origin[1]) * inv_cell) as usize).min(dims[1] - 1);
         [cx, cy]
     }
 
     /// The blocks containing (x, y): the first in file order, and whether another also does.
+    #[inline]
     pub fn locate(&self, x: f64, y: f64) -> Option<(usize, bool)> {
         if self.extent.is_empty()
             || x < self.extent.min[0]
@@ -280,7 +284,7 @@ impl BlockIndex {
         {
             return None;
         }
-        let c = Self::cell_of(self.origin, self.cell, self.dims, x, y);
+        let c = Self::cell_of(self.origin, self.inv_cell, self.dims, x, y);
         let (start, len) = match self.cells[c[1] * self.dims[0] + c[0]] {
             Cell::Empty => return None,
             Cell::Inside(k) => return Some((k as usize, false)),
@@ -384,51 +388,104 @@ struct Partial {
     cloud_bounds: Bounds,
 }
 
-fn clip_slice(
-    chunk: &PointChunk,
-    range: std::ops::Range<usize>,
-    index: &BlockIndex,
-    colour: &RedFilter,
+/// What every point is tested against.
+#[derive(Clone, Copy)]
+struct ClipContext<'a> {
+    index: &'a BlockIndex,
+    colour: &'a RedFilter,
     depth: ColourDepth,
-    ground: Option<&GroundModel>,
-) -> Partial {
-    let nb = index.shapes.len();
-    let mut p = Partial {
-        in_block: vec![0; nb],
-        red: vec![PointChunk::default(); nb],
-        bounds: vec![Bounds::empty(); nb],
-        cloud_bounds: Bounds::empty(),
-        ..Default::default()
-    };
-    for i in range {
-        let (x, y, z) = (chunk.x[i], chunk.y[i], chunk.z[i]);
-        if !(x.is_finite() && y.is_finite() && z.is_finite()) {
-            p.invalid += 1;
-            continue;
-        }
-        p.cloud_bounds.grow([x, y, z]);
-        if let Some(g) = ground {
-            let class = g.classify(x, y, z);
-            p.ground.add(class);
-            if class != PointClass::AboveGround {
-                continue;
-            }
-        }
-        let Some((k, overlap)) = index.locate(x, y) else {
-            p.outside += 1;
-            continue;
-        };
-        if overlap {
-            p.overlaps += 1;
-        }
-        p.in_block[k] += 1;
-        p.bounds[k].grow([x, y, z]);
-        let c = chunk.rgb[i];
-        if colour.is_red(depth.normalise(c)) {
-            p.red[k].push(x, y, z, Some(c));
+    ground: Option<&'a GroundModel>,
+}
+
+impl Partial {
+    fn new(blocks: usize) -> Self {
+        Partial {
+            in_block: vec![0; blocks],
+            red: vec![PointChunk::default(); blocks],
+            bounds: vec![Bounds::empty(); blocks],
+            cloud_bounds: Bounds::empty(),
+            ..Default::default()
         }
     }
+
+    /// Invalid / ground / outside / block and red: the whole per-point decision.
+    #[inline(always)]
+    fn add(&mut self, ctx: &ClipContext, x: f64, y: f64, z: f64, c: [u16; 3]) {
+        if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+            self.invalid += 1;
+            return;
+        }
+        self.cloud_bounds.grow([x, y, z]);
+        if let Some(g) = ctx.ground {
+            let class = g.classify(x, y, z);
+            self.ground.add(class);
+            if class != PointClass::AboveGround {
+                return;
+            }
+        }
+        let Some((k, overlap)) = ctx.index.locate(x, y) else {
+            self.outside += 1;
+            return;
+        };
+        if overlap {
+            self.overlaps += 1;
+        }
+        self.in_block[k] += 1;
+        self.bounds[k].grow([x, y, z]);
+        if ctx.colour.is_red(ctx.depth.normalise(c)) {
+            self.red[k].push(x, y, z, Some(c));
+        }
+    }
+}
+
+fn clip_slice(chunk: &PointChunk, range: std::ops::Range<usize>, ctx: &ClipContext) -> Partial {
+    let mut p = Partial::new(ctx.index.shapes.len());
+    for i in range {
+        p.add(ctx, chunk.x[i], chunk.y[i], chunk.z[i], chunk.rgb[i]);
+    }
     p
+}
+
+/// Records per parallel task when reading an uncompressed LAS by position (≈ 2 MB of records).
+const RECORD_SLICE: u64 = 1 << 16;
+/// Tasks between merges and progress updates (≈ 4 M points).
+const SLICES_PER_ROUND: u64 = 64;
+
+/// Clips an uncompressed LAS in one pass: every task reads its own records by position and
+/// decodes and clips them at once, on all cores. Tasks are merged in file order, so the result
+/// is the same for any thread count.
+fn clip_records(
+    records: &LasRecords,
+    ctx: &ClipContext,
+    out: &mut ClipOutput,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<()> {
+    let n = records.count();
+    let rec = records.record_len();
+    let slices = n.div_ceil(RECORD_SLICE);
+    let mut s0 = 0;
+    while s0 < slices {
+        let s1 = (s0 + SLICES_PER_ROUND).min(slices);
+        let parts: Vec<Partial> = (s0..s1)
+            .into_par_iter()
+            .map_init(Vec::new, |buf, s| -> Result<Partial> {
+                let first = s * RECORD_SLICE;
+                let m = RECORD_SLICE.min(n - first) as usize;
+                records.read(first, m, buf)?;
+                let mut p = Partial::new(ctx.index.shapes.len());
+                for r in buf.chunks_exact(rec) {
+                    let [x, y, z] = records.xyz(r);
+                    p.add(ctx, x, y, z, records.rgb(r));
+                }
+                Ok(p)
+            })
+            .collect::<Result<_>>()?;
+        merge(out, parts);
+        out.points_read = (s1 * RECORD_SLICE).min(n);
+        progress(out.points_read);
+        s0 = s1;
+    }
+    Ok(())
 }
 
 fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
@@ -460,6 +517,64 @@ fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
     }
 }
 
+/// Clips any cloud through its chunked reader. The reader stays on this thread (the LAZ decoder
+/// is not Send); clipping runs on a second thread (and the rayon pool) so decoding chunk k+1
+/// overlaps with clipping chunk k.
+fn clip_chunks(
+    cloud: &Path,
+    reader: &mut CloudReader,
+    ctx: ClipContext,
+    mut out: ClipOutput,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ClipOutput> {
+    let (tx, rx) = std::sync::mpsc::sync_channel::<PointChunk>(1);
+    let (back_tx, back_rx) = std::sync::mpsc::channel::<PointChunk>();
+    std::thread::scope(|scope| -> Result<ClipOutput> {
+        let worker = scope.spawn(move || -> Result<ClipOutput> {
+            for chunk in rx {
+                let n = chunk.len();
+                if chunk.rgb.len() != n {
+                    return Err(Error::bad_input(cloud, "colour missing on some points"));
+                }
+                const SLICE: usize = 1 << 16;
+                let parts: Vec<Partial> = (0..n.div_ceil(SLICE))
+                    .into_par_iter()
+                    .map(|s| clip_slice(&chunk, s * SLICE..((s + 1) * SLICE).min(n), &ctx))
+                    .collect();
+                merge(&mut out, parts);
+                out.points_read += n as u64;
+                progress(out.points_read);
+                let _ = back_tx.send(chunk);
+            }
+            Ok(out)
+        });
+        let mut read_err = None;
+        loop {
+            let mut chunk = back_rx.try_recv().unwrap_or_default();
+            match reader.read_chunk(DEFAULT_CHUNK, &mut chunk) {
+                Ok(0) => break,
+                Ok(_) => {
+                    if tx.send(chunk).is_err() {
+                        break; // the worker stopped with an error
+                    }
+                }
+                Err(e) => {
+                    read_err = Some(e);
+                    break;
+                }
+            }
+        }
+        drop(tx);
+        let result = worker
+            .join()
+            .map_err(|_| Error::Numeric("clipping thread panicked".into()))?;
+        match read_err {
+            Some(e) => Err(e),
+            None => result,
+        }
+    })
+}
+
 /// Reads the cloud once, in chunks, and returns per block its point count and red points.
 /// With a `ground` model, ground and below-ground points are removed before clipping. Decoding of the next chunk
 /// overlaps with clipping of the current one.
@@ -469,6 +584,19 @@ pub fn clip_cloud(
     colour: &RedFilter,
     ground: Option<&GroundModel>,
     progress: &(dyn Fn(u64) + Sync),
+) -> Result<ClipOutput> {
+    clip_cloud_via(cloud, blocks, colour, ground, progress, true)
+}
+
+/// [`clip_cloud`], choosing whether an uncompressed LAS is read by position (`by_position`)
+/// or through the chunk reader like every other format (the tests compare the two).
+fn clip_cloud_via(
+    cloud: &Path,
+    blocks: &BlockSet,
+    colour: &RedFilter,
+    ground: Option<&GroundModel>,
+    progress: &(dyn Fn(u64) + Sync),
+    by_position: bool,
 ) -> Result<ClipOutput> {
     colour.check()?;
     let start = Instant::now();
@@ -502,65 +630,25 @@ pub fn clip_cloud(
         cloud_bounds: Bounds::empty(),
         seconds_total: 0.0,
     };
-    // The reader stays on this thread (the LAZ decoder is not Send); clipping runs on a second
-    // thread (and the rayon pool) so decoding chunk k+1 overlaps with clipping chunk k.
-    let (tx, rx) = std::sync::mpsc::sync_channel::<PointChunk>(1);
-    let (back_tx, back_rx) = std::sync::mpsc::channel::<PointChunk>();
-    let index_ref = &index;
-    let mut out = std::thread::scope(|scope| -> Result<ClipOutput> {
-        let worker = scope.spawn(move || -> Result<ClipOutput> {
-            let index = index_ref;
-            for chunk in rx {
-                let n = chunk.len();
-                if chunk.rgb.len() != n {
-                    return Err(Error::bad_input(cloud, "colour missing on some points"));
-                }
-                const SLICE: usize = 1 << 16;
-                let parts: Vec<Partial> = (0..n.div_ceil(SLICE))
-                    .into_par_iter()
-                    .map(|s| {
-                        clip_slice(
-                            &chunk,
-                            s * SLICE..((s + 1) * SLICE).min(n),
-                            index,
-                            colour,
-                            depth,
-                            ground,
-                        )
-                    })
-                    .collect();
-                merge(&mut out, parts);
-                out.points_read += n as u64;
-                progress(out.points_read);
-                let _ = back_tx.send(chunk);
-            }
-            Ok(out)
-        });
-        let mut read_err = None;
-        loop {
-            let mut chunk = back_rx.try_recv().unwrap_or_default();
-            match reader.read_chunk(DEFAULT_CHUNK, &mut chunk) {
-                Ok(0) => break,
-                Ok(_) => {
-                    if tx.send(chunk).is_err() {
-                        break; // the worker stopped with an error
-                    }
-                }
-                Err(e) => {
-                    read_err = Some(e);
-                    break;
-                }
-            }
+    let ctx = ClipContext {
+        index: &index,
+        colour,
+        depth,
+        ground,
+    };
+    // Uncompressed LAS: read by position on every core; anything else through the chunk reader.
+    let records = if by_position {
+        reader.las_records()?
+    } else {
+        None
+    };
+    let mut out = match records {
+        Some(records) => {
+            clip_records(&records, &ctx, &mut out, progress)?;
+            out
         }
-        drop(tx);
-        let result = worker
-            .join()
-            .map_err(|_| Error::Numeric("clipping thread panicked".into()))?;
-        match read_err {
-            Some(e) => Err(e),
-            None => result,
-        }
-    })?;
+        None => clip_chunks(cloud, &mut reader, ctx, out, progress)?,
+    };
     if out.points_read > 0
         && out.blocks.iter().all(|b| b.points_in_block == 0)
         && !out.cloud_bounds.overlaps_xy(&index.extent)
@@ -677,6 +765,71 @@ mod tests {
             let (x, y) = (rng.gen_range(-5.0..90.0), rng.gen_range(-2.0..22.0));
             let brute = (0..idx.shapes.len()).find(|&k| idx.shapes[k].contains(x, y));
             assert_eq!(idx.locate(x, y).map(|v| v.0), brute, "({x}, {y})");
+        }
+    }
+
+    #[test]
+    fn reading_by_position_equals_the_chunk_reader_for_any_thread_count() {
+        use crate::io::write::{write_cloud, WriteOptions};
+        // 300 k points over two overlapping blocks and beyond, a third of them red, so the
+        // by-position path spans several tasks and rounds.
+        let mut pts = PointChunk::default();
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for i in 0..300_000 {
+            let (x, y, z) = (next() * 12.0 - 1.0, next() * 6.0 - 1.0, next() * 3.0);
+            let c = if i % 3 == 0 {
+                [40_000, 8_000, 9_000]
+            } else {
+                [20_000, 40_000, 10_000]
+            };
+            pts.push(x, y, z, Some(c));
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cloud.las");
+        let opts = WriteOptions {
+            scale: [0.001; 3],
+            ..Default::default()
+        };
+        write_cloud(&path, &pts, &opts, false).unwrap();
+        let a = polygon![(x: 0.0, y: 0.0), (x: 6.0, y: 0.0), (x: 6.0, y: 4.0), (x: 0.0, y: 4.0)];
+        let b = polygon![(x: 5.0, y: 1.0), (x: 10.0, y: 0.5), (x: 9.0, y: 4.5), (x: 5.5, y: 3.0)];
+        let bs = set(vec![
+            block("A", MultiPolygon(vec![a])),
+            block("B", MultiPolygon(vec![b])),
+        ]);
+        let filter = RedFilter::default();
+        let run = |threads: usize, by_position: bool| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| clip_cloud_via(&path, &bs, &filter, None, &|_| {}, by_position))
+                .unwrap()
+        };
+        let chunked = run(2, false);
+        assert_eq!(chunked.points_read, 300_000);
+        assert!(chunked.points_in_overlaps > 0 && chunked.points_outside > 0);
+        assert!(chunked.blocks.iter().all(|b| b.red.len() > 1000));
+        for threads in [1, 2, 3] {
+            let direct = run(threads, true);
+            assert_eq!(direct.points_read, chunked.points_read);
+            assert_eq!(direct.points_outside, chunked.points_outside);
+            assert_eq!(direct.points_in_overlaps, chunked.points_in_overlaps);
+            assert_eq!(direct.cloud_bounds, chunked.cloud_bounds);
+            for (d, c) in direct.blocks.iter().zip(&chunked.blocks) {
+                assert_eq!(d.points_in_block, c.points_in_block);
+                assert_eq!(d.bounds, c.bounds);
+                assert_eq!(d.red.x, c.red.x);
+                assert_eq!(d.red.y, c.red.y);
+                assert_eq!(d.red.z, c.red.z);
+                assert_eq!(d.red.rgb, c.red.rgb);
+            }
         }
     }
 }

@@ -9,6 +9,7 @@ use crate::io::atomic::OutputDir;
 use crate::io::polygons::read_blocks;
 use crate::io::write::{write_cloud, WriteOptions};
 use anyhow::Context;
+use rayon::prelude::*;
 use std::path::PathBuf;
 
 /// Arguments of `orchard clip`.
@@ -141,11 +142,18 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         offset: clipped.cloud.offset,
         ..Default::default()
     };
-    for (k, b) in clipped.blocks.iter().enumerate() {
-        let path = out_dir.path(&names[k]);
-        write_cloud(&path, &b.red, &opts, common.force)
-            .with_context(|| format!("writing the red points of block {}", blocks.blocks[k].id))?;
-    }
+    // One file per block, written in parallel; the first error in block order is reported.
+    let written: Vec<anyhow::Result<u64>> = clipped
+        .blocks
+        .par_iter()
+        .enumerate()
+        .map(|(k, b)| {
+            let path = out_dir.path(&names[k]);
+            write_cloud(&path, &b.red, &opts, common.force)
+                .with_context(|| format!("writing the red points of block {}", blocks.blocks[k].id))
+        })
+        .collect();
+    written.into_iter().collect::<anyhow::Result<Vec<u64>>>()?;
     out_dir.write_with("blocks.csv", |w| {
         writeln!(
             w,

@@ -167,14 +167,31 @@ pub struct LasSource {
     buffer: PointData,
     info: CloudInfo,
     remaining: u64,
-    /// The first chunk, read at open time to find the colour depth.
-    pending: Option<PointChunk>,
+    /// The buffer holds the first chunk, read (not yet decoded) at open time to find the
+    /// colour depth.
+    pending: bool,
+    /// Where the point records start in the file, bytes.
+    data_offset: u64,
+    /// Bytes per point record.
+    record_len: usize,
+    /// LAZ-compressed (records reachable only through the decompressor).
+    compressed: bool,
     /// The las crate's header, for writers that copy the format, transforms and VLRs.
     header: las::Header,
     /// Byte offset of red within a record, when the format has colour.
     rgb_offset: Option<usize>,
     /// Scale and offset per axis.
     scale_offset: [(f64, f64); 3],
+}
+
+/// The largest colour channel value among raw records.
+fn rgb_max(bytes: &[u8], rec: usize, o: usize) -> u16 {
+    let u16_at = |r: &[u8], o: usize| u16::from_le_bytes([r[o], r[o + 1]]);
+    bytes
+        .chunks_exact(rec)
+        .map(|r| u16_at(r, o).max(u16_at(r, o + 2)).max(u16_at(r, o + 4)))
+        .max()
+        .unwrap_or(0)
 }
 
 /// Byte offset of the RGB triple in point formats 0–10 (`None` without colour).
@@ -279,7 +296,10 @@ impl LasSource {
             buffer,
             remaining: header.number_of_points(),
             info,
-            pending: None,
+            pending: false,
+            data_offset: raw.offset_to_points as u64,
+            record_len: raw.record_len as usize,
+            compressed: raw.compressed || format.is_compressed,
             rgb_offset: if format.has_color {
                 rgb_offset(fmt)
             } else {
@@ -292,18 +312,33 @@ impl LasSource {
             ],
             header,
         };
-        let mut first = PointChunk::default();
-        src.decode_next(chunk_size, &mut first)?;
-        if src.info.has_colour {
-            let max = first
-                .rgb
-                .iter()
-                .map(|c| c[0].max(c[1]).max(c[2]))
-                .max()
-                .unwrap_or(0);
+        if let Some(o) = src.rgb_offset {
+            // The colour depth from the largest channel value among the first chunk's points.
+            let rec = src.record_len.max(1);
+            let max = match src.records()? {
+                // Uncompressed: read by position, leaving the stream untouched.
+                Some(records) => {
+                    let n = (chunk_size as u64).min(records.count());
+                    let mut buf = Vec::new();
+                    let mut max = 0;
+                    let mut first = 0;
+                    while first < n {
+                        let m = (n - first).min(1 << 16);
+                        records.read(first, m as usize, &mut buf)?;
+                        max = max.max(rgb_max(&buf, rec, o));
+                        first += m;
+                    }
+                    max
+                }
+                // Compressed: the first chunk is decompressed once and kept for `read_chunk`.
+                None => {
+                    src.fill_next(chunk_size)?;
+                    src.pending = true;
+                    rgb_max(src.buffer.raw_bytes(), rec, o)
+                }
+            };
             src.info.colour_depth = Some(ColourDepth::from_max(max));
         }
-        src.pending = Some(first);
         Ok(src)
     }
 
@@ -318,16 +353,36 @@ impl LasSource {
     }
 
     /// Reads up to `max` points into `out` (cleared first); returns how many; 0 at the end.
+    /// The first call returns the chunk read at open time, whatever `max`.
     pub fn read_chunk(&mut self, max: usize, out: &mut PointChunk) -> Result<usize> {
-        if let Some(first) = self.pending.take() {
-            *out = first;
-            return Ok(out.len());
+        out.clear();
+        if !std::mem::take(&mut self.pending) && self.fill_next(max)? == 0 {
+            return Ok(0);
         }
-        self.decode_next(max, out)
+        decode_records(&self.buffer, self.rgb_offset, &self.scale_offset, out);
+        Ok(out.len())
     }
 
-    fn decode_next(&mut self, max: usize, out: &mut PointChunk) -> Result<usize> {
-        out.clear();
+    /// The point records of an uncompressed file, for reading by position on many threads
+    /// ([`LasRecords`]); `None` for LAZ/COPC, whose records only the decompressor can reach.
+    pub fn records(&self) -> Result<Option<LasRecords>> {
+        if self.compressed {
+            return Ok(None);
+        }
+        let file = std::fs::File::open(&self.path).map_err(|e| Error::io(&self.path, e))?;
+        Ok(Some(LasRecords {
+            path: self.path.clone(),
+            file,
+            data_offset: self.data_offset,
+            record_len: self.record_len.max(1),
+            count: self.info.point_count,
+            rgb_offset: self.rgb_offset,
+            scale_offset: self.scale_offset,
+        }))
+    }
+
+    /// Reads the next `max` raw records into the buffer; returns how many.
+    fn fill_next(&mut self, max: usize) -> Result<u64> {
         let n = (max as u64).min(self.remaining);
         if n == 0 {
             return Ok(0);
@@ -345,9 +400,103 @@ impl LasSource {
             ));
         }
         self.remaining -= got;
-        decode_records(&self.buffer, self.rgb_offset, &self.scale_offset, out);
-        Ok(out.len())
+        Ok(got)
     }
+}
+
+/// The point records of an uncompressed LAS file, read by position (`pread`) so that every
+/// thread can read and decode its own part of the file in one pass: no shared reading thread,
+/// no intermediate chunk of coordinates. The file's size was checked against the header when
+/// it was opened, so every record in `0..count()` exists.
+pub struct LasRecords {
+    path: PathBuf,
+    file: std::fs::File,
+    data_offset: u64,
+    record_len: usize,
+    count: u64,
+    rgb_offset: Option<usize>,
+    scale_offset: [(f64, f64); 3],
+}
+
+impl LasRecords {
+    /// Number of point records.
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// Bytes per record (standard fields plus extra bytes).
+    pub fn record_len(&self) -> usize {
+        self.record_len
+    }
+
+    /// Whether the records carry RGB.
+    pub fn has_colour(&self) -> bool {
+        self.rgb_offset.is_some()
+    }
+
+    /// Reads records `first .. first + n` into `buf` (resized to `n × record_len()` bytes).
+    pub fn read(&self, first: u64, n: usize, buf: &mut Vec<u8>) -> Result<()> {
+        if first + n as u64 > self.count {
+            return Err(Error::bad_input(
+                &self.path,
+                format!(
+                    "records {first}..{} past the end ({})",
+                    first + n as u64,
+                    self.count
+                ),
+            ));
+        }
+        buf.resize(n * self.record_len, 0);
+        let at = self.data_offset + first * self.record_len as u64;
+        read_exact_at(&self.file, buf, at).map_err(|e| Error::io(&self.path, e))
+    }
+
+    /// World coordinates of one record (scale and offset applied), metres or CRS units.
+    #[inline]
+    pub fn xyz(&self, rec: &[u8]) -> [f64; 3] {
+        let i32_at = |o: usize| i32::from_le_bytes([rec[o], rec[o + 1], rec[o + 2], rec[o + 3]]);
+        let so = &self.scale_offset;
+        [
+            so[0].1 + so[0].0 * i32_at(0) as f64,
+            so[1].1 + so[1].0 * i32_at(4) as f64,
+            so[2].1 + so[2].0 * i32_at(8) as f64,
+        ]
+    }
+
+    /// Raw colour of one record (`[0; 3]` when the format has none).
+    #[inline]
+    pub fn rgb(&self, rec: &[u8]) -> [u16; 3] {
+        match self.rgb_offset {
+            Some(o) => {
+                let u16_at = |o: usize| u16::from_le_bytes([rec[o], rec[o + 1]]);
+                [u16_at(o), u16_at(o + 2), u16_at(o + 4)]
+            }
+            None => [0; 3],
+        }
+    }
+}
+
+#[cfg(unix)]
+fn read_exact_at(file: &std::fs::File, buf: &mut [u8], at: u64) -> std::io::Result<()> {
+    use std::os::unix::fs::FileExt;
+    file.read_exact_at(buf, at)
+}
+
+#[cfg(windows)]
+fn read_exact_at(file: &std::fs::File, mut buf: &mut [u8], mut at: u64) -> std::io::Result<()> {
+    use std::os::windows::fs::FileExt;
+    while !buf.is_empty() {
+        match file.seek_read(buf, at) {
+            Ok(0) => return Err(std::io::ErrorKind::UnexpectedEof.into()),
+            Ok(n) => {
+                buf = &mut buf[n..];
+                at += n as u64;
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
 }
 
 /// The CRS from the WKT VLR (2112) or the GeoTIFF key directory (34735); when both are present

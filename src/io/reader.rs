@@ -65,6 +65,15 @@ impl CloudReader {
         }
     }
 
+    /// The raw point records of an uncompressed LAS file, for one-pass parallel readers;
+    /// `None` for LAZ/COPC and PLY.
+    pub fn las_records(&self) -> Result<Option<super::las::LasRecords>> {
+        match self {
+            CloudReader::Las(s) => s.records(),
+            CloudReader::Ply(_) => Ok(None),
+        }
+    }
+
     /// Reads the whole cloud into one chunk: for small files and tests only.
     pub fn read_all(path: &Path) -> Result<(CloudInfo, PointChunk)> {
         let mut r = Self::open(path)?;
