@@ -20,6 +20,24 @@ fn bench(c: &mut Criterion) {
         b.iter(|| detect_block(black_box(&scene.points), &params, 7).unwrap())
     });
 
+    // The first pass's DBSCAN on the row's points, over the k-d tree and over the grid.
+    let dp = orchard::cluster::dbscan::DbscanParams::default();
+    c.bench_function("dbscan 10 m row, k-d tree", |b| {
+        b.iter(|| {
+            let idx = orchard::index::KdIndex::new(&scene.points);
+            orchard::cluster::dbscan::dbscan(black_box(&scene.points), &idx, &dp)
+        })
+    });
+    c.bench_function("dbscan 10 m row, radius grid", |b| {
+        b.iter(|| {
+            let idx = orchard::neighbours::RadiusGrid::new(&scene.points, dp.eps);
+            orchard::cluster::dbscan::dbscan(black_box(&scene.points), &idx, &dp)
+        })
+    });
+    c.bench_function("dbscan 10 m row, cells", |b| {
+        b.iter(|| orchard::cluster::dbscan::dbscan_cells(black_box(&scene.points), &dp))
+    });
+
     // Four rows in one block (~140 k red points).
     let big = generate(
         &SceneParams {

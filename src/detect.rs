@@ -53,7 +53,7 @@
 // Index loops over the three coordinates read better than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
-use crate::cluster::dbscan::{dbscan, DbscanParams};
+use crate::cluster::dbscan::{dbscan_cells, DbscanParams};
 use crate::cluster::kmeans::{kmeans, KMeansParams};
 use crate::fit::sphere::{fit_sphere, RansacParams};
 use crate::index::KdIndex;
@@ -695,9 +695,7 @@ pub fn detect_block(
             out.passes.push(st);
             break;
         }
-        let index = KdIndex::new(&active);
-        let clustering = dbscan(&active, &index, &params.dbscan);
-        drop(index);
+        let clustering = dbscan_cells(&active, &params.dbscan);
         st.clusters = clustering.n_clusters as usize;
         let members = clustering.members();
         let mut cands: Vec<Candidate> = Vec::new();

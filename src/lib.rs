@@ -24,6 +24,7 @@ pub mod ground;
 pub mod index;
 pub mod io;
 pub mod lidar2d;
+pub mod neighbours;
 pub mod process;
 pub mod sweep;
 pub mod synth;

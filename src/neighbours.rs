@@ -1,0 +1,400 @@
+//! Fixed-radius neighbour search: the one query DBSCAN makes, millions of times.
+//!
+//! [`RadiusSearch`] is what a clustering needs from an index: every point within a radius of a
+//! query. Two indexes answer it: the k-d tree [`KdIndex`] (any radius) and [`RadiusGrid`], a
+//! sparse uniform grid whose cell is the radius the caller will ask for, so a query looks at the
+//! 3ᴷ cells around it and nothing else. For DBSCAN's single fixed eps the grid is several times
+//! faster than the tree's radius query; both return exactly the same set of points (the squared
+//! distance is computed the same way and compared inclusively), so a clustering is identical
+//! whichever index it runs on.
+//!
+//! The grid sorts the points by cell and keeps their coordinates in that order (a query reads
+//! contiguous memory), with an open-addressing hash table from cell key to its run of points.
+
+use crate::index::KdIndex;
+
+/// Every point within a radius of a query, as indices into the slice the index was built from.
+pub trait RadiusSearch<const K: usize> {
+    /// Calls `f(index, distance_sq)` for every point with squared distance ≤ `radius²` from
+    /// `query` (metres), in no particular order.
+    fn for_each_within(&self, query: &[f64; K], radius: f64, f: impl FnMut(usize, f64));
+}
+
+impl<const K: usize> RadiusSearch<K> for KdIndex<K> {
+    fn for_each_within(&self, query: &[f64; K], radius: f64, f: impl FnMut(usize, f64)) {
+        KdIndex::for_each_within(self, query, radius, f)
+    }
+}
+
+/// Bits per axis of a packed cell key (3 axes fit in 63 bits).
+const KEY_BITS: u32 = 21;
+/// Marks an empty slot of the hash table.
+const EMPTY: u64 = u64::MAX;
+
+/// One occupied cell of a [`RadiusGrid`]: its key and its run of points.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CellRun {
+    /// The packed key of its integer cell coordinates (lexicographic order; every coordinate
+    /// is ≥ 3, the grid starting three cells before the points).
+    pub key: u64,
+    /// Start of its points in [`RadiusGrid::order`] / [`RadiusGrid::points`].
+    pub start: u32,
+    /// End (exclusive).
+    pub end: u32,
+}
+
+/// A sparse uniform grid over 2D or 3D points for queries of (at most about) one radius.
+pub struct RadiusGrid<const K: usize> {
+    origin: [f64; K],
+    /// Cell side, metres.
+    pub(crate) cell: f64,
+    /// 1 / cell side.
+    inv_cell: f64,
+    /// Original index of each point, in cell order.
+    pub(crate) order: Vec<u32>,
+    /// Coordinates in cell order.
+    pub(crate) points: Vec<[f64; K]>,
+    /// Occupied cells in key order.
+    pub(crate) runs: Vec<CellRun>,
+    /// The runs' keys alone (compact, for the merge join).
+    keys: Vec<u64>,
+    /// Hash table slots: cell key and index into `runs`.
+    slots: Vec<(u64, u32)>,
+    mask: usize,
+}
+
+impl<const K: usize> RadiusGrid<K> {
+    /// Builds the grid over `points` for queries of radius `radius` (metres). Non-finite
+    /// coordinates are never returned by a query. Larger query radii work too, more slowly.
+    pub fn new(points: &[[f64; K]], radius: f64) -> Self {
+        // The cell is a hair larger than the radius so that rounding never hides a neighbour.
+        Self::with_cell(points, radius * (1.0 + 1e-6))
+    }
+
+    /// Builds the grid with cells of side `cell` (metres), enlarged when the extent would
+    /// need more than 2^21 cells per axis (tens of kilometres at centimetre cells).
+    pub(crate) fn with_cell(points: &[[f64; K]], cell: f64) -> Self {
+        assert!(K == 2 || K == 3, "RadiusGrid is for 2D or 3D points");
+        assert!(
+            points.len() < u32::MAX as usize,
+            "RadiusGrid holds at most 2^32-1 points"
+        );
+        let finite = |p: &[f64; K]| p.iter().all(|v| v.is_finite());
+        let mut origin = [f64::INFINITY; K];
+        let mut top = [f64::NEG_INFINITY; K];
+        for p in points.iter().filter(|p| finite(p)) {
+            for k in 0..K {
+                origin[k] = origin[k].min(p[k]);
+                top[k] = top[k].max(p[k]);
+            }
+        }
+        if origin[0] > top[0] {
+            origin = [0.0; K];
+            top = [0.0; K];
+        }
+        let span = (0..K).map(|k| top[k] - origin[k]).fold(0.0, f64::max);
+        let min_cell = span / ((1u64 << KEY_BITS) - 8) as f64;
+        let cell = if cell.is_finite() && cell > 0.0 {
+            cell
+        } else {
+            1.0
+        };
+        let cell = cell.max(min_cell).max(f64::MIN_POSITIVE);
+        // Three empty cells before the points on every axis, so that neighbour coordinates
+        // (up to two cells away) stay non-negative and keep the keys' order.
+        let origin = origin.map(|o| o - 3.0 * cell);
+        let mut grid = RadiusGrid {
+            origin,
+            cell,
+            inv_cell: 1.0 / cell,
+            order: Vec::new(),
+            points: Vec::new(),
+            runs: Vec::new(),
+            keys: Vec::new(),
+            slots: Vec::new(),
+            mask: 0,
+        };
+        let mut keyed: Vec<(u64, u32)> = points
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| finite(p))
+            .map(|(i, p)| (key(&grid.coords(p)), i as u32))
+            .collect();
+        keyed.sort_unstable();
+        grid.order = keyed.iter().map(|&(_, i)| i).collect();
+        grid.points = grid.order.iter().map(|&i| points[i as usize]).collect();
+        let mut start = 0usize;
+        for run in keyed.chunk_by(|a, b| a.0 == b.0) {
+            let end = start + run.len();
+            grid.runs.push(CellRun {
+                key: run[0].0,
+                start: start as u32,
+                end: end as u32,
+            });
+            start = end;
+        }
+        grid.keys = grid.runs.iter().map(|r| r.key).collect();
+        let cap = (2 * grid.runs.len()).next_power_of_two().max(16);
+        grid.slots = vec![(EMPTY, 0); cap];
+        grid.mask = cap - 1;
+        for (r, run) in grid.runs.iter().enumerate() {
+            let k = run.key;
+            let mut s = slot_of(k, grid.mask);
+            while grid.slots[s].0 != EMPTY {
+                s = (s + 1) & grid.mask;
+            }
+            grid.slots[s] = (k, r as u32);
+        }
+        grid
+    }
+
+    /// Number of points indexed (finite ones).
+    pub fn len(&self) -> usize {
+        self.order.len()
+    }
+
+    /// True when no point is indexed.
+    pub fn is_empty(&self) -> bool {
+        self.order.is_empty()
+    }
+
+    #[inline]
+    fn coords(&self, p: &[f64; K]) -> [i64; K] {
+        std::array::from_fn(|k| ((p[k] - self.origin[k]) * self.inv_cell).floor() as i64)
+    }
+
+    /// Index into `runs` of cell `c`, `None` when the cell holds no point.
+    #[inline]
+    pub(crate) fn run_at(&self, c: &[i64; K]) -> Option<usize> {
+        if c.iter().any(|v| !(0..(1 << KEY_BITS) - 1).contains(v)) {
+            return None;
+        }
+        let k = key(c);
+        let mut s = slot_of(k, self.mask);
+        loop {
+            let (sk, r) = self.slots[s];
+            if sk == k {
+                return Some(r as usize);
+            }
+            if sk == EMPTY {
+                return None;
+            }
+            s = (s + 1) & self.mask;
+        }
+    }
+}
+
+/// The packed key of cell coordinates (21 bits per axis, first axis most significant).
+#[inline]
+pub(crate) fn key<const K: usize>(c: &[i64; K]) -> u64 {
+    c.iter().fold(0u64, |key, &v| {
+        (key << KEY_BITS) | (v as u64 & ((1 << KEY_BITS) - 1))
+    })
+}
+
+impl<const K: usize> RadiusGrid<K> {
+    /// For every run, the other runs whose cells lie within `reach` cells on every axis, as a
+    /// compressed list (`starts[r]..starts[r + 1]` into `list`). Found by a merge join over the
+    /// sorted keys: for each offset of the leading axes the runs along the last axis are one
+    /// contiguous key range, and its start only moves forward as the cells advance.
+    pub(crate) fn neighbour_runs(&self, reach: i64) -> (Vec<u32>, Vec<u32>) {
+        let mut offsets: Vec<[i64; K]> = Vec::new();
+        let side = 2 * reach + 1;
+        let lead = side.pow(K as u32 - 1);
+        for o in 0..lead {
+            let mut d = [0i64; K];
+            let mut rest = o;
+            for v in d.iter_mut().take(K - 1) {
+                *v = rest % side - reach;
+                rest /= side;
+            }
+            offsets.push(d);
+        }
+        // Packed keys add: key(c + d) = key(c) + key(d) while every coordinate stays in range,
+        // which the three empty cells before the points guarantee for |d| ≤ 2.
+        let delta = |d: &[i64; K]| {
+            d.iter()
+                .fold(0u64, |acc, &v| (acc << KEY_BITS).wrapping_add(v as u64))
+        };
+        let spans: Vec<(u64, u64)> = offsets
+            .iter()
+            .map(|d| {
+                let (mut lo, mut hi) = (*d, *d);
+                lo[K - 1] = -reach;
+                hi[K - 1] = reach;
+                (delta(&lo), delta(&hi))
+            })
+            .collect();
+        let mut cursor = vec![0usize; offsets.len()];
+        let mut starts = Vec::with_capacity(self.runs.len() + 1);
+        let mut list = Vec::new();
+        starts.push(0u32);
+        let keys = &self.keys;
+        for (r, &key) in keys.iter().enumerate() {
+            for (o, &(dlo, dhi)) in spans.iter().enumerate() {
+                let (klo, khi) = (key.wrapping_add(dlo), key.wrapping_add(dhi));
+                let c = &mut cursor[o];
+                while *c < keys.len() && keys[*c] < klo {
+                    *c += 1;
+                }
+                let mut q = *c;
+                while q < keys.len() && keys[q] <= khi {
+                    if q != r {
+                        list.push(q as u32);
+                    }
+                    q += 1;
+                }
+            }
+            starts.push(list.len() as u32);
+        }
+        (starts, list)
+    }
+}
+
+#[inline]
+fn slot_of(key: u64, mask: usize) -> usize {
+    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & mask
+}
+
+/// Squared distance, summed over the axes in order (as the k-d tree does).
+#[inline(always)]
+pub(crate) fn dist_sq<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
+    let mut d = 0.0;
+    for k in 0..K {
+        d += (a[k] - b[k]) * (a[k] - b[k]);
+    }
+    d
+}
+
+impl<const K: usize> RadiusSearch<K> for RadiusGrid<K> {
+    fn for_each_within(&self, query: &[f64; K], radius: f64, mut f: impl FnMut(usize, f64)) {
+        if self.order.is_empty()
+            || radius.is_nan()
+            || radius < 0.0
+            || query.iter().any(|v| !v.is_finite())
+        {
+            return;
+        }
+        let r_sq = radius * radius;
+        let reach = ((radius * self.inv_cell).ceil() as i64).max(1);
+        let c = self.coords(query);
+        let mut visit = |cell: &[i64; K]| {
+            if let Some(r) = self.run_at(cell) {
+                let run = self.runs[r];
+                for j in run.start as usize..run.end as usize {
+                    let d = dist_sq(query, &self.points[j]);
+                    if d <= r_sq {
+                        f(self.order[j] as usize, d);
+                    }
+                }
+            }
+        };
+        let mut cell = c;
+        if K == 2 {
+            for dx in -reach..=reach {
+                for dy in -reach..=reach {
+                    cell[0] = c[0] + dx;
+                    cell[1] = c[1] + dy;
+                    visit(&cell);
+                }
+            }
+        } else {
+            for dx in -reach..=reach {
+                for dy in -reach..=reach {
+                    for dz in -reach..=reach {
+                        cell[0] = c[0] + dx;
+                        cell[1] = c[1] + dy;
+                        cell[2] = c[2] + dz;
+                        visit(&cell);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn brute<const K: usize>(pts: &[[f64; K]], q: &[f64; K], r: f64) -> Vec<usize> {
+        let mut out: Vec<usize> = (0..pts.len())
+            .filter(|&i| {
+                let mut d = 0.0;
+                for k in 0..K {
+                    d += (q[k] - pts[i][k]) * (q[k] - pts[i][k]);
+                }
+                d <= r * r
+            })
+            .collect();
+        out.sort_unstable();
+        out
+    }
+
+    fn found<const K: usize>(g: &impl RadiusSearch<K>, q: &[f64; K], r: f64) -> Vec<usize> {
+        let mut out = Vec::new();
+        g.for_each_within(q, r, |i, _| out.push(i));
+        out.sort_unstable();
+        out
+    }
+
+    #[test]
+    fn grid_and_tree_return_the_brute_force_sets_in_3d() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        // Clustered points with many exact duplicates and points exactly on cell borders.
+        let mut pts: Vec<[f64; 3]> = (0..3000)
+            .map(|_| {
+                [
+                    rng.gen_range(0.0..0.3),
+                    rng.gen_range(0.0..0.3),
+                    rng.gen_range(0.0..0.3),
+                ]
+            })
+            .collect();
+        for i in 0..300 {
+            pts.push(pts[i]);
+            pts.push([0.015 * (i % 20) as f64, 0.015 * (i / 20) as f64, 0.03]);
+        }
+        pts.push([f64::NAN, 0.0, 0.0]);
+        let r = 0.015;
+        let grid = RadiusGrid::new(&pts, r);
+        let finite: Vec<[f64; 3]> = pts.iter().copied().filter(|p| p[0].is_finite()).collect();
+        let tree = KdIndex::new(&finite);
+        assert_eq!(grid.len(), pts.len() - 1);
+        for q in pts.iter().take(3600).step_by(7) {
+            let want = brute(&pts, q, r);
+            assert_eq!(found(&grid, q, r), want);
+            assert_eq!(found(&tree, q, r), brute(&finite, q, r));
+            // a larger radius than the cell, and a query outside the points' extent
+            assert_eq!(found(&grid, q, 2.5 * r), brute(&pts, q, 2.5 * r));
+        }
+        let outside = [-0.02, 0.1, 0.1];
+        assert_eq!(found(&grid, &outside, 0.05), brute(&pts, &outside, 0.05));
+        assert!(found(&grid, &[f64::NAN, 0.0, 0.0], 1.0).is_empty());
+    }
+
+    #[test]
+    fn grid_works_in_2d_far_from_the_origin_and_when_empty() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let pts: Vec<[f64; 2]> = (0..2000)
+            .map(|_| {
+                [
+                    500_000.0 + rng.gen_range(0.0..20.0),
+                    5_000_000.0 + rng.gen_range(0.0..4.0),
+                ]
+            })
+            .collect();
+        let grid = RadiusGrid::new(&pts, 0.3);
+        for q in pts.iter().step_by(13) {
+            assert_eq!(found(&grid, q, 0.3), brute(&pts, q, 0.3));
+        }
+        let empty = RadiusGrid::<2>::new(&[], 0.3);
+        assert!(empty.is_empty());
+        assert!(found(&empty, &[0.0, 0.0], 1.0).is_empty());
+        // a huge extent for a tiny radius: the cell grows, answers stay exact
+        let wide = vec![[0.0, 0.0], [1.0e6, 0.0], [1.0e6 + 0.001, 0.0]];
+        let g = RadiusGrid::new(&wide, 0.01);
+        assert_eq!(found(&g, &[1.0e6, 0.0], 0.01), vec![1, 2]);
+    }
+}
