@@ -216,36 +216,53 @@ impl<const K: usize> RadiusGrid<K> {
             d.iter()
                 .fold(0u64, |acc, &v| (acc << KEY_BITS).wrapping_add(v as u64))
         };
+        // Only the runs after each run (in key order) are searched: lead offsets that are
+        // lexicographically positive with the whole last-axis range, and the run's own column
+        // above it; the pairs found are then mirrored.
         let spans: Vec<(u64, u64)> = offsets
             .iter()
+            .filter(|d| d[..K - 1].iter().find(|&&v| v != 0).is_none_or(|&v| v > 0))
             .map(|d| {
                 let (mut lo, mut hi) = (*d, *d);
-                lo[K - 1] = -reach;
+                let own = d[..K - 1].iter().all(|&v| v == 0);
+                lo[K - 1] = if own { 1 } else { -reach };
                 hi[K - 1] = reach;
                 (delta(&lo), delta(&hi))
             })
             .collect();
-        let mut cursor = vec![0usize; offsets.len()];
-        let mut starts = Vec::with_capacity(self.runs.len() + 1);
-        let mut list = Vec::new();
-        starts.push(0u32);
+        let n = self.runs.len();
+        let mut cursor = vec![0usize; spans.len()];
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
         let keys = &self.keys;
         for (r, &key) in keys.iter().enumerate() {
             for (o, &(dlo, dhi)) in spans.iter().enumerate() {
                 let (klo, khi) = (key.wrapping_add(dlo), key.wrapping_add(dhi));
                 let c = &mut cursor[o];
-                while *c < keys.len() && keys[*c] < klo {
+                while *c < n && keys[*c] < klo {
                     *c += 1;
                 }
                 let mut q = *c;
-                while q < keys.len() && keys[q] <= khi {
-                    if q != r {
-                        list.push(q as u32);
-                    }
+                while q < n && keys[q] <= khi {
+                    pairs.push((r as u32, q as u32));
                     q += 1;
                 }
             }
-            starts.push(list.len() as u32);
+        }
+        let mut starts = vec![0u32; n + 1];
+        for &(r, q) in &pairs {
+            starts[r as usize + 1] += 1;
+            starts[q as usize + 1] += 1;
+        }
+        for r in 0..n {
+            starts[r + 1] += starts[r];
+        }
+        let mut fill: Vec<u32> = starts[..n].to_vec();
+        let mut list = vec![0u32; pairs.len() * 2];
+        for &(r, q) in &pairs {
+            list[fill[r as usize] as usize] = q;
+            fill[r as usize] += 1;
+            list[fill[q as usize] as usize] = r;
+            fill[q as usize] += 1;
         }
         (starts, list)
     }
