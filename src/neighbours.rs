@@ -256,13 +256,23 @@ impl<const K: usize> RadiusGrid<K> {
         for r in 0..n {
             starts[r + 1] += starts[r];
         }
+        // Each list holds the adjacent cells (at most one away on every axis) first, so that a
+        // search that stops early (counting neighbours up to min_pts) looks there first.
+        let coord =
+            |key: u64, k: usize| (key >> (KEY_BITS as usize * (K - 1 - k))) & ((1 << KEY_BITS) - 1);
+        let adjacent = |a: u64, b: u64| (0..K).all(|k| coord(a, k).abs_diff(coord(b, k)) <= 1);
         let mut fill: Vec<u32> = starts[..n].to_vec();
         let mut list = vec![0u32; pairs.len() * 2];
-        for &(r, q) in &pairs {
-            list[fill[r as usize] as usize] = q;
-            fill[r as usize] += 1;
-            list[fill[q as usize] as usize] = r;
-            fill[q as usize] += 1;
+        for near in [true, false] {
+            for &(r, q) in &pairs {
+                if adjacent(keys[r as usize], keys[q as usize]) != near {
+                    continue;
+                }
+                list[fill[r as usize] as usize] = q;
+                fill[r as usize] += 1;
+                list[fill[q as usize] as usize] = r;
+                fill[q as usize] += 1;
+            }
         }
         (starts, list)
     }
