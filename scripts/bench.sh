@@ -16,22 +16,26 @@ timed() { # label, command...: wall time and peak memory of one run
   /usr/bin/time -f "$label: %e s wall, %M KB peak RSS" "$@" >/dev/null
 }
 
-if [ ! -f "$WORK/medium/cloud.las" ]; then
-  echo "making the medium synthetic orchard (seed 1)..."
-  timed "synth medium" $BIN synth --seed 1 --preset medium --out "$WORK/medium" --force --quiet
-fi
+# The medium synthetic orchard (seed 1) as LAZ (synth's default), LAS and binary PLY.
+for fmt in laz las ply; do
+  dir="$WORK/medium-$fmt"; [ "$fmt" = laz ] && dir="$WORK/medium"
+  if [ ! -f "$dir/cloud.$fmt" ]; then
+    echo "making the medium synthetic orchard (seed 1) as $fmt..."
+    timed "synth medium $fmt" $BIN synth --seed 1 --preset medium --format $fmt --out "$dir" --force --quiet
+  fi
+done
 M="$WORK/medium"
 
 if [ "$part" = all ] || [ "$part" = clip ]; then
-  n=$($BIN info --json "$M/cloud.las" | python3 -c 'import json,sys; print(json.load(sys.stdin)[0]["point_count"])')
+  n=$($BIN info --json "$WORK/medium-las/cloud.las" | python3 -c 'import json,sys; print(json.load(sys.stdin)[0]["point_count"])')
   echo "medium orchard: $n points"
-  for f in cloud.las cloud.laz cloud.ply; do
-    [ -f "$M/$f" ] || continue
-    for i in 1 2 3; do timed "clip $f run $i" $BIN clip --cloud "$M/$f" --blocks "$M/blocks.shp" --out "$WORK/clip-$f" --force --quiet; done
+  for f in medium-las/cloud.las medium/cloud.laz medium-ply/cloud.ply; do
+    cat "$WORK/$f" > /dev/null # page cache warm, as for every run after the first
+    for i in 1 2 3 4 5; do timed "clip $f run $i" $BIN clip --cloud "$WORK/$f" --blocks "$M/blocks.shp" --out "$WORK/clip-out" --force --quiet; done
   done
 fi
 if [ "$part" = all ] || [ "$part" = process ]; then
-  for i in 1 2 3; do timed "process cloud.las run $i" $BIN process --cloud "$M/cloud.las" --blocks "$M/blocks.shp" --out "$WORK/process" --force --quiet; done
+  for i in 1 2 3; do timed "process cloud.las run $i" $BIN process --cloud "$WORK/medium-las/cloud.las" --blocks "$M/blocks.shp" --out "$WORK/process" --force --quiet; done
 fi
 for p in ground sweep lidar2d; do
   if { [ "$part" = all ] || [ "$part" = $p ]; } && [ -x "scripts/bench-$p.sh" ]; then
