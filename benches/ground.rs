@@ -2,8 +2,10 @@
 //! labelled LAS written) on the medium synthetic orchard (about 6 M points, seed 1), written once
 //! to `target/ground-bench/orchard_medium.las`. Other LAS files can be given as arguments.
 //!
-//! `cargo bench --bench ground [-- FILE.las [--unit-m U]]`. Each stage runs 3 times; the best
-//! time is reported with its points per second.
+//! `cargo bench --bench ground [-- FILE.las [--unit-m U] [--refine M] [--no-write]]`. Each stage
+//! runs 3 times; the best wall and the best CPU (user + system) time are reported, with points
+//! per second. `--refine` sets `ground.refine_threshold_m`; `--no-write` skips the stage that
+//! writes the labelled LAS.
 
 #[path = "../tests/ground_terrain/mod.rs"]
 mod ground_terrain;
@@ -41,7 +43,7 @@ fn best<T>(reps: usize, mut f: impl FnMut() -> T) -> ((f64, f64), T) {
     ((wall, cpu), out.expect("at least one repetition"))
 }
 
-fn bench_file(path: &Path, params: &CsfParams) {
+fn bench_file(path: &Path, params: &CsfParams, write: bool) {
     let n = las::Reader::from_path(path)
         .expect("readable LAS")
         .header()
@@ -67,15 +69,21 @@ fn bench_file(path: &Path, params: &CsfParams) {
         "  pass 2 (labels)        wall {t2:7.3} s  cpu {c2:7.2} s  {:7.1} M points/s (wall)",
         mps(t2)
     );
-    let out = std::env::temp_dir().join("orchard-ground-bench.las");
-    let ((tw, cw), _) = best(3, || {
-        ground::write_labelled_las(path, &out, &model, true, true).expect("write")
-    });
-    let _ = std::fs::remove_file(&out);
     println!(
-        "  pass 2 + write LAS     wall {tw:7.3} s  cpu {cw:7.2} s  {:7.1} M points/s (wall)",
-        mps(tw)
+        "                                          {:7.1} M points/s (cpu)",
+        mps(c2)
     );
+    if write {
+        let out = std::env::temp_dir().join("orchard-ground-bench.las");
+        let ((tw, cw), _) = best(3, || {
+            ground::write_labelled_las(path, &out, &model, true, true).expect("write")
+        });
+        let _ = std::fs::remove_file(&out);
+        println!(
+            "  pass 2 + write LAS     wall {tw:7.3} s  cpu {cw:7.2} s  {:7.1} M points/s (wall)",
+            mps(tw)
+        );
+    }
     println!(
         "  both passes + cloth    wall {:7.3} s  cpu {:7.2} s  (labels only)",
         t1 + tc + t2,
@@ -90,6 +98,7 @@ fn bench_file(path: &Path, params: &CsfParams) {
 fn main() {
     let mut files: Vec<PathBuf> = Vec::new();
     let mut params = CsfParams::default();
+    let mut write = true;
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
@@ -100,6 +109,13 @@ fn main() {
                     .and_then(|v| v.parse().ok())
                     .expect("--unit-m takes a number");
             }
+            "--refine" => {
+                params.refine_threshold_m = args
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .expect("--refine takes a number");
+            }
+            "--no-write" => write = false,
             f => files.push(PathBuf::from(f)),
         }
     }
@@ -121,6 +137,6 @@ fn main() {
         files.push(path);
     }
     for f in &files {
-        bench_file(f, &params);
+        bench_file(f, &params, write);
     }
 }

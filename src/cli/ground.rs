@@ -45,6 +45,10 @@ pub struct Args {
     /// Metres per coordinate unit of the cloud, e.g. 0.3048 for feet (ground.unit_m).
     #[arg(long, value_name = "M")]
     pub unit_m: Option<f64>,
+    /// Ground refinement, metres, 0 = off: in cells with something standing above the ground
+    /// band, ground only up to this height above the cloth (ground.refine_threshold_m).
+    #[arg(long, value_name = "M")]
+    pub refine_threshold: Option<f64>,
 }
 
 impl Args {
@@ -79,6 +83,9 @@ impl Args {
         }
         if let Some(v) = self.unit_m {
             p.unit_m = v;
+        }
+        if let Some(v) = self.refine_threshold {
+            p.refine_threshold_m = v;
         }
         p
     }
@@ -137,8 +144,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         pct(counts.above_ground),
     );
     println!(
-        "cloth {} x {} particles at {} m, {} iterations{}, {} pinned ({} by slope processing); \
-         pass 1 + cloth {:.2} s, pass 2 {:.2} s",
+        "cloth {} x {} particles at {} m, {} iterations{}, {} pinned ({} by slope processing), \
+         {} with the refined ground band; pass 1 + cloth {:.2} s, pass 2 {:.2} s",
         model.stats.width,
         model.stats.height,
         params.resolution_m,
@@ -150,6 +157,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         },
         model.stats.pinned,
         model.stats.slope_pinned,
+        model.stats.refined_particles,
         t1,
         t3
     );

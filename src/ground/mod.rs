@@ -74,6 +74,12 @@ pub struct CsfParams {
     /// Length of one coordinate unit of the cloud in metres (1 for UTM; 0.3048 for a CRS in
     /// international feet, 0.3048006096 for US survey feet).
     pub unit_m: f64,
+    /// Ground refinement, metres; 0 turns it off (the paper's plain CSF). Ours, not the
+    /// paper's: in the cell of a particle that holds a point at least `class_threshold_m`
+    /// above the cloth (something stands there: a trunk, a plant), points are ground only up
+    /// to this height above the cloth; elsewhere the class threshold holds. At most
+    /// `class_threshold_m`.
+    pub refine_threshold_m: f64,
 }
 
 impl Default for CsfParams {
@@ -89,6 +95,7 @@ impl Default for CsfParams {
             slope_step_m: 0.3,
             raster: RasterMode::Nearest,
             unit_m: 1.0,
+            refine_threshold_m: 0.0,
         }
     }
 }
@@ -118,6 +125,17 @@ impl CsfParams {
                 format!(
                     "must be 1 (steep slopes), 2 (relief) or 3 (flat), got {}",
                     self.rigidness
+                ),
+            ));
+        }
+        if !(self.refine_threshold_m.is_finite()
+            && (0.0..=self.class_threshold_m).contains(&self.refine_threshold_m))
+        {
+            return Err(Error::param(
+                "ground.refine_threshold_m",
+                format!(
+                    "must be 0 (off) or a height up to class_threshold_m ({} m), got {}",
+                    self.class_threshold_m, self.refine_threshold_m
                 ),
             ));
         }
@@ -200,6 +218,9 @@ pub struct ClothStats {
     pub pinned: usize,
     /// Of which pinned by the slope post-processing.
     pub slope_pinned: usize,
+    /// Particles whose cell holds an above-ground point, where the ground refinement narrows
+    /// the ground band (0 when the refinement is off).
+    pub refined_particles: usize,
 }
 
 /// Point counts of a labelling pass (for the run manifest).
@@ -249,6 +270,10 @@ pub struct GroundModel {
     pub ground_z: Vec<f64>,
     /// Ground band half-width (cloud units).
     pub class_threshold: f64,
+    /// Top of the ground band per particle's cell (cloud units above the cloth): the class
+    /// threshold, or the refinement threshold where the cell holds an above-ground point.
+    /// Empty when the refinement is off (the class threshold everywhere).
+    pub band_top: Vec<f64>,
     /// Depth under the cloth beyond which a point is below ground (cloud units).
     pub below_ground: f64,
     /// How the simulation went.
@@ -283,22 +308,54 @@ impl GroundModel {
         )
     }
 
-    /// The class of a point (cloud units).
+    /// The class of a point (cloud units); a point with no ground height (outside the cloth,
+    /// or a NaN/infinite coordinate) is above ground.
     #[inline]
     pub fn classify(&self, x: f64, y: f64, z: f64) -> PointClass {
-        match self.height_at(x, y) {
-            Some(g) => {
-                let d = z - g;
-                if d <= -self.below_ground {
-                    PointClass::BelowGround
-                } else if d.abs() < self.class_threshold {
-                    PointClass::Ground
-                } else {
-                    PointClass::AboveGround
-                }
-            }
-            None => PointClass::AboveGround,
+        self.classify_point(x, y, z)
+            .unwrap_or(PointClass::AboveGround)
+    }
+
+    /// The class of a point (cloud units), `None` when it has no ground height (outside the
+    /// cloth, or a NaN/infinite coordinate).
+    #[inline]
+    pub fn classify_point(&self, x: f64, y: f64, z: f64) -> Option<PointClass> {
+        let g = &self.grid;
+        // A multiply by the inverse spacing (hoisted out of callers' loops) instead of two
+        // divisions per point; pass 1 divides, which can differ only for a point on a cell
+        // border to the last bit.
+        let inv = 1.0 / g.resolution;
+        let fx = (x - g.origin_x) * inv;
+        let fy = (y - g.origin_y) * inv;
+        if !(fx >= 0.0 && fy >= 0.0 && z.is_finite()) {
+            return None;
         }
+        let (c, r) = (fx as usize, fy as usize);
+        if c + 1 >= g.width || r + 1 >= g.height {
+            return None;
+        }
+        let (sx, sy) = (fx - c as f64, fy - r as f64);
+        let k = r * g.width + c;
+        let zs = &self.ground_z;
+        let ground = zs[k] * (1.0 - sx) * (1.0 - sy)
+            + zs[k + g.width] * (1.0 - sx) * sy
+            + zs[k + g.width + 1] * sx * sy
+            + zs[k + 1] * sx * (1.0 - sy);
+        let d = z - ground;
+        let top = if self.band_top.is_empty() {
+            self.class_threshold
+        } else {
+            // The particle nearest to the point, as in pass 1.
+            let (ni, nj) = ((fx + 0.5) as usize, (fy + 0.5) as usize);
+            self.band_top[nj * g.width + ni]
+        };
+        Some(if d <= -self.below_ground {
+            PointClass::BelowGround
+        } else if d > -self.class_threshold && d < top {
+            PointClass::Ground
+        } else {
+            PointClass::AboveGround
+        })
     }
 
     /// Classifies a chunk of points into `out` (cleared first) and returns their counts.
@@ -354,22 +411,10 @@ impl GroundModel {
     ) -> GroundCounts {
         let mut counts = GroundCounts::default();
         for (((&x, &y), &z), o) in xs.iter().zip(ys).zip(zs).zip(out.iter_mut()) {
-            let c = match self.height_at(x, y) {
-                Some(g) if z.is_finite() => {
-                    let d = z - g;
-                    if d <= -self.below_ground {
-                        PointClass::BelowGround
-                    } else if d.abs() < self.class_threshold {
-                        PointClass::Ground
-                    } else {
-                        PointClass::AboveGround
-                    }
-                }
-                _ => {
-                    counts.unlabelled += 1;
-                    PointClass::AboveGround
-                }
-            };
+            let c = self.classify_point(x, y, z).unwrap_or_else(|| {
+                counts.unlabelled += 1;
+                PointClass::AboveGround
+            });
             counts.add(c);
             *o = c;
         }
@@ -437,10 +482,30 @@ pub fn model_from_raster(raster: &Raster, params: &CsfParams) -> Result<GroundMo
         ));
     }
     let pinned = st.pinned.iter().filter(|&&p| p).count();
+    let class_threshold = params.class_threshold_m / unit;
+    let band_top: Vec<f64> = if params.refine_threshold_m > 0.0 && !raster.z_max.is_empty() {
+        let refine = params.refine_threshold_m / unit;
+        raster
+            .z_max
+            .iter()
+            .zip(&ground_z)
+            .map(|(&top, &cloth)| {
+                if top - cloth >= class_threshold {
+                    refine
+                } else {
+                    class_threshold
+                }
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let refined_particles = band_top.iter().filter(|&&t| t < class_threshold).count();
     Ok(GroundModel {
         grid: g,
         ground_z,
-        class_threshold: params.class_threshold_m / unit,
+        class_threshold,
+        band_top,
         below_ground: params.below_ground_m / unit,
         stats: ClothStats {
             points: raster.points,
@@ -452,6 +517,7 @@ pub fn model_from_raster(raster: &Raster, params: &CsfParams) -> Result<GroundMo
             converged: st.converged,
             pinned,
             slope_pinned: st.slope_pinned,
+            refined_particles,
         },
         warnings,
     })
@@ -484,7 +550,130 @@ pub fn model_from_points(
         ));
     }
     let grid = params.grid_for(probe.min[0], probe.min[1], probe.max[0], probe.max[1])?;
-    let mut raster = Raster::new(grid, params.raster);
+    let mut raster = Raster::for_params(grid, params);
     raster.add(xs, ys, zs);
     model_from_raster(&raster, params)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A flat ground at z = 10 (a point every 0.1 m over 20 × 20 m) and a trunk of radius
+    /// 0.1 m at (10, 10), 2 m tall, sampled every 0.05 m in height.
+    fn ground_and_trunk() -> (Vec<f64>, Vec<f64>, Vec<f64>, usize) {
+        let (mut xs, mut ys, mut zs) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..200 {
+            for j in 0..200 {
+                xs.push(i as f64 * 0.1 + 0.05);
+                ys.push(j as f64 * 0.1 + 0.05);
+                zs.push(10.0);
+            }
+        }
+        let first_trunk = xs.len();
+        for h in 1..40 {
+            for a in 0..8 {
+                let t = a as f64 * std::f64::consts::FRAC_PI_4;
+                xs.push(10.0 + 0.1 * t.cos());
+                ys.push(10.0 + 0.1 * t.sin());
+                zs.push(10.0 + h as f64 * 0.05);
+            }
+        }
+        (xs, ys, zs, first_trunk)
+    }
+
+    #[test]
+    fn refinement_drops_trunk_bases_and_keeps_ground() {
+        let (xs, ys, zs, first_trunk) = ground_and_trunk();
+        let plain = CsfParams::default();
+        let refined = CsfParams {
+            refine_threshold_m: 0.2,
+            ..CsfParams::default()
+        };
+        let a = model_from_points(&xs, &ys, &zs, &plain).unwrap();
+        let b = model_from_points(&xs, &ys, &zs, &refined).unwrap();
+        assert!(a.band_top.is_empty() && a.stats.refined_particles == 0);
+        assert!(b.stats.refined_particles > 0 && b.stats.refined_particles < 10);
+        // Same cloth; every ground point stays ground.
+        assert_eq!(a.ground_z, b.ground_z);
+        for k in 0..first_trunk {
+            assert_eq!(a.classify(xs[k], ys[k], zs[k]), PointClass::Ground);
+            assert_eq!(b.classify(xs[k], ys[k], zs[k]), PointClass::Ground);
+        }
+        // Trunk points between 0.2 and 0.5 m: ground without the refinement, not with it.
+        let (mut plain_ground, mut refined_ground, mut in_band) = (0, 0, 0);
+        for k in first_trunk..xs.len() {
+            let h = zs[k] - 10.0;
+            let (ca, cb) = (
+                a.classify(xs[k], ys[k], zs[k]),
+                b.classify(xs[k], ys[k], zs[k]),
+            );
+            if h > 0.2 + 1e-9 && h < 0.5 - 1e-9 {
+                in_band += 1;
+                plain_ground += (ca == PointClass::Ground) as usize;
+                refined_ground += (cb == PointClass::Ground) as usize;
+            }
+            if h < 0.2 - 1e-9 {
+                assert_eq!(cb, PointClass::Ground, "trunk point at {h} m");
+            }
+            if h > 0.5 + 1e-9 {
+                assert_eq!(cb, PointClass::AboveGround);
+            }
+        }
+        assert!(in_band > 0);
+        assert_eq!(plain_ground, in_band);
+        assert_eq!(refined_ground, 0);
+        // The chunked classifiers agree with the single-point one.
+        let mut out = Vec::new();
+        let counts = b.classify_chunk_par(&xs, &ys, &zs, &mut out);
+        let direct: Vec<_> = (0..xs.len())
+            .map(|k| b.classify(xs[k], ys[k], zs[k]))
+            .collect();
+        assert_eq!(out, direct);
+        assert_eq!(counts.total(), xs.len() as u64);
+    }
+
+    #[test]
+    fn refinement_leaves_open_ground_alone() {
+        // A low step of 0.3 m (a kerb) in the open: no cell holds a point 0.5 m above the
+        // cloth, so the refinement changes nothing.
+        let (mut xs, mut ys, mut zs) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..100 {
+            for j in 0..100 {
+                xs.push(i as f64 * 0.2);
+                ys.push(j as f64 * 0.2);
+                zs.push(if (45..50).contains(&i) { 0.3 } else { 0.0 });
+            }
+        }
+        let plain = model_from_points(&xs, &ys, &zs, &CsfParams::default()).unwrap();
+        let refined = CsfParams {
+            refine_threshold_m: 0.1,
+            ..CsfParams::default()
+        };
+        let refined = model_from_points(&xs, &ys, &zs, &refined).unwrap();
+        assert_eq!(refined.stats.refined_particles, 0);
+        for k in 0..xs.len() {
+            assert_eq!(
+                plain.classify(xs[k], ys[k], zs[k]),
+                refined.classify(xs[k], ys[k], zs[k])
+            );
+        }
+    }
+
+    #[test]
+    fn refinement_threshold_is_checked() {
+        for v in [-0.1, 0.6, f64::NAN] {
+            let p = CsfParams {
+                refine_threshold_m: v,
+                ..CsfParams::default()
+            };
+            let e = p.check().unwrap_err().to_string();
+            assert!(e.contains("ground.refine_threshold_m"), "{e}");
+        }
+        let p = CsfParams {
+            refine_threshold_m: 0.5,
+            ..CsfParams::default()
+        };
+        assert!(p.check().is_ok());
+    }
 }

@@ -67,13 +67,19 @@ impl ClothGrid {
     /// The particle nearest to `(x, y)`, when it is on the grid.
     #[inline]
     pub fn nearest_particle(&self, x: f64, y: f64) -> Option<usize> {
+        self.nearest_ij(x, y).map(|(i, j)| j * self.width + i)
+    }
+
+    /// Column and row of the particle nearest to `(x, y)`, when it is on the grid.
+    #[inline]
+    pub fn nearest_ij(&self, x: f64, y: f64) -> Option<(usize, usize)> {
         let fi = (x - self.origin_x) / self.resolution + 0.5;
         let fj = (y - self.origin_y) / self.resolution + 0.5;
         if !(fi >= 0.0 && fj >= 0.0) {
             return None;
         }
         let (i, j) = (fi as usize, fj as usize);
-        (i < self.width && j < self.height).then_some(j * self.width + i)
+        (i < self.width && j < self.height).then_some((i, j))
     }
 }
 
@@ -87,6 +93,9 @@ pub struct Raster {
     pub mode: RasterMode,
     /// Height kept per particle (cloud units); NaN where no point fell.
     pub z: Vec<f64>,
+    /// Highest point per particle's cell (cloud units; NaN where no point fell). Empty unless
+    /// asked for ([`Raster::tracking_max`]): the ground refinement needs it.
+    pub z_max: Vec<f64>,
     dist_sq: Vec<f64>,
     /// Finite points added.
     pub points: u64,
@@ -107,6 +116,7 @@ impl Raster {
             grid,
             mode,
             z: vec![f64::NAN; grid.len()],
+            z_max: Vec::new(),
             dist_sq: vec![f64::INFINITY; grid.len()],
             points: 0,
             non_finite: 0,
@@ -116,37 +126,66 @@ impl Raster {
         }
     }
 
+    /// The same accumulator, also keeping the highest point of every particle's cell.
+    pub fn tracking_max(mut self) -> Self {
+        self.z_max = vec![f64::NAN; self.grid.len()];
+        self
+    }
+
+    /// An accumulator over `grid` for `params`: its raster mode, and the highest points when
+    /// the ground refinement is on.
+    pub fn for_params(grid: ClothGrid, params: &super::CsfParams) -> Self {
+        let r = Raster::new(grid, params.raster);
+        if params.refine_threshold_m > 0.0 {
+            r.tracking_max()
+        } else {
+            r
+        }
+    }
+
     /// Adds a chunk of points (world coordinates, cloud units).
     pub fn add(&mut self, xs: &[f64], ys: &[f64], zs: &[f64]) {
-        let g = self.grid;
         for ((&x, &y), &z) in xs.iter().zip(ys).zip(zs) {
-            if !(x.is_finite() && y.is_finite() && z.is_finite()) {
-                self.non_finite += 1;
-                continue;
+            self.add_point(x, y, z);
+        }
+    }
+
+    /// Adds one point (world coordinates, cloud units).
+    #[inline]
+    pub fn add_point(&mut self, x: f64, y: f64, z: f64) {
+        let g = self.grid;
+        if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+            self.non_finite += 1;
+            return;
+        }
+        self.points += 1;
+        for (a, v) in [x, y, z].into_iter().enumerate() {
+            self.min[a] = self.min[a].min(v);
+            self.max[a] = self.max[a].max(v);
+        }
+        let Some((i, j)) = g.nearest_ij(x, y) else {
+            self.off_grid += 1;
+            return;
+        };
+        let k = j * g.width + i;
+        if let Some(m) = self.z_max.get_mut(k) {
+            if m.is_nan() || z > *m {
+                *m = z;
             }
-            self.points += 1;
-            for (a, v) in [x, y, z].into_iter().enumerate() {
-                self.min[a] = self.min[a].min(v);
-                self.max[a] = self.max[a].max(v);
-            }
-            let Some(k) = g.nearest_particle(x, y) else {
-                self.off_grid += 1;
-                continue;
-            };
-            match self.mode {
-                RasterMode::Nearest => {
-                    let dx = x - (g.origin_x + (k % g.width) as f64 * g.resolution);
-                    let dy = y - (g.origin_y + (k / g.width) as f64 * g.resolution);
-                    let d2 = dx * dx + dy * dy;
-                    if d2 < self.dist_sq[k] {
-                        self.dist_sq[k] = d2;
-                        self.z[k] = z;
-                    }
+        }
+        match self.mode {
+            RasterMode::Nearest => {
+                let dx = x - (g.origin_x + i as f64 * g.resolution);
+                let dy = y - (g.origin_y + j as f64 * g.resolution);
+                let d2 = dx * dx + dy * dy;
+                if d2 < self.dist_sq[k] {
+                    self.dist_sq[k] = d2;
+                    self.z[k] = z;
                 }
-                RasterMode::Lowest => {
-                    if self.z[k].is_nan() || z < self.z[k] {
-                        self.z[k] = z;
-                    }
+            }
+            RasterMode::Lowest => {
+                if self.z[k].is_nan() || z < self.z[k] {
+                    self.z[k] = z;
                 }
             }
         }

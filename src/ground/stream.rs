@@ -1,8 +1,10 @@
 //! The two streaming passes over a LAS/LAZ file, and the labelled-LAS writer.
 //!
-//! Points are read in chunks of [`CHUNK_POINTS`] into one reused buffer with the las crate's
-//! columnar `PointData` (only x, y, z are decoded); [`for_each_xyz_chunk`] is the one place that
-//! reads coordinates, so the passes can move to a generic cloud reader without other changes.
+//! Points are read in chunks of [`CHUNK_POINTS`] into reused buffers with the las crate's
+//! `PointData` (raw records, read by a reader thread while the previous chunk is worked on).
+//! Both passes take x, y, z straight from the raw records (the first three little-endian i32
+//! of every point format, with the header's scale and offset, [`record_xyz`]), so no
+//! coordinate arrays are built; [`for_each_xyz_chunk`] gives decoded arrays to other callers.
 //!
 //! The writer copies every record byte for byte and changes only the classification: ground
 //! → 2, below ground → 7 ("low point, noise"), and an above-ground point that was 2 or 7 → 1
@@ -64,10 +66,22 @@ fn decode_xyz(pd: &PointData, xs: &mut Vec<f64>, ys: &mut Vec<f64>, zs: &mut Vec
     ys.reserve(pd.len());
     zs.reserve(pd.len());
     for rec in pd.raw_bytes().chunks_exact(len) {
-        xs.push(t.x.direct(le_i32(rec, 0)));
-        ys.push(t.y.direct(le_i32(rec, 4)));
-        zs.push(t.z.direct(le_i32(rec, 8)));
+        let (x, y, z) = record_xyz(rec, &t);
+        xs.push(x);
+        ys.push(y);
+        zs.push(z);
     }
+}
+
+/// World x, y, z (cloud units) of one raw point record: the first three little-endian i32 of
+/// every point format, with the header's transforms (`scale · n + offset`, as the las crate).
+#[inline]
+pub fn record_xyz(rec: &[u8], t: &las::Vector<las::Transform>) -> (f64, f64, f64) {
+    (
+        t.x.direct(le_i32(rec, 0)),
+        t.y.direct(le_i32(rec, 4)),
+        t.z.direct(le_i32(rec, 8)),
+    )
 }
 
 #[inline]
@@ -75,25 +89,13 @@ fn le_i32(b: &[u8], at: usize) -> i32 {
     i32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
-/// One chunk of points: the raw records and their decoded coordinates.
-pub struct Chunk {
-    /// The raw records, in the file's point format.
-    pub pd: PointData,
-    /// x of every point (world coordinates, cloud units).
-    pub x: Vec<f64>,
-    /// y of every point.
-    pub y: Vec<f64>,
-    /// z of every point.
-    pub z: Vec<f64>,
-}
-
-/// Streams the file chunk by chunk to `f`, in file order: a reader thread fills and decodes the
-/// next chunk while `f` works on the current one (two buffers in turn). Returns the number of
-/// points read.
-fn stream_chunks(path: &Path, mut f: impl FnMut(&mut Chunk) -> Result<()>) -> Result<u64> {
+/// Streams the file chunk by chunk (raw records) to `f`, in file order: a reader thread fills
+/// the next chunk while `f` works on the current one (two buffers in turn). Returns the number
+/// of points read.
+fn stream_chunks(path: &Path, mut f: impl FnMut(&PointData) -> Result<()>) -> Result<u64> {
     use std::sync::mpsc::sync_channel;
-    let (full_tx, full_rx) = sync_channel::<Result<Chunk>>(1);
-    let (empty_tx, empty_rx) = sync_channel::<Chunk>(2);
+    let (full_tx, full_rx) = sync_channel::<Result<PointData>>(1);
+    let (empty_tx, empty_rx) = sync_channel::<PointData>(2);
     std::thread::scope(|s| {
         s.spawn(move || {
             // The las reader is not `Send`: it lives in this thread.
@@ -104,19 +106,13 @@ fn stream_chunks(path: &Path, mut f: impl FnMut(&mut Chunk) -> Result<()>) -> Re
                     return;
                 }
             };
-            let mut spare: Vec<Chunk> = (0..2)
-                .map(|_| Chunk {
-                    pd: PointDataBuilder::new().for_header(reader.header()).build(),
-                    x: Vec::new(),
-                    y: Vec::new(),
-                    z: Vec::new(),
-                })
+            let mut spare: Vec<PointData> = (0..2)
+                .map(|_| PointDataBuilder::new().for_header(reader.header()).build())
                 .collect();
             while let Some(mut c) = spare.pop().or_else(|| empty_rx.recv().ok()) {
-                match reader.fill_points(CHUNK_POINTS, &mut c.pd) {
+                match reader.fill_points(CHUNK_POINTS, &mut c) {
                     Ok(0) => break,
                     Ok(_) => {
-                        decode_xyz(&c.pd, &mut c.x, &mut c.y, &mut c.z);
                         if full_tx.send(Ok(c)).is_err() {
                             break;
                         }
@@ -130,9 +126,9 @@ fn stream_chunks(path: &Path, mut f: impl FnMut(&mut Chunk) -> Result<()>) -> Re
         });
         let mut total = 0;
         for item in full_rx.iter() {
-            let mut c = item?;
-            total += c.pd.len() as u64;
-            f(&mut c)?;
+            let c = item?;
+            total += c.len() as u64;
+            f(&c)?;
             let _ = empty_tx.send(c);
         }
         Ok(total)
@@ -140,12 +136,16 @@ fn stream_chunks(path: &Path, mut f: impl FnMut(&mut Chunk) -> Result<()>) -> Re
 }
 
 /// Calls `f` with x, y, z (world coordinates, cloud units) of every chunk of the file, in file
-/// order. Returns the number of points read. This is the one place the passes read points.
+/// order. Returns the number of points read.
 pub fn for_each_xyz_chunk(
     path: &Path,
     mut f: impl FnMut(&[f64], &[f64], &[f64]) -> Result<()>,
 ) -> Result<u64> {
-    stream_chunks(path, |c| f(&c.x, &c.y, &c.z))
+    let (mut xs, mut ys, mut zs) = (Vec::new(), Vec::new(), Vec::new());
+    stream_chunks(path, |pd| {
+        decode_xyz(pd, &mut xs, &mut ys, &mut zs);
+        f(&xs, &ys, &zs)
+    })
 }
 
 /// Pass 1 and the simulation: the ground model of the cloud in `path` (LAS or LAZ).
@@ -175,7 +175,7 @@ pub fn raster_las(path: &Path, params: &CsfParams, quiet: bool) -> Result<(Raste
             Error::Numeric(m) => Error::bad_input(path, format!("header: {m}")),
             other => other,
         })?;
-    let mut raster = pass1(path, Raster::new(grid, params.raster), n, quiet)?;
+    let mut raster = pass1(path, Raster::for_params(grid, params), n, quiet)?;
     // The header's box is normally the points' box to the file's precision. Repeat pass 1 on
     // the points' own box when points fell off the grid, or when the header's box is loose by
     // more than a cloth cell (the cloth would then sit on a shifted grid).
@@ -189,16 +189,20 @@ pub fn raster_las(path: &Path, params: &CsfParams, quiet: bool) -> Result<(Raste
             raster.off_grid
         ));
         let grid = params.grid_for(raster.min[0], raster.min[1], raster.max[0], raster.max[1])?;
-        raster = pass1(path, Raster::new(grid, params.raster), n, quiet)?;
+        raster = pass1(path, Raster::for_params(grid, params), n, quiet)?;
     }
     Ok((raster, warnings))
 }
 
 fn pass1(path: &Path, mut raster: Raster, n: u64, quiet: bool) -> Result<Raster> {
     let pb = crate::cli::progress::bar(n, "ground pass 1", quiet);
-    for_each_xyz_chunk(path, |x, y, z| {
-        raster.add(x, y, z);
-        pb.inc(x.len() as u64);
+    stream_chunks(path, |pd| {
+        let t = *pd.transforms();
+        for rec in pd.raw_bytes().chunks_exact(pd.record_len()) {
+            let (x, y, z) = record_xyz(rec, &t);
+            raster.add_point(x, y, z);
+        }
+        pb.inc(pd.len() as u64);
         Ok(())
     })?;
     pb.finish_and_clear();
@@ -210,11 +214,10 @@ pub fn label_las(path: &Path, model: &GroundModel, quiet: bool) -> Result<Ground
     let (n, _, _) = header_bounds(path)?;
     let pb = crate::cli::progress::bar(n, "ground pass 2", quiet);
     let mut counts = GroundCounts::default();
-    let mut classes = Vec::new();
-    for_each_xyz_chunk(path, |x, y, z| {
-        let c = model.classify_chunk_par(x, y, z, &mut classes);
+    stream_chunks(path, |pd| {
+        let c = count_records(model, pd);
         add_counts(&mut counts, &c);
-        pb.inc(x.len() as u64);
+        pb.inc(pd.len() as u64);
         Ok(())
     })?;
     pb.finish_and_clear();
@@ -225,24 +228,106 @@ fn add_counts(total: &mut GroundCounts, c: &GroundCounts) {
     total.merge(c);
 }
 
+/// Counts the classes of the raw records of one chunk, in parallel blocks (rayon; the result
+/// does not depend on the number of threads).
+pub fn count_records(model: &GroundModel, pd: &PointData) -> GroundCounts {
+    use rayon::prelude::*;
+    let t = *pd.transforms();
+    let len = pd.record_len();
+    pd.raw_bytes()
+        .par_chunks(len * PAR_BLOCK)
+        .map(|bytes| {
+            let mut counts = GroundCounts::default();
+            for rec in bytes.chunks_exact(len) {
+                let (x, y, z) = record_xyz(rec, &t);
+                count_one(&mut counts, model.classify_point(x, y, z));
+            }
+            counts
+        })
+        .reduce(GroundCounts::default, |mut a, b| {
+            a.merge(&b);
+            a
+        })
+}
+
+/// Counts one class (`None`: no ground height, counted as unlabelled above-ground) and
+/// returns it.
+#[inline]
+fn count_one(counts: &mut GroundCounts, c: Option<PointClass>) -> PointClass {
+    let c = c.unwrap_or_else(|| {
+        counts.unlabelled += 1;
+        PointClass::AboveGround
+    });
+    counts.add(c);
+    c
+}
+
 /// Points per parallel work item.
 const PAR_BLOCK: usize = 1 << 16;
 
-/// Sets the LAS classification of every record in `bytes` from `classes`.
-fn set_classes(bytes: &mut [u8], record_len: usize, extended: bool, classes: &[PointClass]) {
-    let (at, mask) = if extended { (16, 0xFF) } else { (15, 0x1F) };
-    for (rec, &c) in bytes.chunks_exact_mut(record_len).zip(classes) {
-        let old = rec[at] & mask;
-        let new = match c {
-            PointClass::Ground => CLASS_GROUND,
-            PointClass::BelowGround => CLASS_LOW_NOISE,
-            PointClass::AboveGround if old == CLASS_GROUND || old == CLASS_LOW_NOISE => {
-                CLASS_UNCLASSIFIED
-            }
-            PointClass::AboveGround => old,
-        };
-        rec[at] = (rec[at] & !mask) | new;
+/// Where the classification sits in a record, and its mask: the low 5 bits of byte 15 in
+/// point formats 0–5, byte 16 in formats 6–10.
+#[inline]
+fn class_slot(extended: bool) -> (usize, u8) {
+    if extended {
+        (16, 0xFF)
+    } else {
+        (15, 0x1F)
     }
+}
+
+/// Sets the LAS classification of one record from its class.
+#[inline]
+fn set_class(rec: &mut [u8], (at, mask): (usize, u8), c: PointClass) {
+    let old = rec[at] & mask;
+    let new = match c {
+        PointClass::Ground => CLASS_GROUND,
+        PointClass::BelowGround => CLASS_LOW_NOISE,
+        PointClass::AboveGround if old == CLASS_GROUND || old == CLASS_LOW_NOISE => {
+            CLASS_UNCLASSIFIED
+        }
+        PointClass::AboveGround => old,
+    };
+    rec[at] = (rec[at] & !mask) | new;
+}
+
+/// Sets the LAS classification of every record in `bytes` from `classes`.
+#[cfg(test)]
+fn set_classes(bytes: &mut [u8], record_len: usize, extended: bool, classes: &[PointClass]) {
+    let slot = class_slot(extended);
+    for (rec, &c) in bytes.chunks_exact_mut(record_len).zip(classes) {
+        set_class(rec, slot, c);
+    }
+}
+
+/// Copies the raw records of `pd` into `out` (same length) and sets their classification from
+/// the model, in parallel blocks; returns the counts.
+fn label_records(
+    model: &GroundModel,
+    pd: &PointData,
+    out: &mut [u8],
+    extended: bool,
+) -> GroundCounts {
+    use rayon::prelude::*;
+    let t = *pd.transforms();
+    let len = pd.record_len();
+    let slot = class_slot(extended);
+    out.par_chunks_mut(len * PAR_BLOCK)
+        .zip(pd.raw_bytes().par_chunks(len * PAR_BLOCK))
+        .map(|(o, bytes)| {
+            o.copy_from_slice(bytes);
+            let mut counts = GroundCounts::default();
+            for rec in o.chunks_exact_mut(len) {
+                let (x, y, z) = record_xyz(rec, &t);
+                let c = count_one(&mut counts, model.classify_point(x, y, z));
+                set_class(rec, slot, c);
+            }
+            counts
+        })
+        .reduce(GroundCounts::default, |mut a, b| {
+            a.merge(&b);
+            a
+        })
 }
 
 /// Pass 2 with output: writes `output` (LAS, or LAZ when its extension is `.laz`) as a copy of
@@ -277,7 +362,6 @@ pub fn write_labelled_las(
     let template = PointDataBuilder::new().for_header(reader.header());
 
     let pb = crate::cli::progress::bar(n, "ground labels", quiet);
-    let mut classes = Vec::new();
     let mut counts = GroundCounts::default();
     // A writer thread writes chunk i while chunk i + 1 is labelled (two buffers in turn).
     let (full_tx, full_rx) = std::sync::mpsc::sync_channel::<PointData>(1);
@@ -292,10 +376,7 @@ pub fn write_labelled_las(
         });
         let mut made = 0;
         let labelled = stream_chunks(input, |c| {
-            let got = model.classify_chunk_par(&c.x, &c.y, &c.z, &mut classes);
-            add_counts(&mut counts, &got);
-            let record_len = c.pd.record_len();
-            let len = c.pd.len();
+            let len = c.len();
             let mut buf = match spare_rx.try_recv() {
                 Ok(b) => b,
                 Err(_) if made < 2 => {
@@ -306,15 +387,8 @@ pub fn write_labelled_las(
                     .recv()
                     .map_err(|_| Error::bad_input(output, "the LAS writer stopped"))?,
             };
-            {
-                use rayon::prelude::*;
-                let bytes = buf.resize_for(len);
-                bytes.copy_from_slice(c.pd.raw_bytes());
-                bytes
-                    .par_chunks_mut(record_len * PAR_BLOCK)
-                    .zip(classes.par_chunks(PAR_BLOCK))
-                    .for_each(|(b, cl)| set_classes(b, record_len, extended, cl));
-            }
+            let got = label_records(model, c, buf.resize_for(len), extended);
+            add_counts(&mut counts, &got);
             full_tx
                 .send(buf)
                 .map_err(|_| Error::bad_input(output, "the LAS writer stopped"))?;
