@@ -379,3 +379,58 @@ fn autzen_las_laz_and_format_7_give_the_same_labels() {
     assert!(same(&labels[0], &labels[1]));
     assert!(same(&labels[0], &labels[2]));
 }
+
+#[test]
+fn project_synthetic_orchard_meets_the_truth_goal_with_the_refinement() {
+    // `orchard synth`'s small orchard and its per-point truth (labels.bin): plain CSF leaves
+    // trunk bases within the 0.5 m class threshold as ground (about 98.4 %); the refinement
+    // (ground.refine_threshold_m = 0.2) takes agreement past 99 %. No apple point is ground.
+    let dir = tempfile::tempdir().unwrap();
+    let synth = dir.path().join("synth");
+    run_ok(&[
+        "--quiet",
+        "synth",
+        "--preset",
+        "small",
+        "--seed",
+        "1",
+        "--format",
+        "las",
+        "--out",
+        synth.to_str().unwrap(),
+    ]);
+    let truth = orchard::synth::labels::read_labels(&synth.join("labels.bin")).unwrap();
+    let mut agreement = Vec::new();
+    for refine in ["0", "0.2"] {
+        let out = dir.path().join(format!("g{refine}.las"));
+        run_ok(&[
+            "--quiet",
+            "ground",
+            "--cloud",
+            synth.join("cloud.las").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--refine-threshold",
+            refine,
+        ]);
+        let got = classes(&out);
+        assert_eq!(got.len(), truth.len());
+        let agree = got
+            .iter()
+            .zip(&truth)
+            .filter(|(g, &t)| (**g == GROUND) == orchard::synth::labels::is_on_ground(t))
+            .count() as f64
+            / got.len() as f64;
+        let apples = got
+            .iter()
+            .zip(&truth)
+            .filter(|(g, &t)| **g == GROUND && orchard::synth::labels::apple_id(t).is_some())
+            .count();
+        eprintln!("refine {refine}: agreement {agree:.4}, apple points on the ground {apples}");
+        assert_eq!(apples, 0);
+        agreement.push(agree);
+    }
+    assert!(agreement[0] >= 0.98, "{agreement:?}");
+    assert!(agreement[1] >= 0.99, "{agreement:?}");
+    assert!(agreement[1] > agreement[0] + 0.005, "{agreement:?}");
+}
