@@ -318,12 +318,11 @@ impl GroundModel {
 
     /// The class of a point (cloud units), `None` when it has no ground height (outside the
     /// cloth, or a NaN/infinite coordinate).
-    #[inline]
+    #[inline(always)]
     pub fn classify_point(&self, x: f64, y: f64, z: f64) -> Option<PointClass> {
         let g = &self.grid;
         // A multiply by the inverse spacing (hoisted out of callers' loops) instead of two
-        // divisions per point; pass 1 divides, which can differ only for a point on a cell
-        // border to the last bit.
+        // divisions per point, as in pass 1.
         let inv = 1.0 / g.resolution;
         let fx = (x - g.origin_x) * inv;
         let fy = (y - g.origin_y) * inv;

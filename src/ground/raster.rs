@@ -70,11 +70,14 @@ impl ClothGrid {
         self.nearest_ij(x, y).map(|(i, j)| j * self.width + i)
     }
 
-    /// Column and row of the particle nearest to `(x, y)`, when it is on the grid.
-    #[inline]
+    /// Column and row of the particle nearest to `(x, y)`, when it is on the grid. (A multiply
+    /// by the inverse spacing, not a division: the two differ at most in the last bit, for a
+    /// point on a cell border, and the division is the slowest step of pass 1.)
+    #[inline(always)]
     pub fn nearest_ij(&self, x: f64, y: f64) -> Option<(usize, usize)> {
-        let fi = (x - self.origin_x) / self.resolution + 0.5;
-        let fj = (y - self.origin_y) / self.resolution + 0.5;
+        let inv = 1.0 / self.resolution;
+        let fi = (x - self.origin_x) * inv + 0.5;
+        let fj = (y - self.origin_y) * inv + 0.5;
         if !(fi >= 0.0 && fj >= 0.0) {
             return None;
         }
@@ -150,8 +153,97 @@ impl Raster {
         }
     }
 
+    /// Adds a chunk of raw point records whose first 12 bytes are x, y, z as little-endian
+    /// i32 (every LAS point format), world = `scale · n + offset` per axis. The fast path of
+    /// pass 1: bounds are taken on the integers and finiteness is checked once per chunk; the
+    /// per-point arithmetic is that of [`Raster::add_point`], so the result is the same to the
+    /// bit (ties between equally near points on a regular grid included).
+    pub fn add_records(
+        &mut self,
+        bytes: &[u8],
+        record_len: usize,
+        scale: [f64; 3],
+        offset: [f64; 3],
+    ) {
+        if record_len < 12 {
+            return;
+        }
+        let finite = scale.iter().chain(&offset).all(|v| v.is_finite());
+        if !finite {
+            for rec in bytes.chunks_exact(record_len) {
+                let n = read_xyz(rec);
+                self.add_point(
+                    scale[0] * f64::from(n[0]) + offset[0],
+                    scale[1] * f64::from(n[1]) + offset[1],
+                    scale[2] * f64::from(n[2]) + offset[2],
+                );
+            }
+            return;
+        }
+        let g = self.grid;
+        let inv = 1.0 / g.resolution;
+        let (mut lo, mut hi) = ([i32::MAX; 3], [i32::MIN; 3]);
+        let mut seen = 0u64;
+        let mut off_grid = 0u64;
+        let track_max = !self.z_max.is_empty();
+        for rec in bytes.chunks_exact(record_len) {
+            let n = read_xyz(rec);
+            seen += 1;
+            for a in 0..3 {
+                lo[a] = lo[a].min(n[a]);
+                hi[a] = hi[a].max(n[a]);
+            }
+            let x = scale[0] * f64::from(n[0]) + offset[0];
+            let y = scale[1] * f64::from(n[1]) + offset[1];
+            let fi = (x - g.origin_x) * inv + 0.5;
+            let fj = (y - g.origin_y) * inv + 0.5;
+            if !(fi >= 0.0 && fj >= 0.0) {
+                off_grid += 1;
+                continue;
+            }
+            let (i, j) = (fi as usize, fj as usize);
+            if i >= g.width || j >= g.height {
+                off_grid += 1;
+                continue;
+            }
+            let k = j * g.width + i;
+            let z = scale[2] * f64::from(n[2]) + offset[2];
+            if track_max && (self.z_max[k].is_nan() || z > self.z_max[k]) {
+                self.z_max[k] = z;
+            }
+            match self.mode {
+                RasterMode::Nearest => {
+                    let dx = x - (g.origin_x + i as f64 * g.resolution);
+                    let dy = y - (g.origin_y + j as f64 * g.resolution);
+                    let d2 = dx * dx + dy * dy;
+                    if d2 < self.dist_sq[k] {
+                        self.dist_sq[k] = d2;
+                        self.z[k] = z;
+                    }
+                }
+                RasterMode::Lowest => {
+                    if self.z[k].is_nan() || z < self.z[k] {
+                        self.z[k] = z;
+                    }
+                }
+            }
+        }
+        self.points += seen;
+        self.off_grid += off_grid;
+        if seen > 0 {
+            for a in 0..3 {
+                let (u, v) = (
+                    scale[a] * f64::from(lo[a]) + offset[a],
+                    scale[a] * f64::from(hi[a]) + offset[a],
+                );
+                self.min[a] = self.min[a].min(u.min(v));
+                self.max[a] = self.max[a].max(u.max(v));
+            }
+        }
+    }
+
     /// Adds one point (world coordinates, cloud units).
-    #[inline]
+    #[inline(always)]
     pub fn add_point(&mut self, x: f64, y: f64, z: f64) {
         let g = self.grid;
         if !(x.is_finite() && y.is_finite() && z.is_finite()) {
@@ -282,6 +374,13 @@ impl Raster {
     }
 }
 
+/// x, y, z of a raw record as integers (its first three little-endian i32).
+#[inline(always)]
+fn read_xyz(rec: &[u8]) -> [i32; 3] {
+    let w = |at: usize| i32::from_le_bytes([rec[at], rec[at + 1], rec[at + 2], rec[at + 3]]);
+    [w(0), w(4), w(8)]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -341,5 +440,46 @@ mod tests {
         assert!(Raster::new(g, RasterMode::Nearest)
             .filled_heights()
             .is_none());
+    }
+
+    #[test]
+    fn raw_records_give_the_same_raster_as_world_coordinates() {
+        let g = ClothGrid::over(100.0, 200.0, 110.0, 206.0, 0.5);
+        let (scale, offset) = ([0.001, 0.001, 0.01], [100.0, 200.0, -5.0]);
+        let mut bytes = Vec::new();
+        let (mut xs, mut ys, mut zs) = (Vec::new(), Vec::new(), Vec::new());
+        let mut state = 12345u64;
+        for _ in 0..5000 {
+            let mut next = |m: u64| {
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                ((state >> 33) % m) as i32
+            };
+            let n = [next(10_000), next(6_000), next(3_000)];
+            for v in n {
+                bytes.extend_from_slice(&v.to_le_bytes());
+            }
+            bytes.extend_from_slice(&[7u8; 8]); // other fields of a 20-byte record
+            xs.push(scale[0] * f64::from(n[0]) + offset[0]);
+            ys.push(scale[1] * f64::from(n[1]) + offset[1]);
+            zs.push(scale[2] * f64::from(n[2]) + offset[2]);
+        }
+        for mode in [RasterMode::Nearest, RasterMode::Lowest] {
+            let mut a = Raster::new(g, mode).tracking_max();
+            let mut b = Raster::new(g, mode).tracking_max();
+            a.add(&xs, &ys, &zs);
+            b.add_records(&bytes, 20, scale, offset);
+            assert_eq!((a.points, a.off_grid), (b.points, b.off_grid));
+            assert_eq!((a.min, a.max), (b.min, b.max));
+            let same = |u: &[f64], v: &[f64]| {
+                u.iter()
+                    .zip(v)
+                    .all(|(p, q)| p == q || (p.is_nan() && q.is_nan()))
+            };
+            assert!(same(&a.z, &b.z));
+            assert!(same(&a.z_max, &b.z_max));
+            assert!(a.filled() > 100);
+        }
     }
 }

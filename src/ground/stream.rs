@@ -1,10 +1,14 @@
 //! The two streaming passes over a LAS/LAZ file, and the labelled-LAS writer.
 //!
-//! Points are read in chunks of [`CHUNK_POINTS`] into reused buffers with the las crate's
-//! `PointData` (raw records, read by a reader thread while the previous chunk is worked on).
-//! Both passes take x, y, z straight from the raw records (the first three little-endian i32
+//! Points are read in chunks of [`CHUNK_POINTS`] raw records (the las crate's `PointData`);
+//! both passes take x, y, z straight from the raw records (the first three little-endian i32
 //! of every point format, with the header's scale and offset, [`record_xyz`]), so no
-//! coordinate arrays are built; [`for_each_xyz_chunk`] gives decoded arrays to other callers.
+//! coordinate arrays are built. Chunks are small (64 Ki points, about 2 MB) so that a chunk is
+//! still in the core's cache when it is worked on. Pass 1 and the labels-only pass 2 read in
+//! the calling thread (pass 2 labels each chunk in parallel blocks): on a loaded machine a
+//! reader thread saved little wall time and cost about a third more CPU, moving every chunk
+//! between cores. The writer keeps a reader thread and a writer thread, since encoding the
+//! output is slow. [`for_each_xyz_chunk`] gives decoded arrays to other callers.
 //!
 //! The writer copies every record byte for byte and changes only the classification: ground
 //! → 2, below ground → 7 ("low point, noise"), and an above-ground point that was 2 or 7 → 1
@@ -21,7 +25,7 @@ use std::io::BufWriter;
 use std::path::Path;
 
 /// Points per chunk.
-pub const CHUNK_POINTS: u64 = 1 << 20;
+pub const CHUNK_POINTS: u64 = 1 << 16;
 
 /// LAS classification written for ground points.
 pub const CLASS_GROUND: u8 = 2;
@@ -75,7 +79,7 @@ fn decode_xyz(pd: &PointData, xs: &mut Vec<f64>, ys: &mut Vec<f64>, zs: &mut Vec
 
 /// World x, y, z (cloud units) of one raw point record: the first three little-endian i32 of
 /// every point format, with the header's transforms (`scale · n + offset`, as the las crate).
-#[inline]
+#[inline(always)]
 pub fn record_xyz(rec: &[u8], t: &las::Vector<las::Transform>) -> (f64, f64, f64) {
     (
         t.x.direct(le_i32(rec, 0)),
@@ -91,7 +95,7 @@ fn le_i32(b: &[u8], at: usize) -> i32 {
 
 /// Streams the file chunk by chunk (raw records) to `f`, in file order: a reader thread fills
 /// the next chunk while `f` works on the current one (two buffers in turn). Returns the number
-/// of points read.
+/// of points read. Used where `f` is slow (the labelled-LAS writer).
 fn stream_chunks(path: &Path, mut f: impl FnMut(&PointData) -> Result<()>) -> Result<u64> {
     use std::sync::mpsc::sync_channel;
     let (full_tx, full_rx) = sync_channel::<Result<PointData>>(1);
@@ -133,6 +137,25 @@ fn stream_chunks(path: &Path, mut f: impl FnMut(&PointData) -> Result<()>) -> Re
         }
         Ok(total)
     })
+}
+
+/// As [`stream_chunks`], reading in the calling thread (no reader thread): each chunk is read
+/// into one buffer and worked on while it is still in this core's cache.
+fn stream_chunks_here(path: &Path, mut f: impl FnMut(&PointData) -> Result<()>) -> Result<u64> {
+    let mut reader = open(path)?;
+    let mut c = PointDataBuilder::new().for_header(reader.header()).build();
+    let mut total = 0;
+    loop {
+        match reader.fill_points(CHUNK_POINTS, &mut c) {
+            Ok(0) => break,
+            Ok(n) => {
+                total += n;
+                f(&c)?;
+            }
+            Err(e) => return Err(read_err(path, e)),
+        }
+    }
+    Ok(total)
 }
 
 /// Calls `f` with x, y, z (world coordinates, cloud units) of every chunk of the file, in file
@@ -196,12 +219,14 @@ pub fn raster_las(path: &Path, params: &CsfParams, quiet: bool) -> Result<(Raste
 
 fn pass1(path: &Path, mut raster: Raster, n: u64, quiet: bool) -> Result<Raster> {
     let pb = crate::cli::progress::bar(n, "ground pass 1", quiet);
-    stream_chunks(path, |pd| {
+    stream_chunks_here(path, |pd| {
         let t = *pd.transforms();
-        for rec in pd.raw_bytes().chunks_exact(pd.record_len()) {
-            let (x, y, z) = record_xyz(rec, &t);
-            raster.add_point(x, y, z);
-        }
+        raster.add_records(
+            pd.raw_bytes(),
+            pd.record_len(),
+            [t.x.scale, t.y.scale, t.z.scale],
+            [t.x.offset, t.y.offset, t.z.offset],
+        );
         pb.inc(pd.len() as u64);
         Ok(())
     })?;
@@ -214,7 +239,7 @@ pub fn label_las(path: &Path, model: &GroundModel, quiet: bool) -> Result<Ground
     let (n, _, _) = header_bounds(path)?;
     let pb = crate::cli::progress::bar(n, "ground pass 2", quiet);
     let mut counts = GroundCounts::default();
-    stream_chunks(path, |pd| {
+    stream_chunks_here(path, |pd| {
         let c = count_records(model, pd);
         add_counts(&mut counts, &c);
         pb.inc(pd.len() as u64);
@@ -263,7 +288,7 @@ fn count_one(counts: &mut GroundCounts, c: Option<PointClass>) -> PointClass {
 }
 
 /// Points per parallel work item.
-const PAR_BLOCK: usize = 1 << 16;
+const PAR_BLOCK: usize = 1 << 14;
 
 /// Where the classification sits in a record, and its mask: the low 5 bits of byte 15 in
 /// point formats 0–5, byte 16 in formats 6–10.
