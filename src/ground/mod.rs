@@ -30,6 +30,17 @@
 //!   built from) has no ground height and is [`PointClass::AboveGround`].
 //! - **Bounds.** The grid comes from the file header's bounds; if points fall outside them, pass 1
 //!   is repeated on the bounds actually seen, with a warning.
+//! - **Ground refinement** (`refine_threshold_m`, off by default; not in the paper). With the
+//!   0.5 m class threshold, plain CSF calls the lowest 0.5 m of every trunk and plant ground: on
+//!   the synthetic orchards these trunk bases are nearly all of its errors (about 1.7 % of the
+//!   points, spread evenly over 0–0.5 m above the cloth), while true ground lies within 0.1 m of
+//!   the cloth. With the refinement on, pass 1 also keeps the highest point of every
+//!   particle's cell; where that point is at least `class_threshold_m` above the cloth
+//!   (something stands in the cell), points are ground only up to `refine_threshold_m` above
+//!   the cloth (the band below the cloth is unchanged). Open cells keep the full band, so the
+//!   refinement does not cost ground where the cloth follows rough terrain loosely. Points
+//!   lost to ground this way can only become above-ground, never the reverse: no point is
+//!   ground with the refinement that is not ground without it.
 
 pub mod cloth;
 pub mod raster;
