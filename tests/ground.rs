@@ -296,6 +296,23 @@ fn degenerate_clouds_warn_and_never_panic() {
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("particles"));
+    // A cloth with far more particles than points (a sparse cloud over a large area, e.g. feet
+    // read as metres) is refused instead of simulated for hours.
+    tiny_las(
+        &p("sparse.las"),
+        &[
+            (500_000.0, 5_800_000.0, 1.0),
+            (503_000.0, 5_804_000.0, 2.0),
+            (501_000.0, 5_801_000.0, 3.0),
+        ],
+    );
+    let out = bin()
+        .args(["ground", "--cloud", p("sparse.las").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("particles for 3 points"), "{err}");
     // A missing file and a file that is not LAS.
     std::fs::write(p("junk.las"), b"not a las file").unwrap();
     for f in [p("missing.las"), p("junk.las")] {

@@ -198,6 +198,7 @@ pub fn raster_las(path: &Path, params: &CsfParams, quiet: bool) -> Result<(Raste
             Error::Numeric(m) => Error::bad_input(path, format!("header: {m}")),
             other => other,
         })?;
+    check_cloth_size(path, grid.len(), n, params)?;
     let mut raster = pass1(path, Raster::for_params(grid, params), n, quiet)?;
     // The header's box is normally the points' box to the file's precision. Repeat pass 1 on
     // the points' own box when points fell off the grid, or when the header's box is loose by
@@ -212,9 +213,30 @@ pub fn raster_las(path: &Path, params: &CsfParams, quiet: bool) -> Result<(Raste
             raster.off_grid
         ));
         let grid = params.grid_for(raster.min[0], raster.min[1], raster.max[0], raster.max[1])?;
+        check_cloth_size(path, grid.len(), n, params)?;
         raster = pass1(path, Raster::for_params(grid, params), n, quiet)?;
     }
     Ok((raster, warnings))
+}
+
+/// Most particles per point we agree to simulate (and the size under which any ratio is fine):
+/// far more particles than points means a resolution far too fine for the cloud, or a cloud
+/// in feet read as metres; the simulation would take hours.
+const MAX_PARTICLES_PER_POINT: usize = 100;
+const SMALL_CLOTH: usize = 1 << 20;
+
+fn check_cloth_size(path: &Path, particles: usize, points: u64, params: &CsfParams) -> Result<()> {
+    let limit = (points as usize).saturating_mul(MAX_PARTICLES_PER_POINT);
+    if particles > SMALL_CLOTH && particles > limit {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "a cloth at {} m would have {particles} particles for {points} points (more than                  {MAX_PARTICLES_PER_POINT} per point): use a coarser ground.resolution_m, or set                  ground.unit_m if the coordinates are not metres (0.3048 for feet)",
+                params.resolution_m
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn pass1(path: &Path, mut raster: Raster, n: u64, quiet: bool) -> Result<Raster> {
