@@ -379,7 +379,9 @@ fn label_records(
 
 /// Pass 2 with output: writes `output` (LAS, or LAZ when its extension is `.laz`) as a copy of
 /// `input` with the classification set from `model`, atomically (refusing to overwrite without
-/// `force`), and returns the counts.
+/// `force`), and returns the counts. An uncompressed input written as LAS is copied byte for
+/// byte (header, VLRs, records, anything after them) with only the class bits changed; other
+/// cases go through the las crate's writer.
 pub fn write_labelled_las(
     input: &Path,
     output: &Path,
@@ -393,6 +395,12 @@ pub fn write_labelled_las(
         .extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("laz"));
+    if !compress && !reader.header().point_format().is_compressed {
+        let transforms = *reader.header().transforms();
+        let extended = reader.header().point_format().is_extended;
+        drop(reader);
+        return copy_labelled_las(input, output, model, transforms, extended, force, quiet);
+    }
     let mut builder = las::Builder::from(reader.header().clone());
     builder.point_format.is_compressed = compress;
     // The writer adds its own LASzip record when compressing.
@@ -450,6 +458,88 @@ pub fn write_labelled_las(
         written?;
         labelled.map(|_| ())
     })?;
+    pb.finish_and_clear();
+    out.commit()?;
+    Ok(counts)
+}
+
+/// The byte-for-byte path of [`write_labelled_las`] for an uncompressed LAS file.
+fn copy_labelled_las(
+    input: &Path,
+    output: &Path,
+    model: &GroundModel,
+    transforms: las::Vector<las::Transform>,
+    extended: bool,
+    force: bool,
+    quiet: bool,
+) -> Result<GroundCounts> {
+    use rayon::prelude::*;
+    use std::io::{Read, Seek, SeekFrom, Write};
+    let mut file = std::fs::File::open(input).map_err(|e| Error::io(input, e))?;
+    let raw = las::raw::Header::read_from(&mut file)
+        .map_err(|e| Error::bad_input(input, format!("cannot read the header: {e}")))?;
+    let n = raw
+        .large_file
+        .map(|l| l.number_of_point_records)
+        .filter(|&v| v > 0)
+        .unwrap_or(u64::from(raw.number_of_point_records));
+    let len = usize::from(raw.point_data_record_length);
+    if len <= class_slot(extended).0 {
+        return Err(Error::bad_input(
+            input,
+            format!("point records of {len} bytes are too short"),
+        ));
+    }
+    file.seek(SeekFrom::Start(0))
+        .map_err(|e| Error::io(input, e))?;
+    let mut reader = std::io::BufReader::with_capacity(1 << 16, file);
+    let mut out = AtomicFile::create(output, force)?;
+    let mut writer = BufWriter::with_capacity(
+        1 << 20,
+        out.file().try_clone().map_err(|e| Error::io(output, e))?,
+    );
+    let io_in = |e| Error::io(input, e);
+    let io_out = |e| Error::io(output, e);
+    // Header and VLRs as they are.
+    let mut head = vec![0u8; raw.offset_to_point_data as usize];
+    reader.read_exact(&mut head).map_err(io_in)?;
+    writer.write_all(&head).map_err(io_out)?;
+
+    let pb = crate::cli::progress::bar(n, "ground labels", quiet);
+    let slot = class_slot(extended);
+    let mut counts = GroundCounts::default();
+    let mut buf = vec![0u8; len * CHUNK_POINTS as usize];
+    let mut left = n;
+    while left > 0 {
+        let k = left.min(CHUNK_POINTS) as usize;
+        let bytes = &mut buf[..k * len];
+        reader.read_exact(bytes).map_err(|e| {
+            Error::bad_input(input, format!("the file ends before its {n} points: {e}"))
+        })?;
+        let got = bytes
+            .par_chunks_mut(len * PAR_BLOCK)
+            .map(|block| {
+                let mut c = GroundCounts::default();
+                for rec in block.chunks_exact_mut(len) {
+                    let (x, y, z) = record_xyz(rec, &transforms);
+                    let class = count_one(&mut c, model.classify_point(x, y, z));
+                    set_class(rec, slot, class);
+                }
+                c
+            })
+            .reduce(GroundCounts::default, |mut a, b| {
+                a.merge(&b);
+                a
+            });
+        counts.merge(&got);
+        writer.write_all(bytes).map_err(io_out)?;
+        pb.inc(k as u64);
+        left -= k as u64;
+    }
+    // Whatever follows the records (EVLRs) as it is.
+    std::io::copy(&mut reader, &mut writer).map_err(io_in)?;
+    writer.flush().map_err(io_out)?;
+    drop(writer);
     pb.finish_and_clear();
     out.commit()?;
     Ok(counts)
