@@ -7,8 +7,9 @@
 //! still in the core's cache when it is worked on. Pass 1 and the labels-only pass 2 read in
 //! the calling thread (pass 2 labels each chunk in parallel blocks): on a loaded machine a
 //! reader thread saved little wall time and cost about a third more CPU, moving every chunk
-//! between cores. The writer keeps a reader thread and a writer thread, since encoding the
-//! output is slow. [`for_each_xyz_chunk`] gives decoded arrays to other callers.
+//! between cores. A LAS written from an uncompressed LAS is a byte copy of the input with the
+//! class bits set, chunk by chunk; LAZ on either side goes through the las crate's reader and
+//! writer, each in its own thread, since encoding and decoding are slow. [`for_each_xyz_chunk`] gives decoded arrays to other callers.
 //!
 //! The writer copies every record byte for byte and changes only the classification: ground
 //! → 2, below ground → 7 ("low point, noise"), and an above-ground point that was 2 or 7 → 1
