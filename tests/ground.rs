@@ -141,7 +141,7 @@ fn library_passes_agree_with_the_in_memory_model() {
     .unwrap();
     assert_eq!(xs.len(), cloud.len());
     // On the grid pass 1 used (the header's box, equal to the points' box to 1 mm here).
-    let mut raster = ground::raster::Raster::new(streamed.grid, params.raster);
+    let mut raster = ground::raster::Raster::for_params(streamed.grid, &params);
     raster.add(&xs, &ys, &zs);
     let memory = ground::model_from_raster(&raster, &params).unwrap();
     let own_box = ground::model_from_points(&xs, &ys, &zs, &params)

@@ -30,7 +30,8 @@
 //!   built from) has no ground height and is [`PointClass::AboveGround`].
 //! - **Bounds.** The grid comes from the file header's bounds; if points fall outside them, pass 1
 //!   is repeated on the bounds actually seen, with a warning.
-//! - **Ground refinement** (`refine_threshold_m`, off by default; not in the paper). With the
+//! - **Ground refinement** (`refine_threshold_m`, 0.2 m by default; not in the paper; 0 gives
+//!   the paper's plain CSF, identical to CloudCompare's and the authors' package). With the
 //!   0.5 m class threshold, plain CSF calls the lowest 0.5 m of every trunk and plant ground: on
 //!   the synthetic orchards these trunk bases are nearly all of its errors (about 1.7 % of the
 //!   points, spread evenly over 0–0.5 m above the cloth), while true ground lies within 0.1 m of
@@ -106,7 +107,7 @@ impl Default for CsfParams {
             slope_step_m: 0.3,
             raster: RasterMode::Nearest,
             unit_m: 1.0,
-            refine_threshold_m: 0.0,
+            refine_threshold_m: 0.2,
         }
     }
 }
