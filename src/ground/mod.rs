@@ -596,7 +596,10 @@ mod tests {
     #[test]
     fn refinement_drops_trunk_bases_and_keeps_ground() {
         let (xs, ys, zs, first_trunk) = ground_and_trunk();
-        let plain = CsfParams::default();
+        let plain = CsfParams {
+            refine_threshold_m: 0.0,
+            ..CsfParams::default()
+        };
         let refined = CsfParams {
             refine_threshold_m: 0.2,
             ..CsfParams::default()
@@ -656,7 +659,11 @@ mod tests {
                 zs.push(if (45..50).contains(&i) { 0.3 } else { 0.0 });
             }
         }
-        let plain = model_from_points(&xs, &ys, &zs, &CsfParams::default()).unwrap();
+        let plain = CsfParams {
+            refine_threshold_m: 0.0,
+            ..CsfParams::default()
+        };
+        let plain = model_from_points(&xs, &ys, &zs, &plain).unwrap();
         let refined = CsfParams {
             refine_threshold_m: 0.1,
             ..CsfParams::default()
