@@ -226,3 +226,22 @@ fn bad_scan_files_fail_cleanly() {
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
 }
+
+#[test]
+fn output_into_a_closed_pipe_is_a_clean_exit() {
+    // `orchard lidar2d simulate ... | head -0`: the reader is gone before anything is printed.
+    let dir = tempfile::tempdir().unwrap();
+    let mut child = bin()
+        .args(["-q", "lidar2d", "simulate", "--scene", "paper", "--out"])
+        .arg(dir.path().join("sim"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "status {:?}, stderr: {err}", o.status);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(dir.path().join("sim/scans.csv").exists());
+}

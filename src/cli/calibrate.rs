@@ -116,9 +116,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let outcome = result?;
     let written = calibrate::write_outputs(&outcome, &args.out, common.force)?;
     if !common.quiet {
-        print_summary(&outcome.calibration);
+        print_summary(&outcome.calibration)?;
         for p in written {
-            println!("wrote {}", p.display());
+            outln!("wrote {}", p.display());
         }
     }
     Ok(())
@@ -141,7 +141,7 @@ fn apply(args: &Args, cal_path: &std::path::Path, common: &Common) -> anyhow::Re
         );
     }
     if !common.quiet {
-        println!("calibrated {} blocks → {}", s.rows, out.display());
+        outln!("calibrated {} blocks → {}", s.rows, out.display());
     }
     Ok(())
 }
@@ -156,19 +156,28 @@ fn f3(v: f64) -> String {
     }
 }
 
-fn print_summary(cal: &Calibration) {
+fn print_summary(cal: &Calibration) -> anyhow::Result<()> {
     let mut targets = vec![("mass (kg)", &cal.mass)];
     if let Some(a) = &cal.apples {
         targets.push(("apples", a));
     }
     for (what, t) in targets {
-        println!("{what}:");
-        println!(
+        outln!("{what}:");
+        outln!(
             "  {:<14} {:<22} {:>4} {:>7} {:>7} {:>9} {:>9} {:>9} {:>11} {:>9}",
-            "group", "model", "n", "R²", "adj R²", "RMSE", "MAE", "bias", "LOOCV RMSE", "LOOCV R²"
+            "group",
+            "model",
+            "n",
+            "R²",
+            "adj R²",
+            "RMSE",
+            "MAE",
+            "bias",
+            "LOOCV RMSE",
+            "LOOCV R²"
         );
         for g in &t.groups {
-            println!(
+            outln!(
                 "  {:<14} {:<22} {:>4} {:>7} {:>7} {:>9.3} {:>9.3} {:>9} {:>11} {:>9}",
                 g.group,
                 "raw estimate",
@@ -184,7 +193,7 @@ fn print_summary(cal: &Calibration) {
             for m in &g.models {
                 let mark = if m.name == g.chosen { "*" } else { " " };
                 let me = &m.metrics;
-                println!(
+                outln!(
                     "  {:<14} {:<22} {:>4} {:>7.3} {:>7.3} {:>9.3} {:>9.3} {:>9} {:>11} {:>9}",
                     "",
                     format!("{mark}{}", m.name),
@@ -200,16 +209,21 @@ fn print_summary(cal: &Calibration) {
                     me.loocv_r2.map(|v| format!("{v:.3}")).unwrap_or("—".into()),
                 );
                 for (k, term) in m.terms.iter().enumerate() {
-                    println!(
+                    outln!(
                         "  {:<14}   {:<20} {:>12.5} [{:.5}, {:.5}]",
-                        "", term, m.coefficients[k], m.ci_lower[k], m.ci_upper[k]
+                        "",
+                        term,
+                        m.coefficients[k],
+                        m.ci_lower[k],
+                        m.ci_upper[k]
                     );
                 }
             }
-            println!("  {:<14} choice: {}", "", g.decision);
+            outln!("  {:<14} choice: {}", "", g.decision);
         }
         if let Some(c) = &t.by_cultivar_comparison {
-            println!("  by cultivar: {c}");
+            outln!("  by cultivar: {c}");
         }
     }
+    Ok(())
 }

@@ -34,9 +34,9 @@ pub fn run(args: &Args, _common: &Common) -> anyhow::Result<()> {
     };
     let e = evaluate(&truth, &detected, blocks.as_deref());
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&e)?);
+        outln!("{}", serde_json::to_string_pretty(&e)?);
     } else {
-        print!("{}", format_table(&e));
+        out!("{}", format_table(&e));
     }
     Ok(())
 }

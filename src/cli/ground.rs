@@ -125,7 +125,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
 
     let total = counts.total().max(1) as f64;
     let pct = |n: u64| 100.0 * n as f64 / total;
-    println!(
+    outln!(
         "{}: {} points: ground {} ({:.1} %), below ground {} ({:.1} %), above ground {} ({:.1} %)",
         args.cloud.display(),
         counts.total(),
@@ -136,7 +136,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         counts.above_ground,
         pct(counts.above_ground),
     );
-    println!(
+    outln!(
         "cloth {} x {} particles at {} m, {} iterations{}, {} pinned ({} by slope processing); \
          pass 1 + cloth {:.2} s, pass 2 {:.2} s",
         model.stats.width,

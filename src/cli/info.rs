@@ -110,8 +110,8 @@ fn describe_polygons(path: &Path) -> crate::Result<(Value, Vec<String>)> {
     Ok((v, warnings))
 }
 
-fn print_text(v: &Value) {
-    println!("{}", v["path"].as_str().unwrap_or("?"));
+fn print_text(v: &Value) -> anyhow::Result<()> {
+    outln!("{}", v["path"].as_str().unwrap_or("?"));
     if let Value::Object(map) = v {
         for (k, val) in map {
             if k == "path" {
@@ -121,9 +121,10 @@ fn print_text(v: &Value) {
                 Value::String(s) => s.clone(),
                 other => other.to_string(),
             };
-            println!("  {k:<14} {text}");
+            outln!("  {k:<14} {text}");
         }
     }
+    Ok(())
 }
 
 /// Describes each file; fails (exit 1) if any file could not be read.
@@ -144,7 +145,7 @@ pub fn run(args: &Args, _common: &Common) -> anyhow::Result<()> {
         match result {
             Ok(v) => {
                 if !args.json {
-                    print_text(&v);
+                    print_text(&v)?;
                 }
                 all.push(v);
             }
@@ -156,7 +157,7 @@ pub fn run(args: &Args, _common: &Common) -> anyhow::Result<()> {
         }
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&all)?);
+        outln!("{}", serde_json::to_string_pretty(&all)?);
     }
     if failed > 0 {
         anyhow::bail!("{failed} of {} file(s) could not be read", args.files.len());

@@ -241,7 +241,7 @@ fn register_cmd(
         &title,
     )?;
     let last = reg.poses.last().copied().unwrap_or_default();
-    println!(
+    outln!(
         "{} scans registered ({} keyframes, {} kept the prediction, {:.1} ICP iterations per scan), {} map points, {:.3} ms per scan{}; end pose x {:.3} m, y {:.3} m, yaw {:.4} rad",
         log.scans.len(),
         reg.keyframes,
@@ -255,11 +255,15 @@ fn register_cmd(
         last.yaw
     );
     if with_trees {
-        println!("{} trees; outputs in {}", trees.len(), a.out.display());
+        outln!("{} trees; outputs in {}", trees.len(), a.out.display());
         for r in &rows {
-            println!(
+            outln!(
                 "  {} line: heading {:.4} rad, offset {:.3} m, {} trees, rms {:.3} m",
-                r.name, r.heading_rad, r.offset_m, r.trees, r.rms_m
+                r.name,
+                r.heading_rad,
+                r.offset_m,
+                r.trees,
+                r.rms_m
             );
         }
     }
@@ -294,7 +298,7 @@ fn trees_cmd(
         &rows,
         &format!("{} trees ({})", res.trees.len(), params.trees.method),
     )?;
-    println!(
+    outln!(
         "{} trees ({} clusters rejected by Dyn_rad/Dyn_pts) from {} map points in {:.2} ms",
         res.trees.len(),
         res.rejected,
@@ -324,7 +328,7 @@ fn simulate_cmd(
     output::write_poses(&out, "odometry.csv", &run.scans, &run.odometry)?;
     output::write_poses(&out, "truth_poses.csv", &run.scans, &tp)?;
     output::write_truth_trees(&out, "truth_trees.csv", &tt)?;
-    println!(
+    outln!(
         "{scene} scene, seed {seed}: {} scans, {} true trees, {:.1} m driven; outputs in {}",
         run.scans.len(),
         tt.len(),
@@ -352,7 +356,7 @@ fn evaluate_cmd(
     .with_context(|| format!("evaluating the {scene} scene"))?;
     bar.finish_and_clear();
     let s = eval::summarise(&scores);
-    println!(
+    outln!(
         "scene {scene}, method {}, registration {:?}{}, {} runs (seeds {}..{}), {:.1} s",
         params.trees.method,
         params.register.mode,
@@ -366,14 +370,14 @@ fn evaluate_cmd(
         seed + a.runs as u64 - 1,
         t0.elapsed().as_secs_f64()
     );
-    println!(
+    outln!(
         "positive detection {:.2} % (worst run {:.2} %), false detection {:.2} % (worst run {:.2} %)",
         100.0 * s.positive_rate,
         100.0 * s.min_positive_rate,
         100.0 * s.false_rate,
         100.0 * s.max_false_rate
     );
-    println!(
+    outln!(
         "centre error mean {:.3} m (worst tree {:.3} m); trajectory RMS {:.3} m; end drift mean {:.3} % (worst {:.3} %) of distance",
         s.centre_error_m,
         s.max_centre_error_m,
@@ -381,7 +385,7 @@ fn evaluate_cmd(
         100.0 * s.drift_fraction,
         100.0 * s.max_drift_fraction
     );
-    println!(
+    outln!(
         "registration {:.3} ms per scan, tree detection {:.2} ms per run",
         1000.0 * s.register_s_per_scan,
         1000.0 * s.trees_s

@@ -110,7 +110,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     if !common.quiet {
-        print_table(&processed);
+        print_table(&processed)?;
         let t = &processed.timings;
         eprintln!(
             "time: blocks {:.2} s, ground {:.2} s, read+clip {:.2} s, detect {:.2} s (sum over blocks {:.2} s), write {:.2} s; total {:.2} s",
@@ -141,15 +141,23 @@ fn load_calibration(path: &std::path::Path) -> anyhow::Result<crate::calibrate::
 }
 
 /// Prints the per-block table on stdout.
-fn print_table(p: &process::Processed) {
-    println!(
+fn print_table(p: &process::Processed) -> anyhow::Result<()> {
+    outln!(
         "{:<12} {:>5} {:<12} {:>11} {:>9} {:>7} {:>8} {:>9} {:>9}",
-        "block", "row", "cultivar", "points", "red", "apples", "diam_mm", "mass_kg", "explained"
+        "block",
+        "row",
+        "cultivar",
+        "points",
+        "red",
+        "apples",
+        "diam_mm",
+        "mass_kg",
+        "explained"
     );
     let (mut n, mut red, mut apples, mut mass) = (0u64, 0usize, 0usize, 0.0);
     for r in &p.results {
         let b = &p.blocks.blocks[r.index];
-        println!(
+        outln!(
             "{:<12} {:>5} {:<12} {:>11} {:>9} {:>7} {:>8.1} {:>9.2} {:>8.1}%",
             b.id,
             b.row.as_deref().unwrap_or(""),
@@ -166,8 +174,16 @@ fn print_table(p: &process::Processed) {
         apples += r.yields.apples;
         mass += r.yields.mass_kg;
     }
-    println!(
+    outln!(
         "{:<12} {:>5} {:<12} {:>11} {:>9} {:>7} {:>8} {:>9.2}",
-        "total", "", "", n, red, apples, "", mass
+        "total",
+        "",
+        "",
+        n,
+        red,
+        apples,
+        "",
+        mass
     );
+    Ok(())
 }

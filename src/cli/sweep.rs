@@ -122,7 +122,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         eprintln!("warning: {w}");
     }
     if !common.quiet {
-        print_table(&swept);
+        print_table(&swept)?;
         let t = &swept.timings;
         eprintln!(
             "time: ground {:.2} s, read+clip {:.2} s ({} read(s)), detect {:.2} s, write {:.2} s; total {:.2} s",
@@ -134,7 +134,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
 }
 
 /// Prints the settings, best first (at most 20), on stdout.
-fn print_table(s: &sweep::Swept) {
+fn print_table(s: &sweep::Swept) -> anyhow::Result<()> {
     let o = s.plan.objective;
     let mut order: Vec<usize> = (0..s.results.len()).collect();
     order.sort_by(|&a, &b| {
@@ -161,7 +161,7 @@ fn print_table(s: &sweep::Swept) {
         .iter()
         .map(|p| p.written.clone())
         .collect();
-    println!(
+    outln!(
         "{:>4} {} {:>8} {:>10} {:>14}",
         "set",
         names
@@ -175,7 +175,7 @@ fn print_table(s: &sweep::Swept) {
     );
     for &i in order.iter().take(20) {
         let r = &s.results[i];
-        println!(
+        outln!(
             "{:>4} {} {:>8} {:>10.2} {:>14}{}",
             r.index,
             r.values
@@ -192,6 +192,7 @@ fn print_table(s: &sweep::Swept) {
         );
     }
     if order.len() > 20 {
-        println!("… {} more in sweep.csv", order.len() - 20);
+        outln!("… {} more in sweep.csv", order.len() - 20);
     }
+    Ok(())
 }
