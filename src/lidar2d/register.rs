@@ -19,7 +19,7 @@
 //! metre or two away are millimetres apart, so this cuts ICP's work without losing shape.
 
 use super::icp::{self, IcpParams};
-use super::Pose2;
+use super::{wrap_angle, Pose2};
 use crate::index::KdIndex;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -71,6 +71,12 @@ pub struct RegisterParams {
     pub max_correction_rad: f64,
     /// Scans with fewer points keep the predicted pose.
     pub min_points: usize,
+    /// Online odometry calibration (our addition): the odometry's yaw bias per scan and its
+    /// distance scale are tracked as running means over about this many accepted scans
+    /// (registered increment against odometry increment) and taken out of the prediction;
+    /// 0 turns it off. Wheel odometry drifts in heading steadily, and ICP started from a
+    /// steadily biased prediction keeps a little of the bias in every keyframe.
+    pub odometry_calibration_scans: usize,
 }
 
 impl Default for RegisterParams {
@@ -85,6 +91,7 @@ impl Default for RegisterParams {
             max_correction_m: 0.5,
             max_correction_rad: 0.2,
             min_points: 30,
+            odometry_calibration_scans: 50,
         }
     }
 }
@@ -246,6 +253,14 @@ pub fn register(
     let mut normals: Vec<[f64; 2]> = Vec::new();
     let mut target_centre = [f64::INFINITY; 2];
     let mut map_dirty = true;
+    // Odometry calibration: yaw bias per scan (radians) and distance scale.
+    let mut odo_yaw_bias = 0.0;
+    let mut odo_scale = 1.0;
+    let calib_rate = if params.odometry_calibration_scans > 0 {
+        1.0 / params.odometry_calibration_scans as f64
+    } else {
+        0.0
+    };
     for (k, full) in scans.iter().enumerate() {
         // One point per map cell of the scan (near beams are far denser than the map).
         let down = if params.scan_voxel_m > 0.0 {
@@ -270,8 +285,9 @@ pub fn register(
             continue;
         }
         let prev = poses[k - 1];
-        let step = match odometry {
-            Some(o) => o[k - 1].between(&o[k]),
+        let odo_step = odometry.map(|o| o[k - 1].between(&o[k]));
+        let step = match odo_step {
+            Some(s) => Pose2::new(s.x * odo_scale, s.y * odo_scale, s.yaw + odo_yaw_bias),
             None if k >= 2 => poses[k - 2].between(&prev),
             None => Pose2::identity(),
         };
@@ -320,6 +336,19 @@ pub fn register(
                 predicted
             }
         };
+        if let (Some(s), false) = (odo_step, failed.last() == Some(&k)) {
+            if calib_rate > 0.0 {
+                let m = prev.between(&pose);
+                odo_yaw_bias += calib_rate * (wrap_angle(m.yaw - s.yaw) - odo_yaw_bias);
+                let d2 = s.x * s.x + s.y * s.y;
+                if d2 > 1e-6 {
+                    let ratio = (m.x * s.x + m.y * s.y) / d2;
+                    if (0.5..2.0).contains(&ratio) {
+                        odo_scale += calib_rate * (ratio - odo_scale);
+                    }
+                }
+            }
+        }
         poses.push(pose);
         let since = last_key.between(&pose);
         let is_key = since.x.hypot(since.y) >= params.keyframe_distance_m
