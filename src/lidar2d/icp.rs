@@ -21,7 +21,10 @@
 //! along a crown's outline wherever it sees a part of the crown the map does not hold yet (trees
 //! entering the view, back faces of trees passed), which biases every scan forward by a few
 //! millimetres and drifts the map by decimetres over a row; projected pairs leave sliding along
-//! the outline free. In our simulated rows it did not lower the drift, so it is off by default.
+//! the outline free. Together with the odometry calibration of [`super::register`] it lowers the
+//! end drift of the 100 m scene from 0.27 % to 0.12 % of the distance (seeds 49–56) and the
+//! solve converges in fewer iterations, so it is on by default; `point_to_line = false` is the
+//! paper's nearest-point ICP.
 
 use super::Pose2;
 use crate::index::KdIndex;
@@ -58,7 +61,7 @@ impl Default for IcpParams {
             gate_m: 0.3,
             trim_fraction: 0.9,
             min_pairs: 20,
-            point_to_line: false,
+            point_to_line: true,
         }
     }
 }
@@ -142,48 +145,91 @@ pub fn solve_pairs(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Option<Pose2> {
 pub fn line_normals(target: &[[f64; 2]], index: &KdIndex<2>, k: usize) -> Vec<[f64; 2]> {
     target
         .iter()
-        .map(|q| {
-            let nn = index.nearest_n(q, k);
-            if nn.len() < 3 {
-                return [0.0, 0.0];
-            }
-            let n = nn.len() as f64;
-            let (mut mx, mut my) = (0.0, 0.0);
-            for (j, _) in &nn {
-                mx += target[*j][0];
-                my += target[*j][1];
-            }
-            mx /= n;
-            my /= n;
-            let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-            for (j, _) in &nn {
-                let (dx, dy) = (target[*j][0] - mx, target[*j][1] - my);
-                sxx += dx * dx;
-                sxy += dx * dy;
-                syy += dy * dy;
-            }
-            let tr = sxx + syy;
-            let det = sxx * syy - sxy * sxy;
-            let disc = (tr * tr / 4.0 - det).max(0.0).sqrt();
-            let (l1, l2) = (tr / 2.0 + disc, tr / 2.0 - disc);
-            if l1.is_nan() || l1 <= 0.0 || l2 / l1 > 0.3 {
-                return [0.0, 0.0];
-            }
-            let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
-            [-theta.sin(), theta.cos()]
-        })
+        .map(|q| line_normal(target, index, q, k))
         .collect()
 }
 
+/// The unit normal of the local line through the `k` target points nearest to `q`, or `[0, 0]`
+/// where they are not line-like (smaller/larger spread ratio above 0.3).
+pub fn line_normal(target: &[[f64; 2]], index: &KdIndex<2>, q: &[f64; 2], k: usize) -> [f64; 2] {
+    let nn = index.nearest_n(q, k);
+    if nn.len() < 3 {
+        return [0.0, 0.0];
+    }
+    let n = nn.len() as f64;
+    let (mut mx, mut my) = (0.0, 0.0);
+    for (j, _) in &nn {
+        mx += target[*j][0];
+        my += target[*j][1];
+    }
+    mx /= n;
+    my /= n;
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for (j, _) in &nn {
+        let (dx, dy) = (target[*j][0] - mx, target[*j][1] - my);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    let tr = sxx + syy;
+    let det = sxx * syy - sxy * sxy;
+    let disc = (tr * tr / 4.0 - det).max(0.0).sqrt();
+    let (l1, l2) = (tr / 2.0 + disc, tr / 2.0 - disc);
+    if l1.is_nan() || l1 <= 0.0 || l2 / l1 > 0.3 {
+        return [0.0, 0.0];
+    }
+    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    [-theta.sin(), theta.cos()]
+}
+
+/// Line normals of a target's points ([`line_normal`] with `k` neighbours), each computed the
+/// first time a pair uses it: a scan touches a few hundred of a local map's thousands of points,
+/// so this is far cheaper than [`line_normals`] over the whole target after every map update.
+#[derive(Debug, Clone, Default)]
+pub struct NormalCache {
+    k: usize,
+    normals: Vec<Option<[f64; 2]>>,
+}
+
+impl NormalCache {
+    /// An empty cache for a target of `n` points, normals from `k` neighbours.
+    pub fn new(n: usize, k: usize) -> Self {
+        NormalCache {
+            k,
+            normals: vec![None; n],
+        }
+    }
+
+    /// Number of target points the cache is for.
+    pub fn len(&self) -> usize {
+        self.normals.len()
+    }
+
+    /// True for a cache of an empty target.
+    pub fn is_empty(&self) -> bool {
+        self.normals.is_empty()
+    }
+
+    /// The normal of target point `j` (computed now if not yet).
+    pub fn get(&mut self, target: &[[f64; 2]], index: &KdIndex<2>, j: usize) -> [f64; 2] {
+        if let Some(n) = self.normals[j] {
+            return n;
+        }
+        let n = line_normal(target, index, &target[j], self.k);
+        self.normals[j] = Some(n);
+        n
+    }
+}
+
 /// Aligns `source` to the target (`target` points with `index` built over them), starting from
-/// `init`. `normals` (from [`line_normals`], one per target point) switch on point-to-line
-/// pairing where non-zero. Returns an error only when there are too few pairs to estimate a
+/// `init`. `normals` (a [`NormalCache`] of the target) switch on point-to-line pairing where the
+/// target is line-like. Returns an error only when there are too few pairs to estimate a
 /// motion at all.
 pub fn align(
     source: &[[f64; 2]],
     target: &[[f64; 2]],
     index: &KdIndex<2>,
-    normals: Option<&[[f64; 2]]>,
+    mut normals: Option<&mut NormalCache>,
     init: Pose2,
     params: &IcpParams,
 ) -> Result<IcpResult> {
@@ -231,7 +277,7 @@ pub fn align(
         for &(d2, i, j) in &pairs {
             src.push(moved[i]);
             let q = target[j];
-            match normals.map(|n| n[j]) {
+            match normals.as_deref_mut().map(|c| c.get(target, index, j)) {
                 Some(n) if params.point_to_line && (n[0] != 0.0 || n[1] != 0.0) => {
                     // The foot of the perpendicular from the source point to the local line.
                     let p = moved[i];

@@ -71,6 +71,14 @@ pub struct RegisterParams {
     pub max_correction_rad: f64,
     /// Scans with fewer points keep the predicted pose.
     pub min_points: usize,
+    /// At most this many points of each (reduced) scan enter the alignment, an even stride over
+    /// them (0: all); every point still enters the map. Our addition, for speed: the pose of a
+    /// scan is fixed by a few hundred well-spread points as well as by thousands.
+    pub max_scan_points: usize,
+    /// The output map keeps only cells seen by at least this many keyframes (our addition):
+    /// moving people and the ground hits of a tilt bump are in one keyframe's view, trees in
+    /// dozens. 1 keeps every cell. (ICP always aligns to every cell.)
+    pub min_keyframes: u32,
     /// Online odometry calibration (our addition): the odometry's yaw bias per scan and its
     /// distance scale are tracked as running means over about this many accepted scans
     /// (registered increment against odometry increment) and taken out of the prediction;
@@ -91,6 +99,8 @@ impl Default for RegisterParams {
             max_correction_m: 0.5,
             max_correction_rad: 0.2,
             min_points: 30,
+            max_scan_points: 0,
+            min_keyframes: 2,
             odometry_calibration_scans: 50,
         }
     }
@@ -135,14 +145,17 @@ impl RegisterParams {
 
 /// A map cell's integer coordinates.
 type Cell = (i64, i64);
-/// A map cell's sums: Σx, Σy (metres) and the number of hits.
-type CellSum = (f64, f64, u32);
+/// A map cell's sums: Σx, Σy (metres), the number of hits, the number of [`VoxelMap::add`]
+/// calls (keyframes) that hit it and the last of them.
+type CellSum = (f64, f64, u32, u32, u32);
 
-/// A voxel map: one point per occupied cell, the mean of its hits.
+/// A voxel map: one point per occupied cell, the mean of its hits. Each [`VoxelMap::add`] call
+/// counts as one view (a keyframe), and every cell knows how many views hit it.
 #[derive(Debug, Clone, Default)]
 pub struct VoxelMap {
     cell: f64,
     cells: HashMap<Cell, CellSum>,
+    adds: u32,
 }
 
 impl VoxelMap {
@@ -151,20 +164,27 @@ impl VoxelMap {
         VoxelMap {
             cell,
             cells: HashMap::new(),
+            adds: 0,
         }
     }
 
-    /// Adds points (map frame).
+    /// Adds points (map frame), as one view.
     pub fn add(&mut self, pts: impl IntoIterator<Item = [f64; 2]>) {
+        self.adds += 1;
+        let view = self.adds;
         for p in pts {
             let k = (
                 (p[0] / self.cell).floor() as i64,
                 (p[1] / self.cell).floor() as i64,
             );
-            let e = self.cells.entry(k).or_insert((0.0, 0.0, 0));
+            let e = self.cells.entry(k).or_insert((0.0, 0.0, 0, 0, 0));
             e.0 += p[0];
             e.1 += p[1];
             e.2 += 1;
+            if e.4 != view {
+                e.3 += 1;
+                e.4 = view;
+            }
         }
     }
 
@@ -181,9 +201,19 @@ impl VoxelMap {
     /// Cell points and hit counts, sorted by cell (deterministic), optionally only within
     /// `radius` of `centre`.
     pub fn points(&self, near: Option<([f64; 2], f64)>) -> (Vec<[f64; 2]>, Vec<u32>) {
+        self.points_seen(near, 1)
+    }
+
+    /// As [`VoxelMap::points`], but only the cells hit by at least `min_views` views.
+    pub fn points_seen(
+        &self,
+        near: Option<([f64; 2], f64)>,
+        min_views: u32,
+    ) -> (Vec<[f64; 2]>, Vec<u32>) {
         let mut v: Vec<(&Cell, &CellSum)> = self
             .cells
             .iter()
+            .filter(|(_, c)| c.3 >= min_views)
             .filter(|(_, c)| match near {
                 Some((q, r)) => {
                     let (x, y) = (c.0 / c.2 as f64, c.1 / c.2 as f64);
@@ -250,7 +280,7 @@ pub fn register(
     // Local map (map mode) or previous scan (frame mode) and its index.
     let mut target: Vec<[f64; 2]> = Vec::new();
     let mut index = KdIndex::<2>::new(&target);
-    let mut normals: Vec<[f64; 2]> = Vec::new();
+    let mut normals = icp::NormalCache::default();
     let mut target_centre = [f64::INFINITY; 2];
     let mut map_dirty = true;
     // Odometry calibration: yaw bias per scan (radians) and distance scale.
@@ -271,6 +301,17 @@ pub fn register(
             full.clone()
         };
         let pts = &down;
+        let sub: Vec<[f64; 2]>;
+        let icp_pts: &[[f64; 2]] =
+            if params.max_scan_points > 0 && pts.len() > params.max_scan_points {
+                let stride = pts.len() as f64 / params.max_scan_points as f64;
+                sub = (0..params.max_scan_points)
+                    .map(|i| pts[((i as f64 + 0.5) * stride) as usize])
+                    .collect();
+                &sub
+            } else {
+                pts
+            };
         if k == 0 {
             poses.push(Pose2::identity());
             map.add(pts.iter().copied());
@@ -279,7 +320,7 @@ pub fn register(
                 target = down.clone();
                 index = KdIndex::new(&target);
                 if icp_params.point_to_line {
-                    normals = icp::line_normals(&target, &index, 6);
+                    normals = icp::NormalCache::new(target.len(), 6);
                 }
             }
             continue;
@@ -306,7 +347,7 @@ pub fn register(
                     target = p;
                     index = KdIndex::new(&target);
                     if icp_params.point_to_line {
-                        normals = icp::line_normals(&target, &index, 6);
+                        normals = icp::NormalCache::new(target.len(), 6);
                     }
                     target_centre = c;
                     map_dirty = false;
@@ -316,9 +357,9 @@ pub fn register(
             // Frame mode: align in the previous scan's frame, then chain.
             RegisterMode::Frame => (step, prev),
         };
-        let nrm = (icp_params.point_to_line && normals.len() == target.len())
-            .then_some(normals.as_slice());
-        let pose = match icp::align(pts, &target, &index, nrm, init, icp_params) {
+        let nrm =
+            (icp_params.point_to_line && normals.len() == target.len()).then_some(&mut normals);
+        let pose = match icp::align(icp_pts, &target, &index, nrm, init, icp_params) {
             Ok(r) => {
                 iterations += r.iterations;
                 let corr = init.between(&r.pose);
@@ -363,11 +404,11 @@ pub fn register(
             target = down;
             index = KdIndex::new(&target);
             if icp_params.point_to_line {
-                normals = icp::line_normals(&target, &index, 6);
+                normals = icp::NormalCache::new(target.len(), 6);
             }
         }
     }
-    let (pts, hits) = map.points(None);
+    let (pts, hits) = map.points_seen(None, params.min_keyframes.max(1));
     Ok(Registration {
         poses,
         map: pts,
@@ -392,6 +433,12 @@ mod tests {
         assert!((p[0][0] - 0.02).abs() < 1e-12);
         let (p, _) = m.points(Some(([1.0, 1.0], 0.1)));
         assert_eq!(p.len(), 1);
+        // Views: a cell hit by two add() calls survives min_views = 2, one hit twice does not.
+        m.add([[1.01, 1.01]]);
+        let (p, h) = m.points_seen(None, 2);
+        assert_eq!(p.len(), 1);
+        assert_eq!(h, vec![2]);
+        assert!((p[0][0] - 1.005).abs() < 1e-12);
     }
 
     #[test]

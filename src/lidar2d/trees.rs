@@ -32,7 +32,12 @@
 //!    look from the lane. A tree's fitted centre must also lie behind the surface the lane sees
 //!    (lane-side clutter joined to a crown's edge fits circles centred in front of it).
 //!
-//! Steps 8 and 9 apply to LAPO-DBSCAN only; the baselines run as the paper ran them.
+//! 10. (Our addition, [`TreeParams::overlap_merge`].) Two trees whose centres lie within the
+//!     larger one's radius are one object cut in two (a lobed crown cut at a lobe, a bin's flat
+//!     face cut in halves): their points are joined and tested again; if the union fails, the
+//!     part with more points stays and the other is dropped. Real crowns cannot overlap so.
+//!
+//! Steps 8–10 apply to LAPO-DBSCAN only; the baselines run as the paper ran them.
 //!
 //! Interpretation choices: the paper's cluster *means* are used while iterating (as it does), but
 //! a tree's reported centre and radius come from the circle fit, because a 2D LiDAR only sees the
@@ -131,6 +136,9 @@ pub struct TreeParams {
     pub valley_depth_m: f64,
     /// ... leaving at least this much cluster along the path on each side, metres.
     pub valley_min_part_m: f64,
+    /// Two accepted trees with centres closer than this times the larger radius are joined and
+    /// re-tested (our addition; 0 turns it off).
+    pub overlap_merge: f64,
 }
 
 impl Default for TreeParams {
@@ -154,6 +162,7 @@ impl Default for TreeParams {
             split_depth: 2,
             valley_depth_m: 0.2,
             valley_min_part_m: 0.6,
+            overlap_merge: 1.3,
         }
     }
 }
@@ -450,8 +459,18 @@ pub fn detect(
                     split_oversized(piece, params, params.split_depth, &mut parts);
                 }
             }
-            for cpts in parts {
-                let fit = dynamic_test(&cpts, params).filter(|c| behind_surface(c, &cpts, &frame));
+            let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
+                .into_iter()
+                .map(|cpts| {
+                    let fit =
+                        dynamic_test(&cpts, params).filter(|c| behind_surface(c, &cpts, &frame));
+                    (fit, cpts)
+                })
+                .collect();
+            if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
+                merge_overlapping(&mut fits, &frame, params);
+            }
+            for (fit, cpts) in fits {
                 match fit {
                     Some(c) => {
                         let (s, _) = frame.project(c.centre);
@@ -488,6 +507,43 @@ pub fn detect(
         t.id = i + 1;
     }
     Ok(result)
+}
+
+/// Step 10 (our addition, [`TreeParams::overlap_merge`]): two accepted trees whose centres are
+/// closer than `overlap_merge` times the larger radius are one object cut in two (a lobed crown
+/// split at a lobe, a fruit bin's face split in halves): their points are joined and tested
+/// again; when the union fails, the part with more points stays a tree and the other is dropped.
+fn merge_overlapping(
+    fits: &mut Vec<(Option<Circle>, Vec<[f64; 2]>)>,
+    frame: &PathFrame,
+    params: &TreeParams,
+) {
+    loop {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for i in 0..fits.len() {
+            let Some(a) = fits[i].0 else { continue };
+            for j in i + 1..fits.len() {
+                let Some(b) = fits[j].0 else { continue };
+                let d = (a.centre[0] - b.centre[0]).hypot(a.centre[1] - b.centre[1]);
+                if d < params.overlap_merge * a.radius.max(b.radius) && best.is_none_or(|x| d < x.0)
+                {
+                    best = Some((d, i, j));
+                }
+            }
+        }
+        let Some((_, i, j)) = best else { return };
+        let mut union = fits[i].1.clone();
+        union.extend_from_slice(&fits[j].1);
+        let fit = dynamic_test(&union, params).filter(|c| behind_surface(c, &union, frame));
+        if fit.is_some() {
+            fits[i] = (fit, union);
+            fits.swap_remove(j);
+        } else if fits[i].1.len() >= fits[j].1.len() {
+            fits[j].0 = None;
+        } else {
+            fits[i].0 = None;
+        }
+    }
 }
 
 fn mean(pts: &[[f64; 2]]) -> [f64; 2] {
