@@ -43,7 +43,7 @@ fn benches(c: &mut Criterion) {
     // Start 5 cm and 0.5° off, as a typical odometry prediction.
     let init = lidar2d::Pose2::new(pose.x + 0.05, pose.y - 0.03, pose.yaw + 0.009);
     c.bench_function("icp_scan_to_map_2000_beams", |b| {
-        b.iter(|| icp::align(black_box(&scan), &target, &index, None, init, &p.icp).unwrap())
+        b.iter(|| icp::align(black_box(&scan), &target, &index, None, None, init, &p.icp).unwrap())
     });
     c.bench_function("register_whole_paper_run_per_scan_x259", |b| {
         b.iter(|| register::register(black_box(&kept), None, &p.register, &p.icp).unwrap())

@@ -221,14 +221,209 @@ impl NormalCache {
     }
 }
 
+/// A dense grid over a target's bounding box (cells of `cell` metres, points listed per cell),
+/// for exact nearest-point queries within a gate: the cells are searched in rings around the
+/// query's cell until no unsearched cell can hold a closer point. ICP's pairs are mostly a few
+/// centimetres long, so a query reads a handful of cells; this is several times faster than the
+/// kd-tree for the many queries of one alignment (our addition, for speed).
+#[derive(Debug, Clone)]
+pub struct GridIndex {
+    origin: [f64; 2],
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    start: Vec<u32>,
+    items: Vec<u32>,
+    pts: Vec<[f64; 2]>,
+    /// Per cell: the ring (Chebyshev distance in cells, capped at 255) of the nearest non-empty
+    /// cell, so a query skips the empty rings and a point far from the target costs one read.
+    ring: Vec<u8>,
+}
+
+impl GridIndex {
+    /// Most cells of a grid; a larger bounding box gets no grid (`None`).
+    pub const MAX_CELLS: usize = 1 << 22;
+
+    /// A grid of `cell`-metre cells over `points`; `None` for no points, a non-positive cell or a
+    /// box of more than [`GridIndex::MAX_CELLS`] cells.
+    pub fn new(points: &[[f64; 2]], cell: f64) -> Option<Self> {
+        if points.is_empty()
+            || !(cell.is_finite() && cell > 0.0)
+            || points.len() >= u32::MAX as usize
+        {
+            return None;
+        }
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in points {
+            for d in 0..2 {
+                lo[d] = lo[d].min(p[d]);
+                hi[d] = hi[d].max(p[d]);
+            }
+        }
+        if !(lo[0].is_finite() && lo[1].is_finite() && hi[0].is_finite() && hi[1].is_finite()) {
+            return None;
+        }
+        let nx = ((hi[0] - lo[0]) / cell).floor() as usize + 1;
+        let ny = ((hi[1] - lo[1]) / cell).floor() as usize + 1;
+        if nx.saturating_mul(ny) > Self::MAX_CELLS {
+            return None;
+        }
+        let cell_of = |p: &[f64; 2]| {
+            let i = (((p[0] - lo[0]) / cell) as usize).min(nx - 1);
+            let j = (((p[1] - lo[1]) / cell) as usize).min(ny - 1);
+            j * nx + i
+        };
+        let mut start = vec![0u32; nx * ny + 1];
+        for p in points {
+            start[cell_of(p) + 1] += 1;
+        }
+        for c in 0..nx * ny {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; points.len()];
+        for (k, p) in points.iter().enumerate() {
+            let c = cell_of(p);
+            items[fill[c] as usize] = k as u32;
+            fill[c] += 1;
+        }
+        // Two-pass chamfer transform, exact for the Chebyshev distance with unit steps.
+        let mut ring = vec![255u8; nx * ny];
+        for c in 0..nx * ny {
+            if start[c + 1] > start[c] {
+                ring[c] = 0;
+            }
+        }
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = j * nx + i;
+                let mut v = ring[c];
+                if i > 0 {
+                    v = v.min(ring[c - 1].saturating_add(1));
+                }
+                if j > 0 {
+                    let up = c - nx;
+                    v = v.min(ring[up].saturating_add(1));
+                    if i > 0 {
+                        v = v.min(ring[up - 1].saturating_add(1));
+                    }
+                    if i + 1 < nx {
+                        v = v.min(ring[up + 1].saturating_add(1));
+                    }
+                }
+                ring[c] = v;
+            }
+        }
+        for j in (0..ny).rev() {
+            for i in (0..nx).rev() {
+                let c = j * nx + i;
+                let mut v = ring[c];
+                if i + 1 < nx {
+                    v = v.min(ring[c + 1].saturating_add(1));
+                }
+                if j + 1 < ny {
+                    let dn = c + nx;
+                    v = v.min(ring[dn].saturating_add(1));
+                    if i > 0 {
+                        v = v.min(ring[dn - 1].saturating_add(1));
+                    }
+                    if i + 1 < nx {
+                        v = v.min(ring[dn + 1].saturating_add(1));
+                    }
+                }
+                ring[c] = v;
+            }
+        }
+        Some(GridIndex {
+            ring,
+            origin: lo,
+            cell,
+            nx,
+            ny,
+            start,
+            items,
+            pts: points.to_vec(),
+        })
+    }
+
+    /// Index and squared distance of the point nearest to `q`, if one lies within `max_d` metres.
+    pub fn nearest_within(&self, q: &[f64; 2], max_d: f64) -> Option<(usize, f64)> {
+        let fx = (q[0] - self.origin[0]) / self.cell;
+        let fy = (q[1] - self.origin[1]) / self.cell;
+        if !(fx.is_finite() && fy.is_finite()) {
+            return None;
+        }
+        let reach = (max_d / self.cell).ceil() as i64 + 1;
+        let (ci, cj) = (fx.floor() as i64, fy.floor() as i64);
+        let (nx, ny) = (self.nx as i64, self.ny as i64);
+        // The query's cell lies outside the box by more than the gate: nothing within reach.
+        if ci < -reach || cj < -reach || ci >= nx + reach || cj >= ny + reach {
+            return None;
+        }
+        // Inside the box, rings nearer than the nearest non-empty cell are empty.
+        let first = if ci >= 0 && cj >= 0 && ci < nx && cj < ny {
+            let r0 = self.ring[(cj * nx + ci) as usize] as i64;
+            // That cell is r0 cells away, so its points at least (r0 - 1) cells.
+            if (r0 - 1) as f64 * self.cell > max_d {
+                return None;
+            }
+            r0
+        } else {
+            0
+        };
+        let max_d2 = max_d * max_d;
+        let mut best: Option<(usize, f64)> = None;
+        // The points of cells i0..=i1 of row j (clipped to the box) are one run of `items`.
+        let span = |j: i64, i0: i64, i1: i64, best: &mut Option<(usize, f64)>| {
+            if j < 0 || j >= ny {
+                return;
+            }
+            let (i0, i1) = (i0.max(0), i1.min(nx - 1));
+            if i0 > i1 {
+                return;
+            }
+            let row = (j * nx) as usize;
+            let a = self.start[row + i0 as usize] as usize;
+            let b = self.start[row + i1 as usize + 1] as usize;
+            for &k in &self.items[a..b] {
+                let p = self.pts[k as usize];
+                let d2 = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
+                if d2 <= max_d2
+                    && best.is_none_or(|b| d2 < b.1 || (d2 == b.1 && (k as usize) < b.0))
+                {
+                    *best = Some((k as usize, d2));
+                }
+            }
+        };
+        for r in first..=reach.max(first) {
+            span(cj - r, ci - r, ci + r, &mut best);
+            if r > 0 {
+                span(cj + r, ci - r, ci + r, &mut best);
+                for j in cj - r + 1..=cj + r - 1 {
+                    span(j, ci - r, ci - r, &mut best);
+                    span(j, ci + r, ci + r, &mut best);
+                }
+            }
+            // Every point in rings beyond r is at least r cells away from the query.
+            let bound = r as f64 * self.cell;
+            if best.is_some_and(|b| b.1 <= bound * bound) || bound > max_d {
+                break;
+            }
+        }
+        best
+    }
+}
+
 /// Aligns `source` to the target (`target` points with `index` built over them), starting from
-/// `init`. `normals` (a [`NormalCache`] of the target) switch on point-to-line pairing where the
-/// target is line-like. Returns an error only when there are too few pairs to estimate a
+/// `init`. `grid` (a [`GridIndex`] over `target`), when given, answers the nearest-point queries
+/// instead of `index` (same pairs, faster). `normals` (a [`NormalCache`] of the target) switch on
+/// point-to-line pairing where the target is line-like. Returns an error only when there are too few pairs to estimate a
 /// motion at all.
 pub fn align(
     source: &[[f64; 2]],
     target: &[[f64; 2]],
     index: &KdIndex<2>,
+    grid: Option<&GridIndex>,
     mut normals: Option<&mut NormalCache>,
     init: Pose2,
     params: &IcpParams,
@@ -251,7 +446,11 @@ pub fn align(
         moved.extend(source.iter().map(|p| pose.apply(*p)));
         pairs.clear();
         for (i, p) in moved.iter().enumerate() {
-            if let Some((j, d2)) = index.nearest(p) {
+            let nn = match grid {
+                Some(g) => g.nearest_within(p, params.gate_m),
+                None => index.nearest(p),
+            };
+            if let Some((j, d2)) = nn {
                 if d2 <= gate_sq {
                     pairs.push((d2, i, j));
                 }
@@ -330,6 +529,36 @@ mod tests {
     }
 
     #[test]
+    fn grid_nearest_matches_the_kd_tree() {
+        let target = cloud(7);
+        let idx = KdIndex::new(&target);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let grids = [
+            GridIndex::new(&target, 0.1).unwrap(),
+            GridIndex::new(&target, 0.03).unwrap(),
+        ];
+        for k in 0..4000 {
+            let grid = &grids[k % 2];
+            let q = [rng.gen_range(-2.0..24.0), rng.gen_range(-3.5..3.5)];
+            let (j, d2) = idx.nearest(&q).unwrap();
+            match grid.nearest_within(&q, 0.3) {
+                Some((g, gd2)) => {
+                    assert!(
+                        (gd2 - d2).abs() < 1e-12,
+                        "{q:?}: grid {g} {gd2}, kd {j} {d2}"
+                    );
+                    assert!(d2 <= 0.09 + 1e-12);
+                }
+                None => assert!(d2 > 0.09, "{q:?}: kd found {j} at {}", d2.sqrt()),
+            }
+        }
+        let grid = GridIndex::new(&target, 0.05).unwrap();
+        assert!(grid.nearest_within(&[1e3, 1e3], 0.3).is_none());
+        assert!(GridIndex::new(&[], 0.1).is_none());
+        assert!(GridIndex::new(&[[0.0, 0.0], [1e6, 1e6]], 0.1).is_none());
+    }
+
+    #[test]
     fn closed_form_recovers_an_exact_motion() {
         let src = cloud(1);
         let truth = Pose2::new(0.3, -0.2, 0.05);
@@ -359,6 +588,7 @@ mod tests {
             &target,
             &idx,
             None,
+            None,
             Pose2::identity(),
             &IcpParams::default(),
         )
@@ -372,6 +602,7 @@ mod tests {
             &far,
             &target,
             &idx,
+            None,
             None,
             Pose2::identity(),
             &IcpParams::default()

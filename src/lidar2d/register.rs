@@ -71,9 +71,10 @@ pub struct RegisterParams {
     pub max_correction_rad: f64,
     /// Scans with fewer points keep the predicted pose.
     pub min_points: usize,
-    /// At most this many points of each (reduced) scan enter the alignment, an even stride over
-    /// them (0: all); every point still enters the map. Our addition, for speed: the pose of a
-    /// scan is fixed by a few hundred well-spread points as well as by thousands.
+    /// Coarse-to-fine ICP (our addition, for speed): the alignment first runs on at most this
+    /// many points of the (reduced) scan, an even stride over them, and then refines on every
+    /// point from where that converged, which then takes only a few iterations (0: every point
+    /// from the start).
     pub max_scan_points: usize,
     /// The output map keeps only cells seen by at least this many keyframes (our addition):
     /// moving people and the ground hits of a tilt bump are in one keyframe's view, trees in
@@ -99,7 +100,7 @@ impl Default for RegisterParams {
             max_correction_m: 0.5,
             max_correction_rad: 0.2,
             min_points: 30,
-            max_scan_points: 0,
+            max_scan_points: 400,
             min_keyframes: 2,
             odometry_calibration_scans: 50,
         }
@@ -281,6 +282,7 @@ pub fn register(
     let mut target: Vec<[f64; 2]> = Vec::new();
     let mut index = KdIndex::<2>::new(&target);
     let mut normals = icp::NormalCache::default();
+    let mut grid: Option<icp::GridIndex> = None;
     let mut target_centre = [f64::INFINITY; 2];
     let mut map_dirty = true;
     // Odometry calibration: yaw bias per scan (radians) and distance scale.
@@ -322,6 +324,7 @@ pub fn register(
                 if icp_params.point_to_line {
                     normals = icp::NormalCache::new(target.len(), 6);
                 }
+                grid = icp::GridIndex::new(&target, params.voxel_m);
             }
             continue;
         }
@@ -349,6 +352,7 @@ pub fn register(
                     if icp_params.point_to_line {
                         normals = icp::NormalCache::new(target.len(), 6);
                     }
+                    grid = icp::GridIndex::new(&target, params.voxel_m);
                     target_centre = c;
                     map_dirty = false;
                 }
@@ -359,7 +363,37 @@ pub fn register(
         };
         let nrm =
             (icp_params.point_to_line && normals.len() == target.len()).then_some(&mut normals);
-        let pose = match icp::align(icp_pts, &target, &index, nrm, init, icp_params) {
+        // Coarse to fine: the subsample first, then every point from where it converged.
+        let mut nrm = nrm;
+        let aligned = if icp_pts.len() < pts.len() {
+            icp::align(
+                icp_pts,
+                &target,
+                &index,
+                grid.as_ref(),
+                nrm.as_deref_mut(),
+                init,
+                icp_params,
+            )
+            .and_then(|coarse| {
+                let fine = icp::align(
+                    pts,
+                    &target,
+                    &index,
+                    grid.as_ref(),
+                    nrm,
+                    coarse.pose,
+                    icp_params,
+                )?;
+                Ok(icp::IcpResult {
+                    iterations: coarse.iterations + fine.iterations,
+                    ..fine
+                })
+            })
+        } else {
+            icp::align(pts, &target, &index, grid.as_ref(), nrm, init, icp_params)
+        };
+        let pose = match aligned {
             Ok(r) => {
                 iterations += r.iterations;
                 let corr = init.between(&r.pose);
@@ -406,6 +440,7 @@ pub fn register(
             if icp_params.point_to_line {
                 normals = icp::NormalCache::new(target.len(), 6);
             }
+            grid = icp::GridIndex::new(&target, params.voxel_m);
         }
     }
     let (pts, hits) = map.points_seen(None, params.min_keyframes.max(1));
