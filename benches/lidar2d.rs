@@ -42,8 +42,29 @@ fn benches(c: &mut Criterion) {
     let index = KdIndex::new(&target);
     // Start 5 cm and 0.5° off, as a typical odometry prediction.
     let init = lidar2d::Pose2::new(pose.x + 0.05, pose.y - 0.03, pose.yaw + 0.009);
+    // As the registration runs it: grid index, map normals computed on first use.
+    let grid = icp::GridIndex::new(&target, p.register.voxel_m);
     c.bench_function("icp_scan_to_map_2000_beams", |b| {
-        b.iter(|| icp::align(black_box(&scan), &target, &index, None, None, init, &p.icp).unwrap())
+        b.iter(|| {
+            let mut normals = icp::NormalCache::new(target.len(), 6);
+            icp::align(
+                black_box(&scan),
+                &target,
+                &index,
+                grid.as_ref(),
+                Some(&mut normals),
+                init,
+                &p.icp,
+            )
+            .unwrap()
+        })
+    });
+    c.bench_function("icp_scan_to_map_2000_beams_kdtree_point_to_point", |b| {
+        let pp = icp::IcpParams {
+            point_to_line: false,
+            ..p.icp
+        };
+        b.iter(|| icp::align(black_box(&scan), &target, &index, None, None, init, &pp).unwrap())
     });
     c.bench_function("register_whole_paper_run_per_scan_x259", |b| {
         b.iter(|| register::register(black_box(&kept), None, &p.register, &p.icp).unwrap())

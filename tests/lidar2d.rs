@@ -245,3 +245,28 @@ fn output_into_a_closed_pipe_is_a_clean_exit() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(dir.path().join("sim/scans.csv").exists());
 }
+
+#[test]
+fn long_scene_seed_that_drifted_now_holds_its_trees() {
+    // Seed 53 of the 100 m scene drifted 1.2 m (1.1 %) before the odometry calibration and the
+    // point-to-line pairs, which lost a third of its trees; the same run without the two must
+    // drift clearly more, so the test fails if they stop working.
+    use orchard::lidar2d::{eval, sim::Scene, Lidar2dParams};
+    let p = Lidar2dParams::default();
+    let s = eval::run_once(Scene::Long, 53, &p).unwrap();
+    let d = s.detection;
+    assert!(d.positive_rate() >= 0.98, "{d:?}");
+    assert!(d.false_rate() <= 0.02, "{d:?}");
+    let drift = s.end_drift_m / s.distance_m;
+    assert!(drift <= 0.003, "drift {:.3} %", 100.0 * drift);
+    let mut off = p.clone();
+    off.register.odometry_calibration_scans = 0;
+    off.icp.point_to_line = false;
+    let o = eval::run_once(Scene::Long, 53, &off).unwrap();
+    assert!(
+        o.end_drift_m > 1.2 * s.end_drift_m,
+        "without the additions {:.3} m, with {:.3} m",
+        o.end_drift_m,
+        s.end_drift_m
+    );
+}

@@ -522,8 +522,8 @@ fn merge_overlapping(
         let mut best: Option<(f64, usize, usize)> = None;
         for i in 0..fits.len() {
             let Some(a) = fits[i].0 else { continue };
-            for j in i + 1..fits.len() {
-                let Some(b) = fits[j].0 else { continue };
+            for (j, fj) in fits.iter().enumerate().skip(i + 1) {
+                let Some(b) = fj.0 else { continue };
                 let d = (a.centre[0] - b.centre[0]).hypot(a.centre[1] - b.centre[1]);
                 if d < params.overlap_merge * a.radius.max(b.radius) && best.is_none_or(|x| d < x.0)
                 {
