@@ -17,6 +17,25 @@
 //!
 //! Each scan is first reduced to one point per map cell (the mean of its beams there): beams a
 //! metre or two away are millimetres apart, so this cuts ICP's work without losing shape.
+//!
+//! Our additions (each with a config switch; the paper's frame-to-frame ICP stays `frame`):
+//! - *Odometry calibration* ([`RegisterParams::odometry_calibration_scans`]): the odometry's
+//!   yaw bias per scan and its distance scale are tracked as running means of the registered
+//!   increment against the odometry increment, and taken out of the prediction. Diagnosis: on
+//!   the 100 m scene the trees were all detected but up to a third of them more than 0.5 m from
+//!   the truth, because the map bent: a steady heading error of ~1e-4 rad per metre. With the
+//!   true motion as the prediction ICP did not drift, so the cause was ICP keeping part of a
+//!   steadily biased prediction (wheel odometry drifts in heading) in every keyframe, and the map
+//!   following it. Removing the bias from the prediction, together with point-to-line pairs
+//!   ([`IcpParams::point_to_line`]), which converge without sliding along the outlines, lowered
+//!   the end drift there from 0.45 % to about 0.15 % of the distance.
+//! - *Coarse to fine* ([`RegisterParams::max_scan_points`]): ICP first runs on an even
+//!   subsample of the scan, then refines on every point.
+//! - *Grid queries* ([`icp::GridIndex`]): the local map's nearest-point queries go through a
+//!   dense grid of map cells, exact and faster than the kd-tree.
+//! - *Static map* ([`RegisterParams::min_keyframes`]): the output map keeps only cells seen by
+//!   at least two keyframes, so walking people and the ground hits of a tilt bump (each in one
+//!   keyframe's view) do not reach tree detection.
 
 use super::icp::{self, IcpParams};
 use super::{wrap_angle, Pose2};
