@@ -12,6 +12,12 @@ for scene in paper long hard; do
   echo "== $scene, lapo-dbscan, $RUNS runs"
   $B lidar2d evaluate --scene "$scene" --runs "$RUNS" --quiet --force --csv "$OUT/eval-$scene.csv"
 done
+# A second seed range, never looked at while choosing parameters.
+RUNS2=${RUNS2:-100}
+for scene in paper long hard; do
+  echo "== $scene, lapo-dbscan, $RUNS2 runs from seed 1000"
+  $B --seed 1000 lidar2d evaluate --scene "$scene" --runs "$RUNS2" --quiet --force --csv "$OUT/eval-$scene-1000.csv"
+done
 for scene in paper hard; do
   for method in dbscan lapo; do
     echo "== $scene, $method baseline, $RUNS runs"
