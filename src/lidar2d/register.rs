@@ -17,9 +17,28 @@
 //!
 //! Each scan is first reduced to one point per map cell (the mean of its beams there): beams a
 //! metre or two away are millimetres apart, so this cuts ICP's work without losing shape.
+//!
+//! Our additions (each with a config switch; the paper's frame-to-frame ICP stays `frame`):
+//! - *Odometry calibration* ([`RegisterParams::odometry_calibration_scans`]): the odometry's
+//!   yaw bias per scan and its distance scale are tracked as running means of the registered
+//!   increment against the odometry increment, and taken out of the prediction. Diagnosis: on
+//!   the 100 m scene the trees were all detected but up to a third of them more than 0.5 m from
+//!   the truth, because the map bent: a steady heading error of ~1e-4 rad per metre. With the
+//!   true motion as the prediction ICP did not drift, so the cause was ICP keeping part of a
+//!   steadily biased prediction (wheel odometry drifts in heading) in every keyframe, and the map
+//!   following it. Removing the bias from the prediction, together with point-to-line pairs
+//!   ([`IcpParams::point_to_line`]), which converge without sliding along the outlines, lowered
+//!   the end drift there from 0.45 % to about 0.15 % of the distance.
+//! - *Coarse to fine* ([`RegisterParams::max_scan_points`]): ICP first runs on an even
+//!   subsample of the scan, then refines on every point.
+//! - *Grid queries* ([`icp::GridIndex`]): the local map's nearest-point queries go through a
+//!   dense grid of map cells, exact and faster than the kd-tree.
+//! - *Static map* ([`RegisterParams::min_keyframes`]): the output map keeps only cells seen by
+//!   at least two keyframes, so walking people and the ground hits of a tilt bump (each in one
+//!   keyframe's view) do not reach tree detection.
 
 use super::icp::{self, IcpParams};
-use super::Pose2;
+use super::{wrap_angle, Pose2};
 use crate::index::KdIndex;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -71,6 +90,22 @@ pub struct RegisterParams {
     pub max_correction_rad: f64,
     /// Scans with fewer points keep the predicted pose.
     pub min_points: usize,
+    /// Coarse-to-fine ICP (our addition, for speed): the alignment first runs on at most this
+    /// many points of the (reduced) scan, an even stride over them, and then refines on every
+    /// point from where that converged, which then takes only a few iterations (0: every point
+    /// from the start).
+    pub max_scan_points: usize,
+    /// The output map keeps only cells seen by at least this many keyframes (our addition):
+    /// moving people and the ground hits of a tilt bump are in one keyframe's view, trees in
+    /// dozens. 1 keeps every cell; a map of fewer keyframes needs only as many views as it has.
+    /// (ICP always aligns to every cell.)
+    pub min_keyframes: u32,
+    /// Online odometry calibration (our addition): the odometry's yaw bias per scan and its
+    /// distance scale are tracked as running means over about this many accepted scans
+    /// (registered increment against odometry increment) and taken out of the prediction;
+    /// 0 turns it off. Wheel odometry drifts in heading steadily, and ICP started from a
+    /// steadily biased prediction keeps a little of the bias in every keyframe.
+    pub odometry_calibration_scans: usize,
 }
 
 impl Default for RegisterParams {
@@ -85,6 +120,9 @@ impl Default for RegisterParams {
             max_correction_m: 0.5,
             max_correction_rad: 0.2,
             min_points: 30,
+            max_scan_points: 400,
+            min_keyframes: 2,
+            odometry_calibration_scans: 50,
         }
     }
 }
@@ -128,14 +166,17 @@ impl RegisterParams {
 
 /// A map cell's integer coordinates.
 type Cell = (i64, i64);
-/// A map cell's sums: Σx, Σy (metres) and the number of hits.
-type CellSum = (f64, f64, u32);
+/// A map cell's sums: Σx, Σy (metres), the number of hits, the number of [`VoxelMap::add`]
+/// calls (keyframes) that hit it and the last of them.
+type CellSum = (f64, f64, u32, u32, u32);
 
-/// A voxel map: one point per occupied cell, the mean of its hits.
+/// A voxel map: one point per occupied cell, the mean of its hits. Each [`VoxelMap::add`] call
+/// counts as one view (a keyframe), and every cell knows how many views hit it.
 #[derive(Debug, Clone, Default)]
 pub struct VoxelMap {
     cell: f64,
     cells: HashMap<Cell, CellSum>,
+    adds: u32,
 }
 
 impl VoxelMap {
@@ -144,20 +185,27 @@ impl VoxelMap {
         VoxelMap {
             cell,
             cells: HashMap::new(),
+            adds: 0,
         }
     }
 
-    /// Adds points (map frame).
+    /// Adds points (map frame), as one view.
     pub fn add(&mut self, pts: impl IntoIterator<Item = [f64; 2]>) {
+        self.adds += 1;
+        let view = self.adds;
         for p in pts {
             let k = (
                 (p[0] / self.cell).floor() as i64,
                 (p[1] / self.cell).floor() as i64,
             );
-            let e = self.cells.entry(k).or_insert((0.0, 0.0, 0));
+            let e = self.cells.entry(k).or_insert((0.0, 0.0, 0, 0, 0));
             e.0 += p[0];
             e.1 += p[1];
             e.2 += 1;
+            if e.4 != view {
+                e.3 += 1;
+                e.4 = view;
+            }
         }
     }
 
@@ -174,9 +222,19 @@ impl VoxelMap {
     /// Cell points and hit counts, sorted by cell (deterministic), optionally only within
     /// `radius` of `centre`.
     pub fn points(&self, near: Option<([f64; 2], f64)>) -> (Vec<[f64; 2]>, Vec<u32>) {
+        self.points_seen(near, 1)
+    }
+
+    /// As [`VoxelMap::points`], but only the cells hit by at least `min_views` views.
+    pub fn points_seen(
+        &self,
+        near: Option<([f64; 2], f64)>,
+        min_views: u32,
+    ) -> (Vec<[f64; 2]>, Vec<u32>) {
         let mut v: Vec<(&Cell, &CellSum)> = self
             .cells
             .iter()
+            .filter(|(_, c)| c.3 >= min_views)
             .filter(|(_, c)| match near {
                 Some((q, r)) => {
                     let (x, y) = (c.0 / c.2 as f64, c.1 / c.2 as f64);
@@ -243,9 +301,18 @@ pub fn register(
     // Local map (map mode) or previous scan (frame mode) and its index.
     let mut target: Vec<[f64; 2]> = Vec::new();
     let mut index = KdIndex::<2>::new(&target);
-    let mut normals: Vec<[f64; 2]> = Vec::new();
+    let mut normals = icp::NormalCache::default();
+    let mut grid: Option<icp::GridIndex> = None;
     let mut target_centre = [f64::INFINITY; 2];
     let mut map_dirty = true;
+    // Odometry calibration: yaw bias per scan (radians) and distance scale.
+    let mut odo_yaw_bias = 0.0;
+    let mut odo_scale = 1.0;
+    let calib_rate = if params.odometry_calibration_scans > 0 {
+        1.0 / params.odometry_calibration_scans as f64
+    } else {
+        0.0
+    };
     for (k, full) in scans.iter().enumerate() {
         // One point per map cell of the scan (near beams are far denser than the map).
         let down = if params.scan_voxel_m > 0.0 {
@@ -256,6 +323,17 @@ pub fn register(
             full.clone()
         };
         let pts = &down;
+        let sub: Vec<[f64; 2]>;
+        let icp_pts: &[[f64; 2]] =
+            if params.max_scan_points > 0 && pts.len() > params.max_scan_points {
+                let stride = pts.len() as f64 / params.max_scan_points as f64;
+                sub = (0..params.max_scan_points)
+                    .map(|i| pts[((i as f64 + 0.5) * stride) as usize])
+                    .collect();
+                &sub
+            } else {
+                pts
+            };
         if k == 0 {
             poses.push(Pose2::identity());
             map.add(pts.iter().copied());
@@ -264,14 +342,16 @@ pub fn register(
                 target = down.clone();
                 index = KdIndex::new(&target);
                 if icp_params.point_to_line {
-                    normals = icp::line_normals(&target, &index, 6);
+                    normals = icp::NormalCache::new(target.len(), 6);
                 }
+                grid = icp::GridIndex::new(&target, params.voxel_m);
             }
             continue;
         }
         let prev = poses[k - 1];
-        let step = match odometry {
-            Some(o) => o[k - 1].between(&o[k]),
+        let odo_step = odometry.map(|o| o[k - 1].between(&o[k]));
+        let step = match odo_step {
+            Some(s) => Pose2::new(s.x * odo_scale, s.y * odo_scale, s.yaw + odo_yaw_bias),
             None if k >= 2 => poses[k - 2].between(&prev),
             None => Pose2::identity(),
         };
@@ -290,8 +370,9 @@ pub fn register(
                     target = p;
                     index = KdIndex::new(&target);
                     if icp_params.point_to_line {
-                        normals = icp::line_normals(&target, &index, 6);
+                        normals = icp::NormalCache::new(target.len(), 6);
                     }
+                    grid = icp::GridIndex::new(&target, params.voxel_m);
                     target_centre = c;
                     map_dirty = false;
                 }
@@ -300,9 +381,39 @@ pub fn register(
             // Frame mode: align in the previous scan's frame, then chain.
             RegisterMode::Frame => (step, prev),
         };
-        let nrm = (icp_params.point_to_line && normals.len() == target.len())
-            .then_some(normals.as_slice());
-        let pose = match icp::align(pts, &target, &index, nrm, init, icp_params) {
+        let nrm =
+            (icp_params.point_to_line && normals.len() == target.len()).then_some(&mut normals);
+        // Coarse to fine: the subsample first, then every point from where it converged.
+        let mut nrm = nrm;
+        let aligned = if icp_pts.len() < pts.len() {
+            icp::align(
+                icp_pts,
+                &target,
+                &index,
+                grid.as_ref(),
+                nrm.as_deref_mut(),
+                init,
+                icp_params,
+            )
+            .and_then(|coarse| {
+                let fine = icp::align(
+                    pts,
+                    &target,
+                    &index,
+                    grid.as_ref(),
+                    nrm,
+                    coarse.pose,
+                    icp_params,
+                )?;
+                Ok(icp::IcpResult {
+                    iterations: coarse.iterations + fine.iterations,
+                    ..fine
+                })
+            })
+        } else {
+            icp::align(pts, &target, &index, grid.as_ref(), nrm, init, icp_params)
+        };
+        let pose = match aligned {
             Ok(r) => {
                 iterations += r.iterations;
                 let corr = init.between(&r.pose);
@@ -320,6 +431,19 @@ pub fn register(
                 predicted
             }
         };
+        if let (Some(s), false) = (odo_step, failed.last() == Some(&k)) {
+            if calib_rate > 0.0 {
+                let m = prev.between(&pose);
+                odo_yaw_bias += calib_rate * (wrap_angle(m.yaw - s.yaw) - odo_yaw_bias);
+                let d2 = s.x * s.x + s.y * s.y;
+                if d2 > 1e-6 {
+                    let ratio = (m.x * s.x + m.y * s.y) / d2;
+                    if (0.5..2.0).contains(&ratio) {
+                        odo_scale += calib_rate * (ratio - odo_scale);
+                    }
+                }
+            }
+        }
         poses.push(pose);
         let since = last_key.between(&pose);
         let is_key = since.x.hypot(since.y) >= params.keyframe_distance_m
@@ -334,11 +458,16 @@ pub fn register(
             target = down;
             index = KdIndex::new(&target);
             if icp_params.point_to_line {
-                normals = icp::line_normals(&target, &index, 6);
+                normals = icp::NormalCache::new(target.len(), 6);
             }
+            grid = icp::GridIndex::new(&target, params.voxel_m);
         }
     }
-    let (pts, hits) = map.points(None);
+    // A map of fewer keyframes than `min_keyframes` (a single scan) keeps what they saw.
+    let views = params
+        .min_keyframes
+        .clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
+    let (pts, hits) = map.points_seen(None, views);
     Ok(Registration {
         poses,
         map: pts,
@@ -363,6 +492,12 @@ mod tests {
         assert!((p[0][0] - 0.02).abs() < 1e-12);
         let (p, _) = m.points(Some(([1.0, 1.0], 0.1)));
         assert_eq!(p.len(), 1);
+        // Views: a cell hit by two add() calls survives min_views = 2, one hit twice does not.
+        m.add([[1.01, 1.01]]);
+        let (p, h) = m.points_seen(None, 2);
+        assert_eq!(p.len(), 1);
+        assert_eq!(h, vec![2]);
+        assert!((p[0][0] - 1.005).abs() < 1e-12);
     }
 
     #[test]
