@@ -318,17 +318,17 @@ impl LasSource {
             let max = match src.records()? {
                 // Uncompressed: read by position, leaving the stream untouched.
                 Some(records) => {
+                    use rayon::prelude::*;
+                    const SLICE: u64 = 1 << 16;
                     let n = (chunk_size as u64).min(records.count());
-                    let mut buf = Vec::new();
-                    let mut max = 0;
-                    let mut first = 0;
-                    while first < n {
-                        let m = (n - first).min(1 << 16);
-                        records.read(first, m as usize, &mut buf)?;
-                        max = max.max(rgb_max(&buf, rec, o));
-                        first += m;
-                    }
-                    max
+                    (0..n.div_ceil(SLICE))
+                        .into_par_iter()
+                        .map_init(Vec::new, |buf, s| -> Result<u16> {
+                            let first = s * SLICE;
+                            records.read(first, SLICE.min(n - first) as usize, buf)?;
+                            Ok(rgb_max(buf, rec, o))
+                        })
+                        .try_reduce(|| 0, |a, b| Ok(a.max(b)))?
                 }
                 // Compressed: the first chunk is decompressed once and kept for `read_chunk`.
                 None => {
