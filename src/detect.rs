@@ -5,8 +5,9 @@
 //! on small numbers (world UTM values have ~6e6 m northings); apple centres are shifted back to
 //! world coordinates at the end. Non-finite points are counted and dropped. Then, for each pass
 //! (default 4):
-//! 1. **DBSCAN** ([`crate::cluster::dbscan`], eps 1.5 cm, minPts 6, border points in) over a
-//!    kd-tree of the points not yet explained.
+//! 1. **DBSCAN** ([`crate::cluster::dbscan`], eps 1.5 cm, minPts 6, border points in) of the
+//!    points not yet explained, on a grid of eps/√3 cells (`dbscan_cells`: the same labels as
+//!    the point-by-point expansion over a k-d tree, computed with far fewer distance tests).
 //! 2. **Split.** A cluster whose bounding box is longer than `split_factor` × the mean apple
 //!    diameter (2 × 2 × 4.25 cm by default) along its longest side is cut by k-means (Lloyd with
 //!    k-means++, [`crate::cluster::kmeans`]). k is the number of apple diameters the cluster spans

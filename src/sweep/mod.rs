@@ -10,9 +10,10 @@
 //! ([`crate::process::detect_blocks`]) with the setting's own seed. So a sweep's row is exactly
 //! what `process` gives with that setting alone, whatever the thread count.
 //!
-//! The detector builds its kd-tree per pass inside [`crate::detect::detect_block`]; a setting
-//! shares the clipped points with the others but not the tree (building it is a small part of a
-//! pass; the DBSCAN, k-means and RANSAC that follow depend on the setting).
+//! The detector builds its DBSCAN cell grid per pass inside [`crate::detect::detect_block`]
+//! (cells of eps/√3, so it depends on the setting's eps, and after the first pass on the points
+//! the setting's fits removed); a setting shares the clipped points with the others but not
+//! the grid.
 //!
 //! # Checked before any work
 //! The grid (names, empty lists, every setting's values through the stages' `check()`), the
