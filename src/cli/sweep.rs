@@ -27,7 +27,7 @@ pub struct Args {
     /// Reference per block: CSV with block_id and apples and/or mass_kg.
     #[arg(long, value_name = "CSV", group = "objective_source")]
     pub reference: Option<PathBuf>,
-    /// Harvest sheet (block_id,mass_kg[,apples]) as `orchard calibrate` reads it.
+    /// Harvest sheet (`block_id,mass_kg[,apples]`) as `orchard calibrate` reads it.
     #[arg(long, value_name = "CSV", group = "objective_source")]
     pub harvest: Option<PathBuf>,
     /// A synthetic orchard's folder (`orchard synth`): adds precision, recall and F1.

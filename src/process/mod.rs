@@ -9,7 +9,7 @@
 //! Everything that can be checked before the cloud is read is checked first: parameters, and the
 //! cultivar of every block (an unknown cultivar is an error listing the known ones, unless a
 //! default density is configured). A block with no red points or no apples is a row of zeros.
-//! Outputs are written by [`write`]; the yield map by [`plot`].
+//! Outputs are written by [`mod@write`]; the yield map by [`plot`].
 
 pub mod plot;
 pub mod write;
