@@ -185,7 +185,6 @@ impl Raster {
         let (mut lo, mut hi) = ([i32::MAX; 3], [i32::MIN; 3]);
         let mut seen = 0u64;
         let mut off_grid = 0u64;
-        let track_max = !self.z_max.is_empty();
         for rec in bytes.chunks_exact(record_len) {
             let n = read_xyz(rec);
             seen += 1;
@@ -206,27 +205,8 @@ impl Raster {
                 off_grid += 1;
                 continue;
             }
-            let k = j * g.width + i;
             let z = scale[2] * f64::from(n[2]) + offset[2];
-            if track_max && (self.z_max[k].is_nan() || z > self.z_max[k]) {
-                self.z_max[k] = z;
-            }
-            match self.mode {
-                RasterMode::Nearest => {
-                    let dx = x - (g.origin_x + i as f64 * g.resolution);
-                    let dy = y - (g.origin_y + j as f64 * g.resolution);
-                    let d2 = dx * dx + dy * dy;
-                    if d2 < self.dist_sq[k] {
-                        self.dist_sq[k] = d2;
-                        self.z[k] = z;
-                    }
-                }
-                RasterMode::Lowest => {
-                    if self.z[k].is_nan() || z < self.z[k] {
-                        self.z[k] = z;
-                    }
-                }
-            }
+            self.update_cell(i, j, x, y, z);
         }
         self.points += seen;
         self.off_grid += off_grid;
@@ -259,6 +239,14 @@ impl Raster {
             self.off_grid += 1;
             return;
         };
+        self.update_cell(i, j, x, y, z);
+    }
+
+    /// Folds one point on the grid (particle cell `i`, `j`) into its cell: the highest point
+    /// when tracked, and the nearest or lowest point by the mode.
+    #[inline(always)]
+    fn update_cell(&mut self, i: usize, j: usize, x: f64, y: f64, z: f64) {
+        let g = self.grid;
         let k = j * g.width + i;
         if let Some(m) = self.z_max.get_mut(k) {
             if m.is_nan() || z > *m {
