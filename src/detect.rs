@@ -332,6 +332,19 @@ pub struct PassStats {
     pub rejected: Rejections,
 }
 
+impl PassStats {
+    /// Adds another block's counts for the same pass (the pass number is kept).
+    pub fn add(&mut self, o: &PassStats) {
+        self.points += o.points;
+        self.clusters += o.clusters;
+        self.split_clusters += o.split_clusters;
+        self.fits += o.fits;
+        self.kept += o.kept;
+        self.explained_points += o.explained_points;
+        self.rejected.add(&o.rejected);
+    }
+}
+
 /// Result of the doubled-cloud diagnostic.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Doubling {

@@ -189,20 +189,7 @@ pub fn manifest(p: &Processed, cfg: &Config, inputs: &[InputFile]) -> Value {
             };
             for r in &p.results {
                 if let Some(q) = r.detection.passes.get(k) {
-                    s.points += q.points;
-                    s.clusters += q.clusters;
-                    s.split_clusters += q.split_clusters;
-                    s.fits += q.fits;
-                    s.kept += q.kept;
-                    s.explained_points += q.explained_points;
-                    s.rejected.small_cluster += q.rejected.small_cluster;
-                    s.rejected.no_fit += q.rejected.no_fit;
-                    s.rejected.radius += q.rejected.radius;
-                    s.rejected.inliers += q.rejected.inliers;
-                    s.rejected.cap += q.rejected.cap;
-                    s.rejected.flat += q.rejected.flat;
-                    s.rejected.interior += q.rejected.interior;
-                    s.rejected.overlap += q.rejected.overlap;
+                    s.add(q);
                 }
             }
             serde_json::to_value(s).unwrap_or(Value::Null)
