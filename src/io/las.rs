@@ -186,10 +186,9 @@ pub struct LasSource {
 
 /// The largest colour channel value among raw records.
 fn rgb_max(bytes: &[u8], rec: usize, o: usize) -> u16 {
-    let u16_at = |r: &[u8], o: usize| u16::from_le_bytes([r[o], r[o + 1]]);
     bytes
         .chunks_exact(rec)
-        .map(|r| u16_at(r, o).max(u16_at(r, o + 2)).max(u16_at(r, o + 4)))
+        .map(|r| record_rgb(r, o).into_iter().max().unwrap_or(0))
         .max()
         .unwrap_or(0)
 }
@@ -223,8 +222,6 @@ fn decode_records(
     if rgb_offset.is_some() {
         out.rgb.resize(n, [0; 3]);
     }
-    let i32_at = |r: &[u8], o: usize| i32::from_le_bytes([r[o], r[o + 1], r[o + 2], r[o + 3]]);
-    let u16_at = |r: &[u8], o: usize| u16::from_le_bytes([r[o], r[o + 1]]);
     // Decoded in parallel slices of 64 Ki records; every slice writes its own output range, so
     // the result does not depend on the thread count.
     const SLICE: usize = 1 << 16;
@@ -235,9 +232,7 @@ fn decode_records(
         .zip(bytes.par_chunks(SLICE * rec))
         .for_each(|(((xs, ys), zs), raw)| {
             for (i, r) in raw.chunks_exact(rec).enumerate() {
-                xs[i] = so[0].1 + so[0].0 * i32_at(r, 0) as f64;
-                ys[i] = so[1].1 + so[1].0 * i32_at(r, 4) as f64;
-                zs[i] = so[2].1 + so[2].0 * i32_at(r, 8) as f64;
+                [xs[i], ys[i], zs[i]] = record_xyz(r, so);
             }
         });
     if let Some(o) = rgb_offset {
@@ -246,10 +241,29 @@ fn decode_records(
             .zip(bytes.par_chunks(SLICE * rec))
             .for_each(|(rgb, raw)| {
                 for (i, r) in raw.chunks_exact(rec).enumerate() {
-                    rgb[i] = [u16_at(r, o), u16_at(r, o + 2), u16_at(r, o + 4)];
+                    rgb[i] = record_rgb(r, o);
                 }
             });
     }
+}
+
+/// World x, y, z of one raw record: i32 at bytes 0, 4, 8 (every point format), then
+/// `offset + scale · n` per axis.
+#[inline(always)]
+fn record_xyz(rec: &[u8], so: &[(f64, f64); 3]) -> [f64; 3] {
+    let i32_at = |o: usize| i32::from_le_bytes([rec[o], rec[o + 1], rec[o + 2], rec[o + 3]]);
+    [
+        so[0].1 + so[0].0 * i32_at(0) as f64,
+        so[1].1 + so[1].0 * i32_at(4) as f64,
+        so[2].1 + so[2].0 * i32_at(8) as f64,
+    ]
+}
+
+/// Raw colour of one record, its RGB triple starting at byte `o`.
+#[inline(always)]
+fn record_rgb(rec: &[u8], o: usize) -> [u16; 3] {
+    let u16_at = |o: usize| u16::from_le_bytes([rec[o], rec[o + 1]]);
+    [u16_at(o), u16_at(o + 2), u16_at(o + 4)]
 }
 
 impl LasSource {
@@ -454,25 +468,13 @@ impl LasRecords {
     /// World coordinates of one record (scale and offset applied), metres or CRS units.
     #[inline]
     pub fn xyz(&self, rec: &[u8]) -> [f64; 3] {
-        let i32_at = |o: usize| i32::from_le_bytes([rec[o], rec[o + 1], rec[o + 2], rec[o + 3]]);
-        let so = &self.scale_offset;
-        [
-            so[0].1 + so[0].0 * i32_at(0) as f64,
-            so[1].1 + so[1].0 * i32_at(4) as f64,
-            so[2].1 + so[2].0 * i32_at(8) as f64,
-        ]
+        record_xyz(rec, &self.scale_offset)
     }
 
     /// Raw colour of one record (`[0; 3]` when the format has none).
     #[inline]
     pub fn rgb(&self, rec: &[u8]) -> [u16; 3] {
-        match self.rgb_offset {
-            Some(o) => {
-                let u16_at = |o: usize| u16::from_le_bytes([rec[o], rec[o + 1]]);
-                [u16_at(o), u16_at(o + 2), u16_at(o + 4)]
-            }
-            None => [0; 3],
-        }
+        self.rgb_offset.map_or([0; 3], |o| record_rgb(rec, o))
     }
 }
 
