@@ -78,20 +78,12 @@ fn decode_xyz(pd: &PointData, xs: &mut Vec<f64>, ys: &mut Vec<f64>, zs: &mut Vec
     }
 }
 
-/// World x, y, z (cloud units) of one raw point record: the first three little-endian i32 of
-/// every point format, with the header's transforms (`scale · n + offset`, as the las crate).
+/// World x, y, z (cloud units) of one raw point record with the header's transforms
+/// ([`crate::io::las::record_xyz`]).
 #[inline(always)]
 pub fn record_xyz(rec: &[u8], t: &las::Vector<las::Transform>) -> (f64, f64, f64) {
-    (
-        t.x.direct(le_i32(rec, 0)),
-        t.y.direct(le_i32(rec, 4)),
-        t.z.direct(le_i32(rec, 8)),
-    )
-}
-
-#[inline]
-fn le_i32(b: &[u8], at: usize) -> i32 {
-    i32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
+    let [x, y, z] = crate::io::las::record_xyz(rec, &crate::io::las::scale_offset(t));
+    (x, y, z)
 }
 
 /// Streams the file chunk by chunk (raw records) to `f`, in file order: a reader thread fills

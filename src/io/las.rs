@@ -250,12 +250,21 @@ fn decode_records(
 /// World x, y, z of one raw record: i32 at bytes 0, 4, 8 (every point format), then
 /// `offset + scale · n` per axis.
 #[inline(always)]
-fn record_xyz(rec: &[u8], so: &[(f64, f64); 3]) -> [f64; 3] {
+pub fn record_xyz(rec: &[u8], so: &[(f64, f64); 3]) -> [f64; 3] {
     let i32_at = |o: usize| i32::from_le_bytes([rec[o], rec[o + 1], rec[o + 2], rec[o + 3]]);
     [
         so[0].1 + so[0].0 * i32_at(0) as f64,
         so[1].1 + so[1].0 * i32_at(4) as f64,
         so[2].1 + so[2].0 * i32_at(8) as f64,
+    ]
+}
+
+/// The header's (scale, offset) per axis, in the form [`record_xyz`] takes.
+pub fn scale_offset(t: &las::Vector<las::Transform>) -> [(f64, f64); 3] {
+    [
+        (t.x.scale, t.x.offset),
+        (t.y.scale, t.y.offset),
+        (t.z.scale, t.z.offset),
     ]
 }
 
@@ -319,11 +328,7 @@ impl LasSource {
             } else {
                 None
             },
-            scale_offset: [
-                (t.x.scale, t.x.offset),
-                (t.y.scale, t.y.offset),
-                (t.z.scale, t.z.offset),
-            ],
+            scale_offset: scale_offset(&t),
             header,
         };
         if let Some(o) = src.rgb_offset {
