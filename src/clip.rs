@@ -471,13 +471,14 @@ fn clip_records(
             .map_init(Vec::new, |buf, s| -> Result<Partial> {
                 let first = s * RECORD_SLICE;
                 let m = RECORD_SLICE.min(n - first) as usize;
-                records.read(first, m, buf)?;
-                let mut p = Partial::new(ctx.index.shapes.len());
-                for r in buf.chunks_exact(rec) {
-                    let [x, y, z] = records.xyz(r);
-                    p.add(ctx, x, y, z, records.rgb(r));
-                }
-                Ok(p)
+                records.with_slice(first, m, buf, |bytes| {
+                    let mut p = Partial::new(ctx.index.shapes.len());
+                    for r in bytes.chunks_exact(rec) {
+                        let [x, y, z] = records.xyz(r);
+                        p.add(ctx, x, y, z, records.rgb(r));
+                    }
+                    p
+                })
             })
             .collect::<Result<_>>()?;
         merge(out, parts);

@@ -344,8 +344,8 @@ impl LasSource {
                         .into_par_iter()
                         .map_init(Vec::new, |buf, s| -> Result<u16> {
                             let first = s * SLICE;
-                            records.read(first, SLICE.min(n - first) as usize, buf)?;
-                            Ok(rgb_max(buf, rec, o))
+                            let m = SLICE.min(n - first) as usize;
+                            records.with_slice(first, m, buf, |b| rgb_max(b, rec, o))
                         })
                         .try_reduce(|| 0, |a, b| Ok(a.max(b)))?
                 }
@@ -423,8 +423,8 @@ impl LasSource {
     }
 }
 
-/// The point records of an uncompressed LAS file, read by position (`pread`) so that every
-/// thread can read and decode its own part of the file in one pass: no shared reading thread,
+/// The point records of an uncompressed LAS file, read by position (a memory map of the range,
+/// or `pread`) so that every thread can read and decode its own part of the file in one pass: no shared reading thread,
 /// no intermediate chunk of coordinates. The file's size was checked against the header when
 /// it was opened, so every record in `0..count()` exists.
 pub struct LasRecords {
@@ -453,8 +453,66 @@ impl LasRecords {
         self.rgb_offset.is_some()
     }
 
+    /// Calls `f` with the raw bytes of records `first .. first + n`. The range is mapped from
+    /// the file (read-only, populated at once, unmapped when `f` returns, so memory stays
+    /// bounded by the ranges in use): the kernel's copy into a read buffer, about a third of
+    /// the system time of a clip, is saved. Falls back to [`LasRecords::read`] into `buf`
+    /// when the file cannot be mapped.
+    ///
+    /// The file's length is checked before every map, so a file cut short since it was opened
+    /// gives an error. A file truncated by another program in the instant between that check
+    /// and the end of `f` would end the process with SIGBUS, the usual risk of memory maps.
+    pub fn with_slice<T>(
+        &self,
+        first: u64,
+        n: usize,
+        buf: &mut Vec<u8>,
+        f: impl FnOnce(&[u8]) -> T,
+    ) -> Result<T> {
+        self.check_range(first, n)?;
+        let at = self.data_offset + first * self.record_len as u64;
+        let len = n * self.record_len;
+        let size = self
+            .file
+            .metadata()
+            .map_err(|e| Error::io(&self.path, e))?
+            .len();
+        if at + len as u64 > size {
+            return Err(Error::bad_input(
+                &self.path,
+                format!("the file was cut short while being read ({size} bytes left)"),
+            ));
+        }
+        if len == 0 {
+            return Ok(f(&[]));
+        }
+        // SAFETY: a read-only, private view of bytes that exist in a file opened for reading
+        // (checked just above); see the docs for the truncation caveat.
+        let map = unsafe {
+            memmap2::MmapOptions::new()
+                .offset(at)
+                .len(len)
+                .populate()
+                .map(&self.file)
+        };
+        match map {
+            Ok(m) => Ok(f(&m)),
+            Err(_) => {
+                self.read(first, n, buf)?;
+                Ok(f(buf))
+            }
+        }
+    }
+
     /// Reads records `first .. first + n` into `buf` (resized to `n × record_len()` bytes).
     pub fn read(&self, first: u64, n: usize, buf: &mut Vec<u8>) -> Result<()> {
+        self.check_range(first, n)?;
+        buf.resize(n * self.record_len, 0);
+        let at = self.data_offset + first * self.record_len as u64;
+        read_exact_at(&self.file, buf, at).map_err(|e| Error::io(&self.path, e))
+    }
+
+    fn check_range(&self, first: u64, n: usize) -> Result<()> {
         if first + n as u64 > self.count {
             return Err(Error::bad_input(
                 &self.path,
@@ -465,9 +523,7 @@ impl LasRecords {
                 ),
             ));
         }
-        buf.resize(n * self.record_len, 0);
-        let at = self.data_offset + first * self.record_len as u64;
-        read_exact_at(&self.file, buf, at).map_err(|e| Error::io(&self.path, e))
+        Ok(())
     }
 
     /// World coordinates of one record (scale and offset applied), metres or CRS units.
@@ -554,4 +610,60 @@ fn extra_dims(header: &las::Header, record_len: u16, format: u8) -> Vec<String> 
         names.push(format!("{extra} undescribed extra bytes"));
     }
     names
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cloud::PointChunk;
+    use crate::io::write::{write_cloud, WriteOptions};
+
+    fn small_las(dir: &Path, n: usize) -> PathBuf {
+        let mut pts = PointChunk::default();
+        for i in 0..n {
+            let f = i as f64;
+            pts.push(f * 0.01, 100.0 - f * 0.02, f * 0.003, Some([i as u16, 7, 9]));
+        }
+        let path = dir.join("cloud.las");
+        let opts = WriteOptions {
+            scale: [0.001; 3],
+            ..Default::default()
+        };
+        write_cloud(&path, &pts, &opts, false).unwrap();
+        path
+    }
+
+    #[test]
+    fn mapped_slices_equal_positional_reads_and_a_shrunk_file_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_las(dir.path(), 1000);
+        let src = LasSource::open(&path, 256).unwrap();
+        let records = src.records().unwrap().expect("uncompressed");
+        assert_eq!(records.count(), 1000);
+        let mut buf = Vec::new();
+        let mut spare = Vec::new();
+        // Unaligned starts, one record, the last record, nothing.
+        for (first, n) in [(0u64, 1000usize), (7, 333), (999, 1), (500, 0)] {
+            records.read(first, n, &mut buf).unwrap();
+            let got = records
+                .with_slice(first, n, &mut spare, |b| b.to_vec())
+                .unwrap();
+            assert_eq!(got, buf, "records {first}+{n}");
+        }
+        let xyz = records
+            .with_slice(10, 1, &mut spare, |b| records.xyz(b))
+            .unwrap();
+        assert!((xyz[0] - 0.1).abs() < 1e-9 && (xyz[1] - 99.8).abs() < 1e-9);
+        assert!(records.with_slice(990, 11, &mut spare, |_| ()).is_err());
+        // Cut the file short behind the reader's back: an error, not a crash.
+        let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        f.set_len(records.data_offset + 500 * records.record_len() as u64)
+            .unwrap();
+        let err = records
+            .with_slice(400, 200, &mut spare, |_| ())
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("cut short"), "{err}");
+        assert!(records.with_slice(0, 500, &mut spare, |_| ()).is_ok());
+    }
 }
