@@ -198,6 +198,57 @@ fn laz_output_and_same_output_twice() {
     }
     assert_eq!(classes(&laz), classes(&las1));
     assert_eq!(std::fs::read(&las1).unwrap(), std::fs::read(&las2).unwrap());
+    // A LAZ input is read in order by the decompressor, a LAS input by position in parallel
+    // parts: both give the same labels, and the counts do not depend on the thread count.
+    // (Both through the las crate's writer, so that their headers' bounds agree.)
+    let input_laz = dir.path().join("o.laz");
+    recode(&input, &input_laz, true);
+    let input_las = dir.path().join("o2.las");
+    recode(&input_laz, &input_las, false);
+    let from_laz = dir.path().join("from-laz.las");
+    let from_las = dir.path().join("from-las.las");
+    let mut stats = Vec::new();
+    for (cloud, out, threads) in [
+        (&input_laz, Some(&from_laz), "1"),
+        (&input_las, Some(&from_las), "3"),
+        (&input_las, None, "2"),
+        (&input_laz, None, "2"),
+    ] {
+        let st = dir.path().join(format!("stats-{}.json", stats.len()));
+        let mut args = vec![
+            "--quiet",
+            "--threads",
+            threads,
+            "ground",
+            "--cloud",
+            cloud.to_str().unwrap(),
+            "--stats",
+            st.to_str().unwrap(),
+        ];
+        if let Some(o) = out {
+            args.extend(["--out", o.to_str().unwrap()]);
+        }
+        run_ok(&args);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&st).unwrap()).unwrap();
+        stats.push((v["counts"].clone(), v["cloth"].clone()));
+    }
+    let (a, b) = (classes(&from_laz), classes(&from_las));
+    let differ: Vec<_> = a
+        .iter()
+        .zip(&b)
+        .enumerate()
+        .filter(|(_, (p, q))| p != q)
+        .collect();
+    for s in &stats[1..] {
+        assert_eq!(&stats[0], s);
+    }
+    assert_eq!((a.len(), &differ), (b.len(), &vec![]));
+    assert!(
+        stats[0].0["ground"].as_u64().unwrap() > 1000,
+        "{:?}",
+        stats[0]
+    );
     // refuses to overwrite without --force, works with it
     let args = [
         "--quiet",
@@ -213,6 +264,17 @@ fn laz_output_and_same_output_twice() {
     let mut forced = args.to_vec();
     forced.push("--force");
     run_ok(&forced);
+}
+
+/// The same points as LAZ (`compress`) or LAS, through the las crate.
+fn recode(from: &Path, to: &Path, compress: bool) {
+    let mut reader = las::Reader::from_path(from).unwrap();
+    let mut builder = las::Builder::from(reader.header().clone());
+    builder.point_format.is_compressed = compress;
+    builder.vlrs.retain(|v| !las::laz::is_laszip_vlr(v));
+    let mut writer = las::Writer::from_path(to, builder.into_header().unwrap()).unwrap();
+    writer.write_points(&reader.read_all().unwrap()).unwrap();
+    writer.close().unwrap();
 }
 
 fn tiny_las(path: &Path, pts: &[(f64, f64, f64)]) {

@@ -146,6 +146,50 @@ impl Raster {
         }
     }
 
+    /// An empty accumulator on the same grid, mode and tracking: one part of a parallel pass 1.
+    pub fn empty_like(&self) -> Self {
+        let r = Raster::new(self.grid, self.mode);
+        if self.z_max.is_empty() {
+            r
+        } else {
+            r.tracking_max()
+        }
+    }
+
+    /// Folds in the accumulator of points that come **after** this one's in the file (same
+    /// grid and mode). The result is the raster of all those points added in file order, to
+    /// the bit: a later point replaces a kept one only when strictly nearer (or lower), as in
+    /// [`Raster::add_point`].
+    pub fn merge_later(&mut self, later: &Raster) {
+        debug_assert_eq!(self.z.len(), later.z.len());
+        for k in 0..self.z.len().min(later.z.len()) {
+            let z = later.z[k];
+            if z.is_nan() {
+                continue;
+            }
+            let take = match self.mode {
+                RasterMode::Nearest => later.dist_sq[k] < self.dist_sq[k],
+                RasterMode::Lowest => self.z[k].is_nan() || z < self.z[k],
+            };
+            if take {
+                self.z[k] = z;
+                self.dist_sq[k] = later.dist_sq[k];
+            }
+        }
+        for (m, &o) in self.z_max.iter_mut().zip(&later.z_max) {
+            if !o.is_nan() && (m.is_nan() || o > *m) {
+                *m = o;
+            }
+        }
+        self.points += later.points;
+        self.non_finite += later.non_finite;
+        self.off_grid += later.off_grid;
+        for a in 0..3 {
+            self.min[a] = self.min[a].min(later.min[a]);
+            self.max[a] = self.max[a].max(later.max[a]);
+        }
+    }
+
     /// Adds a chunk of points (world coordinates, cloud units).
     pub fn add(&mut self, xs: &[f64], ys: &[f64], zs: &[f64]) {
         for ((&x, &y), &z) in xs.iter().zip(ys).zip(zs) {
@@ -469,5 +513,59 @@ mod tests {
             assert!(same(&a.z_max, &b.z_max));
             assert!(a.filled() > 100);
         }
+    }
+
+    #[test]
+    fn parts_merged_in_file_order_equal_one_sequential_raster() {
+        // Coarse integer coordinates give many exact ties between equally near points, so
+        // only an in-order merge that keeps the earlier point reproduces the sequential one.
+        let g = ClothGrid::over(0.0, 0.0, 20.0, 10.0, 1.0);
+        let mut state = 99u64;
+        let mut next = |m: u64| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 33) % m) as f64
+        };
+        let n = 20_000;
+        let xs: Vec<f64> = (0..n).map(|_| next(41) * 0.5).collect();
+        let ys: Vec<f64> = (0..n).map(|_| next(21) * 0.5).collect();
+        let zs: Vec<f64> = (0..n).map(|_| next(50) * 0.1).collect();
+        for mode in [RasterMode::Nearest, RasterMode::Lowest] {
+            let mut whole = Raster::new(g, mode).tracking_max();
+            whole.add(&xs, &ys, &zs);
+            for cuts in [vec![0, n], vec![0, 1, 7_000, 7_001, 13_500, n]] {
+                let mut merged = whole.empty_like();
+                for w in cuts.windows(2) {
+                    let mut part = whole.empty_like();
+                    let r = w[0]..w[1];
+                    part.add(&xs[r.clone()], &ys[r.clone()], &zs[r]);
+                    merged.merge_later(&part);
+                }
+                let same = |u: &[f64], v: &[f64]| {
+                    u.len() == v.len()
+                        && u.iter()
+                            .zip(v)
+                            .all(|(p, q)| p.to_bits() == q.to_bits() || (p.is_nan() && q.is_nan()))
+                };
+                assert!(same(&whole.z, &merged.z), "{mode:?} {cuts:?}");
+                assert!(same(&whole.dist_sq, &merged.dist_sq));
+                assert!(same(&whole.z_max, &merged.z_max));
+                assert_eq!(
+                    (whole.points, whole.min, whole.max),
+                    (merged.points, merged.min, merged.max)
+                );
+            }
+        }
+        // A merge that let later ties win would differ: make sure ties exist.
+        let mut ties = 0;
+        let mut seen = std::collections::HashMap::new();
+        for k in 0..n {
+            let key = ((xs[k] * 2.0) as i64, (ys[k] * 2.0) as i64);
+            if let Some(z) = seen.insert(key, zs[k]) {
+                ties += usize::from(z != zs[k]);
+            }
+        }
+        assert!(ties > 1000);
     }
 }

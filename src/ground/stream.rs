@@ -1,15 +1,16 @@
 //! The two streaming passes over a LAS/LAZ file, and the labelled-LAS writer.
 //!
-//! Points are read in chunks of [`CHUNK_POINTS`] raw records (the las crate's `PointData`);
-//! both passes take x, y, z straight from the raw records (the first three little-endian i32
-//! of every point format, with the header's scale and offset, [`record_xyz`]), so no
-//! coordinate arrays are built. Chunks are small (64 Ki points, about 2 MB) so that a chunk is
-//! still in the core's cache when it is worked on. Pass 1 and the labels-only pass 2 read in
-//! the calling thread (pass 2 labels each chunk in parallel blocks): on a loaded machine a
-//! reader thread saved little wall time and cost about a third more CPU, moving every chunk
-//! between cores. A LAS written from an uncompressed LAS is a byte copy of the input with the
-//! class bits set, chunk by chunk; LAZ on either side goes through the las crate's reader and
-//! writer, each in its own thread, since encoding and decoding are slow. [`for_each_xyz_chunk`] gives decoded arrays to other callers.
+//! An uncompressed LAS is read **by position** on all cores ([`LasRecords`]: every task maps
+//! its own slice of [`CHUNK_POINTS`] records and works on it at once): pass 1 cuts the file into
+//! contiguous parts whose rasters are merged in file order, so the raster is that of one
+//! sequential pass to the bit ([`Raster::merge_later`]); pass 2 counts or labels every slice in
+//! parallel and writes labelled slices in file order, a byte copy of the input with the class
+//! bits set. A LAZ file is decompressed in order: pass 1 and the labels-only pass 2 read it in
+//! the calling thread, chunk by chunk, and LAZ on either side of a labelled copy goes through
+//! the las crate's reader and writer, each in its own thread. x, y, z are taken straight from
+//! the raw records (the first three little-endian i32 of every point format, with the header's
+//! scale and offset, [`record_xyz`]), so no coordinate arrays are built.
+//! [`for_each_xyz_chunk`] gives decoded arrays to other callers.
 //!
 //! The writer copies every record byte for byte and changes only the classification: ground
 //! → 2, below ground → 7 ("low point, noise"), and an above-ground point that was 2 or 7 → 1
@@ -20,6 +21,7 @@
 use super::raster::Raster;
 use super::{model_from_raster, CsfParams, GroundCounts, GroundModel, PointClass};
 use crate::io::atomic::AtomicFile;
+use crate::io::las::LasRecords;
 use crate::{Error, Result};
 use las::{PointData, PointDataBuilder, Reader, Writer};
 use std::io::BufWriter;
@@ -234,6 +236,11 @@ fn check_cloth_size(path: &Path, particles: usize, points: u64, params: &CsfPara
 
 fn pass1(path: &Path, mut raster: Raster, n: u64, quiet: bool) -> Result<Raster> {
     let pb = crate::cli::progress::bar(n, "ground pass 1", quiet);
+    if let Some(records) = records_of(path)? {
+        let raster = pass1_records(&records, raster, &|m| pb.inc(m))?;
+        pb.finish_and_clear();
+        return Ok(raster);
+    }
     stream_chunks_here(path, |pd| {
         let t = *pd.transforms();
         raster.add_records(
@@ -249,10 +256,99 @@ fn pass1(path: &Path, mut raster: Raster, n: u64, quiet: bool) -> Result<Raster>
     Ok(raster)
 }
 
+/// The records of `path` for reading by position on all cores, when it is an uncompressed LAS
+/// (`None` for LAZ, which only the decompressor can read, in order).
+fn records_of(path: &Path) -> Result<Option<LasRecords>> {
+    crate::io::las::LasSource::open(path, 4096)?.records()
+}
+
+/// Most bytes of pass-1 rasters alive at once in a parallel pass 1 (one raster per part).
+const PASS1_RASTER_BYTES: usize = 256 << 20;
+
+/// Pass 1 by position: the file is cut into contiguous parts of whole [`CHUNK_POINTS`]
+/// slices, every part builds its own raster on one core from the mapped records, and the
+/// parts are merged in file order ([`Raster::merge_later`]), so the raster is that of one
+/// sequential pass, to the bit, for any number of threads.
+fn pass1_records(
+    records: &LasRecords,
+    raster: Raster,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<Raster> {
+    use rayon::prelude::*;
+    let n = records.count();
+    let len = records.record_len();
+    let so = records.scale_offset();
+    let (scale, offset) = (so.map(|a| a.0), so.map(|a| a.1));
+    let slices = n.div_ceil(CHUNK_POINTS);
+    let raster_bytes = raster.z.len().max(1) * 3 * std::mem::size_of::<f64>();
+    let parts = (2 * rayon::current_num_threads())
+        .min(PASS1_RASTER_BYTES / raster_bytes)
+        .max(1) as u64;
+    let per = slices.div_ceil(parts).max(1);
+    let merged = (0..slices.div_ceil(per))
+        .into_par_iter()
+        .map_init(Vec::new, |buf, p| -> Result<Raster> {
+            let mut r = raster.empty_like();
+            for s in p * per..((p + 1) * per).min(slices) {
+                let first = s * CHUNK_POINTS;
+                let m = CHUNK_POINTS.min(n - first) as usize;
+                records.with_slice(first, m, buf, |b| r.add_records(b, len, scale, offset))?;
+                progress(m as u64);
+            }
+            Ok(r)
+        })
+        .try_reduce_with(|mut a, b| {
+            a.merge_later(&b);
+            Ok(a)
+        });
+    let mut out = raster;
+    if let Some(m) = merged {
+        out.merge_later(&m?);
+    }
+    Ok(out)
+}
+
+/// Counts of each class over the records, by position on all cores (the sum does not depend
+/// on the order).
+fn count_by_position(
+    records: &LasRecords,
+    model: &GroundModel,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<GroundCounts> {
+    use rayon::prelude::*;
+    let n = records.count();
+    let len = records.record_len();
+    (0..n.div_ceil(CHUNK_POINTS))
+        .into_par_iter()
+        .map_init(Vec::new, |buf, s| -> Result<GroundCounts> {
+            let first = s * CHUNK_POINTS;
+            let m = CHUNK_POINTS.min(n - first) as usize;
+            let c = records.with_slice(first, m, buf, |b| {
+                let mut counts = GroundCounts::default();
+                for rec in b.chunks_exact(len) {
+                    let [x, y, z] = records.xyz(rec);
+                    count_one(&mut counts, model.classify_point(x, y, z));
+                }
+                counts
+            })?;
+            progress(m as u64);
+            Ok(c)
+        })
+        .try_reduce(GroundCounts::default, |mut a, b| {
+            a.merge(&b);
+            Ok(a)
+        })
+}
+
 /// Pass 2 without output: counts of each class over the file.
 pub fn label_las(path: &Path, model: &GroundModel, quiet: bool) -> Result<GroundCounts> {
     let (n, _, _) = header_bounds(path)?;
     let pb = crate::cli::progress::bar(n, "ground pass 2", quiet);
+    if let Some(records) = records_of(path)? {
+        let counts = count_by_position(&records, model, &|m| pb.inc(m))?;
+        pb.finish_and_clear();
+        return Ok(counts);
+    }
     let mut counts = GroundCounts::default();
     stream_chunks_here(path, |pd| {
         let c = count_records(model, pd);
@@ -501,34 +597,50 @@ fn copy_labelled_las(
     let pb = crate::cli::progress::bar(n, "ground labels", quiet);
     let slot = class_slot(extended);
     let mut counts = GroundCounts::default();
-    let mut buf = vec![0u8; len * CHUNK_POINTS as usize];
-    let mut left = n;
-    while left > 0 {
-        let k = left.min(CHUNK_POINTS) as usize;
-        let bytes = &mut buf[..k * len];
-        reader.read_exact(bytes).map_err(|e| {
-            Error::bad_input(input, format!("the file ends before its {n} points: {e}"))
-        })?;
-        let got = bytes
-            .par_chunks_mut(len * PAR_BLOCK)
-            .map(|block| {
-                let mut c = GroundCounts::default();
-                for rec in block.chunks_exact_mut(len) {
-                    let (x, y, z) = record_xyz(rec, &transforms);
-                    let class = count_one(&mut c, model.classify_point(x, y, z));
-                    set_class(rec, slot, class);
-                }
-                c
+    let records = records_of(input)?
+        .filter(|r| r.count() == n && r.record_len() == len)
+        .ok_or_else(|| Error::bad_input(input, "the point records cannot be read by position"))?;
+    // Rounds of slices labelled in parallel (each into its own buffer, copied from the mapped
+    // records), then written in file order.
+    const SLICES_PER_ROUND: u64 = 16;
+    let slices = n.div_ceil(CHUNK_POINTS);
+    let mut bufs: Vec<Vec<u8>> = Vec::new();
+    let mut s0 = 0;
+    while s0 < slices {
+        let s1 = (s0 + SLICES_PER_ROUND).min(slices);
+        bufs.resize_with((s1 - s0) as usize, Vec::new);
+        let got = bufs
+            .par_iter_mut()
+            .enumerate()
+            .map_init(Vec::new, |spare, (i, out)| -> Result<GroundCounts> {
+                let first = (s0 + i as u64) * CHUNK_POINTS;
+                let m = CHUNK_POINTS.min(n - first) as usize;
+                records.with_slice(first, m, spare, |b| {
+                    out.clear();
+                    out.extend_from_slice(b);
+                    let mut c = GroundCounts::default();
+                    for rec in out.chunks_exact_mut(len) {
+                        let (x, y, z) = record_xyz(rec, &transforms);
+                        let class = count_one(&mut c, model.classify_point(x, y, z));
+                        set_class(rec, slot, class);
+                    }
+                    c
+                })
             })
-            .reduce(GroundCounts::default, |mut a, b| {
+            .try_reduce(GroundCounts::default, |mut a, b| {
                 a.merge(&b);
-                a
-            });
+                Ok(a)
+            })?;
         counts.merge(&got);
-        writer.write_all(bytes).map_err(io_out)?;
-        pb.inc(k as u64);
-        left -= k as u64;
+        for b in &bufs {
+            writer.write_all(b).map_err(io_out)?;
+            pb.inc((b.len() / len) as u64);
+        }
+        s0 = s1;
     }
+    reader
+        .seek(SeekFrom::Start(records.data_offset() + n * len as u64))
+        .map_err(io_in)?;
     // Whatever follows the records (EVLRs) as it is.
     std::io::copy(&mut reader, &mut writer).map_err(io_in)?;
     writer.flush().map_err(io_out)?;
@@ -570,5 +682,54 @@ mod tests {
         ext[15] = 0xF0;
         set_classes(&mut ext, 30, true, &[AboveGround, Ground]);
         assert_eq!((ext[16], ext[30 + 16], ext[15]), (45, 2, 0xF0));
+    }
+
+    #[test]
+    fn parallel_pass1_by_position_equals_one_sequential_raster_for_any_thread_count() {
+        use super::super::raster::{ClothGrid, RasterMode};
+        use crate::cloud::PointChunk;
+        use crate::io::write::{write_cloud, WriteOptions};
+        // 300 k points (five slices), on a centimetre lattice so that many are equally near
+        // to their particle.
+        let mut pts = PointChunk::default();
+        let mut state = 7u64;
+        let mut next = |m: u64| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 33) % m) as f64
+        };
+        for _ in 0..300_000 {
+            pts.push(next(3000) * 0.01, next(1500) * 0.01, next(400) * 0.01, None);
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.las");
+        let opts = WriteOptions {
+            scale: [0.001; 3],
+            ..Default::default()
+        };
+        write_cloud(&path, &pts, &opts, false).unwrap();
+        let grid = ClothGrid::over(0.0, 0.0, 29.99, 14.99, 0.5);
+        for mode in [RasterMode::Nearest, RasterMode::Lowest] {
+            let mut want = Raster::new(grid, mode).tracking_max();
+            want.add(&pts.x, &pts.y, &pts.z);
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                let empty = Raster::new(grid, mode).tracking_max();
+                let got = pool.install(|| pass1(&path, empty, 300_000, true)).unwrap();
+                let same = |u: &[f64], v: &[f64]| {
+                    u.iter()
+                        .zip(v)
+                        .all(|(p, q)| p.to_bits() == q.to_bits() || (p.is_nan() && q.is_nan()))
+                };
+                assert_eq!((got.points, got.off_grid), (300_000, 0));
+                assert!(same(&want.z, &got.z), "{mode:?}, {threads} threads");
+                assert!(same(&want.z_max, &got.z_max));
+                assert_eq!((want.min, want.max), (got.min, got.max));
+            }
+        }
     }
 }

@@ -453,6 +453,16 @@ impl LasRecords {
         self.rgb_offset.is_some()
     }
 
+    /// Byte offset of the first record in the file.
+    pub fn data_offset(&self) -> u64 {
+        self.data_offset
+    }
+
+    /// Scale and offset per axis (x, y, z): world = scale · stored integer + offset.
+    pub fn scale_offset(&self) -> [(f64, f64); 3] {
+        self.scale_offset
+    }
+
     /// Calls `f` with the raw bytes of records `first .. first + n`. The range is mapped from
     /// the file (read-only, populated at once, unmapped when `f` returns, so memory stays
     /// bounded by the ranges in use): the kernel's copy into a read buffer, about a third of
@@ -622,7 +632,12 @@ mod tests {
         let mut pts = PointChunk::default();
         for i in 0..n {
             let f = i as f64;
-            pts.push(f * 0.01, 100.0 - f * 0.02, f * 0.003, Some([i as u16, 7, 9]));
+            pts.push(
+                f * 0.01,
+                100.0 - f * 0.02,
+                f * 0.003,
+                Some([i as u16, 7, 9]),
+            );
         }
         let path = dir.join("cloud.las");
         let opts = WriteOptions {
