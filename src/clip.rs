@@ -12,8 +12,8 @@ use crate::blocks::BlockSet;
 use crate::cloud::{Bounds, CloudInfo, ColourDepth, PointChunk};
 use crate::colour::RedFilter;
 use crate::ground::{GroundCounts, GroundModel, PointClass};
-use crate::io::las::LasRecords;
 use crate::io::reader::{CloudReader, DEFAULT_CHUNK};
+use crate::io::records::{CloudRecords, PointRecords};
 use crate::{Error, Result};
 use geo::{Area, BoundingRect, MultiPolygon};
 use rayon::prelude::*;
@@ -451,11 +451,11 @@ const RECORD_SLICE: u64 = 1 << 16;
 /// Tasks between merges and progress updates (≈ 4 M points).
 const SLICES_PER_ROUND: u64 = 64;
 
-/// Clips an uncompressed LAS in one pass: every task reads its own records by position and
-/// decodes and clips them at once, on all cores. Tasks are merged in file order, so the result
-/// is the same for any thread count.
+/// Clips a file of fixed-size records (uncompressed LAS, binary PLY) in one pass: every task
+/// reads its own records by position and decodes and clips them at once, on all cores. Tasks
+/// are merged in file order, so the result is the same for any thread count.
 fn clip_records(
-    records: &LasRecords,
+    records: &impl PointRecords,
     ctx: &ClipContext,
     out: &mut ClipOutput,
     progress: &(dyn Fn(u64) + Sync),
@@ -637,15 +637,16 @@ fn clip_cloud_via(
         depth,
         ground,
     };
-    // Uncompressed LAS: read by position on every core; anything else through the chunk reader.
-    let records = if by_position {
-        reader.las_records()?
-    } else {
-        None
-    };
+    // Fixed-size records (uncompressed LAS, binary PLY): read by position on every core;
+    // anything else through the chunk reader.
+    let records = if by_position { reader.records()? } else { None };
     let mut out = match records {
-        Some(records) => {
-            clip_records(&records, &ctx, &mut out, progress)?;
+        Some(CloudRecords::Las(r)) => {
+            clip_records(&r, &ctx, &mut out, progress)?;
+            out
+        }
+        Some(CloudRecords::Ply(r)) => {
+            clip_records(&r, &ctx, &mut out, progress)?;
             out
         }
         None => clip_chunks(cloud, &mut reader, ctx, out, progress)?,
@@ -798,6 +799,39 @@ mod tests {
             ..Default::default()
         };
         write_cloud(&path, &pts, &opts, false).unwrap();
+        // The same points as the writer's binary PLY, and as a big-endian PLY with an element
+        // before the vertices, an extra vertex property and faces after them.
+        let ply = dir.path().join("cloud.ply");
+        write_cloud(&ply, &pts, &WriteOptions::default(), false).unwrap();
+        let ply_be = dir.path().join("cloud-be.ply");
+        {
+            use std::io::Write;
+            let mut f = std::io::BufWriter::new(std::fs::File::create(&ply_be).unwrap());
+            write!(
+                f,
+                "ply\nformat binary_big_endian 1.0\nelement camera 1\nproperty float k\n\
+                 element vertex {}\nproperty double x\nproperty double y\nproperty double z\n\
+                 property float confidence\nproperty ushort red\nproperty ushort green\n\
+                 property ushort blue\nelement face 1\nproperty list uchar int vertex_indices\n\
+                 end_header\n",
+                pts.len()
+            )
+            .unwrap();
+            f.write_all(&1.5f32.to_be_bytes()).unwrap();
+            for i in 0..pts.len() {
+                for v in [pts.x[i], pts.y[i], pts.z[i]] {
+                    f.write_all(&v.to_be_bytes()).unwrap();
+                }
+                f.write_all(&0.25f32.to_be_bytes()).unwrap();
+                for c in pts.rgb[i] {
+                    f.write_all(&c.to_be_bytes()).unwrap();
+                }
+            }
+            f.write_all(&[3]).unwrap();
+            for v in [0i32, 1, 2] {
+                f.write_all(&v.to_be_bytes()).unwrap();
+            }
+        }
         let a = polygon![(x: 0.0, y: 0.0), (x: 6.0, y: 0.0), (x: 6.0, y: 4.0), (x: 0.0, y: 4.0)];
         let b = polygon![(x: 5.0, y: 1.0), (x: 10.0, y: 0.5), (x: 9.0, y: 4.5), (x: 5.5, y: 3.0)];
         let bs = set(vec![
@@ -805,31 +839,35 @@ mod tests {
             block("B", MultiPolygon(vec![b])),
         ]);
         let filter = RedFilter::default();
-        let run = |threads: usize, by_position: bool| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| clip_cloud_via(&path, &bs, &filter, None, &|_| {}, by_position))
-                .unwrap()
-        };
-        let chunked = run(2, false);
-        assert_eq!(chunked.points_read, 300_000);
-        assert!(chunked.points_in_overlaps > 0 && chunked.points_outside > 0);
-        assert!(chunked.blocks.iter().all(|b| b.red.len() > 1000));
-        for threads in [1, 2, 3] {
-            let direct = run(threads, true);
-            assert_eq!(direct.points_read, chunked.points_read);
-            assert_eq!(direct.points_outside, chunked.points_outside);
-            assert_eq!(direct.points_in_overlaps, chunked.points_in_overlaps);
-            assert_eq!(direct.cloud_bounds, chunked.cloud_bounds);
-            for (d, c) in direct.blocks.iter().zip(&chunked.blocks) {
-                assert_eq!(d.points_in_block, c.points_in_block);
-                assert_eq!(d.bounds, c.bounds);
-                assert_eq!(d.red.x, c.red.x);
-                assert_eq!(d.red.y, c.red.y);
-                assert_eq!(d.red.z, c.red.z);
-                assert_eq!(d.red.rgb, c.red.rgb);
+        for path in [&path, &ply, &ply_be] {
+            let run = |threads: usize, by_position: bool| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| clip_cloud_via(path, &bs, &filter, None, &|_| {}, by_position))
+                    .unwrap()
+            };
+            let reader = CloudReader::open(path).unwrap();
+            assert!(reader.records().unwrap().is_some(), "{}", path.display());
+            let chunked = run(2, false);
+            assert_eq!(chunked.points_read, 300_000);
+            assert!(chunked.points_in_overlaps > 0 && chunked.points_outside > 0);
+            assert!(chunked.blocks.iter().all(|b| b.red.len() > 1000));
+            for threads in [1, 2, 3] {
+                let direct = run(threads, true);
+                assert_eq!(direct.points_read, chunked.points_read);
+                assert_eq!(direct.points_outside, chunked.points_outside);
+                assert_eq!(direct.points_in_overlaps, chunked.points_in_overlaps);
+                assert_eq!(direct.cloud_bounds, chunked.cloud_bounds);
+                for (d, c) in direct.blocks.iter().zip(&chunked.blocks) {
+                    assert_eq!(d.points_in_block, c.points_in_block);
+                    assert_eq!(d.bounds, c.bounds);
+                    assert_eq!(d.red.x, c.red.x);
+                    assert_eq!(d.red.y, c.red.y);
+                    assert_eq!(d.red.z, c.red.z);
+                    assert_eq!(d.red.rgb, c.red.rgb);
+                }
             }
         }
     }

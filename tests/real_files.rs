@@ -236,3 +236,51 @@ fn every_polygon_file_is_read_or_refused_clearly() {
     let (ok, _, err) = info(&dir.join("vector/corrupt_too_long.shp"));
     assert!(err.contains("corrupt_too_long.shp") || ok, "{err}");
 }
+
+#[test]
+fn records_read_by_position_equal_the_chunk_reader() {
+    use orchard::io::records::{CloudRecords, PointRecords};
+    let Some(dir) = real_dir() else { return };
+    fn decode(r: &impl PointRecords) -> (Vec<[f64; 3]>, Vec<[u16; 3]>) {
+        let mut buf = Vec::new();
+        r.read(0, r.count() as usize, &mut buf).unwrap();
+        let recs: Vec<&[u8]> = buf.chunks_exact(r.record_len()).collect();
+        (
+            recs.iter().map(|b| r.xyz(b)).collect(),
+            recs.iter().map(|b| r.rgb(b)).collect(),
+        )
+    }
+    let mut seen = 0;
+    for f in [
+        "ply/ankylosaurus_mesh.ply",
+        "ply/diamond.ply",
+        "ply/simple_binary.ply",
+        "ply/tetrahedron_big_endian.ply",
+        "ply/tetrahedron_little_endian.ply",
+        "ply/color.ply",
+        "las/autzen_trim.las",
+        "las/1_4_w_evlr.las",
+        "las/autzen_trim_7.las",
+    ] {
+        let path = dir.join(f);
+        let reader = orchard::io::CloudReader::open(&path).unwrap();
+        let colour = reader.info().has_colour;
+        let Some(records) = reader.records().unwrap() else {
+            continue; // ascii or list properties: chunk reader only
+        };
+        seen += 1;
+        let (xyz, rgb) = match &records {
+            CloudRecords::Las(r) => decode(r),
+            CloudRecords::Ply(r) => decode(r),
+        };
+        let (_, all) = orchard::io::CloudReader::read_all(&path).unwrap();
+        assert_eq!(xyz.len(), all.len(), "{f}");
+        for (i, p) in xyz.iter().enumerate() {
+            assert_eq!(*p, [all.x[i], all.y[i], all.z[i]], "{f}: point {i}");
+        }
+        if colour {
+            assert_eq!(rgb, all.rgb, "{f}: colours");
+        }
+    }
+    assert!(seen >= 6, "only {seen} files had fixed-size records");
+}

@@ -1,6 +1,6 @@
 //! The two streaming passes over a LAS/LAZ file, and the labelled-LAS writer.
 //!
-//! An uncompressed LAS is read **by position** on all cores ([`LasRecords`]: every task maps
+//! An uncompressed LAS is read **by position** on all cores ([`LasRecords`], [`PointRecords`]: every task maps
 //! its own slice of [`CHUNK_POINTS`] records and works on it at once): pass 1 cuts the file into
 //! contiguous parts whose rasters are merged in file order, so the raster is that of one
 //! sequential pass to the bit ([`Raster::merge_later`]); pass 2 counts or labels every slice in
@@ -22,6 +22,7 @@ use super::raster::Raster;
 use super::{model_from_raster, CsfParams, GroundCounts, GroundModel, PointClass};
 use crate::io::atomic::AtomicFile;
 use crate::io::las::LasRecords;
+use crate::io::records::PointRecords;
 use crate::{Error, Result};
 use las::{PointData, PointDataBuilder, Reader, Writer};
 use std::io::BufWriter;

@@ -9,6 +9,7 @@
 
 use crate::cloud::{Bounds, CloudFormat, CloudInfo, ColourDepth, PointChunk};
 use crate::io::crs::{self, Crs};
+use crate::io::records::{PointRecords, RecordFile};
 use crate::{Error, Result};
 use las::{PointData, PointDataBuilder, Reader};
 use std::io::Read;
@@ -388,13 +389,14 @@ impl LasSource {
         if self.compressed {
             return Ok(None);
         }
-        let file = std::fs::File::open(&self.path).map_err(|e| Error::io(&self.path, e))?;
+        let file = RecordFile::open(
+            &self.path,
+            self.data_offset,
+            self.record_len.max(1),
+            self.info.point_count,
+        )?;
         Ok(Some(LasRecords {
-            path: self.path.clone(),
             file,
-            data_offset: self.data_offset,
-            record_len: self.record_len.max(1),
-            count: self.info.point_count,
             rgb_offset: self.rgb_offset,
             scale_offset: self.scale_offset,
         }))
@@ -423,153 +425,42 @@ impl LasSource {
     }
 }
 
-/// The point records of an uncompressed LAS file, read by position (a memory map of the range,
-/// or `pread`) so that every thread can read and decode its own part of the file in one pass: no shared reading thread,
-/// no intermediate chunk of coordinates. The file's size was checked against the header when
-/// it was opened, so every record in `0..count()` exists.
+/// The point records of an uncompressed LAS file, read by position on many threads
+/// ([`RecordFile`]): every thread reads and decodes its own part of the file in one pass, with
+/// no shared reading thread and no intermediate chunk of coordinates. The file's size was
+/// checked against the header when it was opened, so every record in `0..count()` exists.
 pub struct LasRecords {
-    path: PathBuf,
-    file: std::fs::File,
-    data_offset: u64,
-    record_len: usize,
-    count: u64,
+    file: RecordFile,
     rgb_offset: Option<usize>,
     scale_offset: [(f64, f64); 3],
 }
 
 impl LasRecords {
-    /// Number of point records.
-    pub fn count(&self) -> u64 {
-        self.count
-    }
-
-    /// Bytes per record (standard fields plus extra bytes).
-    pub fn record_len(&self) -> usize {
-        self.record_len
-    }
-
     /// Whether the records carry RGB.
     pub fn has_colour(&self) -> bool {
         self.rgb_offset.is_some()
-    }
-
-    /// Byte offset of the first record in the file.
-    pub fn data_offset(&self) -> u64 {
-        self.data_offset
     }
 
     /// Scale and offset per axis (x, y, z): world = scale · stored integer + offset.
     pub fn scale_offset(&self) -> [(f64, f64); 3] {
         self.scale_offset
     }
+}
 
-    /// Calls `f` with the raw bytes of records `first .. first + n`. The range is mapped from
-    /// the file (read-only, populated at once, unmapped when `f` returns, so memory stays
-    /// bounded by the ranges in use): the kernel's copy into a read buffer, about a third of
-    /// the system time of a clip, is saved. Falls back to [`LasRecords::read`] into `buf`
-    /// when the file cannot be mapped.
-    ///
-    /// The file's length is checked before every map, so a file cut short since it was opened
-    /// gives an error. A file truncated by another program in the instant between that check
-    /// and the end of `f` would end the process with SIGBUS, the usual risk of memory maps.
-    pub fn with_slice<T>(
-        &self,
-        first: u64,
-        n: usize,
-        buf: &mut Vec<u8>,
-        f: impl FnOnce(&[u8]) -> T,
-    ) -> Result<T> {
-        self.check_range(first, n)?;
-        let at = self.data_offset + first * self.record_len as u64;
-        let len = n * self.record_len;
-        let size = self
-            .file
-            .metadata()
-            .map_err(|e| Error::io(&self.path, e))?
-            .len();
-        if at + len as u64 > size {
-            return Err(Error::bad_input(
-                &self.path,
-                format!("the file was cut short while being read ({size} bytes left)"),
-            ));
-        }
-        if len == 0 {
-            return Ok(f(&[]));
-        }
-        // SAFETY: a read-only, private view of bytes that exist in a file opened for reading
-        // (checked just above); see the docs for the truncation caveat.
-        let map = unsafe {
-            memmap2::MmapOptions::new()
-                .offset(at)
-                .len(len)
-                .populate()
-                .map(&self.file)
-        };
-        match map {
-            Ok(m) => Ok(f(&m)),
-            Err(_) => {
-                self.read(first, n, buf)?;
-                Ok(f(buf))
-            }
-        }
+impl PointRecords for LasRecords {
+    fn file(&self) -> &RecordFile {
+        &self.file
     }
 
-    /// Reads records `first .. first + n` into `buf` (resized to `n × record_len()` bytes).
-    pub fn read(&self, first: u64, n: usize, buf: &mut Vec<u8>) -> Result<()> {
-        self.check_range(first, n)?;
-        buf.resize(n * self.record_len, 0);
-        let at = self.data_offset + first * self.record_len as u64;
-        read_exact_at(&self.file, buf, at).map_err(|e| Error::io(&self.path, e))
-    }
-
-    fn check_range(&self, first: u64, n: usize) -> Result<()> {
-        if first + n as u64 > self.count {
-            return Err(Error::bad_input(
-                &self.path,
-                format!(
-                    "records {first}..{} past the end ({})",
-                    first + n as u64,
-                    self.count
-                ),
-            ));
-        }
-        Ok(())
-    }
-
-    /// World coordinates of one record (scale and offset applied), metres or CRS units.
     #[inline]
-    pub fn xyz(&self, rec: &[u8]) -> [f64; 3] {
+    fn xyz(&self, rec: &[u8]) -> [f64; 3] {
         record_xyz(rec, &self.scale_offset)
     }
 
-    /// Raw colour of one record (`[0; 3]` when the format has none).
     #[inline]
-    pub fn rgb(&self, rec: &[u8]) -> [u16; 3] {
+    fn rgb(&self, rec: &[u8]) -> [u16; 3] {
         self.rgb_offset.map_or([0; 3], |o| record_rgb(rec, o))
     }
-}
-
-#[cfg(unix)]
-fn read_exact_at(file: &std::fs::File, buf: &mut [u8], at: u64) -> std::io::Result<()> {
-    use std::os::unix::fs::FileExt;
-    file.read_exact_at(buf, at)
-}
-
-#[cfg(windows)]
-fn read_exact_at(file: &std::fs::File, mut buf: &mut [u8], mut at: u64) -> std::io::Result<()> {
-    use std::os::windows::fs::FileExt;
-    while !buf.is_empty() {
-        match file.seek_read(buf, at) {
-            Ok(0) => return Err(std::io::ErrorKind::UnexpectedEof.into()),
-            Ok(n) => {
-                buf = &mut buf[n..];
-                at += n as u64;
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(())
 }
 
 /// The CRS from the WKT VLR (2112) or the GeoTIFF key directory (34735); when both are present
@@ -672,7 +563,7 @@ mod tests {
         assert!(records.with_slice(990, 11, &mut spare, |_| ()).is_err());
         // Cut the file short behind the reader's back: an error, not a crash.
         let f = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
-        f.set_len(records.data_offset + 500 * records.record_len() as u64)
+        f.set_len(records.data_offset() + 500 * records.record_len() as u64)
             .unwrap();
         let err = records
             .with_slice(400, 200, &mut spare, |_| ())

@@ -6,6 +6,7 @@ pub mod las;
 pub mod ply;
 pub mod polygons;
 pub mod reader;
+pub mod records;
 pub mod write;
 pub mod write_polygons;
 

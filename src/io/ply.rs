@@ -9,6 +9,7 @@
 //! Other properties (normals, alpha, scalars) and other elements (faces) are skipped.
 
 use crate::cloud::{Bounds, CloudFormat, CloudInfo, ColourDepth, PointChunk};
+use crate::io::records::{PointRecords, RecordFile};
 use crate::{Error, Result};
 use ply_rs_bw::parser::{Parser, Reader as PlyReader};
 use ply_rs_bw::ply::{DefaultElement, Encoding, PropertyType, ScalarType as PlyScalar};
@@ -53,6 +54,7 @@ fn scalar_size(t: Scalar) -> usize {
     }
 }
 
+#[inline(always)]
 fn decode_scalar(t: Scalar, b: &[u8], big_endian: bool) -> f64 {
     macro_rules! num {
         ($ty:ty, $n:expr) => {{
@@ -103,6 +105,70 @@ enum ColourKind {
     Unit,
 }
 
+impl ColourKind {
+    /// The colour depth of a file of this kind whose largest raw colour value is `max`.
+    fn depth(self, max: u16) -> ColourDepth {
+        match self {
+            ColourKind::Byte => ColourDepth::Bits8,
+            ColourKind::Unit => ColourDepth::Bits16,
+            ColourKind::Wide => ColourDepth::from_max(max),
+        }
+    }
+}
+
+/// How a colour value of the file becomes a raw 16-bit value.
+#[inline(always)]
+fn colour_value(kind: ColourKind, v: f64) -> u16 {
+    match kind {
+        ColourKind::Unit => (v.clamp(0.0, 1.0) * 65535.0).round() as u16,
+        // signed char colours (seen in VCG exports) are reinterpreted as unsigned bytes
+        ColourKind::Byte => (v as i64).rem_euclid(256) as u16,
+        ColourKind::Wide => v.clamp(0.0, 65535.0) as u16,
+    }
+}
+
+/// The vertex records of a binary PLY without list properties, read by position
+/// ([`RecordFile`]); decoded exactly as the chunk reader decodes them.
+pub struct PlyRecords {
+    file: RecordFile,
+    /// Type and byte offset within the record of x, y, z.
+    xyz: [(Scalar, usize); 3],
+    /// Type and byte offset of red, green, blue.
+    rgb: Option<[(Scalar, usize); 3]>,
+    big_endian: bool,
+    colour_kind: ColourKind,
+}
+
+impl PointRecords for PlyRecords {
+    fn file(&self) -> &RecordFile {
+        &self.file
+    }
+
+    #[inline(always)]
+    fn xyz(&self, rec: &[u8]) -> [f64; 3] {
+        let big = self.big_endian;
+        let [(tx, ox), (ty, oy), (tz, oz)] = self.xyz;
+        [
+            decode_scalar(tx, &rec[ox..], big),
+            decode_scalar(ty, &rec[oy..], big),
+            decode_scalar(tz, &rec[oz..], big),
+        ]
+    }
+
+    #[inline(always)]
+    fn rgb(&self, rec: &[u8]) -> [u16; 3] {
+        let Some([(tr, or), (tg, og), (tb, ob)]) = self.rgb else {
+            return [0; 3];
+        };
+        let (big, kind) = (self.big_endian, self.colour_kind);
+        [
+            colour_value(kind, decode_scalar(tr, &rec[or..], big)),
+            colour_value(kind, decode_scalar(tg, &rec[og..], big)),
+            colour_value(kind, decode_scalar(tb, &rec[ob..], big)),
+        ]
+    }
+}
+
 /// A PLY file opened for chunked reading of its vertices.
 pub struct PlySource {
     path: PathBuf,
@@ -115,6 +181,8 @@ pub struct PlySource {
     colour_kind: ColourKind,
     /// Byte offsets of each scalar property for the fast path, and the record size.
     fixed: Option<(Vec<usize>, usize)>,
+    /// Byte offset of the first vertex (binary files).
+    vertex_offset: Option<u64>,
     remaining: usize,
     info: CloudInfo,
     pending: Option<PointChunk>,
@@ -217,6 +285,12 @@ impl PlySource {
         for e in &elements[..vpos] {
             skip_element(path, &mut reader, encoding, e, &mut line)?;
         }
+        let vertex_offset = if encoding == Encoding::Ascii {
+            None
+        } else {
+            use std::io::Seek;
+            reader.stream_position().ok()
+        };
         let fixed = if encoding == Encoding::Ascii {
             None
         } else {
@@ -276,26 +350,54 @@ impl PlySource {
             rgb,
             colour_kind,
             fixed,
+            vertex_offset,
             info,
             pending: None,
             line,
             bytes: Vec::new(),
         };
+        // Binary vertices all present: nothing is decoded here, the colour depth (when the
+        // type leaves it open) comes from the first chunk's records read by position.
+        if let Some(records) = src.records()? {
+            if src.rgb.is_some() {
+                let max = if src.colour_kind == ColourKind::Wide {
+                    use rayon::prelude::*;
+                    const SLICE: u64 = 1 << 16;
+                    let n = (chunk_size as u64).min(records.count());
+                    let len = records.record_len();
+                    (0..n.div_ceil(SLICE))
+                        .into_par_iter()
+                        .map_init(Vec::new, |buf, s| -> Result<u16> {
+                            let first = s * SLICE;
+                            let m = SLICE.min(n - first) as usize;
+                            records.with_slice(first, m, buf, |b| {
+                                b.chunks_exact(len)
+                                    .map(|r| {
+                                        let c = records.rgb(r);
+                                        c[0].max(c[1]).max(c[2])
+                                    })
+                                    .max()
+                                    .unwrap_or(0)
+                            })
+                        })
+                        .try_reduce(|| 0, |a, b| Ok(a.max(b)))?
+                } else {
+                    0
+                };
+                src.info.colour_depth = Some(src.colour_kind.depth(max));
+            }
+            return Ok(src);
+        }
         let mut first = PointChunk::default();
         src.decode_next(chunk_size, &mut first)?;
         if src.rgb.is_some() {
-            src.info.colour_depth = Some(match src.colour_kind {
-                ColourKind::Byte => ColourDepth::Bits8,
-                ColourKind::Unit => ColourDepth::Bits16,
-                ColourKind::Wide => ColourDepth::from_max(
-                    first
-                        .rgb
-                        .iter()
-                        .map(|c| c[0].max(c[1]).max(c[2]))
-                        .max()
-                        .unwrap_or(0),
-                ),
-            });
+            let max = first
+                .rgb
+                .iter()
+                .map(|c| c[0].max(c[1]).max(c[2]))
+                .max()
+                .unwrap_or(0);
+            src.info.colour_depth = Some(src.colour_kind.depth(max));
         }
         src.pending = Some(first);
         Ok(src)
@@ -316,12 +418,31 @@ impl PlySource {
     }
 
     fn colour_value(&self, v: f64) -> u16 {
-        match self.colour_kind {
-            ColourKind::Unit => (v.clamp(0.0, 1.0) * 65535.0).round() as u16,
-            // signed char colours (seen in VCG exports) are reinterpreted as unsigned bytes
-            ColourKind::Byte => (v as i64).rem_euclid(256) as u16,
-            ColourKind::Wide => v.clamp(0.0, 65535.0) as u16,
+        colour_value(self.colour_kind, v)
+    }
+
+    /// The vertex records for reading by position on many threads: binary vertices without
+    /// list properties, all present in the file; `None` otherwise (ascii, lists, or a file
+    /// too short, which the chunk reader then reports).
+    pub fn records(&self) -> Result<Option<PlyRecords>> {
+        let (Some((offsets, rec)), Some(at)) = (&self.fixed, self.vertex_offset) else {
+            return Ok(None);
+        };
+        let file = RecordFile::open(&self.path, at, *rec, self.vertex.count as u64)?;
+        let need = at + self.vertex.count as u64 * *rec as u64;
+        if file.file_len()? < need {
+            return Ok(None);
         }
+        let field = |i: usize| match self.vertex.props[i].1 {
+            Prop::Scalar(t) | Prop::List(_, t) => (t, offsets[i]),
+        };
+        Ok(Some(PlyRecords {
+            file,
+            xyz: self.xyz.map(field),
+            rgb: self.rgb.map(|c| c.map(field)),
+            big_endian: self.encoding == Encoding::BinaryBigEndian,
+            colour_kind: self.colour_kind,
+        }))
     }
 
     fn truncated(&self, done: usize) -> Error {

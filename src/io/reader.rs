@@ -65,13 +65,14 @@ impl CloudReader {
         }
     }
 
-    /// The raw point records of an uncompressed LAS file, for one-pass parallel readers;
-    /// `None` for LAZ/COPC and PLY.
-    pub fn las_records(&self) -> Result<Option<super::las::LasRecords>> {
-        match self {
-            CloudReader::Las(s) => s.records(),
-            CloudReader::Ply(_) => Ok(None),
-        }
+    /// The fixed-size point records of an uncompressed LAS or a binary PLY (without list
+    /// properties), for one-pass parallel readers; `None` for LAZ/COPC and ascii PLY.
+    pub fn records(&self) -> Result<Option<super::records::CloudRecords>> {
+        use super::records::CloudRecords;
+        Ok(match self {
+            CloudReader::Las(s) => s.records()?.map(CloudRecords::Las),
+            CloudReader::Ply(s) => s.records()?.map(CloudRecords::Ply),
+        })
     }
 
     /// Reads the whole cloud into one chunk: for small files and tests only.
