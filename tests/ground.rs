@@ -513,3 +513,73 @@ fn project_synthetic_orchard_meets_the_truth_goal_with_the_refinement() {
     assert!(agreement[1] >= 0.99, "{agreement:?}");
     assert!(agreement[1] > agreement[0] + 0.005, "{agreement:?}");
 }
+
+#[test]
+fn ply_clouds_binary_and_ascii_are_filtered_like_their_las() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut layout = Layout::small(5);
+    layout.width_m = 20.0;
+    let cloud = orchard(&layout);
+    let las = dir.path().join("o.las");
+    write_las(&cloud, &las, false);
+    // The same points as a binary PLY (the project's writer) and as an ascii PLY.
+    let (_, pts) = orchard::io::CloudReader::read_all(&las).unwrap();
+    let ply = dir.path().join("o.ply");
+    orchard::io::write::write_cloud(&ply, &pts, &Default::default(), false).unwrap();
+    let ascii = dir.path().join("o-ascii.ply");
+    {
+        use std::io::Write;
+        let mut f = std::io::BufWriter::new(std::fs::File::create(&ascii).unwrap());
+        write!(
+            f,
+            "ply\nformat ascii 1.0\nelement vertex {}\nproperty double x\nproperty double y\n\
+             property double z\nproperty ushort red\nproperty ushort green\nproperty ushort blue\n\
+             end_header\n",
+            pts.len()
+        )
+        .unwrap();
+        for i in 0..pts.len() {
+            let c = pts.rgb[i];
+            writeln!(
+                f,
+                "{:.3} {:.3} {:.3} {} {} {}",
+                pts.x[i], pts.y[i], pts.z[i], c[0], c[1], c[2]
+            )
+            .unwrap();
+        }
+    }
+    let mut counts = Vec::new();
+    for (i, input) in [&las, &ply, &ascii].into_iter().enumerate() {
+        let st = dir.path().join(format!("s{i}.json"));
+        let out = dir.path().join(format!("g{i}.las"));
+        run_ok(&[
+            "--quiet",
+            "ground",
+            "--cloud",
+            input.to_str().unwrap(),
+            "--stats",
+            st.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&st).unwrap()).unwrap();
+        let ground = v["counts"]["ground"].as_u64().unwrap();
+        let total = v["cloth"]["points"].as_u64().unwrap();
+        assert_eq!(total, cloud.len() as u64, "{}", input.display());
+        counts.push((ground, classes(&out)));
+    }
+    // Binary and ascii PLY hold the same millimetre values: the same labels.
+    assert_eq!(counts[1].0, counts[2].0);
+    let ground_las = counts[0].0 as f64;
+    assert!(ground_las > 1000.0);
+    for (g, cls) in &counts[1..] {
+        // The PLY's grid comes from its points, the LAS's from its header: nearly the same
+        // labels, ground = class 2 in the output.
+        assert!(
+            (*g as f64 - ground_las).abs() <= 0.001 * ground_las,
+            "{g} vs {ground_las}"
+        );
+        assert_eq!(cls.iter().filter(|&&c| c == 2).count() as u64, *g);
+    }
+}

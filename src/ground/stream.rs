@@ -22,6 +22,7 @@ use super::raster::Raster;
 use super::{model_from_raster, CsfParams, GroundCounts, GroundModel, PointClass};
 use crate::io::atomic::AtomicFile;
 use crate::io::las::LasRecords;
+use crate::io::ply::PlyRecords;
 use crate::io::records::PointRecords;
 use crate::{Error, Result};
 use las::{PointData, PointDataBuilder, Reader, Writer};
@@ -50,8 +51,21 @@ fn read_err(path: &Path, e: las::Error) -> Error {
     Error::bad_input(path, format!("cannot read points: {e}"))
 }
 
-/// Number of points and x–y–z bounds stated in the header.
+/// Whether `path` is a PLY file (by its first bytes, as the cloud reader decides).
+fn is_ply(path: &Path) -> Result<bool> {
+    use std::io::Read;
+    let mut magic = [0u8; 4];
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let n = f.read(&mut magic).map_err(|e| Error::io(path, e))?;
+    Ok(n >= 3 && &magic[..3] == b"ply")
+}
+
+/// Number of points and x–y–z bounds: from the header of a LAS/LAZ file; from the points of a
+/// PLY file (which states no bounds), read once more (by position on all cores when binary).
 pub fn header_bounds(path: &Path) -> Result<(u64, [f64; 3], [f64; 3])> {
+    if is_ply(path)? {
+        return ply_bounds(path);
+    }
     let r = open(path)?;
     let h = r.header();
     let b = h.bounds();
@@ -227,7 +241,9 @@ fn check_cloth_size(path: &Path, particles: usize, points: u64, params: &CsfPara
         return Err(Error::bad_input(
             path,
             format!(
-                "a cloth at {} m would have {particles} particles for {points} points (more than                  {MAX_PARTICLES_PER_POINT} per point): use a coarser ground.resolution_m, or set                  ground.unit_m if the coordinates are not metres (0.3048 for feet)",
+                "a cloth at {} m would have {particles} particles for {points} points (more than \
+                 {MAX_PARTICLES_PER_POINT} per point): use a coarser ground.resolution_m, or set \
+                 ground.unit_m if the coordinates are not metres (0.3048 for feet)",
                 params.resolution_m
             ),
         ));
@@ -237,8 +253,36 @@ fn check_cloth_size(path: &Path, particles: usize, points: u64, params: &CsfPara
 
 fn pass1(path: &Path, mut raster: Raster, n: u64, quiet: bool) -> Result<Raster> {
     let pb = crate::cli::progress::bar(n, "ground pass 1", quiet);
+    if is_ply(path)? {
+        let raster = match ply_records(path)? {
+            Some(records) => {
+                let len = records.record_len();
+                let add = |r: &mut Raster, bytes: &[u8]| {
+                    for rec in bytes.chunks_exact(len) {
+                        let [x, y, z] = records.xyz(rec);
+                        r.add_point(x, y, z);
+                    }
+                };
+                pass1_records(&records, raster, &add, &|m| pb.inc(m))?
+            }
+            None => {
+                for_each_ply_chunk(path, |c| {
+                    raster.add(&c.x, &c.y, &c.z);
+                    pb.inc(c.len() as u64);
+                    Ok(())
+                })?;
+                raster
+            }
+        };
+        pb.finish_and_clear();
+        return Ok(raster);
+    }
     if let Some(records) = records_of(path)? {
-        let raster = pass1_records(&records, raster, &|m| pb.inc(m))?;
+        let len = records.record_len();
+        let so = records.scale_offset();
+        let (scale, offset) = (so.map(|a| a.0), so.map(|a| a.1));
+        let add = |r: &mut Raster, bytes: &[u8]| r.add_records(bytes, len, scale, offset);
+        let raster = pass1_records(&records, raster, &add, &|m| pb.inc(m))?;
         pb.finish_and_clear();
         return Ok(raster);
     }
@@ -263,6 +307,73 @@ fn records_of(path: &Path) -> Result<Option<LasRecords>> {
     crate::io::las::LasSource::open(path, 4096)?.records()
 }
 
+/// The vertex records of a binary PLY for reading by position; `None` for ascii files.
+fn ply_records(path: &Path) -> Result<Option<PlyRecords>> {
+    crate::io::ply::PlySource::open(path, 4096)?.records()
+}
+
+/// Calls `f` with every chunk of a PLY file through the cloud reader (ascii files).
+fn for_each_ply_chunk(
+    path: &Path,
+    mut f: impl FnMut(&crate::cloud::PointChunk) -> Result<()>,
+) -> Result<u64> {
+    let mut reader = crate::io::CloudReader::open(path)?;
+    let mut chunk = crate::cloud::PointChunk::default();
+    let mut total = 0;
+    while reader.read_chunk(crate::io::reader::DEFAULT_CHUNK, &mut chunk)? > 0 {
+        total += chunk.len() as u64;
+        f(&chunk)?;
+    }
+    Ok(total)
+}
+
+/// Point count and bounds of the finite points of a PLY file.
+fn ply_bounds(path: &Path) -> Result<(u64, [f64; 3], [f64; 3])> {
+    use rayon::prelude::*;
+    let mut b = crate::cloud::Bounds::empty();
+    let n = match ply_records(path)? {
+        Some(records) => {
+            let n = records.count();
+            let len = records.record_len();
+            let parts = (0..n.div_ceil(CHUNK_POINTS))
+                .into_par_iter()
+                .map_init(Vec::new, |buf, s| -> Result<crate::cloud::Bounds> {
+                    let first = s * CHUNK_POINTS;
+                    let m = CHUNK_POINTS.min(n - first) as usize;
+                    records.with_slice(first, m, buf, |bytes| {
+                        let mut b = crate::cloud::Bounds::empty();
+                        for rec in bytes.chunks_exact(len) {
+                            let p = records.xyz(rec);
+                            if p.iter().all(|v| v.is_finite()) {
+                                b.grow(p);
+                            }
+                        }
+                        b
+                    })
+                })
+                .collect::<Result<Vec<_>>>()?;
+            for p in parts.iter().filter(|p| !p.is_empty()) {
+                b.grow(p.min);
+                b.grow(p.max);
+            }
+            n
+        }
+        None => for_each_ply_chunk(path, |c| {
+            for i in 0..c.len() {
+                let p = [c.x[i], c.y[i], c.z[i]];
+                if p.iter().all(|v| v.is_finite()) {
+                    b.grow(p);
+                }
+            }
+            Ok(())
+        })?,
+    };
+    if n > 0 && b.is_empty() {
+        return Err(Error::bad_input(path, "no point has finite coordinates"));
+    }
+    Ok((n, b.min, b.max))
+}
+
 /// Most bytes of pass-1 rasters alive at once in a parallel pass 1 (one raster per part).
 const PASS1_RASTER_BYTES: usize = 256 << 20;
 
@@ -271,15 +382,13 @@ const PASS1_RASTER_BYTES: usize = 256 << 20;
 /// parts are merged in file order ([`Raster::merge_later`]), so the raster is that of one
 /// sequential pass, to the bit, for any number of threads.
 fn pass1_records(
-    records: &LasRecords,
+    records: &impl PointRecords,
     raster: Raster,
+    add: &(dyn Fn(&mut Raster, &[u8]) + Sync),
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<Raster> {
     use rayon::prelude::*;
     let n = records.count();
-    let len = records.record_len();
-    let so = records.scale_offset();
-    let (scale, offset) = (so.map(|a| a.0), so.map(|a| a.1));
     let slices = n.div_ceil(CHUNK_POINTS);
     let raster_bytes = raster.z.len().max(1) * 3 * std::mem::size_of::<f64>();
     let parts = (2 * rayon::current_num_threads())
@@ -293,7 +402,7 @@ fn pass1_records(
             for s in p * per..((p + 1) * per).min(slices) {
                 let first = s * CHUNK_POINTS;
                 let m = CHUNK_POINTS.min(n - first) as usize;
-                records.with_slice(first, m, buf, |b| r.add_records(b, len, scale, offset))?;
+                records.with_slice(first, m, buf, |b| add(&mut r, b))?;
                 progress(m as u64);
             }
             Ok(r)
@@ -312,7 +421,7 @@ fn pass1_records(
 /// Counts of each class over the records, by position on all cores (the sum does not depend
 /// on the order).
 fn count_by_position(
-    records: &LasRecords,
+    records: &impl PointRecords,
     model: &GroundModel,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<GroundCounts> {
@@ -345,6 +454,24 @@ fn count_by_position(
 pub fn label_las(path: &Path, model: &GroundModel, quiet: bool) -> Result<GroundCounts> {
     let (n, _, _) = header_bounds(path)?;
     let pb = crate::cli::progress::bar(n, "ground pass 2", quiet);
+    if is_ply(path)? {
+        let counts = match ply_records(path)? {
+            Some(records) => count_by_position(&records, model, &|m| pb.inc(m))?,
+            None => {
+                let mut counts = GroundCounts::default();
+                for_each_ply_chunk(path, |c| {
+                    for i in 0..c.len() {
+                        count_one(&mut counts, model.classify_point(c.x[i], c.y[i], c.z[i]));
+                    }
+                    pb.inc(c.len() as u64);
+                    Ok(())
+                })?;
+                counts
+            }
+        };
+        pb.finish_and_clear();
+        return Ok(counts);
+    }
     if let Some(records) = records_of(path)? {
         let counts = count_by_position(&records, model, &|m| pb.inc(m))?;
         pb.finish_and_clear();
@@ -479,6 +606,9 @@ pub fn write_labelled_las(
     force: bool,
     quiet: bool,
 ) -> Result<GroundCounts> {
+    if is_ply(input)? {
+        return write_labelled_from_ply(input, output, model, force, quiet);
+    }
     let reader = open(input)?;
     let n = reader.header().number_of_points();
     let compress = output
@@ -550,6 +680,47 @@ pub fn write_labelled_las(
     })?;
     pb.finish_and_clear();
     out.commit()?;
+    Ok(counts)
+}
+
+/// [`write_labelled_las`] for a PLY input: x, y, z, colour (and the CRS the file names) are
+/// written with the classes to `output` (LAS, LAZ or PLY, by its extension; in PLY a
+/// `classification` uchar property). Other PLY properties are not carried over.
+fn write_labelled_from_ply(
+    input: &Path,
+    output: &Path,
+    model: &GroundModel,
+    force: bool,
+    quiet: bool,
+) -> Result<GroundCounts> {
+    let reader = crate::io::CloudReader::open(input)?;
+    let n = reader.info().point_count;
+    let opts = crate::io::write::WriteOptions {
+        crs: reader.info().crs.clone(),
+        classification: true,
+        ..Default::default()
+    };
+    drop(reader);
+    let mut writer = crate::io::write::CloudWriter::create(output, &opts, force)?;
+    let pb = crate::cli::progress::bar(n, "ground labels", quiet);
+    let mut counts = GroundCounts::default();
+    let mut classes = Vec::new();
+    for_each_ply_chunk(input, |c| {
+        classes.clear();
+        for i in 0..c.len() {
+            let class = count_one(&mut counts, model.classify_point(c.x[i], c.y[i], c.z[i]));
+            classes.push(match class {
+                PointClass::Ground => CLASS_GROUND,
+                PointClass::BelowGround => CLASS_LOW_NOISE,
+                PointClass::AboveGround => CLASS_UNCLASSIFIED,
+            });
+        }
+        writer.write_chunk_with(c, Some(&classes), None)?;
+        pb.inc(c.len() as u64);
+        Ok(())
+    })?;
+    writer.finish()?;
+    pb.finish_and_clear();
     Ok(counts)
 }
 

@@ -7,6 +7,9 @@
 //! fixed-size records decoded by offset. x/y/z may be any scalar type; colour is read from
 //! `red/green/blue` or `diffuse_red/…`, as uchar (8-bit), ushort (16-bit) or float (0–1).
 //! Other properties (normals, alpha, scalars) and other elements (faces) are skipped.
+//! PLY has no CRS field: a `comment crs EPSG:n` (or `obj_info crs …`) header line, as this
+//! project's writer puts it, names one. Binary vertices also offer their records for reading by
+//! position on many threads ([`PlySource::records`]).
 
 use crate::cloud::{Bounds, CloudFormat, CloudInfo, ColourDepth, PointChunk};
 use crate::io::records::{PointRecords, RecordFile};
@@ -333,7 +336,12 @@ impl PlySource {
             },
             point_count: vertex.count as u64,
             bounds: Bounds::empty(),
-            crs: None,
+            crs: header
+                .comments
+                .iter()
+                .chain(&header.obj_infos)
+                .find_map(|c| c.trim().strip_prefix("crs "))
+                .and_then(crate::io::crs::Crs::from_name),
             has_colour: rgb.is_some(),
             colour_depth: None,
             extra_dims,

@@ -777,6 +777,9 @@ mod tests {
             }
             other => panic!("unexpected property types {other:?}"),
         }
+        // our own reader finds the CRS in the comment
+        let back = crate::io::CloudReader::open(&p).unwrap();
+        assert_eq!(back.info().crs.as_ref().and_then(|c| c.epsg), Some(25833));
         // refuse to overwrite; NaN input leaves no file behind
         assert!(matches!(
             write_cloud(&p, &c, &opts, false),
