@@ -1,6 +1,6 @@
-//! `orchard ground`: the cloth simulation ground filter on a LAS/LAZ cloud. Writes the cloud
-//! with classification 2 for ground (7 for below ground), all other fields kept, and prints the
-//! counts. Flags override the config's `[ground]` section.
+//! `orchard ground`: the cloth simulation ground filter on a LAS/LAZ/PLY cloud. Writes the
+//! cloud with classification 2 for ground (7 for below ground), all other fields kept (from a
+//! PLY input: x, y, z, colour and the class), and prints the counts. Flags override the config's `[ground]` section.
 
 use super::Common;
 use crate::ground::{self, raster::RasterMode, CsfParams};
@@ -12,10 +12,11 @@ use std::time::Instant;
 /// Arguments of `orchard ground`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Input cloud (LAS or LAZ).
+    /// Input cloud (LAS, LAZ or PLY).
     #[arg(long, value_name = "FILE")]
     pub cloud: PathBuf,
-    /// Labelled output cloud (LAS, or LAZ by extension). Without it only the counts are printed.
+    /// Labelled output cloud (LAS, or LAZ by extension; from a PLY input also PLY, with a
+    /// `classification` property). Without it only the counts are printed.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// Counts, cloth statistics, parameters and timings as JSON.
