@@ -13,7 +13,7 @@ part=${1:-all}
 
 timed() { # label, command...: wall time and peak memory of one run
   local label=$1; shift
-  /usr/bin/time -f "$label: %e s wall, %M KB peak RSS" "$@" >/dev/null
+  /usr/bin/time -f "$label: %e s wall, %U s user + %S s sys, %M KB peak RSS" "$@" >/dev/null
 }
 
 # The medium synthetic orchard (seed 1) as LAZ (synth's default), LAS and binary PLY.
@@ -31,11 +31,12 @@ if [ "$part" = all ] || [ "$part" = clip ]; then
   echo "medium orchard: $n points"
   for f in medium-las/cloud.las medium/cloud.laz medium-ply/cloud.ply; do
     cat "$WORK/$f" > /dev/null # page cache warm, as for every run after the first
-    for i in 1 2 3 4 5; do timed "clip $f run $i" $BIN clip --cloud "$WORK/$f" --blocks "$M/blocks.shp" --out "$WORK/clip-out" --force --quiet; done
+    blocks="$WORK/$(dirname "$f")/blocks.shp" # each orchard with its own polygons
+    for i in 1 2 3 4 5; do timed "clip $f run $i" $BIN clip --cloud "$WORK/$f" --blocks "$blocks" --out "$WORK/clip-out" --force --quiet; done
   done
 fi
 if [ "$part" = all ] || [ "$part" = process ]; then
-  for i in 1 2 3; do timed "process cloud.las run $i" $BIN process --cloud "$WORK/medium-las/cloud.las" --blocks "$M/blocks.shp" --out "$WORK/process" --force --quiet; done
+  for i in 1 2 3; do timed "process cloud.las run $i" $BIN process --cloud "$WORK/medium-las/cloud.las" --blocks "$WORK/medium-las/blocks.shp" --out "$WORK/process" --force --quiet; done
 fi
 for p in ground sweep lidar2d; do
   if { [ "$part" = all ] || [ "$part" = $p ]; } && [ -x "scripts/bench-$p.sh" ]; then
