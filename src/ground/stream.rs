@@ -29,8 +29,21 @@ use las::{PointData, PointDataBuilder, Reader, Writer};
 use std::io::BufWriter;
 use std::path::Path;
 
-/// Points per chunk.
+/// Points per chunk (a slice read by position, or one read of an uncompressed stream).
 pub const CHUNK_POINTS: u64 = 1 << 16;
+
+/// Points per read of a LAZ file: many LAZ chunks (commonly 50 000 points each) per read, so
+/// that the parallel decompressor has work for every core.
+pub const LAZ_CHUNK_POINTS: u64 = 1 << 20;
+
+/// Points per read for this reader.
+fn chunk_points(reader: &Reader) -> u64 {
+    if reader.header().point_format().is_compressed {
+        LAZ_CHUNK_POINTS
+    } else {
+        CHUNK_POINTS
+    }
+}
 
 /// LAS classification written for ground points.
 pub const CLASS_GROUND: u8 = 2;
@@ -124,7 +137,7 @@ fn stream_chunks(path: &Path, mut f: impl FnMut(&PointData) -> Result<()>) -> Re
                 .map(|_| PointDataBuilder::new().for_header(reader.header()).build())
                 .collect();
             while let Some(mut c) = spare.pop().or_else(|| empty_rx.recv().ok()) {
-                match reader.fill_points(CHUNK_POINTS, &mut c) {
+                match reader.fill_points(chunk_points(&reader), &mut c) {
                     Ok(0) => break,
                     Ok(_) => {
                         if full_tx.send(Ok(c)).is_err() {
@@ -156,7 +169,7 @@ fn stream_chunks_here(path: &Path, mut f: impl FnMut(&PointData) -> Result<()>) 
     let mut c = PointDataBuilder::new().for_header(reader.header()).build();
     let mut total = 0;
     loop {
-        match reader.fill_points(CHUNK_POINTS, &mut c) {
+        match reader.fill_points(chunk_points(&reader), &mut c) {
             Ok(0) => break,
             Ok(n) => {
                 total += n;
