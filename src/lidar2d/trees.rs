@@ -37,7 +37,30 @@
 //!     face cut in halves): their points are joined and tested again; if the union fails, the
 //!     part with more points stays and the other is dropped. Real crowns cannot overlap so.
 //!
-//! Steps 8–10 apply to LAPO-DBSCAN only; the baselines run as the paper ran them.
+//! 11. (Our addition, [`TreeParams::arc_chain`], on by default; replaces step 9.) In a row of
+//!     nearly touching, strongly lobed crowns LAPO-DBSCAN's clusters do not follow the crowns:
+//!     points go to the nearest centre, and centres (cluster means) sit on the lane-facing
+//!     surface, so the cuts between clusters fall anywhere, and many clusters hold half of one
+//!     crown and half of the next (diagnosis on the hard scene, seeds 42–49, with the true poses:
+//!     the same 84 % found as with the registered poses, so the loss was in detection, not in the
+//!     map). So the clusters of each side window are grouped into runs that touch along the path
+//!     (arc-length ranges less than `eps` apart), and each run is re-cut by dynamic programming
+//!     into the cheapest chain of pieces along the path (cuts on 0.1 m bins): a piece is a crown
+//!     (algebraic circle fit, from prefix sums, with its radius in Dyn_rad, its cells in Dyn_pts,
+//!     its centre behind its points and within the piece along the path, and a length in
+//!     [`TreeParams::arc_length_m`]; cost: the sum of squared radial residuals plus
+//!     [`TreeParams::arc_tree_cost_m2`]) or clutter ([`TreeParams::arc_clutter_cost_m2`] per
+//!     cell). The crown pieces then go through steps 7, 8 and 10 as before. A run that is one
+//!     isolated tree (the paper and 100 m scenes) comes out as one piece.
+//!
+//! 12. (Our addition, [`TreeParams::solid_thickness_m`].) A crown is porous: the map cells of
+//!     its outline spread over the depth the beams reach into the leaves (median local
+//!     thickness, the RMS distance of the cells within 0.25 m to their principal line, 5.6–7 cm
+//!     in the simulated crowns). A solid object (the fruit bin's face, a post, a person) leaves
+//!     a thin outline (1.5–3.5 cm): clusters thinner than the threshold are not trees. This was
+//!     the most common false detection in the hard scene once step 11 was in.
+//!
+//! Steps 8–12 apply to LAPO-DBSCAN only; the baselines run as the paper ran them.
 //!
 //! Interpretation choices: the paper's cluster *means* are used while iterating (as it does), but
 //! a tree's reported centre and radius come from the circle fit, because a 2D LiDAR only sees the
@@ -139,6 +162,18 @@ pub struct TreeParams {
     /// Two accepted trees with centres closer than this times the larger radius are joined and
     /// re-tested (our addition; 0 turns it off).
     pub overlap_merge: f64,
+    /// Re-cut runs of touching clusters into a chain of crown arcs by dynamic programming
+    /// (our addition, see the module docs); false keeps LAPO-DBSCAN's clusters.
+    pub arc_chain: bool,
+    /// Length along the path of one crown arc in the chain, [shortest, longest], metres.
+    pub arc_length_m: [f64; 2],
+    /// Cost of one more crown in the chain, m² (against over-splitting a crown).
+    pub arc_tree_cost_m2: f64,
+    /// Cost of leaving a point out of every crown (clutter), m² per point.
+    pub arc_clutter_cost_m2: f64,
+    /// A cluster whose outline is thinner than this (median local thickness) is a solid object,
+    /// not a porous crown (our addition; 0 turns it off), metres.
+    pub solid_thickness_m: f64,
 }
 
 impl Default for TreeParams {
@@ -163,6 +198,11 @@ impl Default for TreeParams {
             valley_depth_m: 0.2,
             valley_min_part_m: 0.6,
             overlap_merge: 1.3,
+            arc_chain: true,
+            arc_length_m: [0.4, 2.4],
+            arc_tree_cost_m2: 0.8,
+            arc_clutter_cost_m2: 0.04,
+            solid_thickness_m: 0.04,
         }
     }
 }
@@ -448,15 +488,22 @@ pub fn detect(
                 TreeMethod::Lapo => lapo_only(&win, params, &mut rng),
             };
             let mut parts = Vec::new();
-            for members in clusters {
-                let cpts: Vec<[f64; 2]> = members.iter().map(|&i| win[i]).collect();
-                if params.method != TreeMethod::LapoDbscan {
-                    // The baselines stay as the paper ran them.
-                    parts.push(cpts);
-                    continue;
-                }
-                for piece in split_at_valleys(cpts, &frame, params) {
+            let cluster_pts: Vec<Vec<[f64; 2]>> = clusters
+                .iter()
+                .map(|members| members.iter().map(|&i| win[i]).collect())
+                .collect();
+            if params.method != TreeMethod::LapoDbscan {
+                // The baselines stay as the paper ran them.
+                parts = cluster_pts;
+            } else if params.arc_chain {
+                for piece in arc_chain_runs(cluster_pts, &frame, params) {
                     split_oversized(piece, params, params.split_depth, &mut parts);
+                }
+            } else {
+                for cpts in cluster_pts {
+                    for piece in split_at_valleys(cpts, &frame, params) {
+                        split_oversized(piece, params, params.split_depth, &mut parts);
+                    }
                 }
             }
             let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
@@ -464,6 +511,11 @@ pub fn detect(
                 .map(|cpts| {
                     let fit =
                         dynamic_test(&cpts, params).filter(|c| behind_surface(c, &cpts, &frame));
+                    let fit = if params.method == TreeMethod::LapoDbscan {
+                        fit.filter(|_| porous(&cpts, params))
+                    } else {
+                        fit
+                    };
                     (fit, cpts)
                 })
                 .collect();
@@ -534,7 +586,9 @@ fn merge_overlapping(
         let Some((_, i, j)) = best else { return };
         let mut union = fits[i].1.clone();
         union.extend_from_slice(&fits[j].1);
-        let fit = dynamic_test(&union, params).filter(|c| behind_surface(c, &union, frame));
+        let fit = dynamic_test(&union, params)
+            .filter(|c| behind_surface(c, &union, frame))
+            .filter(|_| porous(&union, params));
         if fit.is_some() {
             fits[i] = (fit, union);
             fits.swap_remove(j);
@@ -544,6 +598,50 @@ fn merge_overlapping(
             fits[i].0 = None;
         }
     }
+}
+
+/// Our addition ([`TreeParams::solid_thickness_m`]): a crown is porous, so the map cells of its
+/// outline spread over the depth the beams reach into the leaves; a solid object (a fruit bin,
+/// a post, a person) leaves a thin outline. A cluster whose median local thickness (within
+/// 0.25 m) is below the threshold is not a tree.
+fn porous(cpts: &[[f64; 2]], params: &TreeParams) -> bool {
+    params.solid_thickness_m <= 0.0 || local_thickness(cpts, 0.25) >= params.solid_thickness_m
+}
+
+/// Median over the points of the local thickness: the RMS distance of the neighbours within
+/// `radius` to their principal line (metres).
+fn local_thickness(cpts: &[[f64; 2]], radius: f64) -> f64 {
+    if cpts.len() < 3 {
+        return 0.0;
+    }
+    let idx = KdIndex::new(cpts);
+    let mut th: Vec<f64> = cpts
+        .iter()
+        .filter_map(|p| {
+            let nb = idx.within(p, radius);
+            if nb.len() < 4 {
+                return None;
+            }
+            let q: Vec<[f64; 2]> = nb.iter().map(|&i| cpts[i]).collect();
+            let m = mean(&q);
+            let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+            for v in &q {
+                let (dx, dy) = (v[0] - m[0], v[1] - m[1]);
+                sxx += dx * dx;
+                sxy += dx * dy;
+                syy += dy * dy;
+            }
+            let k = q.len() as f64;
+            let (a, b, c) = (sxx / k, sxy / k, syy / k);
+            let lmin = 0.5 * (a + c) - (0.25 * (a - c).powi(2) + b * b).sqrt();
+            Some(lmin.max(0.0).sqrt())
+        })
+        .collect();
+    if th.is_empty() {
+        return 0.0;
+    }
+    th.sort_by(|a, b| a.total_cmp(b));
+    th[th.len() / 2]
 }
 
 fn mean(pts: &[[f64; 2]]) -> [f64; 2] {
@@ -875,6 +973,200 @@ pub fn lapo_only<R: rand::Rng>(
         .collect()
 }
 
+/// Prefix sums of the Kåsa circle-fit moments over points sorted along the path.
+struct Moments {
+    /// Per prefix: n, Σx, Σy, Σxx, Σxy, Σyy, Σxz, Σyz, Σz, Σzz, Σlat (z = x² + y²).
+    pre: Vec<[f64; 11]>,
+}
+
+impl Moments {
+    fn new(pts: &[[f64; 2]], lat: &[f64], origin: [f64; 2]) -> Self {
+        let mut pre = Vec::with_capacity(pts.len() + 1);
+        let mut acc = [0.0; 11];
+        pre.push(acc);
+        for (p, l) in pts.iter().zip(lat) {
+            let (x, y) = (p[0] - origin[0], p[1] - origin[1]);
+            let z = x * x + y * y;
+            let v = [1.0, x, y, x * x, x * y, y * y, x * z, y * z, z, z * z, *l];
+            for k in 0..11 {
+                acc[k] += v[k];
+            }
+            pre.push(acc);
+        }
+        Moments { pre }
+    }
+
+    /// Kåsa fit of points `a..b`: (centre relative to the origin, radius, approximate geometric
+    /// sum of squared residuals (m²), mean lateral offset).
+    fn fit(&self, a: usize, b: usize) -> Option<([f64; 2], f64, f64, f64)> {
+        let (pa, pb) = (&self.pre[a], &self.pre[b]);
+        let m: Vec<f64> = (0..11).map(|k| pb[k] - pa[k]).collect();
+        let [n, sx, sy, sxx, sxy, syy, sxz, syz, sz, szz, sl] = [
+            m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10],
+        ];
+        if n < 3.0 {
+            return None;
+        }
+        let a3 = nalgebra::Matrix3::new(sxx, sxy, sx, sxy, syy, sy, sx, sy, n);
+        let b3 = nalgebra::Vector3::new(-sxz, -syz, -sz);
+        let sol = a3.lu().solve(&b3)?;
+        let (d, e, f) = (sol[0], sol[1], sol[2]);
+        let (cx, cy) = (-d / 2.0, -e / 2.0);
+        let r2 = cx * cx + cy * cy - f;
+        if !(r2.is_finite() && r2 > 0.0) {
+            return None;
+        }
+        let sse = szz
+            + 2.0 * (d * sxz + e * syz + f * sz)
+            + d * d * sxx
+            + e * e * syy
+            + f * f * n
+            + 2.0 * (d * e * sxy + d * f * sx + e * f * sy);
+        Some(([cx, cy], r2.sqrt(), sse.max(0.0) / (4.0 * r2), sl / n))
+    }
+}
+
+/// Our addition ([`TreeParams::arc_chain`]): the points of a run of clusters that touch along
+/// the path are re-cut into a chain of crown arcs by dynamic programming. Points are sorted by
+/// arc length and cut at 0.1 m bin edges; a piece is either a crown (its algebraic circle fit
+/// has a radius in Dyn_rad, a point count in Dyn_pts and a centre behind the points, within
+/// the piece along the path; cost: the sum of squared radial residuals plus
+/// [`TreeParams::arc_tree_cost_m2`]) or clutter (cost [`TreeParams::arc_clutter_cost_m2`] per
+/// point). The cheapest chain is returned, crowns and clutter pieces alike (the clutter fails
+/// the dynamic test later).
+fn arc_chain(cpts: Vec<[f64; 2]>, frame: &PathFrame, params: &TreeParams) -> Vec<Vec<[f64; 2]>> {
+    let bin = 0.1;
+    let mut sl: Vec<(f64, f64, [f64; 2])> = cpts
+        .iter()
+        .map(|p| {
+            let (s, l) = frame.project(*p);
+            (s, l.abs(), *p)
+        })
+        .collect();
+    sl.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = sl.len();
+    if n < 2 * params.dyn_pts[0].max(3) {
+        return vec![cpts];
+    }
+    let s0 = sl[0].0;
+    let nb = ((sl[n - 1].0 - s0) / bin).floor() as usize + 1;
+    // start[k]: index of the first point in bin k or later.
+    let mut start = vec![n; nb + 1];
+    for (i, v) in sl.iter().enumerate().rev() {
+        let k = (((v.0 - s0) / bin) as usize).min(nb - 1);
+        start[k] = i;
+    }
+    for k in (0..nb).rev() {
+        start[k] = start[k].min(start[k + 1]);
+    }
+    let pts: Vec<[f64; 2]> = sl.iter().map(|v| v.2).collect();
+    let lat: Vec<f64> = sl.iter().map(|v| v.1).collect();
+    let origin = mean(&pts);
+    let mom = Moments::new(&pts, &lat, origin);
+    let (rlo, rhi) = (
+        params.dyn_rad_m[0] - params.dyn_rad_tolerance_m,
+        params.dyn_rad_m[1] + params.dyn_rad_tolerance_m,
+    );
+    let min_bins = ((params.arc_length_m[0] / bin).round() as usize).max(1);
+    let max_bins = ((params.arc_length_m[1] / bin).round() as usize).max(min_bins);
+    let mut best = vec![f64::INFINITY; nb + 1];
+    let mut from = vec![(0usize, false); nb + 1];
+    best[0] = 0.0;
+    for b in 1..=nb {
+        // Clutter: one bin.
+        let cnt = (start[b] - start[b - 1]) as f64;
+        let c = best[b - 1] + cnt * params.arc_clutter_cost_m2;
+        if c < best[b] {
+            best[b] = c;
+            from[b] = (b - 1, false);
+        }
+        for len in min_bins..=max_bins.min(b) {
+            let a = b - len;
+            let (i, j) = (start[a], start[b]);
+            let np = j - i;
+            if np < params.dyn_pts[0] || np > params.dyn_pts[1] || !best[a].is_finite() {
+                continue;
+            }
+            let Some((c0, r, sse, mean_lat)) = mom.fit(i, j) else {
+                continue;
+            };
+            if r < rlo || r > rhi {
+                continue;
+            }
+            let centre = [c0[0] + origin[0], c0[1] + origin[1]];
+            let (cs, cl) = frame.project(centre);
+            let (sa, sb) = (s0 + a as f64 * bin, s0 + b as f64 * bin);
+            if cs < sa || cs > sb || cl.abs() < mean_lat + 0.1 * r {
+                continue;
+            }
+            let c = best[a] + sse + params.arc_tree_cost_m2;
+            if c < best[b] {
+                best[b] = c;
+                from[b] = (a, true);
+            }
+        }
+    }
+    // Walk back; consecutive clutter bins form one piece.
+    let mut out: Vec<Vec<[f64; 2]>> = Vec::new();
+    let mut b = nb;
+    let mut clutter_end: Option<usize> = None;
+    while b > 0 {
+        let (a, tree) = from[b];
+        if tree {
+            if let Some(e) = clutter_end.take() {
+                out.push(pts[start[b]..start[e]].to_vec());
+            }
+            out.push(pts[start[a]..start[b]].to_vec());
+        } else if clutter_end.is_none() {
+            clutter_end = Some(b);
+        }
+        b = a;
+    }
+    if let Some(e) = clutter_end {
+        out.push(pts[start[0]..start[e]].to_vec());
+    }
+    out.retain(|p| !p.is_empty());
+    out
+}
+
+/// Groups clusters into runs that touch along the path (the gap between their arc-length
+/// ranges below `eps_m`) and re-cuts every run with [`arc_chain`].
+fn arc_chain_runs(
+    clusters: Vec<Vec<[f64; 2]>>,
+    frame: &PathFrame,
+    params: &TreeParams,
+) -> Vec<Vec<[f64; 2]>> {
+    let mut ranged: Vec<(f64, f64, Vec<[f64; 2]>)> = clusters
+        .into_iter()
+        .filter(|c| !c.is_empty())
+        .map(|c| {
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for p in &c {
+                let s = frame.project(*p).0;
+                lo = lo.min(s);
+                hi = hi.max(s);
+            }
+            (lo, hi, c)
+        })
+        .collect();
+    ranged.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out = Vec::new();
+    let mut run: Vec<[f64; 2]> = Vec::new();
+    let mut run_hi = f64::NEG_INFINITY;
+    for (lo, hi, c) in ranged {
+        if !run.is_empty() && lo > run_hi + params.eps_m {
+            out.extend(arc_chain(std::mem::take(&mut run), frame, params));
+            run_hi = f64::NEG_INFINITY;
+        }
+        run.extend(c);
+        run_hi = run_hi.max(hi);
+    }
+    if !run.is_empty() {
+        out.extend(arc_chain(run, frame, params));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -907,7 +1199,9 @@ mod tests {
                 // lane-facing half arc, 60 cells
                 for _ in 0..60 {
                     let a = -side * std::f64::consts::FRAC_PI_2 + rng.gen_range(-1.5..1.5);
-                    let rr = r + rng.gen_range(-0.03..0.03);
+                    // porous: hits reach a random depth into the crown
+                    let depth = (-0.06 * (1.0 - rng.gen::<f64>()).ln()).min(0.25);
+                    let rr = r + 0.03 - depth;
                     pts.push([c[0] + rr * a.cos(), c[1] + rr * a.sin()]);
                 }
             }
@@ -955,6 +1249,54 @@ mod tests {
             .unwrap()
             .trees
             .is_empty());
+    }
+
+    #[test]
+    fn arc_chain_cuts_touching_crowns_and_solid_faces_are_not_trees() {
+        // Crowns 1.25 m apart with radius 0.6 (5 cm gaps): one DBSCAN chain per row.
+        let (pts, truth) = two_rows(6, 1.25, 0.6);
+        let path: Vec<Pose2> = (0..30)
+            .map(|k| Pose2::new(k as f64 * 0.5 - 2.0, 0.0, 0.0))
+            .collect();
+        let found = |p: &TreeParams, pts: &[[f64; 2]]| {
+            let r = detect(pts, &path, p, 3).unwrap();
+            let hit = truth
+                .iter()
+                .filter(|t| r.trees.iter().any(|d| (d.x - t[0]).hypot(d.y - t[1]) < 0.2))
+                .count();
+            (hit, r.trees.len())
+        };
+        let on = TreeParams::default();
+        let (hit, n) = found(&on, &pts);
+        assert!(
+            hit >= truth.len() - 1 && n <= truth.len() + 1,
+            "{hit} of {}, {n} detections",
+            truth.len()
+        );
+        // A solid flat face (a fruit bin seen from the lane, 1.2 m, 1 cm noise) in the right row.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let mut with_bin = pts.clone();
+        for k in 0..40 {
+            let x = 12.0 + k as f64 * 0.03;
+            with_bin.push([x, -1.4 + rng.gen_range(-0.01..0.01)]);
+        }
+        for k in 0..20 {
+            for x in [12.0, 13.2] {
+                with_bin.push([x + rng.gen_range(-0.01..0.01), -1.4 - k as f64 * 0.05]);
+            }
+        }
+        let at_bin = |p: &TreeParams| {
+            detect(&with_bin, &path, p, 3)
+                .unwrap()
+                .trees
+                .iter()
+                .filter(|d| (d.x - 12.6).abs() < 0.4 && d.y < 0.0)
+                .count()
+        };
+        assert_eq!(at_bin(&on), 0, "the bin is a tree");
+        let (hit2, _) = found(&on, &with_bin);
+        assert!(hit2 >= truth.len() - 1);
+        assert!(local_thickness(&with_bin[pts.len()..pts.len() + 40], 0.25) < 0.02);
     }
 
     #[test]
