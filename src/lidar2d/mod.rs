@@ -11,7 +11,9 @@
 //!   → keep the nearest tree row on each side (lateral histogram)      preprocess.rs
 //!   → 2D-ICP (closed form, kd-tree pairs, gate + trim)                icp.rs
 //!   → scan-to-map registration with an odometry prior → poses, map    register.rs
-//!   → LAPO centre search → merge → DBSCAN confirmation → Dyn test     lapo.rs, trees.rs
+//!   → LAPO centre search → merge → DBSCAN confirmation                lapo.rs, trees.rs
+//!   → (ours) arc-chain re-cut of touching crowns, porous test         trees.rs
+//!   → Dyn test (Dyn_rad, Dyn_pts)                                     trees.rs
 //!   → row lines and the navigation centre line                        rows.rs
 //! ```
 //!

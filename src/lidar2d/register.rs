@@ -106,6 +106,11 @@ pub struct RegisterParams {
     /// 0 turns it off. Wheel odometry drifts in heading steadily, and ICP started from a
     /// steadily biased prediction keeps a little of the bias in every keyframe.
     pub odometry_calibration_scans: usize,
+    /// Coarse to fine: the fine stage pairs points only within this distance (the ICP gate
+    /// when larger; 0: the ICP gate), metres. It starts where the coarse stage converged, so
+    /// a tight gate loses no true pair and saves the nearest-point searches of points with no
+    /// partner (our addition, for speed).
+    pub fine_gate_m: f64,
 }
 
 impl Default for RegisterParams {
@@ -123,6 +128,7 @@ impl Default for RegisterParams {
             max_scan_points: 400,
             min_keyframes: 2,
             odometry_calibration_scans: 50,
+            fine_gate_m: 0.15,
         }
     }
 }
@@ -313,6 +319,15 @@ pub fn register(
     } else {
         0.0
     };
+    // The fine stage starts where the coarse one converged: a tighter gate (our addition).
+    let fine_params = IcpParams {
+        gate_m: if params.fine_gate_m > 0.0 {
+            icp_params.gate_m.min(params.fine_gate_m)
+        } else {
+            icp_params.gate_m
+        },
+        ..*icp_params
+    };
     for (k, full) in scans.iter().enumerate() {
         // One point per map cell of the scan (near beams are far denser than the map).
         let down = if params.scan_voxel_m > 0.0 {
@@ -403,7 +418,7 @@ pub fn register(
                     grid.as_ref(),
                     nrm,
                     coarse.pose,
-                    icp_params,
+                    &fine_params,
                 )?;
                 Ok(icp::IcpResult {
                     iterations: coarse.iterations + fine.iterations,
