@@ -30,7 +30,9 @@
 //!   ([`IcpParams::point_to_line`]), which converge without sliding along the outlines, lowered
 //!   the end drift there from 0.45 % to about 0.15 % of the distance.
 //! - *Coarse to fine* ([`RegisterParams::max_scan_points`]): ICP first runs on an even
-//!   subsample of the scan, then refines on every point.
+//!   subsample of the scan, then refines on every point, pairing only within
+//!   [`RegisterParams::fine_gate_m`] (it starts converged, and a point without a partner within
+//!   the gate costs a search of every grid ring up to the gate).
 //! - *Grid queries* ([`icp::GridIndex`]): the local map's nearest-point queries go through a
 //!   dense grid of map cells, exact and faster than the kd-tree.
 //! - *Static map* ([`RegisterParams::min_keyframes`]): the output map keeps only cells seen by
