@@ -30,9 +30,7 @@
 //!   ([`IcpParams::point_to_line`]), which converge without sliding along the outlines, lowered
 //!   the end drift there from 0.45 % to about 0.15 % of the distance.
 //! - *Coarse to fine* ([`RegisterParams::max_scan_points`]): ICP first runs on an even
-//!   subsample of the scan, then refines on every point, pairing only within
-//!   [`RegisterParams::fine_gate_m`] (it starts converged, and a point without a partner within
-//!   the gate costs a search of every grid ring up to the gate).
+//!   subsample of the scan, then refines on every point.
 //! - *Grid queries* ([`icp::GridIndex`]): the local map's nearest-point queries go through a
 //!   dense grid of map cells, exact and faster than the kd-tree.
 //! - *Static map* ([`RegisterParams::min_keyframes`]): the output map keeps only cells seen by
@@ -108,11 +106,6 @@ pub struct RegisterParams {
     /// 0 turns it off. Wheel odometry drifts in heading steadily, and ICP started from a
     /// steadily biased prediction keeps a little of the bias in every keyframe.
     pub odometry_calibration_scans: usize,
-    /// Coarse to fine: the fine stage pairs points only within this distance (the ICP gate
-    /// when larger; 0: the ICP gate), metres. It starts where the coarse stage converged, so
-    /// a tight gate loses no true pair and saves the nearest-point searches of points with no
-    /// partner (our addition, for speed).
-    pub fine_gate_m: f64,
 }
 
 impl Default for RegisterParams {
@@ -130,7 +123,6 @@ impl Default for RegisterParams {
             max_scan_points: 400,
             min_keyframes: 2,
             odometry_calibration_scans: 50,
-            fine_gate_m: 0.15,
         }
     }
 }
@@ -321,15 +313,6 @@ pub fn register(
     } else {
         0.0
     };
-    // The fine stage starts where the coarse one converged: a tighter gate (our addition).
-    let fine_params = IcpParams {
-        gate_m: if params.fine_gate_m > 0.0 {
-            icp_params.gate_m.min(params.fine_gate_m)
-        } else {
-            icp_params.gate_m
-        },
-        ..*icp_params
-    };
     for (k, full) in scans.iter().enumerate() {
         // One point per map cell of the scan (near beams are far denser than the map).
         let down = if params.scan_voxel_m > 0.0 {
@@ -420,7 +403,7 @@ pub fn register(
                     grid.as_ref(),
                     nrm,
                     coarse.pose,
-                    &fine_params,
+                    icp_params,
                 )?;
                 Ok(icp::IcpResult {
                     iterations: coarse.iterations + fine.iterations,
