@@ -452,12 +452,12 @@ impl PointRecords for LasRecords {
         &self.file
     }
 
-    #[inline]
+    #[inline(always)]
     fn xyz(&self, rec: &[u8]) -> [f64; 3] {
         record_xyz(rec, &self.scale_offset)
     }
 
-    #[inline]
+    #[inline(always)]
     fn rgb(&self, rec: &[u8]) -> [u16; 3] {
         self.rgb_offset.map_or([0; 3], |o| record_rgb(rec, o))
     }
