@@ -13,7 +13,7 @@ use crate::cloud::{Bounds, CloudInfo, ColourDepth, PointChunk};
 use crate::colour::RedFilter;
 use crate::ground::{GroundCounts, GroundModel, PointClass};
 use crate::io::reader::{CloudReader, DEFAULT_CHUNK};
-use crate::io::records::{CloudRecords, PointRecords};
+use crate::io::records::{prefetch, CloudRecords, PointRecords, PREFETCH_AHEAD};
 use crate::{Error, Result};
 use geo::{Area, BoundingRect, MultiPolygon};
 use rayon::prelude::*;
@@ -473,7 +473,8 @@ fn clip_records(
                 let m = RECORD_SLICE.min(n - first) as usize;
                 records.with_slice(first, m, buf, |bytes| {
                     let mut p = Partial::new(ctx.index.shapes.len());
-                    for r in bytes.chunks_exact(rec) {
+                    for (i, r) in bytes.chunks_exact(rec).enumerate() {
+                        prefetch(bytes, i * rec + PREFETCH_AHEAD);
                         let [x, y, z] = records.xyz(r);
                         p.add(ctx, x, y, z, records.rgb(r));
                     }

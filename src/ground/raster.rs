@@ -9,6 +9,7 @@
 //! row (right, then left), then their column (down, then up), then the nearest by a breadth-first
 //! search over the cloth's neighbours, as the reference does.
 
+use crate::io::records::PREFETCH_AHEAD;
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 
@@ -230,6 +231,7 @@ impl Raster {
         let mut seen = 0u64;
         let mut off_grid = 0u64;
         for rec in bytes.chunks_exact(record_len) {
+            crate::io::records::prefetch(bytes, seen as usize * record_len + PREFETCH_AHEAD);
             let n = read_xyz(rec);
             seen += 1;
             for a in 0..3 {
@@ -409,7 +411,12 @@ impl Raster {
 /// x, y, z of a raw record as integers (its first three little-endian i32).
 #[inline(always)]
 fn read_xyz(rec: &[u8]) -> [i32; 3] {
-    let w = |at: usize| i32::from_le_bytes([rec[at], rec[at + 1], rec[at + 2], rec[at + 3]]);
+    // One fixed-size array, so each i32 is one load without bounds checks (callers pass
+    // records of at least 12 bytes).
+    let Some(h) = rec.first_chunk::<12>() else {
+        return [0; 3];
+    };
+    let w = |at: usize| i32::from_le_bytes([h[at], h[at + 1], h[at + 2], h[at + 3]]);
     [w(0), w(4), w(8)]
 }
 

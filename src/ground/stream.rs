@@ -23,7 +23,7 @@ use super::{model_from_raster, CsfParams, GroundCounts, GroundModel, PointClass}
 use crate::io::atomic::AtomicFile;
 use crate::io::las::LasRecords;
 use crate::io::ply::PlyRecords;
-use crate::io::records::PointRecords;
+use crate::io::records::{prefetch, PointRecords, PREFETCH_AHEAD};
 use crate::{Error, Result};
 use las::{PointData, PointDataBuilder, Reader, Writer};
 use std::io::BufWriter;
@@ -448,7 +448,8 @@ fn count_by_position(
             let m = CHUNK_POINTS.min(n - first) as usize;
             let c = records.with_slice(first, m, buf, |b| {
                 let mut counts = GroundCounts::default();
-                for rec in b.chunks_exact(len) {
+                for (i, rec) in b.chunks_exact(len).enumerate() {
+                    prefetch(b, i * len + PREFETCH_AHEAD);
                     let [x, y, z] = records.xyz(rec);
                     count_one(&mut counts, model.classify_point(x, y, z));
                 }

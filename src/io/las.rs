@@ -252,7 +252,11 @@ fn decode_records(
 /// `offset + scale · n` per axis.
 #[inline(always)]
 pub fn record_xyz(rec: &[u8], so: &[(f64, f64); 3]) -> [f64; 3] {
-    let i32_at = |o: usize| i32::from_le_bytes([rec[o], rec[o + 1], rec[o + 2], rec[o + 3]]);
+    // One fixed-size array, so each i32 is one load without bounds checks.
+    let Some(h) = rec.first_chunk::<12>() else {
+        return [f64::NAN; 3];
+    };
+    let i32_at = |o: usize| i32::from_le_bytes([h[o], h[o + 1], h[o + 2], h[o + 3]]);
     [
         so[0].1 + so[0].0 * i32_at(0) as f64,
         so[1].1 + so[1].0 * i32_at(4) as f64,
@@ -272,8 +276,11 @@ pub fn scale_offset(t: &las::Vector<las::Transform>) -> [(f64, f64); 3] {
 /// Raw colour of one record, its RGB triple starting at byte `o`.
 #[inline(always)]
 fn record_rgb(rec: &[u8], o: usize) -> [u16; 3] {
-    let u16_at = |o: usize| u16::from_le_bytes([rec[o], rec[o + 1]]);
-    [u16_at(o), u16_at(o + 2), u16_at(o + 4)]
+    let Some(c) = rec.get(o..).and_then(|r| r.first_chunk::<6>()) else {
+        return [0; 3];
+    };
+    let u16_at = |o: usize| u16::from_le_bytes([c[o], c[o + 1]]);
+    [u16_at(0), u16_at(2), u16_at(4)]
 }
 
 impl LasSource {

@@ -130,6 +130,27 @@ impl RecordFile {
     }
 }
 
+/// Hints the CPU to fetch the cache line `ahead` bytes past `at` in `bytes` (nothing when that
+/// is past the end, or off x86-64). Record loops call it once per record: hardware prefetchers
+/// stop at 4 KiB page boundaries, and a freshly mapped page then costs a full memory latency.
+#[inline(always)]
+pub fn prefetch(bytes: &[u8], at: usize) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(p) = bytes.get(at) {
+        // SAFETY: a prefetch of an address inside `bytes`; it never faults and reads nothing.
+        #[allow(unused_unsafe)]
+        unsafe {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            _mm_prefetch::<_MM_HINT_T0>(p as *const u8 as *const i8);
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (bytes, at);
+}
+
+/// Bytes ahead of the current record that [`prefetch`] asks for.
+pub const PREFETCH_AHEAD: usize = 2048;
+
 /// Point records of one format: where they are, and how one record gives its point.
 pub trait PointRecords: Sync {
     /// The file and the records' place in it.
