@@ -233,8 +233,10 @@ pub struct GridIndex {
     nx: usize,
     ny: usize,
     start: Vec<u32>,
+    /// Point indices, cell by cell (cell `c` holds `items[start[c]..start[c + 1]]`).
     items: Vec<u32>,
-    pts: Vec<[f64; 2]>,
+    /// The points in the same order as `items`, so a cell's points are read contiguously.
+    cell_pts: Vec<[f64; 2]>,
     /// Per cell: the ring (Chebyshev distance in cells, capped at 255) of the nearest non-empty
     /// cell, so a query skips the empty rings and a point far from the target costs one read.
     ring: Vec<u8>,
@@ -341,8 +343,8 @@ impl GridIndex {
             nx,
             ny,
             start,
+            cell_pts: items.iter().map(|&k| points[k as usize]).collect(),
             items,
-            pts: points.to_vec(),
         })
     }
 
@@ -385,8 +387,7 @@ impl GridIndex {
             let row = (j * nx) as usize;
             let a = self.start[row + i0 as usize] as usize;
             let b = self.start[row + i1 as usize + 1] as usize;
-            for &k in &self.items[a..b] {
-                let p = self.pts[k as usize];
+            for (p, &k) in self.cell_pts[a..b].iter().zip(&self.items[a..b]) {
                 let d2 = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
                 if d2 <= max_d2
                     && best.is_none_or(|b| d2 < b.1 || (d2 == b.1 && (k as usize) < b.0))
