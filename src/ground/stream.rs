@@ -266,63 +266,79 @@ fn check_cloth_size(path: &Path, particles: usize, points: u64, params: &CsfPara
 
 fn pass1(path: &Path, mut raster: Raster, n: u64, quiet: bool) -> Result<Raster> {
     let pb = crate::cli::progress::bar(n, "ground pass 1", quiet);
-    if is_ply(path)? {
-        let raster = match ply_records(path)? {
-            Some(records) => {
-                let len = records.record_len();
-                let add = |r: &mut Raster, bytes: &[u8]| {
-                    for rec in bytes.chunks_exact(len) {
-                        let [x, y, z] = records.xyz(rec);
-                        r.add_point(x, y, z);
-                    }
-                };
-                pass1_records(&records, raster, &add, &|m| pb.inc(m))?
-            }
-            None => {
-                for_each_ply_chunk(path, |c| {
-                    raster.add(&c.x, &c.y, &c.z);
-                    pb.inc(c.len() as u64);
-                    Ok(())
-                })?;
-                raster
-            }
-        };
-        pb.finish_and_clear();
-        return Ok(raster);
-    }
-    if let Some(records) = records_of(path)? {
-        let len = records.record_len();
-        let so = records.scale_offset();
-        let (scale, offset) = (so.map(|a| a.0), so.map(|a| a.1));
-        let add = |r: &mut Raster, bytes: &[u8]| r.add_records(bytes, len, scale, offset);
-        let raster = pass1_records(&records, raster, &add, &|m| pb.inc(m))?;
-        pb.finish_and_clear();
-        return Ok(raster);
-    }
-    stream_chunks_here(path, |pd| {
-        let t = *pd.transforms();
-        raster.add_records(
-            pd.raw_bytes(),
-            pd.record_len(),
-            [t.x.scale, t.y.scale, t.z.scale],
-            [t.x.offset, t.y.offset, t.z.offset],
-        );
-        pb.inc(pd.len() as u64);
-        Ok(())
-    })?;
+    let progress = |m: u64| pb.inc(m);
+    let raster = match Input::of(path)? {
+        Input::LasRecords(records) => {
+            let len = records.record_len();
+            let so = records.scale_offset();
+            let (scale, offset) = (so.map(|a| a.0), so.map(|a| a.1));
+            let add = |r: &mut Raster, bytes: &[u8]| r.add_records(bytes, len, scale, offset);
+            pass1_records(&records, raster, &add, &progress)?
+        }
+        Input::PlyRecords(records) => {
+            let len = records.record_len();
+            let add = |r: &mut Raster, bytes: &[u8]| {
+                for rec in bytes.chunks_exact(len) {
+                    let [x, y, z] = records.xyz(rec);
+                    r.add_point(x, y, z);
+                }
+            };
+            pass1_records(&records, raster, &add, &progress)?
+        }
+        Input::PlyChunks => {
+            for_each_ply_chunk(path, |c| {
+                raster.add(&c.x, &c.y, &c.z);
+                progress(c.len() as u64);
+                Ok(())
+            })?;
+            raster
+        }
+        Input::LasStream => {
+            stream_chunks_here(path, |pd| {
+                let t = *pd.transforms();
+                raster.add_records(
+                    pd.raw_bytes(),
+                    pd.record_len(),
+                    [t.x.scale, t.y.scale, t.z.scale],
+                    [t.x.offset, t.y.offset, t.z.offset],
+                );
+                progress(pd.len() as u64);
+                Ok(())
+            })?;
+            raster
+        }
+    };
     pb.finish_and_clear();
     Ok(raster)
 }
 
-/// The records of `path` for reading by position on all cores, when it is an uncompressed LAS
-/// (`None` for LAZ, which only the decompressor can read, in order).
-fn records_of(path: &Path) -> Result<Option<LasRecords>> {
-    crate::io::las::LasSource::open(path, 4096)?.records()
+/// How the passes read a cloud file.
+enum Input {
+    /// Uncompressed LAS: records by position on all cores.
+    LasRecords(LasRecords),
+    /// Binary PLY without list properties: vertex records by position on all cores.
+    PlyRecords(PlyRecords),
+    /// Ascii PLY (or one with list properties): decoded chunks from the cloud reader.
+    PlyChunks,
+    /// LAZ: raw records from the las crate's (parallel) decompressor, in order.
+    LasStream,
 }
 
-/// The vertex records of a binary PLY for reading by position; `None` for ascii files.
-fn ply_records(path: &Path) -> Result<Option<PlyRecords>> {
-    crate::io::ply::PlySource::open(path, 4096)?.records()
+impl Input {
+    /// The way to read `path` (PLY by its first bytes, as the cloud reader decides).
+    fn of(path: &Path) -> Result<Input> {
+        Ok(if is_ply(path)? {
+            match crate::io::ply::PlySource::open(path, 4096)?.records()? {
+                Some(r) => Input::PlyRecords(r),
+                None => Input::PlyChunks,
+            }
+        } else {
+            match crate::io::las::LasSource::open(path, 4096)?.records()? {
+                Some(r) => Input::LasRecords(r),
+                None => Input::LasStream,
+            }
+        })
+    }
 }
 
 /// Calls `f` with every chunk of a PLY file through the cloud reader (ascii files).
@@ -344,8 +360,8 @@ fn for_each_ply_chunk(
 fn ply_bounds(path: &Path) -> Result<(u64, [f64; 3], [f64; 3])> {
     use rayon::prelude::*;
     let mut b = crate::cloud::Bounds::empty();
-    let n = match ply_records(path)? {
-        Some(records) => {
+    let n = match Input::of(path)? {
+        Input::PlyRecords(records) => {
             let n = records.count();
             let len = records.record_len();
             let parts = (0..n.div_ceil(CHUNK_POINTS))
@@ -371,7 +387,7 @@ fn ply_bounds(path: &Path) -> Result<(u64, [f64; 3], [f64; 3])> {
             }
             n
         }
-        None => for_each_ply_chunk(path, |c| {
+        _ => for_each_ply_chunk(path, |c| {
             for i in 0..c.len() {
                 let p = [c.x[i], c.y[i], c.z[i]];
                 if p.iter().all(|v| v.is_finite()) {
@@ -468,36 +484,28 @@ fn count_by_position(
 pub fn label_las(path: &Path, model: &GroundModel, quiet: bool) -> Result<GroundCounts> {
     let (n, _, _) = header_bounds(path)?;
     let pb = crate::cli::progress::bar(n, "ground pass 2", quiet);
-    if is_ply(path)? {
-        let counts = match ply_records(path)? {
-            Some(records) => count_by_position(&records, model, &|m| pb.inc(m))?,
-            None => {
-                let mut counts = GroundCounts::default();
-                for_each_ply_chunk(path, |c| {
-                    for i in 0..c.len() {
-                        count_one(&mut counts, model.classify_point(c.x[i], c.y[i], c.z[i]));
-                    }
-                    pb.inc(c.len() as u64);
-                    Ok(())
-                })?;
-                counts
-            }
-        };
-        pb.finish_and_clear();
-        return Ok(counts);
-    }
-    if let Some(records) = records_of(path)? {
-        let counts = count_by_position(&records, model, &|m| pb.inc(m))?;
-        pb.finish_and_clear();
-        return Ok(counts);
-    }
+    let progress = |m: u64| pb.inc(m);
     let mut counts = GroundCounts::default();
-    stream_chunks_here(path, |pd| {
-        let c = count_records(model, pd);
-        add_counts(&mut counts, &c);
-        pb.inc(pd.len() as u64);
-        Ok(())
-    })?;
+    match Input::of(path)? {
+        Input::LasRecords(records) => counts = count_by_position(&records, model, &progress)?,
+        Input::PlyRecords(records) => counts = count_by_position(&records, model, &progress)?,
+        Input::PlyChunks => {
+            for_each_ply_chunk(path, |c| {
+                for i in 0..c.len() {
+                    count_one(&mut counts, model.classify_point(c.x[i], c.y[i], c.z[i]));
+                }
+                progress(c.len() as u64);
+                Ok(())
+            })?;
+        }
+        Input::LasStream => {
+            stream_chunks_here(path, |pd| {
+                counts.merge(&count_records(model, pd));
+                progress(pd.len() as u64);
+                Ok(())
+            })?;
+        }
+    }
     pb.finish_and_clear();
     Ok(counts)
 }
@@ -783,9 +791,15 @@ fn copy_labelled_las(
     let pb = crate::cli::progress::bar(n, "ground labels", quiet);
     let slot = class_slot(extended);
     let mut counts = GroundCounts::default();
-    let records = records_of(input)?
-        .filter(|r| r.count() == n && r.record_len() == len)
-        .ok_or_else(|| Error::bad_input(input, "the point records cannot be read by position"))?;
+    let records = match Input::of(input)? {
+        Input::LasRecords(r) if r.count() == n && r.record_len() == len => r,
+        _ => {
+            return Err(Error::bad_input(
+                input,
+                "the point records cannot be read by position",
+            ))
+        }
+    };
     // Rounds of slices labelled in parallel (each into its own buffer, copied from the mapped
     // records), then written in file order.
     const SLICES_PER_ROUND: u64 = 16;
