@@ -620,7 +620,7 @@ fn label_records(
 /// `input` with the classification set from `model`, atomically (refusing to overwrite without
 /// `force`), and returns the counts. An uncompressed input written as LAS is copied byte for
 /// byte (header, VLRs, records, anything after them) with only the class bits changed; other
-/// cases go through the las crate's writer.
+/// LAS/LAZ cases go through the las crate's writer, a PLY input through the cloud writer.
 pub fn write_labelled_las(
     input: &Path,
     output: &Path,
