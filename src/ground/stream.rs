@@ -482,7 +482,8 @@ fn count_by_position(
 
 /// Pass 2 without output: counts of each class over the file.
 pub fn label_las(path: &Path, model: &GroundModel, quiet: bool) -> Result<GroundCounts> {
-    let (n, _, _) = header_bounds(path)?;
+    // The count only (for the progress bar): a PLY's bounds would cost a read of the file.
+    let n = crate::io::CloudReader::point_count(path)?;
     let pb = crate::cli::progress::bar(n, "ground pass 2", quiet);
     let progress = |m: u64| pb.inc(m);
     let mut counts = GroundCounts::default();

@@ -344,19 +344,7 @@ impl LasSource {
             let rec = src.record_len.max(1);
             let max = match src.records()? {
                 // Uncompressed: read by position, leaving the stream untouched.
-                Some(records) => {
-                    use rayon::prelude::*;
-                    const SLICE: u64 = 1 << 16;
-                    let n = (chunk_size as u64).min(records.count());
-                    (0..n.div_ceil(SLICE))
-                        .into_par_iter()
-                        .map_init(Vec::new, |buf, s| -> Result<u16> {
-                            let first = s * SLICE;
-                            let m = SLICE.min(n - first) as usize;
-                            records.with_slice(first, m, buf, |b| rgb_max(b, rec, o))
-                        })
-                        .try_reduce(|| 0, |a, b| Ok(a.max(b)))?
-                }
+                Some(records) => records.max_colour(chunk_size as u64)?,
                 // Compressed: the first chunk is decompressed once and kept for `read_chunk`.
                 None => {
                     src.fill_next(chunk_size)?;

@@ -369,26 +369,7 @@ impl PlySource {
         if let Some(records) = src.records()? {
             if src.rgb.is_some() {
                 let max = if src.colour_kind == ColourKind::Wide {
-                    use rayon::prelude::*;
-                    const SLICE: u64 = 1 << 16;
-                    let n = (chunk_size as u64).min(records.count());
-                    let len = records.record_len();
-                    (0..n.div_ceil(SLICE))
-                        .into_par_iter()
-                        .map_init(Vec::new, |buf, s| -> Result<u16> {
-                            let first = s * SLICE;
-                            let m = SLICE.min(n - first) as usize;
-                            records.with_slice(first, m, buf, |b| {
-                                b.chunks_exact(len)
-                                    .map(|r| {
-                                        let c = records.rgb(r);
-                                        c[0].max(c[1]).max(c[2])
-                                    })
-                                    .max()
-                                    .unwrap_or(0)
-                            })
-                        })
-                        .try_reduce(|| 0, |a, b| Ok(a.max(b)))?
+                    records.max_colour(chunk_size as u64)?
                 } else {
                     0
                 };

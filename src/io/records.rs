@@ -192,6 +192,28 @@ pub trait PointRecords: Sync {
     fn read(&self, first: u64, n: usize, buf: &mut Vec<u8>) -> Result<()> {
         self.file().read(first, n, buf)
     }
+
+    /// The largest raw colour channel value among the first `n` records (0 without colour),
+    /// read by position on all cores: what the colour depth is found from.
+    fn max_colour(&self, n: u64) -> Result<u16> {
+        use rayon::prelude::*;
+        const SLICE: u64 = 1 << 16;
+        let n = n.min(self.count());
+        let len = self.record_len();
+        (0..n.div_ceil(SLICE))
+            .into_par_iter()
+            .map_init(Vec::new, |buf, s| -> Result<u16> {
+                let first = s * SLICE;
+                let m = SLICE.min(n - first) as usize;
+                self.with_slice(first, m, buf, |b| {
+                    b.chunks_exact(len)
+                        .map(|r| self.rgb(r).into_iter().max().unwrap_or(0))
+                        .max()
+                        .unwrap_or(0)
+                })
+            })
+            .try_reduce(|| 0, |a, b| Ok(a.max(b)))
+    }
 }
 
 /// The point records of a cloud that has them (uncompressed LAS, binary PLY without lists).
