@@ -349,71 +349,137 @@ impl GridIndex {
     }
 
     /// Index and squared distance of the point nearest to `q`, if one lies within `max_d` metres.
+    /// Among points at the same distance the lowest index wins, so the answer is exactly the
+    /// kd-tree's.
     pub fn nearest_within(&self, q: &[f64; 2], max_d: f64) -> Option<(usize, f64)> {
+        self.nearest_with_clearance(q, max_d).0
+    }
+
+    /// As [`GridIndex::nearest_within`], and a clearance (metres): every target point other than
+    /// the one returned (every point, when none is) is at least that far from `q`. A query moved
+    /// by `m` keeps the same answer while its new distance to that point plus `m` stays below
+    /// the clearance, which is how [`align`] skips most searches once ICP is converging.
+    pub fn nearest_with_clearance(&self, q: &[f64; 2], max_d: f64) -> (Option<(usize, f64)>, f64) {
         let fx = (q[0] - self.origin[0]) / self.cell;
         let fy = (q[1] - self.origin[1]) / self.cell;
-        if !(fx.is_finite() && fy.is_finite()) {
-            return None;
+        if !(fx.is_finite() && fy.is_finite() && max_d >= 0.0) {
+            return (None, 0.0);
         }
-        let reach = (max_d / self.cell).ceil() as i64 + 1;
-        let (ci, cj) = (fx.floor() as i64, fy.floor() as i64);
+        let reach = floor_i64(max_d / self.cell) + 2;
+        let (ci, cj) = (floor_i64(fx), floor_i64(fy));
         let (nx, ny) = (self.nx as i64, self.ny as i64);
         // The query's cell lies outside the box by more than the gate: nothing within reach.
         if ci < -reach || cj < -reach || ci >= nx + reach || cj >= ny + reach {
-            return None;
+            return (None, max_d);
         }
         // Inside the box, rings nearer than the nearest non-empty cell are empty.
         let first = if ci >= 0 && cj >= 0 && ci < nx && cj < ny {
             let r0 = self.ring[(cj * nx + ci) as usize] as i64;
             // That cell is r0 cells away, so its points at least (r0 - 1) cells.
-            if (r0 - 1) as f64 * self.cell > max_d {
-                return None;
+            let clear = (r0 - 1) as f64 * self.cell;
+            if clear > max_d {
+                return (None, clear);
             }
             r0
         } else {
             0
         };
+        // The query's distance to the nearest side of its own cell, in cells: once rings 0..=r
+        // are searched, every other point is at least (r + margin) cells away.
+        let (ox, oy) = (fx - ci as f64, fy - cj as f64);
+        let margin = ox.min(1.0 - ox).min(oy).min(1.0 - oy).max(0.0);
         let max_d2 = max_d * max_d;
-        let mut best: Option<(usize, f64)> = None;
-        // The points of cells i0..=i1 of row j (clipped to the box) are one run of `items`.
-        let span = |j: i64, i0: i64, i1: i64, best: &mut Option<(usize, f64)>| {
-            if j < 0 || j >= ny {
-                return;
-            }
-            let (i0, i1) = (i0.max(0), i1.min(nx - 1));
-            if i0 > i1 {
-                return;
-            }
-            let row = (j * nx) as usize;
-            let a = self.start[row + i0 as usize] as usize;
-            let b = self.start[row + i1 as usize + 1] as usize;
-            for (p, &k) in self.cell_pts[a..b].iter().zip(&self.items[a..b]) {
-                let d2 = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]);
-                if d2 <= max_d2
-                    && best.is_none_or(|b| d2 < b.1 || (d2 == b.1 && (k as usize) < b.0))
-                {
-                    *best = Some((k as usize, d2));
-                }
-            }
-        };
+        let mut best = Best::default();
+        let mut bound = 0.0;
         for r in first..=reach.max(first) {
-            span(cj - r, ci - r, ci + r, &mut best);
+            self.scan_run(cj - r, ci - r, ci + r, q, &mut best);
             if r > 0 {
-                span(cj + r, ci - r, ci + r, &mut best);
+                self.scan_run(cj + r, ci - r, ci + r, q, &mut best);
                 for j in cj - r + 1..=cj + r - 1 {
-                    span(j, ci - r, ci - r, &mut best);
-                    span(j, ci + r, ci + r, &mut best);
+                    self.scan_run(j, ci - r, ci - r, q, &mut best);
+                    self.scan_run(j, ci + r, ci + r, q, &mut best);
                 }
             }
-            // Every point in rings beyond r is at least r cells away from the query.
-            let bound = r as f64 * self.cell;
-            if best.is_some_and(|b| b.1 <= bound * bound) || bound > max_d {
+            bound = (r as f64 + margin) * self.cell;
+            // Strictly closer than anything unsearched (a tie could hold a lower index), or
+            // nothing unsearched lies within the gate.
+            if best.d2 < bound * bound || bound > max_d {
                 break;
             }
         }
-        best
+        if best.d2 <= max_d2 {
+            let clear = best.second_d2.sqrt().min(bound);
+            (Some((best.index, best.d2)), clear)
+        } else {
+            (None, best.d2.sqrt().min(bound))
+        }
+    }
+
+    /// Updates `best` (index, squared distance) with the points of cells `i0..=i1` of row `j`
+    /// (clipped to the box), which are one contiguous run of the cell-ordered arrays.
+    #[inline(always)]
+    fn scan_run(&self, j: i64, i0: i64, i1: i64, q: &[f64; 2], best: &mut Best) {
+        if j < 0 || j >= self.ny as i64 {
+            return;
+        }
+        let (i0, i1) = (i0.max(0), i1.min(self.nx as i64 - 1));
+        if i0 > i1 {
+            return;
+        }
+        let row = j as usize * self.nx;
+        let a = self.start[row + i0 as usize] as usize;
+        let b = self.start[row + i1 as usize + 1] as usize;
+        for (p, &k) in self.cell_pts[a..b].iter().zip(&self.items[a..b]) {
+            let d2 = squared_distance(p, q);
+            if d2 < best.d2 || (d2 == best.d2 && (k as usize) < best.index) {
+                best.second_d2 = best.d2;
+                best.index = k as usize;
+                best.d2 = d2;
+            } else if d2 < best.second_d2 {
+                best.second_d2 = d2;
+            }
+        }
     }
 }
+
+/// The nearest and second-nearest squared distances seen by a grid search so far.
+#[derive(Debug, Clone, Copy)]
+struct Best {
+    index: usize,
+    d2: f64,
+    second_d2: f64,
+}
+
+impl Default for Best {
+    fn default() -> Self {
+        Best {
+            index: usize::MAX,
+            d2: f64::INFINITY,
+            second_d2: f64::INFINITY,
+        }
+    }
+}
+
+/// Squared distance between two points, metres² (one expression, so a reused pair's distance is
+/// bit-identical to the search's).
+#[inline(always)]
+fn squared_distance(p: &[f64; 2], q: &[f64; 2]) -> f64 {
+    (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1])
+}
+
+/// `x` rounded down, as an integer (saturating), without a libm call.
+#[inline(always)]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t - 1
+    } else {
+        t
+    }
+}
+
+/// Safety margin of a reused nearest-point answer against rounding, metres.
+const CLEARANCE_SLACK_M: f64 = 1e-9;
 
 /// Aligns `source` to the target (`target` points with `index` built over them), starting from
 /// `init`. `grid` (a [`GridIndex`] over `target`), when given, answers the nearest-point queries
@@ -442,13 +508,43 @@ pub fn align(
         pairs: 0,
         rms_m: f64::NAN,
     };
+    // Per source point, where its last grid search was made, what it found and the clearance
+    // of that answer (see `GridIndex::nearest_with_clearance`): a later query that moved less
+    // than the clearance allows gets the same answer without a search, bit for bit.
+    let mut searched_at = vec![[f64::NAN; 2]; if grid.is_some() { source.len() } else { 0 }];
+    let mut found: Vec<Option<(usize, f64)>> = vec![None; searched_at.len()];
+    let mut clearance = vec![0.0f64; searched_at.len()];
     for it in 0..params.max_iterations {
         moved.clear();
         moved.extend(source.iter().map(|p| pose.apply(*p)));
         pairs.clear();
         for (i, p) in moved.iter().enumerate() {
             let nn = match grid {
-                Some(g) => g.nearest_within(p, params.gate_m),
+                Some(g) => {
+                    let m = squared_distance(p, &searched_at[i]).sqrt();
+                    let reused = match found[i] {
+                        // Still strictly the nearest (with a margin for rounding).
+                        Some((j, _)) => {
+                            let d2 = squared_distance(&target[j], p);
+                            (d2.sqrt() + m + CLEARANCE_SLACK_M < clearance[i])
+                                .then_some(Some((j, d2)))
+                        }
+                        // Still nothing within the gate.
+                        None => {
+                            (params.gate_m + m + CLEARANCE_SLACK_M < clearance[i]).then_some(None)
+                        }
+                    };
+                    match reused {
+                        Some(nn) => nn.filter(|&(_, d2)| d2 <= gate_sq),
+                        None => {
+                            let (nn, clear) = g.nearest_with_clearance(p, params.gate_m);
+                            searched_at[i] = *p;
+                            found[i] = nn;
+                            clearance[i] = clear;
+                            nn
+                        }
+                    }
+                }
                 None => index.nearest(p),
             };
             if let Some((j, d2)) = nn {
@@ -557,6 +653,97 @@ mod tests {
         assert!(grid.nearest_within(&[1e3, 1e3], 0.3).is_none());
         assert!(GridIndex::new(&[], 0.1).is_none());
         assert!(GridIndex::new(&[[0.0, 0.0], [1e6, 1e6]], 0.1).is_none());
+    }
+
+    #[test]
+    fn grid_clearance_is_a_true_lower_bound() {
+        // Every other point lies at least the clearance away (brute force), so a query moved by
+        // less than the slack the clearance leaves keeps its answer.
+        let target = cloud(11);
+        let grid = GridIndex::new(&target, 0.05).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+        let mut reusable = 0;
+        for _ in 0..3000 {
+            let q = [rng.gen_range(-2.0..24.0), rng.gen_range(-3.5..3.5)];
+            let (nn, clear) = grid.nearest_with_clearance(&q, 0.3);
+            for (k, p) in target.iter().enumerate() {
+                let d = squared_distance(p, &q).sqrt();
+                if nn.map(|(j, _)| j) != Some(k) {
+                    assert!(
+                        d >= clear - 1e-12,
+                        "{q:?}: point {k} at {d} < clearance {clear}"
+                    );
+                }
+            }
+            if nn.is_none() {
+                assert!(
+                    clear >= 0.3 - 1e-12 || target.iter().all(|p| squared_distance(p, &q) > 0.09)
+                );
+            }
+            // A small move that the reuse test in `align` accepts gives the same answer.
+            let a: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+            let m = rng.gen_range(0.0..0.01);
+            let q2 = [q[0] + m * a.cos(), q[1] + m * a.sin()];
+            let moved = squared_distance(&q2, &q).sqrt();
+            if let Some((j, _)) = nn {
+                let d2 = squared_distance(&target[j], &q2);
+                if d2.sqrt() + moved + CLEARANCE_SLACK_M < clear {
+                    reusable += 1;
+                    let fresh = grid.nearest_within(&q2, 1.0).unwrap();
+                    assert_eq!(fresh, (j, d2), "{q2:?}");
+                }
+            }
+        }
+        assert!(
+            reusable > 100,
+            "only {reusable} reusable answers: the test tests little"
+        );
+    }
+
+    #[test]
+    fn alignment_with_the_grid_equals_the_kd_tree() {
+        // The grid path (with its reused answers) pairs exactly as a fresh kd-tree search at
+        // every iteration, so both give the same pose.
+        let target = cloud(3);
+        let truth = Pose2::new(0.08, -0.05, 0.015);
+        let inv = truth.inverse();
+        let source: Vec<_> = target.iter().step_by(2).map(|p| inv.apply(*p)).collect();
+        let idx = KdIndex::new(&target);
+        let grid = GridIndex::new(&target, 0.05).unwrap();
+        for point_to_line in [false, true] {
+            let p = IcpParams {
+                point_to_line,
+                ..IcpParams::default()
+            };
+            let mut n1 = NormalCache::new(target.len(), 6);
+            let mut n2 = NormalCache::new(target.len(), 6);
+            let a = align(
+                &source,
+                &target,
+                &idx,
+                Some(&grid),
+                Some(&mut n1),
+                Pose2::identity(),
+                &p,
+            )
+            .unwrap();
+            let b = align(
+                &source,
+                &target,
+                &idx,
+                None,
+                Some(&mut n2),
+                Pose2::identity(),
+                &p,
+            )
+            .unwrap();
+            assert!(a.iterations > 2, "{a:?}");
+            assert_eq!(a.iterations, b.iterations);
+            assert_eq!(a.pairs, b.pairs);
+            assert!((a.pose.x - b.pose.x).abs() < 1e-12, "{a:?} {b:?}");
+            assert!((a.pose.y - b.pose.y).abs() < 1e-12, "{a:?} {b:?}");
+            assert!((a.pose.yaw - b.pose.yaw).abs() < 1e-12, "{a:?} {b:?}");
+        }
     }
 
     #[test]

@@ -1,0 +1,54 @@
+//! Times `lidar2d::register::register` alone on one simulated run (no CSV parsing, no
+//! preprocessing): `cargo run --release --example register_timing -- [scene] [seed] [repeats]`.
+//! Prints the fastest repeat in milliseconds per scan, so a noisy machine overstates less.
+
+use orchard::lidar2d::{self, preprocess, register, sim};
+use std::time::Instant;
+
+fn main() -> orchard::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let scene: sim::Scene = args
+        .first()
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(sim::Scene::Long);
+    let seed: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(53);
+    let repeats: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let p = lidar2d::Lidar2dParams::default();
+    let run = sim::simulate(scene, seed, &p.sim)?;
+    let odo = run.odometry.clone();
+    let log = lidar2d::scan::from_raw(run.scans, None, &p.scan)?;
+    let raw: Vec<Vec<[f64; 2]>> = log.scans.iter().map(|s| s.points()).collect();
+    let mut warnings = Vec::new();
+    let bands = preprocess::find_bands(&raw, &p.preprocess, &mut warnings);
+    let kept: Vec<Vec<[f64; 2]>> = raw
+        .iter()
+        .map(|s| preprocess::apply(s, &bands, &p.preprocess))
+        .collect();
+    let mut best = f64::INFINITY;
+    let mut last = None;
+    for _ in 0..repeats {
+        let t = Instant::now();
+        let r = register::register(&kept, Some(&odo), &p.register, &p.icp)?;
+        best = best.min(t.elapsed().as_secs_f64());
+        last = Some(r);
+    }
+    if let Some(r) = last {
+        let end = r
+            .poses
+            .last()
+            .copied()
+            .unwrap_or(lidar2d::Pose2::identity());
+        println!(
+            "{} scans, {:.1} iterations per scan, {} map points, end ({:.4}, {:.4}, {:.5}); fastest of {repeats}: {:.3} ms per scan",
+            kept.len(),
+            r.icp_iterations as f64 / kept.len() as f64,
+            r.map.len(),
+            end.x,
+            end.y,
+            end.yaw,
+            best * 1e3 / kept.len() as f64
+        );
+    }
+    Ok(())
+}
