@@ -3,7 +3,6 @@
 //! two baselines.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use orchard::index::KdIndex;
 use orchard::lidar2d::{self, icp, preprocess, register, sim, trees};
 use std::hint::black_box;
 
@@ -39,24 +38,13 @@ fn benches(c: &mut Criterion) {
         .copied()
         .filter(|q| (q[0] - pose.x).hypot(q[1] - pose.y) <= p.register.local_map_radius_m)
         .collect();
-    let index = KdIndex::new(&target);
     // Start 5 cm and 0.5° off, as a typical odometry prediction.
     let init = lidar2d::Pose2::new(pose.x + 0.05, pose.y - 0.03, pose.yaw + 0.009);
     // As the registration runs it: grid index, map normals computed on first use.
-    let grid = icp::GridIndex::new(&target, p.register.voxel_m);
     c.bench_function("icp_scan_to_map_2000_beams", |b| {
         b.iter(|| {
-            let mut normals = icp::NormalCache::new(target.len(), 6);
-            icp::align(
-                black_box(&scan),
-                &target,
-                &index,
-                grid.as_ref(),
-                Some(&mut normals),
-                init,
-                &p.icp,
-            )
-            .unwrap()
+            let mut t = icp::Target::new(target.clone(), p.register.voxel_m);
+            icp::align(black_box(&scan), &mut t, init, &p.icp).unwrap()
         })
     });
     c.bench_function("icp_scan_to_map_2000_beams_kdtree_point_to_point", |b| {
@@ -64,7 +52,8 @@ fn benches(c: &mut Criterion) {
             point_to_line: false,
             ..p.icp
         };
-        b.iter(|| icp::align(black_box(&scan), &target, &index, None, None, init, &pp).unwrap())
+        let mut t = icp::Target::with_kd_tree(target.clone());
+        b.iter(|| icp::align(black_box(&scan), &mut t, init, &pp).unwrap())
     });
     c.bench_function("register_whole_paper_run_per_scan_x259", |b| {
         b.iter(|| register::register(black_box(&kept), None, &p.register, &p.icp).unwrap())

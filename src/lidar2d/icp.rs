@@ -140,33 +140,26 @@ pub fn solve_pairs(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Option<Pose2> {
     Some(Pose2::new(tx, ty, theta))
 }
 
-/// Unit normals of the local line through each target point's `k` nearest neighbours, or
-/// `[0, 0]` where the neighbourhood is not line-like (smaller/larger spread ratio above 0.3).
-pub fn line_normals(target: &[[f64; 2]], index: &KdIndex<2>, k: usize) -> Vec<[f64; 2]> {
-    target
-        .iter()
-        .map(|q| line_normal(target, index, q, k))
-        .collect()
-}
+/// Neighbours a map point's line normal is fitted to (itself included).
+pub const NORMAL_NEIGHBOURS: usize = 6;
 
-/// The unit normal of the local line through the `k` target points nearest to `q`, or `[0, 0]`
-/// where they are not line-like (smaller/larger spread ratio above 0.3).
-pub fn line_normal(target: &[[f64; 2]], index: &KdIndex<2>, q: &[f64; 2], k: usize) -> [f64; 2] {
-    let nn = index.nearest_n(q, k);
+/// The unit normal of the local line through the points `nn` (indices into `points`), or
+/// `[0, 0]` where they are not line-like (smaller/larger spread ratio above 0.3) or fewer than 3.
+pub fn line_normal(points: &[[f64; 2]], nn: &[(usize, f64)]) -> [f64; 2] {
     if nn.len() < 3 {
         return [0.0, 0.0];
     }
     let n = nn.len() as f64;
     let (mut mx, mut my) = (0.0, 0.0);
-    for (j, _) in &nn {
-        mx += target[*j][0];
-        my += target[*j][1];
+    for (j, _) in nn {
+        mx += points[*j][0];
+        my += points[*j][1];
     }
     mx /= n;
     my /= n;
     let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for (j, _) in &nn {
-        let (dx, dy) = (target[*j][0] - mx, target[*j][1] - my);
+    for (j, _) in nn {
+        let (dx, dy) = (points[*j][0] - mx, points[*j][1] - my);
         sxx += dx * dx;
         sxy += dx * dy;
         syy += dy * dy;
@@ -182,40 +175,97 @@ pub fn line_normal(target: &[[f64; 2]], index: &KdIndex<2>, q: &[f64; 2], k: usi
     [-theta.sin(), theta.cos()]
 }
 
-/// Line normals of a target's points ([`line_normal`] with `k` neighbours), each computed the
-/// first time a pair uses it: a scan touches a few hundred of a local map's thousands of points,
-/// so this is far cheaper than [`line_normals`] over the whole target after every map update.
-#[derive(Debug, Clone, Default)]
-pub struct NormalCache {
-    k: usize,
+/// How a [`Target`] answers nearest-point queries.
+enum Search {
+    /// The dense grid (the usual case: a local map a few tens of metres across).
+    Grid(GridIndex),
+    /// The kd-tree, for a target whose box is too large for a grid, or on request.
+    Tree(KdIndex<2>),
+}
+
+/// What ICP aligns to: the target points, the index over them (a [`GridIndex`] when the box
+/// allows one, else the kd-tree; both give the same pairs) and the line normals of the points,
+/// each computed the first time a pair uses it (a scan touches a few hundred of a local map's
+/// thousands of points).
+pub struct Target {
+    points: Vec<[f64; 2]>,
+    search: Search,
     normals: Vec<Option<[f64; 2]>>,
 }
 
-impl NormalCache {
-    /// An empty cache for a target of `n` points, normals from `k` neighbours.
-    pub fn new(n: usize, k: usize) -> Self {
-        NormalCache {
-            k,
-            normals: vec![None; n],
+impl Target {
+    /// A target over `points`, indexed by a grid of `cell`-metre cells, or by the kd-tree when
+    /// the points' box is too large for a grid (see [`GridIndex::new`]).
+    pub fn new(points: Vec<[f64; 2]>, cell: f64) -> Self {
+        let search = match GridIndex::new(&points, cell) {
+            Some(g) => Search::Grid(g),
+            None => Search::Tree(KdIndex::new(&points)),
+        };
+        Target::with_search(points, search)
+    }
+
+    /// A target indexed by the kd-tree alone (the paper's correspondences; a reference for the
+    /// grid).
+    pub fn with_kd_tree(points: Vec<[f64; 2]>) -> Self {
+        let search = Search::Tree(KdIndex::new(&points));
+        Target::with_search(points, search)
+    }
+
+    fn with_search(points: Vec<[f64; 2]>, search: Search) -> Self {
+        let normals = vec![None; points.len()];
+        Target {
+            points,
+            search,
+            normals,
         }
     }
 
-    /// Number of target points the cache is for.
+    /// The target points, metres.
+    pub fn points(&self) -> &[[f64; 2]] {
+        &self.points
+    }
+
+    /// Number of target points.
     pub fn len(&self) -> usize {
-        self.normals.len()
+        self.points.len()
     }
 
-    /// True for a cache of an empty target.
+    /// True for an empty target.
     pub fn is_empty(&self) -> bool {
-        self.normals.is_empty()
+        self.points.is_empty()
     }
 
-    /// The normal of target point `j` (computed now if not yet).
-    pub fn get(&mut self, target: &[[f64; 2]], index: &KdIndex<2>, j: usize) -> [f64; 2] {
+    /// True when the grid answers the queries (false: the kd-tree).
+    pub fn uses_grid(&self) -> bool {
+        matches!(self.search, Search::Grid(_))
+    }
+
+    /// The nearest point to `q` within `max_d` metres (index, squared distance) and a clearance
+    /// as [`GridIndex::nearest_with_clearance`] (0 from the kd-tree: no reuse).
+    fn nearest_with_clearance(&self, q: &[f64; 2], max_d: f64) -> (Option<(usize, f64)>, f64) {
+        match &self.search {
+            Search::Grid(g) => g.nearest_with_clearance(q, max_d),
+            Search::Tree(t) => (t.nearest(q).filter(|&(_, d2)| d2 <= max_d * max_d), 0.0),
+        }
+    }
+
+    /// The `k` points nearest to `q` (index, squared distance), nearest first.
+    pub fn nearest_n(&self, q: &[f64; 2], k: usize) -> Vec<(usize, f64)> {
+        match &self.search {
+            Search::Grid(g) => g.nearest_n(q, k),
+            Search::Tree(t) => t.nearest_n(q, k),
+        }
+    }
+
+    /// The unit normal of the local line through target point `j` and its neighbours
+    /// ([`line_normal`] of its [`NORMAL_NEIGHBOURS`] nearest), `[0, 0]` where not line-like;
+    /// computed on first use.
+    pub fn normal(&mut self, j: usize) -> [f64; 2] {
         if let Some(n) = self.normals[j] {
             return n;
         }
-        let n = line_normal(target, index, &target[j], self.k);
+        let nn = self.nearest_n(&self.points[j], NORMAL_NEIGHBOURS);
+        let n = line_normal(&self.points, &nn);
         self.normals[j] = Some(n);
         n
     }
@@ -237,9 +287,12 @@ pub struct GridIndex {
     items: Vec<u32>,
     /// The points in the same order as `items`, so a cell's points are read contiguously.
     cell_pts: Vec<[f64; 2]>,
-    /// Per cell: the ring (Chebyshev distance in cells, capped at 255) of the nearest non-empty
-    /// cell, so a query skips the empty rings and a point far from the target costs one read.
+    /// Per block of [`RING_BLOCK`]² cells: the Chebyshev distance in blocks (capped at 255) to
+    /// the nearest non-empty block, so a query skips rings that must be empty
+    /// ([`GridIndex::empty_rings`]) and a point far from the target costs one read.
     ring: Vec<u8>,
+    /// Blocks per grid row.
+    bx: usize,
 }
 
 impl GridIndex {
@@ -289,47 +342,50 @@ impl GridIndex {
             items[fill[c] as usize] = k as u32;
             fill[c] += 1;
         }
-        // Two-pass chamfer transform, exact for the Chebyshev distance with unit steps.
-        let mut ring = vec![255u8; nx * ny];
-        for c in 0..nx * ny {
-            if start[c + 1] > start[c] {
-                ring[c] = 0;
-            }
+        // The ring transform runs over blocks of RING_BLOCK × RING_BLOCK cells (a sixteenth of
+        // the work of a per-cell one): a two-pass chamfer transform, exact for the Chebyshev
+        // distance in blocks.
+        let (bx, by) = (nx.div_ceil(RING_BLOCK), ny.div_ceil(RING_BLOCK));
+        let mut ring = vec![255u8; bx * by];
+        for p in points {
+            let c = cell_of(p);
+            let (i, j) = (c % nx, c / nx);
+            ring[(j / RING_BLOCK) * bx + i / RING_BLOCK] = 0;
         }
-        for j in 0..ny {
-            for i in 0..nx {
-                let c = j * nx + i;
+        for j in 0..by {
+            for i in 0..bx {
+                let c = j * bx + i;
                 let mut v = ring[c];
                 if i > 0 {
                     v = v.min(ring[c - 1].saturating_add(1));
                 }
                 if j > 0 {
-                    let up = c - nx;
+                    let up = c - bx;
                     v = v.min(ring[up].saturating_add(1));
                     if i > 0 {
                         v = v.min(ring[up - 1].saturating_add(1));
                     }
-                    if i + 1 < nx {
+                    if i + 1 < bx {
                         v = v.min(ring[up + 1].saturating_add(1));
                     }
                 }
                 ring[c] = v;
             }
         }
-        for j in (0..ny).rev() {
-            for i in (0..nx).rev() {
-                let c = j * nx + i;
+        for j in (0..by).rev() {
+            for i in (0..bx).rev() {
+                let c = j * bx + i;
                 let mut v = ring[c];
-                if i + 1 < nx {
+                if i + 1 < bx {
                     v = v.min(ring[c + 1].saturating_add(1));
                 }
-                if j + 1 < ny {
-                    let dn = c + nx;
+                if j + 1 < by {
+                    let dn = c + bx;
                     v = v.min(ring[dn].saturating_add(1));
                     if i > 0 {
                         v = v.min(ring[dn - 1].saturating_add(1));
                     }
-                    if i + 1 < nx {
+                    if i + 1 < bx {
                         v = v.min(ring[dn + 1].saturating_add(1));
                     }
                 }
@@ -338,6 +394,7 @@ impl GridIndex {
         }
         Some(GridIndex {
             ring,
+            bx,
             origin: lo,
             cell,
             nx,
@@ -374,8 +431,8 @@ impl GridIndex {
         }
         // Inside the box, rings nearer than the nearest non-empty cell are empty.
         let first = if ci >= 0 && cj >= 0 && ci < nx && cj < ny {
-            let r0 = self.ring[(cj * nx + ci) as usize] as i64;
-            // That cell is r0 cells away, so its points at least (r0 - 1) cells.
+            let r0 = self.empty_rings(ci as usize, cj as usize);
+            // Rings below r0 are empty, so every point is at least (r0 - 1) cells away.
             let clear = (r0 - 1) as f64 * self.cell;
             if clear > max_d {
                 return (None, clear);
@@ -415,21 +472,24 @@ impl GridIndex {
         }
     }
 
-    /// Updates `best` (index, squared distance) with the points of cells `i0..=i1` of row `j`
-    /// (clipped to the box), which are one contiguous run of the cell-ordered arrays.
+    /// How many rings around cell (`i`, `j`) (inside the box) are certainly empty: when the
+    /// nearest non-empty block is `d` ≥ 1 blocks away, every non-empty cell is at least
+    /// `(d − 1)·RING_BLOCK + 1` cells away.
+    #[inline(always)]
+    fn empty_rings(&self, i: usize, j: usize) -> i64 {
+        let d = self.ring[(j / RING_BLOCK) * self.bx + i / RING_BLOCK] as i64;
+        if d == 0 {
+            0
+        } else {
+            (d - 1) * RING_BLOCK as i64 + 1
+        }
+    }
+
+    /// Updates `best` with the points of cells `i0..=i1` of row `j` (clipped to the box).
     #[inline(always)]
     fn scan_run(&self, j: i64, i0: i64, i1: i64, q: &[f64; 2], best: &mut Best) {
-        if j < 0 || j >= self.ny as i64 {
-            return;
-        }
-        let (i0, i1) = (i0.max(0), i1.min(self.nx as i64 - 1));
-        if i0 > i1 {
-            return;
-        }
-        let row = j as usize * self.nx;
-        let a = self.start[row + i0 as usize] as usize;
-        let b = self.start[row + i1 as usize + 1] as usize;
-        for (p, &k) in self.cell_pts[a..b].iter().zip(&self.items[a..b]) {
+        let (pts, idx) = self.run(j, i0, i1);
+        for (p, &k) in pts.iter().zip(idx) {
             let d2 = squared_distance(p, q);
             if d2 < best.d2 || (d2 == best.d2 && (k as usize) < best.index) {
                 best.second_d2 = best.d2;
@@ -440,7 +500,78 @@ impl GridIndex {
             }
         }
     }
+
+    /// The points (and their indices) of cells `i0..=i1` of row `j`, clipped to the box: one
+    /// contiguous run of the cell-ordered arrays.
+    #[inline(always)]
+    fn run(&self, j: i64, i0: i64, i1: i64) -> (&[[f64; 2]], &[u32]) {
+        if j < 0 || j >= self.ny as i64 {
+            return (&[], &[]);
+        }
+        let (i0, i1) = (i0.max(0), i1.min(self.nx as i64 - 1));
+        if i0 > i1 {
+            return (&[], &[]);
+        }
+        let row = j as usize * self.nx;
+        let a = self.start[row + i0 as usize] as usize;
+        let b = self.start[row + i1 as usize + 1] as usize;
+        (&self.cell_pts[a..b], &self.items[a..b])
+    }
+
+    /// The `k` points nearest to `q` (index, squared distance), nearest first, ties by index.
+    pub fn nearest_n(&self, q: &[f64; 2], k: usize) -> Vec<(usize, f64)> {
+        let mut best: Vec<(f64, u32)> = Vec::with_capacity(k + 1);
+        let offer = |pts: &[[f64; 2]], idx: &[u32], best: &mut Vec<(f64, u32)>| {
+            for (p, &i) in pts.iter().zip(idx) {
+                let d2 = squared_distance(p, q);
+                if best.len() == k && (d2, i) >= best[k - 1] {
+                    continue;
+                }
+                let at = best.partition_point(|b| *b < (d2, i));
+                best.insert(at, (d2, i));
+                best.truncate(k);
+            }
+        };
+        let fx = (q[0] - self.origin[0]) / self.cell;
+        let fy = (q[1] - self.origin[1]) / self.cell;
+        let (ci, cj) = (floor_i64(fx), floor_i64(fy));
+        let (nx, ny) = (self.nx as i64, self.ny as i64);
+        if k == 0 || !(fx.is_finite() && fy.is_finite()) {
+            return Vec::new();
+        }
+        if !(ci >= 0 && cj >= 0 && ci < nx && cj < ny) {
+            // Outside the box (not how ICP asks): every point.
+            offer(&self.cell_pts, &self.items, &mut best);
+        } else {
+            let (ox, oy) = (fx - ci as f64, fy - cj as f64);
+            let margin = ox.min(1.0 - ox).min(oy).min(1.0 - oy).max(0.0);
+            let last = ci.max(nx - 1 - ci).max(cj).max(ny - 1 - cj);
+            let first = self.empty_rings(ci as usize, cj as usize).min(last);
+            for r in first..=last {
+                let (p, i) = self.run(cj - r, ci - r, ci + r);
+                offer(p, i, &mut best);
+                if r > 0 {
+                    let (p, i) = self.run(cj + r, ci - r, ci + r);
+                    offer(p, i, &mut best);
+                    for j in cj - r + 1..=cj + r - 1 {
+                        let (p, i) = self.run(j, ci - r, ci - r);
+                        offer(p, i, &mut best);
+                        let (p, i) = self.run(j, ci + r, ci + r);
+                        offer(p, i, &mut best);
+                    }
+                }
+                let bound = (r as f64 + margin) * self.cell;
+                if best.len() == k && best[k - 1].0 < bound * bound {
+                    break;
+                }
+            }
+        }
+        best.into_iter().map(|(d2, i)| (i as usize, d2)).collect()
+    }
 }
+
+/// Side of the blocks of grid cells the ring transform of [`GridIndex`] runs over, cells.
+const RING_BLOCK: usize = 4;
 
 /// The nearest and second-nearest squared distances seen by a grid search so far.
 #[derive(Debug, Clone, Copy)]
@@ -481,17 +612,12 @@ fn floor_i64(x: f64) -> i64 {
 /// Safety margin of a reused nearest-point answer against rounding, metres.
 const CLEARANCE_SLACK_M: f64 = 1e-9;
 
-/// Aligns `source` to the target (`target` points with `index` built over them), starting from
-/// `init`. `grid` (a [`GridIndex`] over `target`), when given, answers the nearest-point queries
-/// instead of `index` (same pairs, faster). `normals` (a [`NormalCache`] of the target) switch on
-/// point-to-line pairing where the target is line-like. Returns an error only when there are too few pairs to estimate a
-/// motion at all.
+/// Aligns `source` to `target`, starting from `init`. With [`IcpParams::point_to_line`] the
+/// target's line normals (computed on first use and kept in `target`) give the pairs. Returns an
+/// error only when there are too few pairs to estimate a motion at all.
 pub fn align(
     source: &[[f64; 2]],
-    target: &[[f64; 2]],
-    index: &KdIndex<2>,
-    grid: Option<&GridIndex>,
-    mut normals: Option<&mut NormalCache>,
+    target: &mut Target,
     init: Pose2,
     params: &IcpParams,
 ) -> Result<IcpResult> {
@@ -508,44 +634,36 @@ pub fn align(
         pairs: 0,
         rms_m: f64::NAN,
     };
-    // Per source point, where its last grid search was made, what it found and the clearance
-    // of that answer (see `GridIndex::nearest_with_clearance`): a later query that moved less
-    // than the clearance allows gets the same answer without a search, bit for bit.
-    let mut searched_at = vec![[f64::NAN; 2]; if grid.is_some() { source.len() } else { 0 }];
-    let mut found: Vec<Option<(usize, f64)>> = vec![None; searched_at.len()];
-    let mut clearance = vec![0.0f64; searched_at.len()];
+    // Per source point, where its last search was made, what it found and the clearance of that
+    // answer (see `GridIndex::nearest_with_clearance`): a later query that moved less than the
+    // clearance allows gets the same answer without a search, bit for bit.
+    let mut searched_at = vec![[f64::NAN; 2]; source.len()];
+    let mut found: Vec<Option<(usize, f64)>> = vec![None; source.len()];
+    let mut clearance = vec![0.0f64; source.len()];
     for it in 0..params.max_iterations {
         moved.clear();
         moved.extend(source.iter().map(|p| pose.apply(*p)));
         pairs.clear();
         for (i, p) in moved.iter().enumerate() {
-            let nn = match grid {
-                Some(g) => {
-                    let m = squared_distance(p, &searched_at[i]).sqrt();
-                    let reused = match found[i] {
-                        // Still strictly the nearest (with a margin for rounding).
-                        Some((j, _)) => {
-                            let d2 = squared_distance(&target[j], p);
-                            (d2.sqrt() + m + CLEARANCE_SLACK_M < clearance[i])
-                                .then_some(Some((j, d2)))
-                        }
-                        // Still nothing within the gate.
-                        None => {
-                            (params.gate_m + m + CLEARANCE_SLACK_M < clearance[i]).then_some(None)
-                        }
-                    };
-                    match reused {
-                        Some(nn) => nn.filter(|&(_, d2)| d2 <= gate_sq),
-                        None => {
-                            let (nn, clear) = g.nearest_with_clearance(p, params.gate_m);
-                            searched_at[i] = *p;
-                            found[i] = nn;
-                            clearance[i] = clear;
-                            nn
-                        }
-                    }
+            let m = squared_distance(p, &searched_at[i]).sqrt();
+            let reused = match found[i] {
+                // Still strictly the nearest (with a margin for rounding).
+                Some((j, _)) => {
+                    let d2 = squared_distance(&target.points[j], p);
+                    (d2.sqrt() + m + CLEARANCE_SLACK_M < clearance[i]).then_some(Some((j, d2)))
                 }
-                None => index.nearest(p),
+                // Still nothing within the gate.
+                None => (params.gate_m + m + CLEARANCE_SLACK_M < clearance[i]).then_some(None),
+            };
+            let nn = match reused {
+                Some(nn) => nn,
+                None => {
+                    let (nn, clear) = target.nearest_with_clearance(p, params.gate_m);
+                    searched_at[i] = *p;
+                    found[i] = nn;
+                    clearance[i] = clear;
+                    nn
+                }
             };
             if let Some((j, d2)) = nn {
                 if d2 <= gate_sq {
@@ -572,9 +690,9 @@ pub fn align(
         let mut sum_sq = 0.0;
         for &(d2, i, j) in &pairs {
             src.push(moved[i]);
-            let q = target[j];
-            match normals.as_deref_mut().map(|c| c.get(target, index, j)) {
-                Some(n) if params.point_to_line && (n[0] != 0.0 || n[1] != 0.0) => {
+            let q = target.points[j];
+            match params.point_to_line.then(|| target.normal(j)) {
+                Some(n) if n[0] != 0.0 || n[1] != 0.0 => {
                     // The foot of the perpendicular from the source point to the local line.
                     let p = moved[i];
                     let d = (p[0] - q[0]) * n[0] + (p[1] - q[1]) * n[1];
@@ -708,41 +826,50 @@ mod tests {
         let truth = Pose2::new(0.08, -0.05, 0.015);
         let inv = truth.inverse();
         let source: Vec<_> = target.iter().step_by(2).map(|p| inv.apply(*p)).collect();
-        let idx = KdIndex::new(&target);
-        let grid = GridIndex::new(&target, 0.05).unwrap();
         for point_to_line in [false, true] {
             let p = IcpParams {
                 point_to_line,
                 ..IcpParams::default()
             };
-            let mut n1 = NormalCache::new(target.len(), 6);
-            let mut n2 = NormalCache::new(target.len(), 6);
-            let a = align(
-                &source,
-                &target,
-                &idx,
-                Some(&grid),
-                Some(&mut n1),
-                Pose2::identity(),
-                &p,
-            )
-            .unwrap();
-            let b = align(
-                &source,
-                &target,
-                &idx,
-                None,
-                Some(&mut n2),
-                Pose2::identity(),
-                &p,
-            )
-            .unwrap();
+            let mut grid = Target::new(target.clone(), 0.05);
+            let mut tree = Target::with_kd_tree(target.clone());
+            assert!(grid.uses_grid() && !tree.uses_grid());
+            let a = align(&source, &mut grid, Pose2::identity(), &p).unwrap();
+            let b = align(&source, &mut tree, Pose2::identity(), &p).unwrap();
             assert!(a.iterations > 2, "{a:?}");
             assert_eq!(a.iterations, b.iterations);
             assert_eq!(a.pairs, b.pairs);
             assert!((a.pose.x - b.pose.x).abs() < 1e-12, "{a:?} {b:?}");
             assert!((a.pose.y - b.pose.y).abs() < 1e-12, "{a:?} {b:?}");
             assert!((a.pose.yaw - b.pose.yaw).abs() < 1e-12, "{a:?} {b:?}");
+        }
+    }
+
+    #[test]
+    fn grid_k_nearest_match_the_kd_tree() {
+        let target = cloud(5);
+        let idx = KdIndex::new(&target);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+        for cell in [0.02, 0.05, 0.3] {
+            let grid = GridIndex::new(&target, cell).unwrap();
+            for n in 0..600 {
+                // Map points (as the normals ask) and free queries, inside and outside the box.
+                let q = if n % 2 == 0 {
+                    target[rng.gen_range(0..target.len())]
+                } else {
+                    [rng.gen_range(-4.0..26.0), rng.gen_range(-5.0..5.0)]
+                };
+                for k in [1, 6, 40] {
+                    let want = idx.nearest_n(&q, k);
+                    let got = grid.nearest_n(&q, k);
+                    assert_eq!(got.len(), want.len());
+                    for (g, w) in got.iter().zip(&want) {
+                        assert!((g.1 - w.1).abs() < 1e-12, "{q:?} k {k}: {got:?} {want:?}");
+                    }
+                }
+            }
+            assert_eq!(grid.nearest_n(&[0.0, 0.0], 0), Vec::new());
+            assert_eq!(grid.nearest_n(&[0.0, 0.0], 5000).len(), target.len());
         }
     }
 
@@ -770,31 +897,17 @@ mod tests {
         for k in 0..40 {
             source.push([k as f64 * 0.5, 0.0]);
         }
-        let idx = KdIndex::new(&target);
-        let r = align(
-            &source,
-            &target,
-            &idx,
-            None,
-            None,
-            Pose2::identity(),
-            &IcpParams::default(),
-        )
-        .unwrap();
-        assert!(r.converged, "{r:?}");
-        assert!((r.pose.x - truth.x).abs() < 2e-3, "{r:?}");
-        assert!((r.pose.y - truth.y).abs() < 2e-3, "{r:?}");
-        assert!((r.pose.yaw - truth.yaw).abs() < 1e-3, "{r:?}");
-        let far: Vec<[f64; 2]> = vec![[100.0, 100.0]; 30];
-        assert!(align(
-            &far,
-            &target,
-            &idx,
-            None,
-            None,
-            Pose2::identity(),
-            &IcpParams::default()
-        )
-        .is_err());
+        for mut t in [
+            Target::with_kd_tree(target.clone()),
+            Target::new(target.clone(), 0.05),
+        ] {
+            let r = align(&source, &mut t, Pose2::identity(), &IcpParams::default()).unwrap();
+            assert!(r.converged, "{r:?}");
+            assert!((r.pose.x - truth.x).abs() < 2e-3, "{r:?}");
+            assert!((r.pose.y - truth.y).abs() < 2e-3, "{r:?}");
+            assert!((r.pose.yaw - truth.yaw).abs() < 1e-3, "{r:?}");
+            let far: Vec<[f64; 2]> = vec![[100.0, 100.0]; 30];
+            assert!(align(&far, &mut t, Pose2::identity(), &IcpParams::default()).is_err());
+        }
     }
 }

@@ -31,15 +31,15 @@
 //!   the end drift there from 0.45 % to about 0.15 % of the distance.
 //! - *Coarse to fine* ([`RegisterParams::max_scan_points`]): ICP first runs on an even
 //!   subsample of the scan, then refines on every point.
-//! - *Grid queries* ([`icp::GridIndex`]): the local map's nearest-point queries go through a
-//!   dense grid of map cells, exact and faster than the kd-tree.
+//! - *Grid queries* ([`icp::GridIndex`], inside [`icp::Target`]): the local map's nearest-point
+//!   and nearest-neighbour queries go through a dense grid of map cells, exact and faster than
+//!   the kd-tree (which remains the fallback for a map too wide for a grid).
 //! - *Static map* ([`RegisterParams::min_keyframes`]): the output map keeps only cells seen by
 //!   at least two keyframes, so walking people and the ground hits of a tilt bump (each in one
 //!   keyframe's view) do not reach tree detection.
 
 use super::icp::{self, IcpParams};
 use super::{wrap_angle, Pose2};
-use crate::index::KdIndex;
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
@@ -298,11 +298,8 @@ pub fn register(
     let mut keyframes = 0usize;
     let mut iterations = 0usize;
     let mut last_key = Pose2::identity();
-    // Local map (map mode) or previous scan (frame mode) and its index.
-    let mut target: Vec<[f64; 2]> = Vec::new();
-    let mut index = KdIndex::<2>::new(&target);
-    let mut normals = icp::NormalCache::default();
-    let mut grid: Option<icp::GridIndex> = None;
+    // Local map (map mode) or previous scan (frame mode), indexed.
+    let mut target = icp::Target::new(Vec::new(), params.voxel_m);
     let mut target_centre = [f64::INFINITY; 2];
     let mut map_dirty = true;
     // Odometry calibration: yaw bias per scan (radians) and distance scale.
@@ -339,12 +336,7 @@ pub fn register(
             map.add(pts.iter().copied());
             keyframes += 1;
             if params.mode == RegisterMode::Frame {
-                target = down.clone();
-                index = KdIndex::new(&target);
-                if icp_params.point_to_line {
-                    normals = icp::NormalCache::new(target.len(), 6);
-                }
-                grid = icp::GridIndex::new(&target, params.voxel_m);
+                target = icp::Target::new(down.clone(), params.voxel_m);
             }
             continue;
         }
@@ -367,12 +359,7 @@ pub fn register(
                 let moved = (c[0] - target_centre[0]).hypot(c[1] - target_centre[1]);
                 if map_dirty || moved > params.local_map_radius_m * 0.25 {
                     let (p, _) = map.points(Some((c, params.local_map_radius_m)));
-                    target = p;
-                    index = KdIndex::new(&target);
-                    if icp_params.point_to_line {
-                        normals = icp::NormalCache::new(target.len(), 6);
-                    }
-                    grid = icp::GridIndex::new(&target, params.voxel_m);
+                    target = icp::Target::new(p, params.voxel_m);
                     target_centre = c;
                     map_dirty = false;
                 }
@@ -381,37 +368,17 @@ pub fn register(
             // Frame mode: align in the previous scan's frame, then chain.
             RegisterMode::Frame => (step, prev),
         };
-        let nrm =
-            (icp_params.point_to_line && normals.len() == target.len()).then_some(&mut normals);
         // Coarse to fine: the subsample first, then every point from where it converged.
-        let mut nrm = nrm;
         let aligned = if icp_pts.len() < pts.len() {
-            icp::align(
-                icp_pts,
-                &target,
-                &index,
-                grid.as_ref(),
-                nrm.as_deref_mut(),
-                init,
-                icp_params,
-            )
-            .and_then(|coarse| {
-                let fine = icp::align(
-                    pts,
-                    &target,
-                    &index,
-                    grid.as_ref(),
-                    nrm,
-                    coarse.pose,
-                    icp_params,
-                )?;
+            icp::align(icp_pts, &mut target, init, icp_params).and_then(|coarse| {
+                let fine = icp::align(pts, &mut target, coarse.pose, icp_params)?;
                 Ok(icp::IcpResult {
                     iterations: coarse.iterations + fine.iterations,
                     ..fine
                 })
             })
         } else {
-            icp::align(pts, &target, &index, grid.as_ref(), nrm, init, icp_params)
+            icp::align(pts, &mut target, init, icp_params)
         };
         let pose = match aligned {
             Ok(r) => {
@@ -455,12 +422,7 @@ pub fn register(
             map_dirty = true;
         }
         if params.mode == RegisterMode::Frame {
-            target = down;
-            index = KdIndex::new(&target);
-            if icp_params.point_to_line {
-                normals = icp::NormalCache::new(target.len(), 6);
-            }
-            grid = icp::GridIndex::new(&target, params.voxel_m);
+            target = icp::Target::new(down, params.voxel_m);
         }
     }
     // A map of fewer keyframes than `min_keyframes` (a single scan) keeps what they saw.
