@@ -28,9 +28,7 @@ fn benches(c: &mut Criterion) {
     let (p, out, kept) = setup();
     let k = kept.len() / 2;
     let pose = out.registration.poses[k];
-    let mut grid = register::VoxelMap::new(p.register.scan_voxel_m);
-    grid.add(kept[k].iter().copied());
-    let (scan, _) = grid.points(None);
+    let scan = register::cell_means(&kept[k], p.register.scan_voxel_m);
     let target: Vec<[f64; 2]> = out
         .registration
         .map

@@ -253,6 +253,35 @@ impl VoxelMap {
     }
 }
 
+/// One point per occupied `cell`-metre cell of `points`, the mean of its points, in cell order:
+/// the same points, bit for bit, as a [`VoxelMap`] of one view, found by sorting instead of
+/// hashing (a scan's couple of thousand beams, every scan).
+pub fn cell_means(points: &[[f64; 2]], cell: f64) -> Vec<[f64; 2]> {
+    let mut keyed: Vec<(Cell, [f64; 2])> = points
+        .iter()
+        .map(|p| {
+            let k = ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+            (k, *p)
+        })
+        .collect();
+    // Stable: within a cell the points are summed in input order, as the map sums them.
+    keyed.sort_by_key(|(k, _)| *k);
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < keyed.len() {
+        let k = keyed[i].0;
+        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0u32);
+        while i < keyed.len() && keyed[i].0 == k {
+            sx += keyed[i].1[0];
+            sy += keyed[i].1[1];
+            n += 1;
+            i += 1;
+        }
+        out.push([sx / n as f64, sy / n as f64]);
+    }
+    out
+}
+
 /// The registered trajectory and map.
 #[derive(Debug, Clone)]
 pub struct Registration {
@@ -313,9 +342,7 @@ pub fn register(
     for (k, full) in scans.iter().enumerate() {
         // One point per map cell of the scan (near beams are far denser than the map).
         let down = if params.scan_voxel_m > 0.0 {
-            let mut grid = VoxelMap::new(params.scan_voxel_m);
-            grid.add(full.iter().copied());
-            grid.points(None).0
+            cell_means(full, params.scan_voxel_m)
         } else {
             full.clone()
         };
@@ -460,6 +487,22 @@ mod tests {
         assert_eq!(p.len(), 1);
         assert_eq!(h, vec![2]);
         assert!((p[0][0] - 1.005).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cell_means_equal_a_one_view_voxel_map() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let pts: Vec<[f64; 2]> = (0..3000)
+            .map(|_| [rng.gen_range(-3.0..3.0), rng.gen_range(-1.0..1.0)])
+            .collect();
+        for cell in [0.02, 0.1, 1.0] {
+            let mut m = VoxelMap::new(cell);
+            m.add(pts.iter().copied());
+            // Bit for bit, in the same order.
+            assert_eq!(cell_means(&pts, cell), m.points(None).0);
+        }
+        assert!(cell_means(&[], 0.1).is_empty());
     }
 
     #[test]
