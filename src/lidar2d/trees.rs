@@ -70,7 +70,7 @@
 
 use super::lapo;
 use super::Pose2;
-use crate::cluster::dbscan::{dbscan, DbscanParams};
+use crate::cluster::dbscan::{dbscan_cells, DbscanParams};
 use crate::index::KdIndex;
 use crate::{Error, Result};
 use rand::SeedableRng;
@@ -877,8 +877,7 @@ pub fn lapo_dbscan<R: rand::Rng>(
                 continue;
             }
             let sub: Vec<[f64; 2]> = cell.iter().map(|&i| pts[i]).collect();
-            let sidx = KdIndex::new(&sub);
-            let cl = dbscan(&sub, &sidx, &db);
+            let cl = dbscan_cells(&sub, &db);
             for m in cl.members() {
                 if m.len() < params.min_pts {
                     continue;
@@ -934,10 +933,8 @@ fn merge_member_sets(pts: &[[f64; 2]], mut members: Vec<Vec<usize>>, d: f64) -> 
 
 /// Baseline: DBSCAN clusters of the window.
 pub fn plain_dbscan(pts: &[[f64; 2]], params: &TreeParams) -> Vec<Vec<usize>> {
-    let index = KdIndex::new(pts);
-    dbscan(
+    dbscan_cells(
         pts,
-        &index,
         &DbscanParams {
             eps: params.eps_m,
             min_pts: params.min_pts,

@@ -1,8 +1,10 @@
-//! Times `lidar2d::register::register` alone on one simulated run (no CSV parsing, no
-//! preprocessing): `cargo run --release --example register_timing -- [scene] [seed] [repeats]`.
-//! Prints the fastest repeat in milliseconds per scan, so a noisy machine overstates less.
+//! Times the two 2D LiDAR stages alone on one simulated run, in process (no CSV parsing):
+//! `lidar2d::register::register` (ms per scan; the scans already preprocessed) and
+//! `lidar2d::trees::detect` on the registered map (ms per run).
+//! `cargo run --release --example lidar2d_timing -- [scene] [seed] [repeats]`.
+//! Prints the fastest repeat, so a noisy machine overstates less.
 
-use orchard::lidar2d::{self, preprocess, register, sim};
+use orchard::lidar2d::{self, preprocess, register, sim, trees};
 use std::time::Instant;
 
 fn main() -> orchard::Result<()> {
@@ -48,6 +50,20 @@ fn main() -> orchard::Result<()> {
             end.y,
             end.yaw,
             best * 1e3 / kept.len() as f64
+        );
+        let mut best_trees = f64::INFINITY;
+        let mut found = 0;
+        for _ in 0..repeats.max(1) * 4 {
+            let t = Instant::now();
+            let d = trees::detect(&r.map, &r.poses, &p.trees, seed)?;
+            best_trees = best_trees.min(t.elapsed().as_secs_f64());
+            found = d.trees.len();
+        }
+        println!(
+            "tree detection ({}): {found} trees; fastest of {}: {:.2} ms per run",
+            p.trees.method,
+            repeats.max(1) * 4,
+            best_trees * 1e3
         );
     }
     Ok(())
