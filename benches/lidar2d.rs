@@ -1,6 +1,6 @@
 //! Speed of the 2D LiDAR pieces on a fixed simulated paper scene (seed 1): one ICP alignment of a
 //! 2000-beam scan against the local map, one LAPO-DBSCAN run on the registered map, and the
-//! two baselines.
+//! two baselines; and the whole registration and tree detection of a 100 m run.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use orchard::lidar2d::{self, icp, preprocess, register, sim, trees};

@@ -1,7 +1,8 @@
-//! The paper's closed-form 2D-ICP (their §2.3, Eqs. 6–7), with kd-tree correspondences.
+//! The paper's closed-form 2D-ICP (their §2.3, Eqs. 6–7), with nearest-neighbour
+//! correspondences.
 //!
 //! Each iteration pairs every source point (moved by the current estimate) with its nearest
-//! target point (`KdIndex<2>`), drops pairs farther than [`IcpParams::gate_m`], keeps the closest
+//! target point ([`Target`]), drops pairs farther than [`IcpParams::gate_m`], keeps the closest
 //! [`IcpParams::trim_fraction`] of the rest (trimmed ICP), and solves the best rigid motion of
 //! the pairs in closed form: with both sets centred on their means `C_t`, `C_s`,
 //!
@@ -25,6 +26,17 @@
 //! end drift of the 100 m scene from 0.27 % to 0.12 % of the distance (seeds 49–56) and the
 //! solve converges in fewer iterations, so it is on by default; `point_to_line = false` is the
 //! paper's nearest-point ICP.
+//!
+//! Speed (our additions; the pairs are exactly the kd-tree's, so the poses are bit for bit those
+//! of a plain nearest-neighbour search at every iteration):
+//! - the target is indexed by a dense grid ([`GridIndex`]) where its box allows, else by the
+//!   kd-tree; the grid also answers the k-nearest queries of the line normals;
+//! - a search also returns a *clearance*: every other target point is at least that far from the
+//!   query. When a source point has moved by `m` since its last search and its distance to the
+//!   point found then, plus `m`, is still below the clearance, no other point can have become
+//!   nearer, and the search is skipped. Once ICP converges the estimate moves by millimetres per
+//!   iteration while map points are centimetres apart, so most searches of the later iterations
+//!   are skipped (registration on the 100 m scene: 1.4 → 0.75 ms per scan).
 
 use super::Pose2;
 use crate::index::KdIndex;

@@ -15,8 +15,9 @@
 //! [`RegisterParams::max_correction_m`] / [`RegisterParams::max_correction_rad`] is rejected: the
 //! scan keeps the predicted pose and is counted in [`Registration::failed_frames`].
 //!
-//! Each scan is first reduced to one point per map cell (the mean of its beams there): beams a
-//! metre or two away are millimetres apart, so this cuts ICP's work without losing shape.
+//! Each scan is first reduced to one point per [`RegisterParams::scan_voxel_m`] cell (the mean
+//! of its beams there, [`cell_means`]): beams a metre or two away are millimetres apart, so this
+//! cuts ICP's work without losing shape.
 //!
 //! Our additions (each with a config switch; the paper's frame-to-frame ICP stays `frame`):
 //! - *Odometry calibration* ([`RegisterParams::odometry_calibration_scans`]): the odometry's
