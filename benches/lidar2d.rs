@@ -76,9 +76,43 @@ fn benches(c: &mut Criterion) {
     }
 }
 
+/// The whole registration of a 100 m run (long scene, seed 53, with its odometry), and the tree
+/// detection on its map: divide the registration time by 1581 scans for ms per scan.
+fn long_run(c: &mut Criterion) {
+    let p = lidar2d::Lidar2dParams::default();
+    let run = sim::simulate(sim::Scene::Long, 53, &p.sim).unwrap();
+    let odo = run.odometry.clone();
+    let log = lidar2d::scan::from_raw(run.scans, None, &p.scan).unwrap();
+    let out = lidar2d::run_pipeline(&log, Some(&odo), &p, 1).unwrap();
+    let kept: Vec<Vec<[f64; 2]>> = log
+        .scans
+        .iter()
+        .map(|s| preprocess::apply(&s.points(), &out.bands, &p.preprocess))
+        .collect();
+    c.bench_function("register_whole_long_run_with_odometry_x1581", |b| {
+        b.iter(|| register::register(black_box(&kept), Some(&odo), &p.register, &p.icp).unwrap())
+    });
+    c.bench_function("trees_lapo-dbscan_long_map", |b| {
+        b.iter(|| {
+            trees::detect(
+                black_box(&out.registration.map),
+                &out.registration.poses,
+                &p.trees,
+                1,
+            )
+            .unwrap()
+        })
+    });
+}
+
 criterion_group! {
     name = lidar2d_benches;
     config = Criterion::default().sample_size(20);
     targets = benches
 }
-criterion_main!(lidar2d_benches);
+criterion_group! {
+    name = lidar2d_long;
+    config = Criterion::default().sample_size(10);
+    targets = long_run
+}
+criterion_main!(lidar2d_benches, lidar2d_long);

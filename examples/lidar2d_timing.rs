@@ -1,7 +1,7 @@
 //! Times the two 2D LiDAR stages alone on one simulated run, in process (no CSV parsing):
 //! `lidar2d::register::register` (ms per scan; the scans already preprocessed) and
 //! `lidar2d::trees::detect` on the registered map (ms per run).
-//! `cargo run --release --example lidar2d_timing -- [scene] [seed] [repeats]`.
+//! `cargo run --release --example lidar2d_timing -- [scene] [seed] [repeats] [no-odometry]`.
 //! Prints the fastest repeat, so a noisy machine overstates less.
 
 use orchard::lidar2d::{self, preprocess, register, sim, trees};
@@ -16,6 +16,7 @@ fn main() -> orchard::Result<()> {
         .unwrap_or(sim::Scene::Long);
     let seed: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(53);
     let repeats: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5);
+    let with_odometry = args.get(3).map(String::as_str) != Some("no-odometry");
     let p = lidar2d::Lidar2dParams::default();
     let run = sim::simulate(scene, seed, &p.sim)?;
     let odo = run.odometry.clone();
@@ -31,7 +32,8 @@ fn main() -> orchard::Result<()> {
     let mut last = None;
     for _ in 0..repeats {
         let t = Instant::now();
-        let r = register::register(&kept, Some(&odo), &p.register, &p.icp)?;
+        let odometry = with_odometry.then_some(odo.as_slice());
+        let r = register::register(&kept, odometry, &p.register, &p.icp)?;
         best = best.min(t.elapsed().as_secs_f64());
         last = Some(r);
     }
