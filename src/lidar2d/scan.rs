@@ -205,10 +205,16 @@ fn guess_format(path: &Path, text: &str) -> Result<ScanFormat> {
 }
 
 fn csv_reader(text: &str, headers: bool) -> csv::Reader<&[u8]> {
+    csv_reader_trimmed(text, headers, csv::Trim::All)
+}
+
+/// A reader that trims as `trim` says (the csv crate's trimming copies every record: the long
+/// format, one beam a line, trims its few fields itself).
+fn csv_reader_trimmed(text: &str, headers: bool, trim: csv::Trim) -> csv::Reader<&[u8]> {
     csv::ReaderBuilder::new()
         .has_headers(headers)
         .flexible(true)
-        .trim(csv::Trim::All)
+        .trim(trim)
         .comment(Some(b'#'))
         .from_reader(text.as_bytes())
 }
@@ -222,7 +228,7 @@ fn parse_f64(path: &Path, line: u64, what: &str, s: &str) -> Result<f64> {
 }
 
 fn parse_long(path: &Path, text: &str, warnings: &mut Vec<String>) -> Result<Vec<RawScan>> {
-    let mut rdr = csv_reader(text, true);
+    let mut rdr = csv_reader_trimmed(text, true, csv::Trim::None);
     let headers = rdr
         .headers()
         .map_err(|e| Error::bad_input(path, format!("cannot read the header line: {e}")))?
@@ -230,7 +236,7 @@ fn parse_long(path: &Path, text: &str, warnings: &mut Vec<String>) -> Result<Vec
     let find = |names: &[&str]| {
         headers
             .iter()
-            .position(|h| names.iter().any(|n| h.eq_ignore_ascii_case(n)))
+            .position(|h| names.iter().any(|n| h.trim().eq_ignore_ascii_case(n)))
     };
     let angle = find(&["angle_rad", "angle"])
         .ok_or_else(|| Error::bad_input(path, "no `angle_rad` column in the header"))?;
@@ -242,10 +248,16 @@ fn parse_long(path: &Path, text: &str, warnings: &mut Vec<String>) -> Result<Vec
     let mut key_prev: Option<String> = None;
     let mut backwards = 0usize;
     let mut last_frame: Option<i64> = None;
-    for (i, rec) in rdr.records().enumerate() {
+    // One record reused for every line (no allocation per beam).
+    let mut rec = csv::StringRecord::new();
+    for i in 0.. {
         let line = i as u64 + 2;
-        let rec = rec.map_err(|e| Error::bad_input(path, format!("line {line}: {e}")))?;
-        let get = |c: usize| rec.get(c).unwrap_or("");
+        match rdr.read_record(&mut rec) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => return Err(Error::bad_input(path, format!("line {line}: {e}"))),
+        }
+        let get = |c: usize| rec.get(c).unwrap_or("").trim();
         let a = parse_f64(path, line, "angle_rad", get(angle))?;
         let r = parse_f64(path, line, "range_m", get(range))?;
         let t = match t_col {
@@ -253,11 +265,11 @@ fn parse_long(path: &Path, text: &str, warnings: &mut Vec<String>) -> Result<Vec
             None => f64::NAN,
         };
         let key = match (frame_col, t_col) {
-            (Some(c), _) => get(c).to_string(),
-            (None, Some(c)) => get(c).to_string(),
-            (None, None) => String::new(),
+            (Some(c), _) => get(c),
+            (None, Some(c)) => get(c),
+            (None, None) => "",
         };
-        if key_prev.as_deref() != Some(key.as_str()) {
+        if key_prev.as_deref() != Some(key) {
             let frame = match frame_col {
                 Some(_) => {
                     let f: i64 = key.parse().map_err(|_| {
@@ -286,7 +298,7 @@ fn parse_long(path: &Path, text: &str, warnings: &mut Vec<String>) -> Result<Vec
                 angles: Vec::new(),
                 ranges: Vec::new(),
             });
-            key_prev = Some(key);
+            key_prev = Some(key.to_string());
         }
         let s = out.last_mut().expect("pushed above");
         s.angles.push(a);
@@ -741,6 +753,20 @@ mod tests {
         assert_eq!(log.beams_dropped, 3);
         assert_eq!(log.scans[1].ranges_m, vec![2.0]);
         assert!((log.scans[1].t_s - 0.1).abs() < 1e-12);
+        // Spaces around names and values (a spreadsheet's export) read the same.
+        let q = write(
+            &d,
+            "spaced.csv",
+            " beam , range_m,frame , angle_rad,t_s \n0, 1.0 ,0,0.0 ,0.0\n1,0,0,0.1,0.0\n 0 ,2.0, 1 ,0.0, 0.1\n1,99,1,0.1,0.1\n2,nan,1,0.2,0.1\n",
+        );
+        let spaced = read_scans(&q, ScanFormat::Auto, &ScanParams::default()).unwrap();
+        assert_eq!(spaced.scans.len(), 2);
+        assert_eq!(spaced.beams_dropped, 3);
+        for (a, b) in spaced.scans.iter().zip(&log.scans) {
+            assert_eq!(a.ranges_m, b.ranges_m);
+            assert_eq!(a.angles_rad, b.angles_rad);
+            assert_eq!(a.t_s, b.t_s);
+        }
     }
 
     #[test]
