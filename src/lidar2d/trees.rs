@@ -74,6 +74,7 @@ use crate::cluster::dbscan::{dbscan_cells, DbscanParams};
 use crate::index::KdIndex;
 use crate::{Error, Result};
 use rand::SeedableRng;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Which detector runs.
@@ -461,94 +462,106 @@ pub fn detect(
         let s_min = s_of.iter().cloned().fold(f64::INFINITY, f64::min);
         let s_max = s_of.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         let n_win = (((s_max - s_min) / params.window_m).floor() as usize) + 1;
-        let mut side_trees: Vec<(f64, Tree)> = Vec::new();
-        for w in 0..n_win {
-            let core0 = s_min + w as f64 * params.window_m;
-            let core1 = core0 + params.window_m;
-            let (e0, e1) = (
-                core0 - params.window_overlap_m,
-                core1 + params.window_overlap_m,
-            );
-            let win: Vec<[f64; 2]> = pts
-                .iter()
-                .zip(&s_of)
-                .filter(|(_, s)| **s >= e0 && **s < e1)
-                .map(|(p, _)| *p)
-                .collect();
-            if win.len() < params.min_pts {
-                continue;
-            }
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(
-                seed,
-                (side_id as u64) << 32 | w as u64,
-            ));
-            let clusters = match params.method {
-                TreeMethod::LapoDbscan => lapo_dbscan(&win, params, &mut rng),
-                TreeMethod::Dbscan => plain_dbscan(&win, params),
-                TreeMethod::Lapo => lapo_only(&win, params, &mut rng),
-            };
-            let mut parts = Vec::new();
-            let cluster_pts: Vec<Vec<[f64; 2]>> = clusters
-                .iter()
-                .map(|members| members.iter().map(|&i| win[i]).collect())
-                .collect();
-            if params.method != TreeMethod::LapoDbscan {
-                // The baselines stay as the paper ran them.
-                parts = cluster_pts;
-            } else if params.arc_chain {
-                for piece in arc_chain_runs(cluster_pts, &frame, params) {
-                    split_oversized(piece, params, params.split_depth, &mut parts);
+        // Windows are independent (each with its own seed), so they run in parallel; their
+        // results are gathered in window order, whatever the thread count.
+        let per_window: Vec<(Vec<(f64, Tree)>, usize)> = (0..n_win)
+            .into_par_iter()
+            .map(|w| {
+                let mut side_trees: Vec<(f64, Tree)> = Vec::new();
+                let mut rejected = 0usize;
+                let core0 = s_min + w as f64 * params.window_m;
+                let core1 = core0 + params.window_m;
+                let (e0, e1) = (
+                    core0 - params.window_overlap_m,
+                    core1 + params.window_overlap_m,
+                );
+                let win: Vec<[f64; 2]> = pts
+                    .iter()
+                    .zip(&s_of)
+                    .filter(|(_, s)| **s >= e0 && **s < e1)
+                    .map(|(p, _)| *p)
+                    .collect();
+                if win.len() < params.min_pts {
+                    return (side_trees, rejected);
                 }
-            } else {
-                for cpts in cluster_pts {
-                    for piece in split_at_valleys(cpts, &frame, params) {
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(
+                    seed,
+                    (side_id as u64) << 32 | w as u64,
+                ));
+                let clusters = match params.method {
+                    TreeMethod::LapoDbscan => lapo_dbscan(&win, params, &mut rng),
+                    TreeMethod::Dbscan => plain_dbscan(&win, params),
+                    TreeMethod::Lapo => lapo_only(&win, params, &mut rng),
+                };
+                let mut parts = Vec::new();
+                let cluster_pts: Vec<Vec<[f64; 2]>> = clusters
+                    .iter()
+                    .map(|members| members.iter().map(|&i| win[i]).collect())
+                    .collect();
+                if params.method != TreeMethod::LapoDbscan {
+                    // The baselines stay as the paper ran them.
+                    parts = cluster_pts;
+                } else if params.arc_chain {
+                    for piece in arc_chain_runs(cluster_pts, &frame, params) {
                         split_oversized(piece, params, params.split_depth, &mut parts);
                     }
-                }
-            }
-            let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
-                .into_iter()
-                .map(|cpts| {
-                    let fit =
-                        dynamic_test(&cpts, params).filter(|c| behind_surface(c, &cpts, &frame));
-                    let fit = if params.method == TreeMethod::LapoDbscan {
-                        fit.filter(|_| porous(&cpts, params))
-                    } else {
-                        fit
-                    };
-                    (fit, cpts)
-                })
-                .collect();
-            if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
-                merge_overlapping(&mut fits, &frame, params);
-            }
-            for (fit, cpts) in fits {
-                match fit {
-                    Some(c) => {
-                        let (s, _) = frame.project(c.centre);
-                        if s >= core0 && s < core1 {
-                            side_trees.push((
-                                s,
-                                Tree {
-                                    id: 0,
-                                    side,
-                                    x: c.centre[0],
-                                    y: c.centre[1],
-                                    radius_m: c.radius,
-                                    points: cpts.len(),
-                                },
-                            ));
-                        }
-                    }
-                    None => {
-                        let m = mean(&cpts);
-                        let (s, _) = frame.project(m);
-                        if s >= core0 && s < core1 {
-                            result.rejected += 1;
+                } else {
+                    for cpts in cluster_pts {
+                        for piece in split_at_valleys(cpts, &frame, params) {
+                            split_oversized(piece, params, params.split_depth, &mut parts);
                         }
                     }
                 }
-            }
+                let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
+                    .into_iter()
+                    .map(|cpts| {
+                        let fit = dynamic_test(&cpts, params)
+                            .filter(|c| behind_surface(c, &cpts, &frame));
+                        let fit = if params.method == TreeMethod::LapoDbscan {
+                            fit.filter(|_| porous(&cpts, params))
+                        } else {
+                            fit
+                        };
+                        (fit, cpts)
+                    })
+                    .collect();
+                if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
+                    merge_overlapping(&mut fits, &frame, params);
+                }
+                for (fit, cpts) in fits {
+                    match fit {
+                        Some(c) => {
+                            let (s, _) = frame.project(c.centre);
+                            if s >= core0 && s < core1 {
+                                side_trees.push((
+                                    s,
+                                    Tree {
+                                        id: 0,
+                                        side,
+                                        x: c.centre[0],
+                                        y: c.centre[1],
+                                        radius_m: c.radius,
+                                        points: cpts.len(),
+                                    },
+                                ));
+                            }
+                        }
+                        None => {
+                            let m = mean(&cpts);
+                            let (s, _) = frame.project(m);
+                            if s >= core0 && s < core1 {
+                                rejected += 1;
+                            }
+                        }
+                    }
+                }
+                (side_trees, rejected)
+            })
+            .collect();
+        let mut side_trees: Vec<(f64, Tree)> = Vec::new();
+        for (trees, rejected) in per_window {
+            side_trees.extend(trees);
+            result.rejected += rejected;
         }
         side_trees.sort_by(|a, b| a.0.total_cmp(&b.0));
         for (_, t) in side_trees {
