@@ -241,6 +241,19 @@ pub fn register_log(
             log.scans.len()
         ));
     }
+    if !reg.unconverged_frames.is_empty() {
+        warnings.push(format!(
+            "{} of {} scan(s): ICP stopped at the iteration limit ({}) without converging; {}",
+            reg.unconverged_frames.len(),
+            log.scans.len(),
+            params.icp.max_iterations,
+            if params.register.reject_unconverged {
+                "they kept their predicted pose"
+            } else {
+                "their last estimate was kept where the correction was plausible"
+            }
+        ));
+    }
     Ok((reg, bands, warnings))
 }
 

@@ -107,6 +107,14 @@ pub struct RegisterParams {
     /// 0 turns it off. Wheel odometry drifts in heading steadily, and ICP started from a
     /// steadily biased prediction keeps a little of the bias in every keyframe.
     pub odometry_calibration_scans: usize,
+    /// Treat an alignment that stopped at [`IcpParams::max_iterations`] without its increments
+    /// falling below the tolerances as failed (the scan keeps the predicted pose). Off, such an
+    /// alignment is kept when its correction is plausible; either way it is counted in
+    /// [`Registration::unconverged_frames`]. About 2.5 % of the 100 m scene's scans end so, with
+    /// a normal residual (the trimmed pair set flips between two near-equal solutions); keeping
+    /// the prediction for them raised the end drift (long scene, seeds 42–61: mean 0.147 % →
+    /// 0.168 %, worst 0.28 % → 0.46 %), so it is off by default.
+    pub reject_unconverged: bool,
 }
 
 impl Default for RegisterParams {
@@ -124,6 +132,7 @@ impl Default for RegisterParams {
             max_scan_points: 400,
             min_keyframes: 2,
             odometry_calibration_scans: 50,
+            reject_unconverged: false,
         }
     }
 }
@@ -294,6 +303,9 @@ pub struct Registration {
     pub hits: Vec<u32>,
     /// Scans whose alignment was rejected (they keep the predicted pose).
     pub failed_frames: Vec<usize>,
+    /// Scans whose alignment stopped at the iteration limit without converging (kept when
+    /// plausible unless [`RegisterParams::reject_unconverged`]).
+    pub unconverged_frames: Vec<usize>,
     /// Scans that became keyframes.
     pub keyframes: usize,
     /// ICP iterations over all scans.
@@ -325,6 +337,7 @@ pub fn register(
     let mut map = VoxelMap::new(params.voxel_m);
     let mut poses = Vec::with_capacity(scans.len());
     let mut failed = Vec::new();
+    let mut unconverged = Vec::new();
     let mut keyframes = 0usize;
     let mut iterations = 0usize;
     let mut last_key = Pose2::identity();
@@ -411,9 +424,13 @@ pub fn register(
         let pose = match aligned {
             Ok(r) => {
                 iterations += r.iterations;
+                if !r.converged {
+                    unconverged.push(k);
+                }
                 let corr = init.between(&r.pose);
                 if corr.x.hypot(corr.y) > params.max_correction_m
                     || corr.yaw.abs() > params.max_correction_rad
+                    || (params.reject_unconverged && !r.converged)
                 {
                     failed.push(k);
                     predicted
@@ -463,6 +480,7 @@ pub fn register(
         map: pts,
         hits,
         failed_frames: failed,
+        unconverged_frames: unconverged,
         keyframes,
         icp_iterations: iterations,
     })
@@ -504,6 +522,56 @@ mod tests {
             assert_eq!(cell_means(&pts, cell), m.points(None).0);
         }
         assert!(cell_means(&[], 0.1).is_empty());
+    }
+
+    #[test]
+    fn unconverged_alignments_are_counted_and_optionally_rejected() {
+        let p = super::super::Lidar2dParams::default();
+        let run = super::super::sim::simulate(super::super::sim::Scene::Paper, 3, &p.sim).unwrap();
+        let log = super::super::scan::from_raw(run.scans, None, &p.scan).unwrap();
+        let scans: Vec<Vec<[f64; 2]>> = log.scans[..40].iter().map(|s| s.points()).collect();
+        let odo = &run.odometry[..40];
+        // One iteration cannot meet the tolerances from a noisy odometry prediction.
+        let icp = IcpParams {
+            max_iterations: 1,
+            ..IcpParams::default()
+        };
+        let keep = register(&scans, Some(odo), &RegisterParams::default(), &icp).unwrap();
+        assert!(
+            keep.unconverged_frames.len() > 20,
+            "{:?}",
+            keep.unconverged_frames
+        );
+        assert!(keep.failed_frames.is_empty(), "{:?}", keep.failed_frames);
+        let reject = RegisterParams {
+            reject_unconverged: true,
+            ..RegisterParams::default()
+        };
+        let r = register(&scans, Some(odo), &reject, &icp).unwrap();
+        assert_eq!(r.failed_frames, r.unconverged_frames);
+        // A rejected scan keeps the prediction: odometry increment from the previous pose.
+        let k = r.failed_frames[0];
+        let step = odo[k - 1].between(&odo[k]);
+        let want = r.poses[k - 1].compose(&step);
+        assert!(
+            r.poses[k].distance(&want) < 0.05,
+            "{:?} {:?}",
+            r.poses[k],
+            want
+        );
+        // With the default limit the paper scene converges almost everywhere.
+        let ok = register(
+            &scans,
+            Some(odo),
+            &RegisterParams::default(),
+            &IcpParams::default(),
+        )
+        .unwrap();
+        assert!(
+            ok.unconverged_frames.len() < 4,
+            "{:?}",
+            ok.unconverged_frames
+        );
     }
 
     #[test]
