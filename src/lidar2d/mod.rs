@@ -27,6 +27,7 @@
 use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 
+mod arc_chain;
 pub mod eval;
 pub mod icp;
 pub mod lapo;
