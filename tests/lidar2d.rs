@@ -249,8 +249,9 @@ fn output_into_a_closed_pipe_is_a_clean_exit() {
 #[test]
 fn long_scene_seed_that_drifted_now_holds_its_trees() {
     // Seed 53 of the 100 m scene drifted 1.2 m (1.1 %) before the odometry calibration and the
-    // point-to-line pairs, which lost a third of its trees; the same run without the two must
-    // drift clearly more, so the test fails if they stop working.
+    // point-to-line pairs, which lost a third of its trees; the same run without them and with
+    // ICP on the row bands only (the outer alignment alone now holds this run: 0.084 m without
+    // the two, 0.072 m with them) must drift clearly more.
     use orchard::lidar2d::{eval, sim::Scene, Lidar2dParams};
     let p = Lidar2dParams::default();
     let s = eval::run_once(Scene::Long, 53, &p).unwrap();
@@ -262,10 +263,60 @@ fn long_scene_seed_that_drifted_now_holds_its_trees() {
     let mut off = p.clone();
     off.register.odometry_calibration_scans = 0;
     off.icp.point_to_line = false;
+    off.register.align_outer = false;
+    off.register.align_min_keyframes = 1;
     let o = eval::run_once(Scene::Long, 53, &off).unwrap();
     assert!(
         o.end_drift_m > 1.2 * s.end_drift_m,
         "without the additions {:.3} m, with {:.3} m",
+        o.end_drift_m,
+        s.end_drift_m
+    );
+}
+
+#[test]
+fn worst_paper_runs_hold_the_drift_goal_with_the_outer_alignment() {
+    // Paper seeds 114 and 47 drifted 0.51 % of the distance when ICP aligned only the two row
+    // bands (a heading error taken on in the first metres); aligning every return outside the
+    // lane must keep them within the 0.2 % goal, and the old registration must not.
+    use orchard::lidar2d::{eval, sim::Scene, Lidar2dParams};
+    let p = Lidar2dParams::default();
+    let mut old = p.clone();
+    old.register.align_outer = false;
+    old.register.align_min_keyframes = 1;
+    for seed in [114, 47] {
+        let s = eval::run_once(Scene::Paper, seed, &p).unwrap();
+        let drift = s.end_drift_m / s.distance_m;
+        assert!(drift <= 0.002, "seed {seed}: drift {:.3} %", 100.0 * drift);
+        assert!(s.detection.positive_rate() >= 0.99, "{:?}", s.detection);
+        assert!(s.detection.false_rate() <= 0.01, "{:?}", s.detection);
+        let o = eval::run_once(Scene::Paper, seed, &old).unwrap();
+        let old_drift = o.end_drift_m / o.distance_m;
+        assert!(
+            old_drift > 2.0 * drift,
+            "seed {seed}: bands only {:.3} %, outer {:.3} %",
+            100.0 * old_drift,
+            100.0 * drift
+        );
+    }
+}
+
+#[test]
+fn tilt_bump_ground_lines_stay_out_of_the_alignment_map() {
+    // Hard seed 52 with the outer alignment and ICP's map holding every cell jumped 0.34 m along
+    // the row past the rows' end (a tilt bump's ground line, in one keyframe's view, pulled the
+    // scan): 1.35 % of the distance. With cells seen by two keyframes it is within the goal.
+    use orchard::lidar2d::{eval, sim::Scene, Lidar2dParams};
+    let p = Lidar2dParams::default();
+    let s = eval::run_once(Scene::Hard, 52, &p).unwrap();
+    let drift = s.end_drift_m / s.distance_m;
+    assert!(drift <= 0.002, "drift {:.3} %", 100.0 * drift);
+    let mut every = p.clone();
+    every.register.align_min_keyframes = 1;
+    let o = eval::run_once(Scene::Hard, 52, &every).unwrap();
+    assert!(
+        o.end_drift_m > 3.0 * s.end_drift_m,
+        "every cell {:.3} m, two views {:.3} m",
         o.end_drift_m,
         s.end_drift_m
     );

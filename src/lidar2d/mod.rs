@@ -11,6 +11,7 @@
 //!   → keep the nearest tree row on each side (lateral histogram)      preprocess.rs
 //!   → 2D-ICP (closed form, kd-tree pairs, gate + trim)                icp.rs
 //!   → scan-to-map registration with an odometry prior → poses, map    register.rs
+//!     (ours: ICP aligns every return outside the lane, the map keeps the bands)
 //!   → LAPO centre search → merge → DBSCAN confirmation                lapo.rs, trees.rs
 //!   → (ours) arc-chain re-cut of touching crowns, porous test         trees.rs
 //!   → Dyn test (Dyn_rad, Dyn_pts)                                     trees.rs
@@ -219,6 +220,8 @@ pub struct PipelineOutput {
 }
 
 /// Preprocesses and registers a log. `odometry` (one pose per scan) overrides the log's own.
+/// With [`register::RegisterParams::align_outer`] (and row bands on) ICP aligns each scan's
+/// returns outside the lane ([`preprocess::outside_lane`]) and the map holds the bands.
 pub fn register_log(
     log: &scan::ScanLog,
     odometry: Option<&[Pose2]>,
@@ -233,7 +236,15 @@ pub fn register_log(
         .map(|p| preprocess::apply(p, &bands, &params.preprocess))
         .collect();
     let odo = odometry.or(log.odometry.as_deref());
-    let reg = register::register(&kept, odo, &params.register, &params.icp)?;
+    let reg = if params.register.align_outer && !bands.all {
+        let outer: Vec<Vec<[f64; 2]>> = raw
+            .iter()
+            .map(|p| preprocess::outside_lane(p, &bands))
+            .collect();
+        register::register_split(&outer, Some(&kept), odo, &params.register, &params.icp)?
+    } else {
+        register::register(&kept, odo, &params.register, &params.icp)?
+    };
     if !reg.failed_frames.is_empty() {
         warnings.push(format!(
             "{} of {} scan(s) kept their predicted pose (ICP failed, too few points, or an implausible correction)",

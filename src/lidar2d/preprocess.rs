@@ -197,6 +197,24 @@ pub fn apply(points: &[[f64; 2]], bands: &Bands, params: &PreprocessParams) -> V
         .collect()
 }
 
+/// The points outside the lane (our addition, for registration): everything from each side's
+/// band inwards edge outwards, at any range, so the rows behind the nearest ones and the crowns
+/// beyond the forward window stay in, and what is in the lane (people, the ground hits of a tilt
+/// bump ahead, the robot's own mount) stays out. A side without a band keeps nothing, as
+/// [`apply`]; with `bands.all` every point is kept.
+pub fn outside_lane(points: &[[f64; 2]], bands: &Bands) -> Vec<[f64; 2]> {
+    if bands.all {
+        return points.to_vec();
+    }
+    points
+        .iter()
+        .filter(|p| {
+            bands.left.is_some_and(|b| p[1] >= b[0]) || bands.right.is_some_and(|b| p[1] <= b[1])
+        })
+        .copied()
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -226,5 +244,27 @@ mod tests {
         assert!(w.is_empty());
         let b = find_bands(&[vec![]], &PreprocessParams::default(), &mut w);
         assert!(b.left.is_none() && w.len() == 2);
+    }
+
+    #[test]
+    fn outside_lane_keeps_the_rows_behind_and_far_points() {
+        let b = Bands {
+            left: Some([1.0, 3.5]),
+            right: Some([-3.2, -0.8]),
+            all: false,
+        };
+        let pts = [
+            [0.0, 0.5],   // in the lane: out
+            [20.0, -0.5], // in the lane, far ahead: out
+            [20.0, 2.0],  // nearest row beyond the forward window: in
+            [3.0, 6.3],   // row behind: in
+            [-4.0, -5.8], // row behind: in
+            [1.0, -0.9],  // nearest row: in
+        ];
+        let o = outside_lane(&pts, &b);
+        assert_eq!(o, pts[2..].to_vec());
+        assert!(apply(&pts, &b, &PreprocessParams::default()).len() < o.len());
+        let one = Bands { left: None, ..b };
+        assert_eq!(outside_lane(&pts, &one), vec![pts[4], pts[5]]);
     }
 }

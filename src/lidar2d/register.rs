@@ -36,6 +36,42 @@
 //! - *Static map* ([`RegisterParams::min_keyframes`]): the output map keeps only cells seen by
 //!   at least two keyframes, so walking people and the ground hits of a tilt bump (each in one
 //!   keyframe's view) do not reach tree detection.
+//! - *Outer alignment* ([`RegisterParams::align_outer`], through [`register_split`]): ICP aligns
+//!   every return outside the lane (from each side's band inner edge outwards, at any range:
+//!   the nearest rows, the rows behind them seen through the gaps, crowns beyond the band's
+//!   15 m forward window), reduced to [`RegisterParams::align_voxel_m`] cells, while the output
+//!   map still holds only the two bands (tree detection sees what it saw before). Diagnosis of
+//!   the worst runs (end drift 0.5–0.6 % of the distance: paper seeds 114 and 47, 100 m seeds
+//!   81, 113 and 132): their error was lateral, from a heading error of 5–9 mrad that the map
+//!   took on in the first ~10 m and then kept (100 m seed 81: 8 mrad after 10 m, lateral error
+//!   growing by ~6 mm per metre to 0.64 m after 104 m, along-track error 7.5 cm). Not the
+//!   odometry calibration (seed 81 without it: 0.46 %; with the *true* motion as the
+//!   prediction still 0.35 %), nor the bands being cut in the sensor frame, which turns with the
+//!   wobble (cut in the world frame with the true poses, a diagnostic only: paper seeds 42–61
+//!   mean 0.17 % instead of 0.20 %). It was information: the two bands hold only the lane-facing
+//!   surfaces of the nearest rows, two lines of round crowns within ±15 m, a weak hold on the
+//!   heading; every keyframe placed with a small heading error bends the map the next scans
+//!   align to. Aligning everything outside the lane (rows behind within 15 m: paper seeds 42–61
+//!   mean 0.10 %, worst 0.21 %; at any range: 0.087 %, worst 0.145 %) took seed 81 from 0.62 % to
+//!   0.10 %. The lane itself stays out: people and the ground hits of tilt bumps are there.
+//! - *Static alignment map* ([`RegisterParams::align_min_keyframes`]): ICP's local map also
+//!   keeps only cells seen by at least two keyframes. With the outer alignment alone some hard
+//!   runs got worse (seed 52: 0.13 % → 1.35 %, a 0.34 m along-track jump past the rows' end): a
+//!   tilt bump's ground hits are a straight line across the scan 7–19 m ahead, which moves with
+//!   the robot; a keyframe taken during a bump put it into the map, and past the rows' end the
+//!   next bump's line paired with it and pulled the scan along the row. Each such line is in one
+//!   keyframe only, so the two-view filter removes it (hard seeds 42–61 with the outer
+//!   alignment: mean 0.22 %, worst 1.35 % with every cell; 0.13 %, worst 0.27 % with two views;
+//!   the bands alone with two views: 0.12 %, worst 0.19 %).
+//!
+//! With both (chosen on paper and hard seeds 42–61 and five of the worst 100 m seeds, then run
+//! once on the full ranges; `orchard [--seed 1000] lidar2d evaluate --scene S --runs 100`), the
+//! end drift, mean (worst run), before → after: paper seeds 42–141 0.17 % (0.51 %) → 0.085 %
+//! (0.33 %), 1000–1099 0.15 % (0.52 %) → 0.084 % (0.23 %); 100 m seeds 42–141 0.18 % (0.62 %) →
+//! 0.104 % (0.25 %), 1000–1049 0.16 % (0.49 %) → 0.116 % (0.23 %), and every 100 m run now
+//! finds all its trees (seed 81 found 79 % before); hard 0.13 % (0.29 %) → 0.118 % (0.27 %) and
+//! 0.12 % (0.30 %) → 0.138 % (0.28 %). The price is ICP CPU: about twice the time per scan (more
+//! points to pair, a larger local map to index), with as many iterations.
 
 use super::icp::{self, IcpParams};
 use super::{wrap_angle, Pose2};
@@ -106,6 +142,18 @@ pub struct RegisterParams {
     /// 0 turns it off. Wheel odometry drifts in heading steadily, and ICP started from a
     /// steadily biased prediction keeps a little of the bias in every keyframe.
     pub odometry_calibration_scans: usize,
+    /// ICP aligns every valid return of a scan outside the lane (our addition): the rows behind
+    /// the nearest ones and the crowns beyond the band's forward window, not only the two bands
+    /// kept for the map (which still hold only the nearest rows). See the module docs for why.
+    /// Used by [`register_split`] through [`super::register_log`]; false: ICP aligns the bands.
+    pub align_outer: bool,
+    /// With [`RegisterParams::align_outer`], the scan points ICP aligns are reduced to one per
+    /// cell of this size (0: every point), metres.
+    pub align_voxel_m: f64,
+    /// ICP's local map holds only cells seen by at least this many keyframes (our addition; 1:
+    /// every cell): what moves with the robot (the ground hits of a tilt bump, people) is in
+    /// one keyframe, and a scan aligned to it is pulled along the row.
+    pub align_min_keyframes: u32,
 }
 
 impl Default for RegisterParams {
@@ -123,6 +171,9 @@ impl Default for RegisterParams {
             max_scan_points: 400,
             min_keyframes: 2,
             odometry_calibration_scans: 50,
+            align_outer: true,
+            align_voxel_m: 0.05,
+            align_min_keyframes: 2,
         }
     }
 }
@@ -154,6 +205,12 @@ impl RegisterParams {
             "lidar2d.register.max_correction_rad",
             self.max_correction_rad,
         )?;
+        if !(self.align_voxel_m >= 0.0 && self.align_voxel_m.is_finite()) {
+            return Err(Error::param(
+                "lidar2d.register.align_voxel_m",
+                "must be >= 0",
+            ));
+        }
         if self.min_points < 3 {
             return Err(Error::param(
                 "lidar2d.register.min_points",
@@ -270,19 +327,52 @@ pub struct Registration {
     pub icp_iterations: usize,
 }
 
-/// Registers `scans` (points in each scan's sensor frame, already preprocessed). `odometry`, when
-/// given, holds one pose per scan in any fixed frame; only its increments are used.
+/// Registers `scans` (points in each scan's sensor frame, already preprocessed): ICP aligns
+/// them and the map holds them. `odometry`, when given, holds one pose per scan in any fixed
+/// frame; only its increments are used.
 pub fn register(
     scans: &[Vec<[f64; 2]>],
     odometry: Option<&[Pose2]>,
     params: &RegisterParams,
     icp_params: &IcpParams,
 ) -> Result<Registration> {
+    register_split(scans, None, odometry, params, icp_params)
+}
+
+/// As [`register`], but ICP aligns `align_scans` (reduced to
+/// [`RegisterParams::align_voxel_m`] cells) while the output map holds `map_scans` (one list per
+/// scan, the same scans, e.g. only the row bands; reduced to [`RegisterParams::scan_voxel_m`]
+/// cells). With `map_scans = None` both are `align_scans` (reduced to `scan_voxel_m`), which is
+/// [`register`].
+pub fn register_split(
+    align_scans: &[Vec<[f64; 2]>],
+    map_scans: Option<&[Vec<[f64; 2]>]>,
+    odometry: Option<&[Pose2]>,
+    params: &RegisterParams,
+    icp_params: &IcpParams,
+) -> Result<Registration> {
     params.check()?;
     icp_params.check()?;
+    let scans = align_scans;
     if scans.is_empty() {
         return Err(Error::Numeric("registration: no scan".into()));
     }
+    if let Some(m) = map_scans {
+        if m.len() != scans.len() {
+            return Err(Error::Mismatch(format!(
+                "registration: {} map scans for {} scans",
+                m.len(),
+                scans.len()
+            )));
+        }
+    }
+    let align_voxel = if map_scans.is_some() {
+        params.align_voxel_m
+    } else {
+        params.scan_voxel_m
+    };
+    // The output map when it differs from ICP's.
+    let mut out_map = map_scans.map(|_| VoxelMap::new(params.voxel_m));
     if let Some(o) = odometry {
         if o.len() != scans.len() {
             return Err(Error::Mismatch(format!(
@@ -315,13 +405,8 @@ pub fn register(
     };
     for (k, full) in scans.iter().enumerate() {
         // One point per map cell of the scan (near beams are far denser than the map).
-        let down = if params.scan_voxel_m > 0.0 {
-            let mut grid = VoxelMap::new(params.scan_voxel_m);
-            grid.add(full.iter().copied());
-            grid.points(None).0
-        } else {
-            full.clone()
-        };
+        let down = reduce(full, align_voxel);
+        let map_down = map_scans.map(|m| reduce(&m[k], params.scan_voxel_m));
         let pts = &down;
         let sub: Vec<[f64; 2]>;
         let icp_pts: &[[f64; 2]] =
@@ -337,6 +422,9 @@ pub fn register(
         if k == 0 {
             poses.push(Pose2::identity());
             map.add(pts.iter().copied());
+            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down.as_ref()) {
+                om.add(md.iter().copied());
+            }
             keyframes += 1;
             if params.mode == RegisterMode::Frame {
                 target = down.clone();
@@ -366,7 +454,10 @@ pub fn register(
                 let c = [predicted.x, predicted.y];
                 let moved = (c[0] - target_centre[0]).hypot(c[1] - target_centre[1]);
                 if map_dirty || moved > params.local_map_radius_m * 0.25 {
-                    let (p, _) = map.points(Some((c, params.local_map_radius_m)));
+                    let views = params
+                        .align_min_keyframes
+                        .clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
+                    let (p, _) = map.points_seen(Some((c, params.local_map_radius_m)), views);
                     target = p;
                     index = KdIndex::new(&target);
                     if icp_params.point_to_line {
@@ -450,6 +541,9 @@ pub fn register(
             || since.yaw.abs() >= params.keyframe_angle_rad;
         if is_key {
             map.add(pts.iter().map(|p| pose.apply(*p)));
+            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down.as_ref()) {
+                om.add(md.iter().map(|p| pose.apply(*p)));
+            }
             last_key = pose;
             keyframes += 1;
             map_dirty = true;
@@ -467,7 +561,7 @@ pub fn register(
     let views = params
         .min_keyframes
         .clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
-    let (pts, hits) = map.points_seen(None, views);
+    let (pts, hits) = out_map.as_ref().unwrap_or(&map).points_seen(None, views);
     Ok(Registration {
         poses,
         map: pts,
@@ -476,6 +570,18 @@ pub fn register(
         keyframes,
         icp_iterations: iterations,
     })
+}
+
+/// One point per `cell`-metre cell of `pts` (the mean of its points), sorted by cell; every
+/// point when `cell` is 0.
+fn reduce(pts: &[[f64; 2]], cell: f64) -> Vec<[f64; 2]> {
+    if cell > 0.0 {
+        let mut grid = VoxelMap::new(cell);
+        grid.add(pts.iter().copied());
+        grid.points(None).0
+    } else {
+        pts.to_vec()
+    }
 }
 
 #[cfg(test)]
@@ -521,5 +627,29 @@ mod tests {
         )
         .unwrap();
         assert_eq!(r.poses.len(), 1);
+    }
+
+    #[test]
+    fn split_registration_maps_only_the_map_scans() {
+        // Two walls of points (ICP's view) and only the left wall for the map.
+        let wall = |y: f64| (0..200).map(move |i| [-5.0 + i as f64 * 0.05, y]);
+        let post = [[2.0, 0.5], [2.02, 0.5], [4.0, -0.5], [4.02, -0.5]];
+        let scan: Vec<[f64; 2]> = wall(2.0).chain(wall(-2.0)).chain(post).collect();
+        let left: Vec<[f64; 2]> = wall(2.0).collect();
+        let scans = vec![scan; 4];
+        let maps = vec![left; 4];
+        let p = RegisterParams::default();
+        let r = register_split(&scans, Some(&maps), None, &p, &IcpParams::default()).unwrap();
+        assert_eq!(r.poses.len(), 4);
+        assert!(!r.map.is_empty());
+        assert!(
+            r.map.iter().all(|q| (q[1] - 2.0).abs() < 0.05),
+            "{:?}",
+            r.map
+        );
+        // Without map scans the map holds both walls.
+        let all = register_split(&scans, None, None, &p, &IcpParams::default()).unwrap();
+        assert!(all.map.iter().any(|q| (q[1] + 2.0).abs() < 0.05));
+        assert!(register_split(&scans, Some(&maps[..3]), None, &p, &IcpParams::default()).is_err());
     }
 }
