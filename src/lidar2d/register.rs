@@ -54,8 +54,8 @@
 //!   align to. Aligning everything outside the lane (rows behind within 15 m: paper seeds 42–61
 //!   mean 0.10 %, worst 0.21 %; at any range: 0.087 %, worst 0.145 %) took seed 81 from 0.62 % to
 //!   0.10 %. The lane itself stays out: people and the ground hits of tilt bumps are there.
-//! - *Static alignment map* ([`RegisterParams::align_min_keyframes`]): ICP's local map also
-//!   keeps only cells seen by at least two keyframes. With the outer alignment alone some hard
+//! - *Static alignment map* ([`RegisterParams::align_min_keyframes`]): with the outer
+//!   alignment, ICP's local map also keeps only cells seen by at least two keyframes. With the outer alignment alone some hard
 //!   runs got worse (seed 52: 0.13 % → 1.35 %, a 0.34 m along-track jump past the rows' end): a
 //!   tilt bump's ground hits are a straight line across the scan 7–19 m ahead, which moves with
 //!   the robot; a keyframe taken during a bump put it into the map, and past the rows' end the
@@ -150,9 +150,12 @@ pub struct RegisterParams {
     /// With [`RegisterParams::align_outer`], the scan points ICP aligns are reduced to one per
     /// cell of this size (0: every point), metres.
     pub align_voxel_m: f64,
-    /// ICP's local map holds only cells seen by at least this many keyframes (our addition; 1:
-    /// every cell): what moves with the robot (the ground hits of a tilt bump, people) is in
-    /// one keyframe, and a scan aligned to it is pulled along the row.
+    /// With the outer alignment ([`register_split`] with map scans), ICP's local map holds only
+    /// cells seen by at least this many keyframes (our addition; 1: every cell): what moves with
+    /// the robot (the ground hits of a tilt bump, people) is in one keyframe, and a scan aligned
+    /// to it is pulled along the row. [`register`] (one point set, e.g. `--bands off` on an
+    /// indoor log) aligns to every cell: there, after a turn, much of what a scan sees is in
+    /// one keyframe only, and the filter bent the real exp2.dat log's second loop.
     pub align_min_keyframes: u32,
 }
 
@@ -371,6 +374,12 @@ pub fn register_split(
     } else {
         params.scan_voxel_m
     };
+    // The two-view alignment map goes with the split (outer) alignment only.
+    let align_views = if map_scans.is_some() {
+        params.align_min_keyframes
+    } else {
+        1
+    };
     // The output map when it differs from ICP's.
     let mut out_map = map_scans.map(|_| VoxelMap::new(params.voxel_m));
     if let Some(o) = odometry {
@@ -454,9 +463,8 @@ pub fn register_split(
                 let c = [predicted.x, predicted.y];
                 let moved = (c[0] - target_centre[0]).hypot(c[1] - target_centre[1]);
                 if map_dirty || moved > params.local_map_radius_m * 0.25 {
-                    let views = params
-                        .align_min_keyframes
-                        .clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
+                    let views =
+                        align_views.clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
                     let (p, _) = map.points_seen(Some((c, params.local_map_radius_m)), views);
                     target = p;
                     index = KdIndex::new(&target);
