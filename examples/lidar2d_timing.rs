@@ -28,12 +28,43 @@ fn main() -> orchard::Result<()> {
         .iter()
         .map(|s| preprocess::apply(s, &bands, &p.preprocess))
         .collect();
+    // As `lidar2d::register_log` runs it: ICP on every return outside the lane, the map of the
+    // bands (or the bands alone with `register.align_outer = false`).
+    let outer: Option<Vec<Vec<[f64; 2]>>> = (p.register.align_outer && !bands.all).then(|| {
+        raw.iter()
+            .map(|s| preprocess::outside_lane(s, &bands))
+            .collect()
+    });
+    if std::env::var("COUNT").is_ok() {
+        let a: usize = outer
+            .as_ref()
+            .map(|o| {
+                o.iter()
+                    .map(|s| register::cell_means(s, p.register.align_voxel_m).len())
+                    .sum()
+            })
+            .unwrap_or(0);
+        let b: usize = kept
+            .iter()
+            .map(|s| register::cell_means(s, p.register.scan_voxel_m).len())
+            .sum();
+        let r: usize = raw.iter().map(|s| s.len()).sum();
+        println!(
+            "per scan: raw {}, outer reduced {}, bands reduced {}",
+            r / kept.len(),
+            a / kept.len(),
+            b / kept.len()
+        );
+    }
     let mut best = f64::INFINITY;
     let mut last = None;
     for _ in 0..repeats {
         let t = Instant::now();
         let odometry = with_odometry.then_some(odo.as_slice());
-        let r = register::register(&kept, odometry, &p.register, &p.icp)?;
+        let r = match &outer {
+            Some(o) => register::register_split(o, Some(&kept), odometry, &p.register, &p.icp)?,
+            None => register::register(&kept, odometry, &p.register, &p.icp)?,
+        };
         best = best.min(t.elapsed().as_secs_f64());
         last = Some(r);
     }

@@ -223,6 +223,22 @@ impl Target {
         Target::with_search(points, search)
     }
 
+    /// Makes this the target over `points` (as [`Target::new`]), reusing the grid's buffers.
+    pub fn rebuild(&mut self, points: Vec<[f64; 2]>, cell: f64) {
+        let old = std::mem::replace(&mut self.search, Search::Tree(KdIndex::new(&[])));
+        let grid = match old {
+            Search::Grid(g) => GridIndex::new_reusing(&points, cell, g),
+            Search::Tree(_) => GridIndex::new(&points, cell),
+        };
+        self.search = match grid {
+            Some(g) => Search::Grid(g),
+            None => Search::Tree(KdIndex::new(&points)),
+        };
+        self.normals.clear();
+        self.normals.resize(points.len(), None);
+        self.points = points;
+    }
+
     fn with_search(points: Vec<[f64; 2]>, search: Search) -> Self {
         let normals = vec![None; points.len()];
         Target {
@@ -314,6 +330,16 @@ impl GridIndex {
     /// A grid of `cell`-metre cells over `points`; `None` for no points, a non-positive cell or a
     /// box of more than [`GridIndex::MAX_CELLS`] cells.
     pub fn new(points: &[[f64; 2]], cell: f64) -> Option<Self> {
+        Self::build(points, cell, None)
+    }
+
+    /// As [`GridIndex::new`], reusing the buffers of `spare` (a grid no longer needed): a local
+    /// map is re-indexed at every keyframe, and fresh megabyte-sized buffers cost page faults.
+    pub fn new_reusing(points: &[[f64; 2]], cell: f64, spare: GridIndex) -> Option<Self> {
+        Self::build(points, cell, Some(spare))
+    }
+
+    fn build(points: &[[f64; 2]], cell: f64, spare: Option<GridIndex>) -> Option<Self> {
         if points.is_empty()
             || !(cell.is_finite() && cell > 0.0)
             || points.len() >= u32::MAX as usize
@@ -340,25 +366,39 @@ impl GridIndex {
             let j = (((p[1] - lo[1]) / cell) as usize).min(ny - 1);
             j * nx + i
         };
-        let mut start = vec![0u32; nx * ny + 1];
+        let (mut start, mut items, mut cell_pts, mut ring) = match spare {
+            Some(g) => (g.start, g.items, g.cell_pts, g.ring),
+            None => Default::default(),
+        };
+        // Counts per cell, then their running sum (start[c]: the end of cell c), then the points
+        // placed from the back, so start[c] ends as the first of cell c and a cell's points stay
+        // in index order.
+        start.clear();
+        start.resize(nx * ny + 1, 0);
         for p in points {
-            start[cell_of(p) + 1] += 1;
+            start[cell_of(p)] += 1;
         }
-        for c in 0..nx * ny {
-            start[c + 1] += start[c];
+        let mut acc = 0u32;
+        for c in start.iter_mut().take(nx * ny) {
+            acc += *c;
+            *c = acc;
         }
-        let mut fill = start.clone();
-        let mut items = vec![0u32; points.len()];
-        for (k, p) in points.iter().enumerate() {
+        start[nx * ny] = acc;
+        items.clear();
+        items.resize(points.len(), 0);
+        for (k, p) in points.iter().enumerate().rev() {
             let c = cell_of(p);
-            items[fill[c] as usize] = k as u32;
-            fill[c] += 1;
+            start[c] -= 1;
+            items[start[c] as usize] = k as u32;
         }
+        cell_pts.clear();
+        cell_pts.extend(items.iter().map(|&k| points[k as usize]));
         // The ring transform runs over blocks of RING_BLOCK × RING_BLOCK cells (a sixteenth of
         // the work of a per-cell one): a two-pass chamfer transform, exact for the Chebyshev
         // distance in blocks.
         let (bx, by) = (nx.div_ceil(RING_BLOCK), ny.div_ceil(RING_BLOCK));
-        let mut ring = vec![255u8; bx * by];
+        ring.clear();
+        ring.resize(bx * by, 255u8);
         for p in points {
             let c = cell_of(p);
             let (i, j) = (c % nx, c / nx);
@@ -412,7 +452,7 @@ impl GridIndex {
             nx,
             ny,
             start,
-            cell_pts: items.iter().map(|&k| points[k as usize]).collect(),
+            cell_pts,
             items,
         })
     }
@@ -657,15 +697,18 @@ pub fn align(
         moved.extend(source.iter().map(|p| pose.apply(*p)));
         pairs.clear();
         for (i, p) in moved.iter().enumerate() {
-            let m = squared_distance(p, &searched_at[i]).sqrt();
+            // How far the answer of the last search still holds: its clearance less the move
+            // since then (and a margin for rounding); NaN before the first search.
+            let room =
+                clearance[i] - squared_distance(p, &searched_at[i]).sqrt() - CLEARANCE_SLACK_M;
             let reused = match found[i] {
-                // Still strictly the nearest (with a margin for rounding).
+                // Still strictly the nearest.
                 Some((j, _)) => {
                     let d2 = squared_distance(&target.points[j], p);
-                    (d2.sqrt() + m + CLEARANCE_SLACK_M < clearance[i]).then_some(Some((j, d2)))
+                    (room > 0.0 && d2 < room * room).then_some(Some((j, d2)))
                 }
                 // Still nothing within the gate.
-                None => (params.gate_m + m + CLEARANCE_SLACK_M < clearance[i]).then_some(None),
+                None => (params.gate_m < room).then_some(None),
             };
             let nn = match reused {
                 Some(nn) => nn,

@@ -327,23 +327,26 @@ impl VoxelMap {
 /// the same points, bit for bit, as a [`VoxelMap`] of one view, found by sorting instead of
 /// hashing (a scan's couple of thousand beams, every scan).
 pub fn cell_means(points: &[[f64; 2]], cell: f64) -> Vec<[f64; 2]> {
-    let mut keyed: Vec<(Cell, [f64; 2])> = points
+    // (cell, input index): sorted, a cell's points stay in input order and are summed so, as the
+    // map sums them (an unstable sort on unique keys is as good as a stable one, and faster).
+    let mut keyed: Vec<(Cell, usize)> = points
         .iter()
-        .map(|p| {
+        .enumerate()
+        .map(|(i, p)| {
             let k = ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
-            (k, *p)
+            (k, i)
         })
         .collect();
-    // Stable: within a cell the points are summed in input order, as the map sums them.
-    keyed.sort_by_key(|(k, _)| *k);
+    keyed.sort_unstable();
     let mut out = Vec::new();
     let mut i = 0;
     while i < keyed.len() {
         let k = keyed[i].0;
         let (mut sx, mut sy, mut n) = (0.0, 0.0, 0u32);
         while i < keyed.len() && keyed[i].0 == k {
-            sx += keyed[i].1[0];
-            sy += keyed[i].1[1];
+            let p = points[keyed[i].1];
+            sx += p[0];
+            sy += p[1];
             n += 1;
             i += 1;
         }
@@ -455,7 +458,8 @@ pub fn register_split(
     for (k, full) in scans.iter().enumerate() {
         // One point per map cell of the scan (near beams are far denser than the map).
         let down = reduce(full, align_voxel);
-        let map_down = map_scans.map(|m| reduce(&m[k], params.scan_voxel_m));
+        // The map's own points of this scan, reduced only when it enters the map (a keyframe).
+        let map_down = |k: usize| map_scans.map(|m| reduce(&m[k], params.scan_voxel_m));
         let pts = &down;
         let sub: Vec<[f64; 2]>;
         let icp_pts: &[[f64; 2]] =
@@ -471,7 +475,7 @@ pub fn register_split(
         if k == 0 {
             poses.push(Pose2::identity());
             map.add(pts.iter().copied());
-            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down.as_ref()) {
+            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down(k)) {
                 om.add(md.iter().copied());
             }
             keyframes += 1;
@@ -501,7 +505,7 @@ pub fn register_split(
                     let views =
                         align_views.clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
                     let (p, _) = map.points_seen(Some((c, params.local_map_radius_m)), views);
-                    target = icp::Target::new(p, params.voxel_m);
+                    target.rebuild(p, params.voxel_m);
                     target_centre = c;
                     map_dirty = false;
                 }
@@ -563,7 +567,7 @@ pub fn register_split(
             || since.yaw.abs() >= params.keyframe_angle_rad;
         if is_key {
             map.add(pts.iter().map(|p| pose.apply(*p)));
-            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down.as_ref()) {
+            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down(k)) {
                 om.add(md.iter().map(|p| pose.apply(*p)));
             }
             last_key = pose;
