@@ -89,8 +89,23 @@ fn long_run(c: &mut Criterion) {
         .iter()
         .map(|s| preprocess::apply(&s.points(), &out.bands, &p.preprocess))
         .collect();
+    // As the pipeline registers: ICP on every return outside the lane, the map of the bands.
+    let outer: Vec<Vec<[f64; 2]>> = log
+        .scans
+        .iter()
+        .map(|s| preprocess::outside_lane(&s.points(), &out.bands))
+        .collect();
     c.bench_function("register_whole_long_run_with_odometry_x1581", |b| {
-        b.iter(|| register::register(black_box(&kept), Some(&odo), &p.register, &p.icp).unwrap())
+        b.iter(|| {
+            register::register_split(
+                black_box(&outer),
+                Some(&kept),
+                Some(&odo),
+                &p.register,
+                &p.icp,
+            )
+            .unwrap()
+        })
     });
     c.bench_function("trees_lapo-dbscan_long_map", |b| {
         b.iter(|| {

@@ -35,27 +35,6 @@ fn main() -> orchard::Result<()> {
             .map(|s| preprocess::outside_lane(s, &bands))
             .collect()
     });
-    if std::env::var("COUNT").is_ok() {
-        let a: usize = outer
-            .as_ref()
-            .map(|o| {
-                o.iter()
-                    .map(|s| register::cell_means(s, p.register.align_voxel_m).len())
-                    .sum()
-            })
-            .unwrap_or(0);
-        let b: usize = kept
-            .iter()
-            .map(|s| register::cell_means(s, p.register.scan_voxel_m).len())
-            .sum();
-        let r: usize = raw.iter().map(|s| s.len()).sum();
-        println!(
-            "per scan: raw {}, outer reduced {}, bands reduced {}",
-            r / kept.len(),
-            a / kept.len(),
-            b / kept.len()
-        );
-    }
     let mut best = f64::INFINITY;
     let mut last = None;
     for _ in 0..repeats {
