@@ -480,7 +480,7 @@ pub fn register_split(
             }
             keyframes += 1;
             if params.mode == RegisterMode::Frame {
-                target = icp::Target::new(down.clone(), params.voxel_m);
+                target.rebuild(down.clone(), params.voxel_m);
             }
             continue;
         }
@@ -575,7 +575,7 @@ pub fn register_split(
             map_dirty = true;
         }
         if params.mode == RegisterMode::Frame {
-            target = icp::Target::new(down, params.voxel_m);
+            target.rebuild(down, params.voxel_m);
         }
     }
     // A map of fewer keyframes than `min_keyframes` (a single scan) keeps what they saw.
