@@ -636,14 +636,7 @@ fn local_thickness(cpts: &[[f64; 2]], radius: f64) -> f64 {
                 return None;
             }
             let q: Vec<[f64; 2]> = nb.iter().map(|&i| cpts[i]).collect();
-            let m = mean(&q);
-            let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-            for v in &q {
-                let (dx, dy) = (v[0] - m[0], v[1] - m[1]);
-                sxx += dx * dx;
-                sxy += dx * dy;
-                syy += dy * dy;
-            }
+            let [sxx, sxy, syy] = centred_moments(&q);
             let k = q.len() as f64;
             let (a, b, c) = (sxx / k, sxy / k, syy / k);
             let lmin = 0.5 * (a + c) - (0.25 * (a - c).powi(2) + b * b).sqrt();
@@ -655,6 +648,19 @@ fn local_thickness(cpts: &[[f64; 2]], radius: f64) -> f64 {
     }
     th.sort_by(|a, b| a.total_cmp(b));
     th[th.len() / 2]
+}
+
+/// Σdx², Σdx·dy, Σdy² of points about their mean (m²): the spread a principal line is found from.
+fn centred_moments(pts: &[[f64; 2]]) -> [f64; 3] {
+    let m = mean(pts);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in pts {
+        let (dx, dy) = (p[0] - m[0], p[1] - m[1]);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    [sxx, sxy, syy]
 }
 
 pub(super) fn mean(pts: &[[f64; 2]]) -> [f64; 2] {
@@ -759,13 +765,7 @@ fn split_oversized(
         return;
     }
     let m = mean(&cpts);
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in &cpts {
-        let (dx, dy) = (p[0] - m[0], p[1] - m[1]);
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
-    }
+    let [sxx, sxy, syy] = centred_moments(&cpts);
     let th = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let (c, s) = (th.cos(), th.sin());
     let mut proj: Vec<(f64, usize)> = cpts
