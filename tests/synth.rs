@@ -406,3 +406,27 @@ fn bad_input_gives_clear_errors() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("block_id"));
 }
+
+#[test]
+fn preview_writes_a_png_side_view_and_leaves_no_temporary_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    ok(&synth(&out, &["--preview", "--preview-block", "1"]));
+    let png = std::fs::read(out.join("preview.png")).unwrap();
+    assert!(
+        png.len() > 10_000 && png.starts_with(b"\x89PNG\r\n\x1a\n"),
+        "preview.png is not a drawn PNG ({} bytes)",
+        png.len()
+    );
+    let leftovers: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".orchard-tmp-"))
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+    // A block that does not exist is a usage error, and nothing is written.
+    let bad = dir.path().join("bad");
+    let r = synth(&bad, &["--preview", "--preview-block", "9"]);
+    assert!(!r.status.success());
+    assert!(String::from_utf8_lossy(&r.stderr).contains("--preview-block 9"));
+}

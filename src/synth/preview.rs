@@ -13,8 +13,9 @@ use std::path::Path;
 
 /// Renders the side view of `tile` to `png` (atomically).
 pub fn side_view(sc: &Scene, tile: &TileResult, png: &Path, force: bool) -> Result<()> {
+    // The temporary file keeps the `.png` extension, so plotters renders straight into it.
     let f = AtomicFile::create(png, force)?;
-    let tmp = f.temp_path().with_extension("png");
+    let tmp = f.temp_path().to_path_buf();
     let err = |e: &dyn std::fmt::Display| Error::bad_input(png, format!("drawing preview: {e}"));
     let pts = &tile.points;
     let s = &tile.spec;
@@ -71,10 +72,6 @@ pub fn side_view(sc: &Scene, tile: &TileResult, png: &Path, force: bool) -> Resu
         }
         root.present().map_err(|e| err(&e))?;
     }
-    let bytes = std::fs::read(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    let _ = std::fs::remove_file(&tmp);
-    let mut f = f;
-    std::io::Write::write_all(f.file(), &bytes).map_err(|e| Error::io(png, e))?;
     f.commit()
 }
 
