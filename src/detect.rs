@@ -1347,7 +1347,9 @@ mod tests {
     #[test]
     fn stable_seed_is_fixed_and_mixes() {
         // Fixed values: a change here changes every run's results; do it knowingly.
-        assert_eq!(stable_seed(42, "R01B01", 0), stable_seed(42, "R01B01", 0));
+        // (values from an independent FNV-1a + splitmix64 implementation)
+        assert_eq!(stable_seed(42, "R01B01", 0), 0x6e7a_8c06_7a58_d08d);
+        assert_eq!(stable_seed(7, "", 3), 0xc494_8119_d364_8b16);
         assert_ne!(stable_seed(42, "R01B01", 0), stable_seed(42, "R01B02", 0));
         assert_ne!(stable_seed(42, "R01B01", 0), stable_seed(42, "R01B01", 1));
         assert_ne!(stable_seed(42, "R01B01", 0), stable_seed(43, "R01B01", 0));

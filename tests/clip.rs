@@ -3,6 +3,8 @@
 //! non-red colours, a NaN point (PLY), a GeoPackage copy of the polygons; plus LAS→LAS and
 //! PLY→LAS round trips.
 
+mod common;
+
 use orchard::cloud::PointChunk;
 use orchard::io::write::{write_cloud, WriteOptions};
 use std::path::Path;
@@ -377,11 +379,7 @@ fn make_gpkg(path: &Path) {
 
 #[test]
 fn round_trips_keep_coordinates_to_the_scale_and_colours_exactly() {
-    let Some(real) =
-        Some(std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/real"))
-            .filter(|d| d.is_dir())
-    else {
-        eprintln!("skipping: ../shared/data/real is not present");
+    let Some(real) = common::shared_data("real") else {
         return;
     };
     let dir = tempfile::tempdir().unwrap();

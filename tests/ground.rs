@@ -3,23 +3,16 @@
 
 mod ground_terrain;
 
+mod common;
+
 use ground_terrain::{orchard, write_las, Layout, GROUND, LOW_NOISE};
 use orchard::ground::{self, CsfParams, PointClass};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-}
+use common::orchard as bin;
 
 fn shared(rel: &str) -> Option<PathBuf> {
-    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real/")).join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipping: {} not found", p.display());
-        None
-    }
+    common::shared_data(&format!("real/{rel}"))
 }
 
 fn run_ok(args: &[&str]) -> String {

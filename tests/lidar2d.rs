@@ -1,21 +1,14 @@
 //! Integration tests of `orchard lidar2d`: the real binary on the real scan logs and on
 //! simulated scenes.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-}
+use std::path::{Path, PathBuf};
+
+use common::orchard as bin;
 
 fn real(rel: &str) -> Option<PathBuf> {
-    let p = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real/")).join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipping: {} is not here", p.display());
-        None
-    }
+    common::shared_data(&format!("real/{rel}"))
 }
 
 fn csv_rows(p: &Path) -> Vec<Vec<String>> {

@@ -1,20 +1,17 @@
 //! Every public LAS/LAZ/PLY/shapefile/GeoJSON file in `../shared/data/real/` is read through the
 //! real binary (`orchard info --check --json`), with point counts checked against the counts
 //! that `../shared/data/real/SOURCES.md` lists; every broken file fails cleanly (exit 1 with a
-//! message naming the file, never a panic). Skipped with a message when `../shared` is absent.
+//! message naming the file, never a panic). Skipped with a message when `../shared` is absent
+//! outside CI; in CI its absence fails.
+
+mod common;
 
 use serde_json::Value;
 use std::path::PathBuf;
 use std::process::Command;
 
 fn real_dir() -> Option<PathBuf> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/real");
-    if d.is_dir() {
-        Some(d)
-    } else {
-        eprintln!("skipping: ../shared/data/real is not present");
-        None
-    }
+    common::shared_data("real")
 }
 
 /// Runs `orchard info --check --json FILE`; returns (exit ok, the file's JSON object, stderr).

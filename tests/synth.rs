@@ -1,14 +1,13 @@
 //! Integration tests of `orchard synth` and `orchard evaluate`, running the real binary.
 
+mod common;
+
 use orchard::evaluate::Truth;
 use orchard::synth::labels::{self, APPLE_BASE, SHIFTED_BIT};
 use std::collections::HashMap;
 use std::path::Path;
-use std::process::Command;
 
-fn orchard() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-}
+use common::orchard;
 
 /// A small scene: 2 blocks of 3 trees.
 fn synth(dir: &Path, extra: &[&str]) -> std::process::Output {

@@ -160,6 +160,11 @@ pub fn utc_now() -> String {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs() as i64)
         .unwrap_or(0);
+    utc_from_unix_seconds(secs)
+}
+
+/// `secs` seconds after 1970-01-01T00:00:00Z (negative: before it) as `YYYY-MM-DDTHH:MM:SSZ`.
+pub fn utc_from_unix_seconds(secs: i64) -> String {
     let days = secs.div_euclid(86_400);
     let rem = secs.rem_euclid(86_400);
     let z = days + 719_468;
@@ -665,6 +670,15 @@ pub fn apply_csv(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn utc_dates_match_the_civil_calendar() {
+        // Values from Python's datetime: the epoch, a leap day, the non-leap 2100, before 1970.
+        assert_eq!(utc_from_unix_seconds(0), "1970-01-01T00:00:00Z");
+        assert_eq!(utc_from_unix_seconds(951_786_061), "2000-02-29T01:01:01Z");
+        assert_eq!(utc_from_unix_seconds(4_107_542_399), "2100-02-28T23:59:59Z");
+        assert_eq!(utc_from_unix_seconds(-86_400), "1969-12-31T00:00:00Z");
+    }
 
     #[test]
     fn utc_now_is_iso() {

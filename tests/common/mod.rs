@@ -1,0 +1,33 @@
+//! Helpers shared by the integration tests: the binary under test and the team's shared data.
+//!
+//! Each test file includes this module with `mod common;`; not every file uses every helper.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The `orchard` binary built for these tests.
+pub fn orchard() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_orchard"))
+}
+
+/// The file or folder `rel` inside `../shared/data/` (beside the project root).
+///
+/// `None`, with a message, when it is absent outside CI; in CI (`CI=true`) the shared data is
+/// always there, so its absence fails the test instead of letting it pass unchecked.
+pub fn shared_data(rel: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(rel);
+    if p.exists() {
+        return Some(p);
+    }
+    let in_ci = std::env::var("CI").is_ok_and(|v| v == "true" || v == "1");
+    assert!(
+        !in_ci,
+        "{} is missing: in CI the shared data must be present",
+        p.display()
+    );
+    eprintln!("skipping: {} is not present", p.display());
+    None
+}
