@@ -22,10 +22,9 @@
 //! along a crown's outline wherever it sees a part of the crown the map does not hold yet (trees
 //! entering the view, back faces of trees passed), which biases every scan forward by a few
 //! millimetres and drifts the map by decimetres over a row; projected pairs leave sliding along
-//! the outline free. Together with the odometry calibration of [`super::register`] it lowers the
-//! end drift of the 100 m scene from 0.27 % to 0.12 % of the distance (seeds 49–56) and the
-//! solve converges in fewer iterations, so it is on by default; `point_to_line = false` is the
-//! paper's nearest-point ICP.
+//! the outline free. Together with the odometry calibration of [`super::register`] it about
+//! halves the end drift of a long row, and the solve converges in fewer iterations, so it is on
+//! by default; `point_to_line = false` is the paper's nearest-point ICP.
 //!
 //! Speed (our additions; the pairs are exactly the kd-tree's, so the poses are bit for bit those
 //! of a plain nearest-neighbour search at every iteration):
@@ -36,7 +35,7 @@
 //!   point found then, plus `m`, is still below the clearance, no other point can have become
 //!   nearer, and the search is skipped. Once ICP converges the estimate moves by millimetres per
 //!   iteration while map points are centimetres apart, so most searches of the later iterations
-//!   are skipped (registration on the 100 m scene: 1.4 → 0.75 ms per scan).
+//!   are skipped, which about halves the registration time per scan (BENCHMARKS.md).
 
 use super::Pose2;
 use crate::index::KdIndex;

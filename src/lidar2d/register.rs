@@ -19,17 +19,15 @@
 //! of its beams there, [`cell_means`]): beams a metre or two away are millimetres apart, so this
 //! cuts ICP's work without losing shape.
 //!
-//! Our additions (each with a config switch; the paper's frame-to-frame ICP stays `frame`):
+//! Our additions to the paper's ICP (each with a config switch; the paper's frame-to-frame ICP
+//! stays `frame`; measured effects are in BENCHMARKS.md, "2D LiDAR"):
 //! - *Odometry calibration* ([`RegisterParams::odometry_calibration_scans`]): the odometry's
 //!   yaw bias per scan and its distance scale are tracked as running means of the registered
-//!   increment against the odometry increment, and taken out of the prediction. Diagnosis: on
-//!   the 100 m scene the trees were all detected but up to a third of them more than 0.5 m from
-//!   the truth, because the map bent: a steady heading error of ~1e-4 rad per metre. With the
-//!   true motion as the prediction ICP did not drift, so the cause was ICP keeping part of a
-//!   steadily biased prediction (wheel odometry drifts in heading) in every keyframe, and the map
-//!   following it. Removing the bias from the prediction, together with point-to-line pairs
-//!   ([`IcpParams::point_to_line`]), which converge without sliding along the outlines, lowered
-//!   the end drift there from 0.45 % to about 0.15 % of the distance.
+//!   increment against the odometry increment, and taken out of the prediction. Wheel odometry
+//!   drifts steadily in heading, and ICP keeps part of a biased prediction in every keyframe, so
+//!   without this the map bends along a long row. Point-to-line pairs
+//!   ([`IcpParams::point_to_line`]) serve the same end: they converge without sliding along the
+//!   crowns' outlines.
 //! - *Coarse to fine* ([`RegisterParams::max_scan_points`]): ICP first runs on an even
 //!   subsample of the scan, then refines on every point.
 //! - *Grid queries* ([`icp::GridIndex`], inside [`icp::Target`]): the local map's nearest-point
@@ -39,41 +37,22 @@
 //!   at least two keyframes, so walking people and the ground hits of a tilt bump (each in one
 //!   keyframe's view) do not reach tree detection.
 //! - *Outer alignment* ([`RegisterParams::align_outer`], through [`register_split`]): ICP aligns
-//!   every return outside the lane (from each side's band inner edge outwards, at any range:
-//!   the nearest rows, the rows behind them seen through the gaps, crowns beyond the band's
-//!   15 m forward window), reduced to [`RegisterParams::align_voxel_m`] cells, while the output
-//!   map still holds only the two bands (tree detection sees what it saw before). Diagnosis of
-//!   the worst runs (end drift 0.5–0.6 % of the distance: paper seeds 114 and 47, 100 m seeds
-//!   81, 113 and 132): their error was lateral, from a heading error of 5–9 mrad that the map
-//!   took on in the first ~10 m and then kept (100 m seed 81: 8 mrad after 10 m, lateral error
-//!   growing by ~6 mm per metre to 0.64 m after 104 m, along-track error 7.5 cm). Not the
-//!   odometry calibration (seed 81 without it: 0.46 %; with the *true* motion as the
-//!   prediction still 0.35 %), nor the bands being cut in the sensor frame, which turns with the
-//!   wobble (cut in the world frame with the true poses, a diagnostic only: paper seeds 42–61
-//!   mean 0.17 % instead of 0.20 %). It was information: the two bands hold only the lane-facing
-//!   surfaces of the nearest rows, two lines of round crowns within ±15 m, a weak hold on the
-//!   heading; every keyframe placed with a small heading error bends the map the next scans
-//!   align to. Aligning everything outside the lane (rows behind within 15 m: paper seeds 42–61
-//!   mean 0.10 %, worst 0.21 %; at any range: 0.087 %, worst 0.145 %) took seed 81 from 0.62 % to
-//!   0.10 %. The lane itself stays out: people and the ground hits of tilt bumps are there.
+//!   every return outside the lane (from each side's band inner edge outwards, at any range: the
+//!   nearest rows, the rows behind them seen through the gaps, crowns beyond the bands' forward
+//!   window), reduced to [`RegisterParams::align_voxel_m`] cells, while the output map still
+//!   holds only the two bands. The two bands alone hold only the lane-facing surfaces of the
+//!   nearest rows, a weak hold on the heading: a keyframe placed with a small heading error
+//!   bends the map that later scans align to, and the error then grows linearly with distance.
+//!   The lane itself stays out: people and the ground hits of tilt bumps are there.
 //! - *Static alignment map* ([`RegisterParams::align_min_keyframes`]): with the outer
-//!   alignment, ICP's local map also keeps only cells seen by at least two keyframes. With the outer alignment alone some hard
-//!   runs got worse (seed 52: 0.13 % → 1.35 %, a 0.34 m along-track jump past the rows' end): a
-//!   tilt bump's ground hits are a straight line across the scan 7–19 m ahead, which moves with
-//!   the robot; a keyframe taken during a bump put it into the map, and past the rows' end the
-//!   next bump's line paired with it and pulled the scan along the row. Each such line is in one
-//!   keyframe only, so the two-view filter removes it (hard seeds 42–61 with the outer
-//!   alignment: mean 0.22 %, worst 1.35 % with every cell; 0.13 %, worst 0.27 % with two views;
-//!   the bands alone with two views: 0.12 %, worst 0.19 %).
+//!   alignment, ICP's local map also keeps only cells seen by at least two keyframes. A tilt
+//!   bump's ground hits form a straight line across the scan a few metres ahead that moves with
+//!   the robot; in the alignment map such a line would pair with the next bump's line and pull
+//!   the scan along the row. Each such line is in one keyframe only, so the two-view filter
+//!   removes it.
 //!
-//! With both (chosen on paper and hard seeds 42–61 and five of the worst 100 m seeds, then run
-//! once on the full ranges; `orchard [--seed 1000] lidar2d evaluate --scene S --runs 100`), the
-//! end drift, mean (worst run), before → after: paper seeds 42–141 0.17 % (0.51 %) → 0.085 %
-//! (0.33 %), 1000–1099 0.15 % (0.52 %) → 0.084 % (0.23 %); 100 m seeds 42–141 0.18 % (0.62 %) →
-//! 0.104 % (0.25 %), 1000–1049 0.16 % (0.49 %) → 0.116 % (0.23 %), and every 100 m run now
-//! finds all its trees (seed 81 found 79 % before); hard 0.13 % (0.29 %) → 0.118 % (0.27 %) and
-//! 0.12 % (0.30 %) → 0.138 % (0.28 %). The price is ICP CPU: about twice the time per scan (more
-//! points to pair, a larger local map to index), with as many iterations.
+//! The outer alignment costs about twice the ICP time per scan (more points to pair, a larger
+//! local map to index) for about half the end drift.
 
 use super::icp::{self, IcpParams};
 use super::{wrap_angle, Pose2};
