@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 /// Arguments of `orchard info`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Cloud files (LAS/LAZ/COPC/PLY) and polygon files (.shp/.geojson/.gpkg).
+    /// Cloud files (LAS/LAZ/COPC/PLY), polygon files (.shp/.geojson/.gpkg) and ROS bags
+    /// (rosbag2 folder, .mcap, .db3, ROS 1 .bag).
     #[arg(required = true, value_name = "FILE")]
     pub files: Vec<PathBuf>,
     /// Print JSON (one array of objects) for scripts.
@@ -111,6 +112,9 @@ fn describe_polygons(path: &Path) -> crate::Result<(Value, Vec<String>)> {
 }
 
 fn print_text(v: &Value) -> anyhow::Result<()> {
+    if v["kind"] == "bag" {
+        return super::bag_info::print_text(v);
+    }
     outln!("{}", v["path"].as_str().unwrap_or("?"));
     if let Value::Object(map) = v {
         for (k, val) in map {
@@ -139,6 +143,8 @@ pub fn run(args: &Args, _common: &Common) -> anyhow::Result<()> {
                 }
                 v
             })
+        } else if crate::lidar2d::bag::is_bag(f) {
+            super::bag_info::describe(f)
         } else {
             describe_cloud(f, args.check)
         };

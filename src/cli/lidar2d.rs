@@ -33,13 +33,21 @@ pub enum Lidar2dCommand {
 /// Inputs of `register` and `run`.
 #[derive(Debug, ClapArgs)]
 pub struct RegisterArgs {
-    /// Scan file (long CSV, wide CSV, angle-range pairs, BreezySLAM .dat).
+    /// Scan file (long CSV, wide CSV, angle-range pairs, BreezySLAM .dat) or ROS bag (rosbag2
+    /// folder, .mcap, .db3, ROS 1 .bag).
     #[arg(long, value_name = "FILE")]
     pub scans: PathBuf,
+    /// Bag only: the sensor_msgs/LaserScan topic (default: the bag's only one).
+    #[arg(long, value_name = "TOPIC")]
+    pub scan_topic: Option<String>,
+    /// Bag only: the nav_msgs/Odometry topic (default: the bag's only one, if any).
+    #[arg(long, value_name = "TOPIC")]
+    pub odom_topic: Option<String>,
     /// Scan format: auto, long, wide, pairs, breezy.
     #[arg(long, default_value = "auto")]
     pub format: String,
-    /// Odometry CSV (t_s,x,y,yaw; optional frame), used as the registration prior.
+    /// Odometry CSV (t_s,x,y,yaw; optional frame), used as the registration prior; `none`: no
+    /// odometry at all (not the bag's either).
     #[arg(long, value_name = "FILE")]
     pub odometry: Option<PathBuf>,
     /// Ignore odometry carried by the scan file itself.
@@ -194,15 +202,23 @@ fn register_cmd(
         names.extend(["trees.csv", "rows.csv"]);
     }
     out.check(&names)?;
-    let mut log = scan::read_scans(&a.scans, format, &params.scan)?;
-    if a.no_odometry {
+    let odometry_none = super::scan_input::odometry_none(a.odometry.as_deref());
+    let mut log = super::scan_input::read(
+        &a.scans,
+        format,
+        a.scan_topic.as_deref(),
+        a.odom_topic.as_deref(),
+        !(a.no_odometry || odometry_none),
+        &params.scan,
+    )?;
+    if a.no_odometry || odometry_none {
         log.odometry = None;
     }
     if !common.quiet {
         eprintln!("{}", scan::describe(&a.scans, &log));
     }
     warn(common, &log.warnings);
-    let odo = match &a.odometry {
+    let odo = match a.odometry.as_deref().filter(|_| !odometry_none) {
         Some(p) => Some(scan::read_odometry(p, &log.scans)?),
         None => None,
     };

@@ -27,6 +27,7 @@ macro_rules! out {
     }};
 }
 
+pub mod bag_info;
 pub mod calibrate;
 pub mod clip;
 pub mod config;
@@ -36,6 +37,7 @@ pub mod info;
 pub mod lidar2d;
 pub mod process;
 pub mod progress;
+pub mod scan_input;
 pub mod sweep;
 pub mod synth;
 

@@ -7,6 +7,7 @@
 //!
 //! ```text
 //! scans (long / wide CSV, angle-range pairs, BreezySLAM log)          scan.rs
+//!   (or a ROS bag: LaserScan + Odometry)                              bag/
 //!   → invalid returns dropped and counted
 //!   → keep the nearest tree row on each side (lateral histogram)      preprocess.rs
 //!   → 2D-ICP (closed form, kd-tree pairs, gate + trim)                icp.rs
@@ -29,6 +30,7 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 
 mod arc_chain;
+pub mod bag;
 pub mod eval;
 pub mod icp;
 pub mod lapo;

@@ -140,8 +140,13 @@ struct RawScan {
 }
 
 /// Reads a scan file of the given format (or guessed with [`ScanFormat::Auto`]).
+/// With [`ScanFormat::Auto`], a ROS bag (see [`super::bag::is_bag`]) is read with the default
+/// [`super::bag::BagOptions`].
 pub fn read_scans(path: &Path, format: ScanFormat, params: &ScanParams) -> Result<ScanLog> {
     params.check()?;
+    if format == ScanFormat::Auto && super::bag::is_bag(path) {
+        return super::bag::read_bag(path, &super::bag::BagOptions::default(), params);
+    }
     let text = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let text = String::from_utf8_lossy(&text);
     let format = match format {
