@@ -31,15 +31,30 @@ use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
-/// A synthetic orchard's truth: its apples and per-block harvest.
+mod breakdown;
+mod truth;
+
+pub use breakdown::{ClassRecall, FalsePositives};
+use truth::{num, Table};
+pub use truth::{AppleExtra, Distractor, NonYieldApple};
+
+/// An orchard's truth: its yield apples, per-block harvest, and what else some truths hold.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Truth {
     /// The folder it was read from.
     pub dir: PathBuf,
-    /// Every true apple.
+    /// Every true apple that is yield (on a block's own trees).
     pub apples: Vec<TruthApple>,
     /// Harvest per block.
     pub harvest: Vec<HarvestRow>,
+    /// Extra facts per yield apple (same order as `apples`; may be empty).
+    pub extras: Vec<AppleExtra>,
+    /// Apples on trees that are not yield (guard trees, pollinators).
+    pub non_yield: Vec<NonYieldApple>,
+    /// Red things that are not apples on trees (`truth_distractors.csv`), when given.
+    pub distractors: Vec<Distractor>,
+    /// What was inferred while reading (e.g. masses from volume × density).
+    pub notes: Vec<String>,
 }
 
 /// A detected apple (a row of the detector's `apples.csv`).
@@ -229,6 +244,15 @@ pub struct Evaluation {
     pub count_vs_visible25: Fit,
     /// Estimated mass vs visible ≥ 25 % mass.
     pub mass_vs_visible25: Fit,
+    /// Recall by class of true apple (visible fraction; red points and wind smear when known).
+    pub recall_by_class: Vec<ClassRecall>,
+    /// False positives by what lies under them (duplicate, non-yield apple, distractor kind,
+    /// unexplained).
+    pub false_positives_by_kind: FalsePositives,
+    /// What was inferred while reading the truth.
+    pub notes: Vec<String>,
+    /// Problems worth a user's attention (e.g. no detection matches any true apple).
+    pub warnings: Vec<String>,
 }
 
 /// Matches detections to truth (see the module docs); returns (detection, truth) index pairs.
@@ -369,6 +393,13 @@ pub fn evaluate(
             }
         })
         .collect();
+    let mut found = vec![false; truth.apples.len()];
+    let mut matched = vec![false; detected.len()];
+    for &(d, t) in &pairs {
+        found[t] = true;
+        matched[d] = true;
+    }
+    let warnings = no_match_warning(truth, detected, tp).into_iter().collect();
     let col = |f: &dyn Fn(&BlockEval) -> f64| block_rows.iter().map(f).collect::<Vec<f64>>();
     let est_n = col(&|b| b.est_apples);
     let est_m = col(&|b| b.est_mass_kg);
@@ -387,141 +418,56 @@ pub fn evaluate(
         count_vs_visible25: fit(&est_n, &col(&|b| b.truth_visible25 as f64)),
         mass_vs_visible25: fit(&est_m, &col(&|b| b.truth_mass_visible25_kg)),
         blocks: block_rows,
+        recall_by_class: breakdown::recall_by_class(truth, &found),
+        false_positives_by_kind: breakdown::false_positives(truth, detected, &matched),
+        notes: truth.notes.clone(),
+        warnings,
     }
+}
+
+/// A warning when detections and truth exist but not one pair matches: most likely the two are
+/// in different coordinate systems or of different orchards; says where each lies.
+fn no_match_warning(truth: &Truth, detected: &[DetectedApple], tp: usize) -> Option<String> {
+    if tp > 0 || detected.is_empty() || truth.apples.is_empty() {
+        return None;
+    }
+    let span = |v: &mut dyn Iterator<Item = f64>| {
+        v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+            (lo.min(x), hi.max(x))
+        })
+    };
+    let tx = span(&mut truth.apples.iter().map(|a| a.x));
+    let ty = span(&mut truth.apples.iter().map(|a| a.y));
+    let dx = span(&mut detected.iter().map(|a| a.x));
+    let dy = span(&mut detected.iter().map(|a| a.y));
+    Some(format!(
+        "none of the {} detections matches any of the {} true apples of {}: are they of the same \
+         orchard and in the same CRS? (truth x {:.1}..{:.1}, y {:.1}..{:.1}; detections x \
+         {:.1}..{:.1}, y {:.1}..{:.1})",
+        detected.len(),
+        truth.apples.len(),
+        truth.dir.display(),
+        tx.0,
+        tx.1,
+        ty.0,
+        ty.1,
+        dx.0,
+        dx.1,
+        dy.0,
+        dy.1
+    ))
 }
 
 // ------------------------------------------------------------------------------- reading
-
-/// Reads a CSV with headers, checking that `required` columns exist; returns the column index
-/// of each required name and the records.
-fn read_table(path: &Path, required: &[&str]) -> Result<(Vec<usize>, Vec<csv::StringRecord>)> {
-    let mut rdr = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .map_err(|e| match e.into_kind() {
-            csv::ErrorKind::Io(io) => Error::io(path, io),
-            other => Error::bad_input(path, format!("{other:?}")),
-        })?;
-    let headers = rdr
-        .headers()
-        .map_err(|e| Error::bad_input(path, format!("cannot read the header line: {e}")))?
-        .clone();
-    let mut idx = Vec::new();
-    let mut missing = Vec::new();
-    for r in required {
-        match headers.iter().position(|h| h.eq_ignore_ascii_case(r)) {
-            Some(i) => idx.push(i),
-            None => missing.push(*r),
-        }
-    }
-    if !missing.is_empty() {
-        return Err(Error::bad_input(
-            path,
-            format!(
-                "missing column(s) {}; the header has: {}",
-                missing.join(", "),
-                headers.iter().collect::<Vec<_>>().join(",")
-            ),
-        ));
-    }
-    let mut rows = Vec::new();
-    for (line, rec) in rdr.records().enumerate() {
-        let rec = rec.map_err(|e| Error::bad_input(path, format!("line {}: {e}", line + 2)))?;
-        rows.push(rec);
-    }
-    Ok((idx, rows))
-}
-
-fn num(path: &Path, rec: &csv::StringRecord, i: usize, name: &str, line: usize) -> Result<f64> {
-    let s = rec.get(i).unwrap_or("");
-    let v: f64 = s.parse().map_err(|_| {
-        Error::bad_input(
-            path,
-            format!("line {line}: `{name}` is not a number: {s:?}"),
-        )
-    })?;
-    if !v.is_finite() {
-        return Err(Error::bad_input(
-            path,
-            format!("line {line}: `{name}` is not finite"),
-        ));
-    }
-    Ok(v)
-}
-
-impl Truth {
-    /// Reads `truth_apples.csv` and `harvest.csv` from a synthetic orchard's folder.
-    pub fn load(dir: &Path) -> Result<Truth> {
-        let tpath = dir.join("truth_apples.csv");
-        let cols = [
-            "apple_id",
-            "block_id",
-            "cultivar",
-            "x",
-            "y",
-            "z",
-            "radius_m",
-            "visible_fraction",
-            "n_points",
-            "mass_kg",
-        ];
-        let (ix, rows) = read_table(&tpath, &cols)?;
-        let mut apples = Vec::with_capacity(rows.len());
-        for (k, r) in rows.iter().enumerate() {
-            let line = k + 2;
-            let get = |j: usize| r.get(ix[j]).unwrap_or("").to_string();
-            let n = |j: usize| num(&tpath, r, ix[j], cols[j], line);
-            apples.push(TruthApple {
-                apple_id: n(0)? as u32,
-                block_id: get(1),
-                cultivar: get(2),
-                x: n(3)?,
-                y: n(4)?,
-                z: n(5)?,
-                radius_m: n(6)?,
-                visible_fraction: n(7)?,
-                n_points: n(8)? as u32,
-                mass_kg: n(9)?,
-            });
-        }
-        let hpath = dir.join("harvest.csv");
-        let hcols = [
-            "block_id",
-            "cultivar",
-            "apples",
-            "mass_kg",
-            "apples_visible25",
-            "mass_visible25_kg",
-        ];
-        let (hx, rows) = read_table(&hpath, &hcols)?;
-        let mut harvest = Vec::with_capacity(rows.len());
-        for (k, r) in rows.iter().enumerate() {
-            let line = k + 2;
-            let n = |j: usize| num(&hpath, r, hx[j], hcols[j], line);
-            harvest.push(HarvestRow {
-                block_id: r.get(hx[0]).unwrap_or("").to_string(),
-                cultivar: r.get(hx[1]).unwrap_or("").to_string(),
-                apples: n(2)? as u64,
-                mass_kg: n(3)?,
-                apples_visible25: n(4)? as u64,
-                mass_visible25_kg: n(5)?,
-            });
-        }
-        Ok(Truth {
-            dir: dir.to_path_buf(),
-            apples,
-            harvest,
-        })
-    }
-}
 
 /// Reads a detector's `apples.csv` (needs apple_id,block_id,x,y,z,radius_m; other columns such
 /// as pass, inliers, rms_m are ignored).
 pub fn read_detected(path: &Path) -> Result<Vec<DetectedApple>> {
     let cols = ["apple_id", "block_id", "x", "y", "z", "radius_m"];
-    let (ix, rows) = read_table(path, &cols)?;
-    let mut out = Vec::with_capacity(rows.len());
-    for (k, r) in rows.iter().enumerate() {
+    let t = Table::read(path, &cols)?;
+    let ix: Vec<usize> = cols.iter().map(|c| t.col(c).unwrap_or(0)).collect();
+    let mut out = Vec::with_capacity(t.rows.len());
+    for (k, r) in t.rows.iter().enumerate() {
         let line = k + 2;
         let n = |j: usize| num(path, r, ix[j], cols[j], line);
         let radius = n(5)?;
@@ -546,9 +492,10 @@ pub fn read_detected(path: &Path) -> Result<Vec<DetectedApple>> {
 /// Reads a detector's `blocks.csv` (needs block_id,apples,mass_kg).
 pub fn read_block_estimates(path: &Path) -> Result<Vec<BlockEstimate>> {
     let cols = ["block_id", "apples", "mass_kg"];
-    let (ix, rows) = read_table(path, &cols)?;
-    let mut out = Vec::with_capacity(rows.len());
-    for (k, r) in rows.iter().enumerate() {
+    let t = Table::read(path, &cols)?;
+    let ix: Vec<usize> = cols.iter().map(|c| t.col(c).unwrap_or(0)).collect();
+    let mut out = Vec::with_capacity(t.rows.len());
+    for (k, r) in t.rows.iter().enumerate() {
         let line = k + 2;
         out.push(BlockEstimate {
             block_id: r.get(ix[0]).unwrap_or("").to_string(),
@@ -637,6 +584,30 @@ pub fn format_table(e: &Evaluation) -> String {
             f(fit.relative_bias, 3)
         );
     }
+    if !e.recall_by_class.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n{:<30} {:>10} {:>7} {:>7} {:>7}",
+            "recall by class", "class", "apples", "found", "recall"
+        );
+        for c in &e.recall_by_class {
+            let _ = writeln!(
+                s,
+                "{:<30} {:>10} {:>7} {:>7} {:>7}",
+                c.group,
+                c.class,
+                c.apples,
+                c.found,
+                f(c.recall, 3)
+            );
+        }
+    }
+    if !e.false_positives_by_kind.is_empty() {
+        let _ = writeln!(s, "\nfalse positives by kind:");
+        for (k, n) in &e.false_positives_by_kind {
+            let _ = writeln!(s, "  {k:<20} {n:>6}");
+        }
+    }
     s
 }
 
@@ -685,6 +656,10 @@ mod tests {
             dir: PathBuf::new(),
             apples,
             harvest,
+            extras: Vec::new(),
+            non_yield: Vec::new(),
+            distractors: Vec::new(),
+            notes: Vec::new(),
         }
     }
 

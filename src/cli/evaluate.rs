@@ -9,7 +9,8 @@ use std::path::PathBuf;
 /// Arguments of `orchard evaluate`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Folder of a synthetic orchard (truth_apples.csv, harvest.csv), as `orchard synth` wrote it.
+    /// Folder of an orchard's truth (truth_apples.csv, harvest.csv, optional truth_distractors.csv),
+    /// as `orchard synth` or another generator wrote it (mass_kg and tree_kind optional).
     #[arg(long, value_name = "DIR")]
     pub truth: PathBuf,
     /// Detected apples (apples.csv of `orchard process`).
@@ -25,14 +26,23 @@ pub struct Args {
 }
 
 /// Runs `orchard evaluate`.
-pub fn run(args: &Args, _common: &Common) -> anyhow::Result<()> {
-    let truth = Truth::load(&args.truth).context("reading the truth")?;
+pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
+    let config = common.load_config()?;
+    let truth = Truth::load_with(&args.truth, &config.yields).context("reading the truth")?;
     let detected = read_detected(&args.apples).context("reading the detections")?;
     let blocks = match &args.blocks {
         Some(p) => Some(read_block_estimates(p).context("reading the block estimates")?),
         None => None,
     };
     let e = evaluate(&truth, &detected, blocks.as_deref());
+    for n in &e.notes {
+        if !common.quiet {
+            eprintln!("note: {n}");
+        }
+    }
+    for w in &e.warnings {
+        eprintln!("warning: {w}");
+    }
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&e)?);
     } else {
