@@ -55,6 +55,11 @@ pub struct Args {
     /// Leaf surface density as a multiple of the apple density.
     #[arg(long)]
     pub leaf_density_factor: Option<f64>,
+    /// The harder flight: coarser, noisier, leafier, more outliers and fallen apples, immature
+    /// colour, low sun and wind smear (see `SynthParams::hard`); range flags still override its
+    /// ranges.
+    #[arg(long)]
+    pub hard: bool,
     /// Ground density as a multiple of the apple density.
     #[arg(long)]
     pub ground_density_factor: Option<f64>,
@@ -85,6 +90,9 @@ fn pair(v: &Option<Vec<f64>>, scale: f64, flag: &str) -> anyhow::Result<Option<[
 pub fn params(args: &Args, seed: u64) -> anyhow::Result<SynthParams> {
     let preset: Preset = args.preset.parse()?;
     let mut p = SynthParams::preset(preset);
+    if args.hard {
+        p = p.hard();
+    }
     p.seed = seed;
     if let Some(n) = args.rows {
         p.rows = n;

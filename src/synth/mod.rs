@@ -37,6 +37,7 @@
 //! See [`output`] for the files. Per-point labels ([`labels`]) go to `labels.bin` (u32 per point,
 //! cloud order), never into the LAS classification.
 
+pub mod hard;
 pub mod labels;
 pub mod noise;
 pub mod output;
@@ -151,6 +152,8 @@ pub struct SynthParams {
     pub double_shift_m: Option<f64>,
     /// Share of tiles that get the shifted copy when `double_shift_m` is set.
     pub double_shift_fraction: f64,
+    /// Immature colour, low sun and wind smear of the fruit (all off by default; see [`hard`]).
+    pub flight: hard::FlightEffects,
 }
 
 impl Default for SynthParams {
@@ -197,6 +200,7 @@ impl Default for SynthParams {
             density_scatter: 0.02,
             double_shift_m: None,
             double_shift_fraction: 0.5,
+            flight: hard::FlightEffects::default(),
         }
     }
 }
@@ -217,8 +221,24 @@ impl SynthParams {
         }
     }
 
+    /// The harder flight on top of these parameters: coarser (1.5–2.5 points/cm², spacing
+    /// about 6–8 mm) and noisier (5–7 mm) reconstructions, leafier canopies, more outliers and
+    /// fallen apples, and the [`hard::FlightEffects::hard`] colour, sun and wind effects.
+    pub fn hard(self) -> Self {
+        SynthParams {
+            apple_density_per_cm2: [1.5, 2.5],
+            noise_sd_m: [0.005, 0.007],
+            leafiness_per_m: [20.0, 34.0],
+            outlier_fraction: 0.006,
+            fallen_apples_max: 12,
+            flight: hard::FlightEffects::hard(),
+            ..self
+        }
+    }
+
     /// Checks ranges; every message names the parameter.
     pub fn check(&self) -> Result<()> {
+        self.flight.check()?;
         let pos = |name: &str, v: f64| -> Result<()> {
             if v.is_finite() && v > 0.0 {
                 Ok(())

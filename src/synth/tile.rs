@@ -655,6 +655,10 @@ pub fn generate_tile(sc: &Scene, spec: &TileSpec) -> TileResult {
             frng.gen_range(0.05..0.25)
         };
         let nseed = mix_seed(p.seed, &[spec.index as u64, 101, fi as u64]);
+        let mut erng =
+            ChaCha8Rng::seed_from_u64(mix_seed(p.seed, &[spec.index as u64, 102, fi as u64]));
+        let (hue0, sat0, val0, yellow, effect) =
+            flight_tone(p, &mut erng, hue0, sat0, val0, yellow);
         let out = norm([0.0, f.side, 0.35]);
         let shade = 0.55 + 0.45 * (-f.depth.max(0.0) / 0.12).exp();
         let mut visible = 0usize;
@@ -699,6 +703,7 @@ pub fn generate_tile(sc: &Scene, spec: &TileSpec) -> TileResult {
                 }
             };
             val *= (0.6 + 0.4 * dot(n, light_dir(f.side)).max(0.0)) * shade;
+            val *= p.flight.sun_factor(dot(n, light_dir(f.side)));
             if frng.gen::<f64>() < 0.05 {
                 val *= 0.35;
             }
@@ -716,6 +721,7 @@ pub fn generate_tile(sc: &Scene, spec: &TileSpec) -> TileResult {
                 Some(a) => APPLE_BASE + a as u32,
                 None => labels::CRABAPPLE,
             };
+            let world = effect.smeared(&mut erng, world);
             pts.push(jitter(&mut frng, world), rgb, label);
             n_pts += 1;
         }
@@ -1043,4 +1049,25 @@ pub fn generate_tile(sc: &Scene, spec: &TileSpec) -> TileResult {
         crabapples: crab,
         fallen_apples: n_fallen,
     }
+}
+
+/// The flight's effect on one apple's base tone ([`super::hard`]; unchanged when it is off).
+fn flight_tone(
+    p: &super::SynthParams,
+    rng: &mut ChaCha8Rng,
+    hue: f64,
+    sat: f64,
+    val: f64,
+    yellow: f64,
+) -> (f64, f64, f64, f64, super::hard::AppleEffect) {
+    let e = p.flight.apple(
+        rng,
+        super::hard::Tone {
+            hue,
+            sat,
+            val,
+            yellow,
+        },
+    );
+    (e.tone.hue, e.tone.sat, e.tone.val, e.tone.yellow, e)
 }
