@@ -11,6 +11,7 @@
 use crate::blocks::BlockSet;
 use crate::cloud::{Bounds, CloudInfo, ColourDepth, PointChunk};
 use crate::colour::RedFilter;
+use crate::ground::local::LowRaster;
 use crate::ground::{GroundCounts, GroundModel, PointClass};
 use crate::io::reader::{CloudReader, DEFAULT_CHUNK};
 use crate::io::records::{prefetch, CloudRecords, PointRecords, PREFETCH_AHEAD};
@@ -336,6 +337,9 @@ pub struct ClipOutput {
     pub points_in_overlaps: u64,
     /// Bounds of all valid points read.
     pub cloud_bounds: Bounds,
+    /// The lowest point of each cell over the blocks and a margin (when the local-ground test
+    /// of [`crate::ground::local`] was asked for).
+    pub low: Option<LowRaster>,
     /// Wall time reading and decoding, seconds (overlaps with clipping when pipelined).
     pub seconds_total: f64,
 }
@@ -386,6 +390,7 @@ struct Partial {
     outside: u64,
     overlaps: u64,
     cloud_bounds: Bounds,
+    low: Option<LowRaster>,
 }
 
 /// What every point is tested against.
@@ -395,6 +400,8 @@ struct ClipContext<'a> {
     colour: &'a RedFilter,
     depth: ColourDepth,
     ground: Option<&'a GroundModel>,
+    /// An empty low raster over the blocks when the local-ground test was asked for.
+    low: Option<&'a LowRaster>,
 }
 
 impl Partial {
@@ -416,6 +423,9 @@ impl Partial {
             return;
         }
         self.cloud_bounds.grow([x, y, z]);
+        if let Some(t) = ctx.low {
+            self.low.get_or_insert_with(|| t.clone()).add(x, y, z);
+        }
         if let Some(g) = ctx.ground {
             let class = g.classify(x, y, z);
             self.ground.add(class);
@@ -492,6 +502,12 @@ fn clip_records(
 
 fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
     for p in parts {
+        if let Some(l) = &p.low {
+            match out.low.as_mut() {
+                Some(m) => m.merge(l),
+                None => out.low = Some(l.clone()),
+            }
+        }
         out.points_invalid += p.invalid;
         if let Some(g) = out.ground.as_mut() {
             g.ground += p.ground.ground;
@@ -587,7 +603,21 @@ pub fn clip_cloud(
     ground: Option<&GroundModel>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ClipOutput> {
-    clip_cloud_via(cloud, blocks, colour, ground, progress, true)
+    clip_cloud_via(cloud, blocks, colour, ground, None, progress, true)
+}
+
+/// [`clip_cloud`] that also keeps the lowest point of every `low_cell_m` cell over the blocks
+/// ([`ClipOutput::low`], for the local-ground test of [`crate::ground::local`]) when
+/// `low_cell_m` is given.
+pub fn clip_cloud_with_low(
+    cloud: &Path,
+    blocks: &BlockSet,
+    colour: &RedFilter,
+    ground: Option<&GroundModel>,
+    low_cell_m: Option<f64>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ClipOutput> {
+    clip_cloud_via(cloud, blocks, colour, ground, low_cell_m, progress, true)
 }
 
 /// [`clip_cloud`], choosing whether an uncompressed LAS is read by position (`by_position`)
@@ -597,6 +627,7 @@ fn clip_cloud_via(
     blocks: &BlockSet,
     colour: &RedFilter,
     ground: Option<&GroundModel>,
+    low_cell_m: Option<f64>,
     progress: &(dyn Fn(u64) + Sync),
     by_position: bool,
 ) -> Result<ClipOutput> {
@@ -630,13 +661,30 @@ fn clip_cloud_via(
         points_outside: 0,
         points_in_overlaps: 0,
         cloud_bounds: Bounds::empty(),
+        low: None,
         seconds_total: 0.0,
     };
+    let low: Option<LowRaster> = low_cell_m.map(|cell| {
+        let e = &index.extent;
+        let m = 3.0 * cell;
+        let z0 = if info.bounds.is_empty() {
+            0.0
+        } else {
+            info.bounds.min[2]
+        };
+        LowRaster::new(
+            [e.min[0] - m, e.min[1] - m],
+            [e.max[0] + m, e.max[1] + m],
+            cell,
+            z0,
+        )
+    });
     let ctx = ClipContext {
         index: &index,
         colour,
         depth,
         ground,
+        low: low.as_ref(),
     };
     // Fixed-size records (uncompressed LAS, binary PLY): read by position on every core;
     // anything else through the chunk reader.
@@ -846,7 +894,9 @@ mod tests {
                     .num_threads(threads)
                     .build()
                     .unwrap()
-                    .install(|| clip_cloud_via(path, &bs, &filter, None, &|_| {}, by_position))
+                    .install(|| {
+                        clip_cloud_via(path, &bs, &filter, None, None, &|_| {}, by_position)
+                    })
                     .unwrap()
             };
             let reader = CloudReader::open(path).unwrap();

@@ -22,6 +22,8 @@ pub struct Config {
     pub yields: crate::yields::YieldParams,
     /// Cloth simulation ground filter.
     pub ground: crate::ground::CsfParams,
+    /// The local-ground height test of `process` (the default ground handling).
+    pub local_ground: crate::ground::local::LocalGroundParams,
     /// The 2D LiDAR tree finder.
     pub lidar2d: crate::lidar2d::Lidar2dParams,
 }

@@ -190,7 +190,8 @@ fn process_end_to_end() {
         m["counts"]["apples"].as_u64().unwrap() as usize,
         apples.len()
     );
-    assert_eq!(m["config"]["detect"]["dbscan"]["min_pts"], 6);
+    assert_eq!(m["config"]["detect"]["dbscan"]["min_pts"], 5);
+    assert_eq!(m["ground_mode"], "local");
     assert!(m["timings_s"]["clip"].as_f64().is_some());
 
     // Same results with 2 threads: identical files (the manifest holds timings, so not it).

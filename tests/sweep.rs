@@ -100,6 +100,10 @@ fn run_process(tmp: &Path, name: &str, config: Option<&Path>) -> HashMap<String,
         "--quiet".into(),
         "--seed".into(),
         "7".into(),
+        // sweep runs no ground handling unless asked; process's default local-ground test is
+        // turned off so both see the same red points
+        "--ground".into(),
+        "none".into(),
     ];
     if let Some(c) = config {
         args.push("--config".into());
@@ -238,7 +242,7 @@ fn one_setting_grid_equals_process_and_reference_errors_are_computed() {
     let tmp = tempfile::tempdir().unwrap();
     let grid = tmp.path().join("one.toml");
     // The default value, so `process` without a config is the same setting.
-    std::fs::write(&grid, "\"detect.dbscan.eps\" = [0.015]\n").unwrap();
+    std::fs::write(&grid, "\"detect.dbscan.eps\" = [0.018]\n").unwrap();
     let p = run_process(tmp.path(), "p", None);
     // Reference: the process result shifted, so the errors are known exactly.
     let refp = tmp.path().join("counts.csv");

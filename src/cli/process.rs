@@ -21,10 +21,12 @@ pub struct Args {
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// Remove ground and below-ground points first: `csf` (cloth simulation filter, config
-    /// section `[ground]`; reads the cloud one more time) or `none`. With `csf`, fallen apples
-    /// are dropped and `canopy_points` counts non-ground points only.
-    #[arg(long, value_parser = ["none", "csf"], default_value = "none")]
+    /// Ground handling: `local` (default: red points less than `[local_ground] min_height_m`
+    /// above the lowest points of a coarse raster are dropped, in the same read of the cloud:
+    /// fallen apples and plates), `csf` (cloth simulation filter, config section `[ground]`;
+    /// reads the cloud one more time; `canopy_points` then counts non-ground points only) or
+    /// `none` (every red point is a fruit candidate, as the paper's default run).
+    #[arg(long, value_parser = ["local", "none", "csf"], default_value = "local")]
     pub ground: String,
     /// A calibration from `orchard calibrate`: adds `mass_kg_calibrated` with its 95 %
     /// prediction interval (`_lower`, `_upper`) to blocks.csv (and the same for apples when the
@@ -68,6 +70,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let done = AtomicU64::new(0);
     let opts = ProcessOptions {
         ground: args.ground == "csf",
+        local_ground: args.ground == "local",
         quiet: common.quiet,
     };
     let mut processed = process::process(

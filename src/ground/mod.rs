@@ -44,6 +44,7 @@
 //!   ground with the refinement that is not ground without it.
 
 pub mod cloth;
+pub mod local;
 pub mod raster;
 pub mod stream;
 

@@ -15,10 +15,11 @@ pub mod plot;
 pub mod write;
 
 use crate::blocks::BlockSet;
-use crate::clip::{clip_cloud, BlockPoints};
+use crate::clip::{clip_cloud_with_low, BlockPoints};
 use crate::cloud::CloudInfo;
 use crate::config::Config;
 use crate::detect::{detect_block, stable_seed, BlockDetection, DetectParams};
+use crate::ground::local::LowRaster;
 use crate::io::polygons::read_blocks;
 use crate::yields::{block_yield, BlockYield, YieldParams};
 use crate::Result;
@@ -33,8 +34,24 @@ pub struct ProcessOptions {
     /// Run the cloth simulation ground filter first (an extra read of the cloud) and drop ground
     /// and below-ground points before clipping; `canopy_points` then counts non-ground points.
     pub ground: bool,
+    /// Drop red points less than `[local_ground] min_height_m` above the local ground (the
+    /// lowest points of a coarse raster built in the clipping pass, [`crate::ground::local`]):
+    /// fallen apples and plates without a second read of the cloud.
+    pub local_ground: bool,
     /// No progress output from the ground filter.
     pub quiet: bool,
+}
+
+impl ProcessOptions {
+    /// The ground handling as it is named on the command line and in the manifest.
+    pub fn ground_mode(&self) -> &'static str {
+        match (self.ground, self.local_ground) {
+            (true, true) => "csf+local",
+            (true, false) => "csf",
+            (false, true) => "local",
+            (false, false) => "none",
+        }
+    }
 }
 
 /// The result for one block.
@@ -82,8 +99,11 @@ pub struct ClipCounts {
     pub points_in_overlaps: u64,
     /// Points inside blocks.
     pub points_in_blocks: u64,
-    /// Red points inside blocks.
+    /// Red points inside blocks (after the local-ground test).
     pub red_points: u64,
+    /// Red points dropped by the local-ground test (less than `min_height_m` above the local
+    /// ground).
+    pub red_points_low: u64,
 }
 
 /// Wall time of each stage, seconds.
@@ -126,6 +146,8 @@ pub struct Processed {
     pub seed: u64,
     /// Whether the ground filter ran.
     pub ground_filter: bool,
+    /// The ground handling: `none`, `local`, `csf` (see [`ProcessOptions::ground_mode`]).
+    pub ground_mode: String,
 }
 
 /// Checks, before any point is read, that every block has a known density.
@@ -268,6 +290,9 @@ pub fn process(
     if opts.ground {
         cfg.ground.check()?;
     }
+    if opts.local_ground {
+        cfg.local_ground.check()?;
+    }
     let mut timings = Timings::default();
     let (blocks, mut warnings) = read_blocks(blocks_path, &cfg.blocks)?;
     let densities = check_cultivars(&blocks, &cfg.yields)?;
@@ -284,7 +309,23 @@ pub fn process(
     timings.ground = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let clipped = clip_cloud(cloud, &blocks, &cfg.colour, model.as_ref(), clip_progress)?;
+    let low_cell = opts.local_ground.then_some(cfg.local_ground.cell_m);
+    let mut clipped = clip_cloud_with_low(
+        cloud,
+        &blocks,
+        &cfg.colour,
+        model.as_ref(),
+        low_cell,
+        clip_progress,
+    )?;
+    let red_points_low: u64 = match clipped.low.take() {
+        Some(low) => clipped
+            .blocks
+            .par_iter_mut()
+            .map(|b| drop_low_points(b, &low, cfg.local_ground.min_height_m) as u64)
+            .sum(),
+        None => 0,
+    };
     timings.clip = t.elapsed().as_secs_f64();
     let counts = ClipCounts {
         points_read: clipped.points_read,
@@ -297,6 +338,7 @@ pub fn process(
         points_in_overlaps: clipped.points_in_overlaps,
         points_in_blocks: clipped.blocks.iter().map(|b| b.points_in_block).sum(),
         red_points: clipped.blocks.iter().map(|b| b.red.len() as u64).sum(),
+        red_points_low,
     };
     if counts.points_invalid > 0 {
         warnings.push(format!(
@@ -354,5 +396,31 @@ pub fn process(
         warnings,
         seed: cfg.run.seed,
         ground_filter: opts.ground,
+        ground_mode: opts.ground_mode().to_string(),
     })
+}
+
+/// Drops the red points of `block` that lie less than `min_height_m` above the local ground of
+/// `low`; returns how many were dropped.
+fn drop_low_points(block: &mut BlockPoints, low: &LowRaster, min_height_m: f64) -> usize {
+    let red = &mut block.red;
+    let n = red.len();
+    let mut w = 0;
+    for i in 0..n {
+        if low.is_ground(red.x[i], red.y[i], red.z[i], min_height_m) {
+            continue;
+        }
+        red.x[w] = red.x[i];
+        red.y[w] = red.y[i];
+        red.z[w] = red.z[i];
+        if let Some(c) = red.rgb.get(i).copied() {
+            red.rgb[w] = c;
+        }
+        w += 1;
+    }
+    red.x.truncate(w);
+    red.y.truncate(w);
+    red.z.truncate(w);
+    red.rgb.truncate(w.min(red.rgb.len()));
+    n - w
 }

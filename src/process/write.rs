@@ -221,6 +221,7 @@ pub fn manifest(p: &Processed, cfg: &Config, inputs: &[InputFile]) -> Value {
         "command": "process",
         "seed": p.seed,
         "ground_filter": p.ground_filter,
+        "ground_mode": p.ground_mode,
         "config": cfg,
         "inputs": inputs,
         "cloud": p.cloud,
