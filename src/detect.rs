@@ -150,8 +150,17 @@ impl Default for DetectParams {
             max_interior_share: 0.05,
             max_overlap: 0.10,
             hypothesis_slack: 1.25,
-            dbscan: DbscanParams::default(),
-            ransac: RansacParams::default(),
+            // Wider than the paper's eps 1.5 cm / minPts 6 / 8 mm: chosen on our harder synth
+            // (sparser, noisier, smeared caps), where they raise F1 (>= 25 % seen) from 0.76 to
+            // 0.83 and leave the default synth unchanged (BENCHMARKS.md, issue 15).
+            dbscan: DbscanParams {
+                eps: 0.018,
+                min_pts: 5,
+            },
+            ransac: RansacParams {
+                threshold: 0.012,
+                ..RansacParams::default()
+            },
             kmeans: KMeansParams::default(),
             doubling: DoublingParams::default(),
         }
@@ -1338,6 +1347,9 @@ pub mod scene {
         }
     }
 }
+
+#[cfg(test)]
+mod known_answers;
 
 #[cfg(test)]
 mod tests {

@@ -1,0 +1,127 @@
+//! Known answers of the detector on small hand-made clusters of red points: what the flights we
+//! did not make hold where the evidence is weak.
+
+use super::{detect_block, DetectParams};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const C: [f64; 3] = [363_000.0, 5_815_000.0, 37.0];
+
+fn gauss(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+    let u2: f64 = rng.gen();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// `n` points on the part of a sphere (centre `c`, radius `r`) whose normal has a cosine of at
+/// least `min_cos` with `axis` (unit), with Gaussian noise `sd`.
+fn cap(
+    rng: &mut ChaCha8Rng,
+    (c, r): ([f64; 3], f64),
+    axis: [f64; 3],
+    min_cos: f64,
+    n: usize,
+    sd: f64,
+) -> Vec<[f64; 3]> {
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n {
+        let g = [gauss(rng), gauss(rng), gauss(rng)];
+        let l = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        let d = [g[0] / l, g[1] / l, g[2] / l];
+        if d[0] * axis[0] + d[1] * axis[1] + d[2] * axis[2] < min_cos {
+            continue;
+        }
+        out.push([
+            c[0] + r * d[0] + sd * gauss(rng),
+            c[1] + r * d[1] + sd * gauss(rng),
+            c[2] + r * d[2] + sd * gauss(rng),
+        ]);
+    }
+    out
+}
+
+fn near(a: [f64; 3], b: [f64; 3], tol: f64) -> bool {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2) <= tol * tol
+}
+
+#[test]
+fn sparse_cap_of_25_points() {
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    // 25 points on a 40° cap of a 4 cm apple (about 1.4 points/cm²), 1.5 mm noise
+    let axis = [0.0, 1.0, 0.0];
+    let pts = cap(
+        &mut rng,
+        (C, 0.04),
+        axis,
+        40f64.to_radians().cos(),
+        25,
+        0.0015,
+    );
+    let d = detect_block(&pts, &DetectParams::default(), 3).unwrap();
+    assert_eq!(d.apples.len(), 1, "{:?}", d.apples);
+    let a = &d.apples[0];
+    assert!(near(a.centre, C, 0.012), "{:?}", a.centre);
+    assert!((a.radius - 0.04).abs() < 0.008, "radius {}", a.radius);
+}
+
+#[test]
+fn half_yellow_apple_keeps_its_size() {
+    // only the red (blushed) half passes the colour rule: a hemisphere seen from the side
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let pts = cap(&mut rng, (C, 0.038), [0.0, 1.0, 0.0], 0.0, 300, 0.002);
+    let d = detect_block(&pts, &DetectParams::default(), 3).unwrap();
+    assert_eq!(d.apples.len(), 1);
+    let a = &d.apples[0];
+    assert!((a.radius - 0.038).abs() < 0.002, "radius {}", a.radius);
+    assert!(near(a.centre, C, 0.004), "{:?}", a.centre);
+}
+
+#[test]
+fn wind_smeared_apple_is_one_apple() {
+    // every point moved by up to ±6 mm along one direction (a 12 mm smear)
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let smear = [0.012, 0.0, 0.003];
+    let axis = [0.0, 0.958, 0.287];
+    let pts: Vec<[f64; 3]> = cap(&mut rng, (C, 0.04), axis, 0.2, 250, 0.0015)
+        .into_iter()
+        .map(|p| {
+            let u = rng.gen::<f64>() - 0.5;
+            [
+                p[0] + u * smear[0],
+                p[1] + u * smear[1],
+                p[2] + u * smear[2],
+            ]
+        })
+        .collect();
+    let d = detect_block(&pts, &DetectParams::default(), 3).unwrap();
+    assert_eq!(d.apples.len(), 1, "{:?}", d.apples);
+    let a = &d.apples[0];
+    assert!((a.radius - 0.04).abs() < 0.005, "radius {}", a.radius);
+    assert!(near(a.centre, C, 0.008), "{:?}", a.centre);
+}
+
+#[test]
+fn red_leaf_next_to_an_apple_is_not_an_apple() {
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let mut pts = cap(&mut rng, (C, 0.04), [0.0, 1.0, 0.0], 0.1, 250, 0.0015);
+    // a flat red leaf (6 cm × 3 cm, slightly curled) 2 cm beside the apple
+    let leaf = [C[0] + 0.08, C[1] + 0.02, C[2]];
+    let mut n = 0;
+    while n < 120 {
+        let (u, v) = (rng.gen_range(-1.0..1.0f64), rng.gen_range(-1.0..1.0f64));
+        if u * u + v * v > 1.0 {
+            continue;
+        }
+        let (a, b) = (0.03 * u, 0.015 * v);
+        let y = leaf[1] + 0.002 * gauss(&mut rng) + 4.0 * a * a;
+        pts.push([leaf[0] + a, y, leaf[2] + b]);
+        n += 1;
+    }
+    let d = detect_block(&pts, &DetectParams::default(), 3).unwrap();
+    assert_eq!(d.apples.len(), 1, "{:?}", d.apples);
+    assert!(
+        near(d.apples[0].centre, C, 0.004),
+        "{:?}",
+        d.apples[0].centre
+    );
+}
