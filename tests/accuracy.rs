@@ -122,6 +122,17 @@ fn default_process_holds_its_accuracy_on_the_small_foreign_orchard() {
     assert_eq!(vis, 775);
 }
 
+/// `orchard evaluate` on the truth and the apples.csv in folder `t`.
+fn evaluate_in(t: &Path) -> (bool, String, String) {
+    orchard(&[
+        "evaluate",
+        "--truth",
+        s(t),
+        "--apples",
+        s(&t.join("apples.csv")),
+    ])
+}
+
 #[test]
 fn truth_without_radius_is_an_error_naming_file_and_columns() {
     let tmp = tempfile::tempdir().unwrap();
@@ -141,13 +152,7 @@ fn truth_without_radius_is_an_error_naming_file_and_columns() {
         "apple_id,block_id,x,y,z,radius_m\n1,B1,0,0,1,0.04\n",
     )
     .unwrap();
-    let (ok, _, err) = orchard(&[
-        "evaluate",
-        "--truth",
-        s(t),
-        "--apples",
-        s(&t.join("apples.csv")),
-    ]);
+    let (ok, _, err) = evaluate_in(t);
     assert!(!ok);
     assert!(err.contains("truth_apples.csv"), "{err}");
     assert!(
@@ -160,13 +165,7 @@ fn truth_without_radius_is_an_error_naming_file_and_columns() {
         "block_id,cultivar,x,y,z,radius_m,visible_fraction\nB1,Gala,10,10,1,0.04,0.5\n",
     )
     .unwrap();
-    let (ok, _, err) = orchard(&[
-        "evaluate",
-        "--truth",
-        s(t),
-        "--apples",
-        s(&t.join("apples.csv")),
-    ]);
+    let (ok, _, err) = evaluate_in(t);
     assert!(ok, "{err}");
     assert!(err.contains("warning") && err.contains("same CRS"), "{err}");
 }
