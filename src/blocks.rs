@@ -30,3 +30,36 @@ pub struct BlockSet {
     /// CRS the file states, if any.
     pub crs: Option<Crs>,
 }
+
+impl BlockSet {
+    /// Indices (file order) of the blocks named in `only`; every block when `only` is empty.
+    /// An id not in the set is an error naming the polygon file and the ids it holds.
+    pub fn select(&self, only: &[String]) -> crate::Result<Vec<usize>> {
+        if only.is_empty() {
+            return Ok((0..self.blocks.len()).collect());
+        }
+        let ids: Vec<String> = self.blocks.iter().map(|b| b.id.clone()).collect();
+        let unknown: Vec<String> = only.iter().filter(|o| !ids.contains(o)).cloned().collect();
+        if !unknown.is_empty() {
+            return Err(crate::Error::param(
+                "only-blocks",
+                format!(
+                    "block(s) {} are not in the polygons {} (they hold {})",
+                    crate::calibrate::input::id_list(&unknown),
+                    self.path.display(),
+                    crate::calibrate::input::id_list(&ids)
+                ),
+            ));
+        }
+        Ok((0..ids.len()).filter(|&i| only.contains(&ids[i])).collect())
+    }
+
+    /// The blocks at `indices`, in that order, with the same file and CRS.
+    pub fn subset(&self, indices: &[usize]) -> BlockSet {
+        BlockSet {
+            path: self.path.clone(),
+            blocks: indices.iter().map(|&i| self.blocks[i].clone()).collect(),
+            crs: self.crs.clone(),
+        }
+    }
+}

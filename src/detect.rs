@@ -263,7 +263,7 @@ impl DetectParams {
 }
 
 /// One detected apple.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Apple {
     /// Sphere centre, world coordinates (the cloud's, metres).
     pub centre: [f64; 3],
@@ -278,7 +278,7 @@ pub struct Apple {
 }
 
 /// Why candidate spheres were not kept, counted.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Rejections {
     /// Clusters too small to hold a kept sphere (fewer than max(4, min_inliers) points).
     pub small_cluster: usize,
@@ -312,7 +312,7 @@ impl Rejections {
 }
 
 /// What one pass did.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PassStats {
     /// Pass number, 1-based.
     pub pass: u32,
@@ -346,7 +346,7 @@ impl PassStats {
 }
 
 /// Result of the doubled-cloud diagnostic.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct Doubling {
     /// Spheres examined (kept and deleted by the overlap rule).
     pub spheres: usize,
@@ -361,7 +361,7 @@ pub struct Doubling {
 }
 
 /// Everything the detector found in one block.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct BlockDetection {
     /// Kept apples, in the order found.
     pub apples: Vec<Apple>,

@@ -25,6 +25,7 @@ pub mod index;
 pub mod io;
 pub mod lidar2d;
 pub mod neighbours;
+pub mod plan;
 pub mod process;
 pub mod sweep;
 pub mod synth;

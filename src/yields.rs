@@ -160,7 +160,7 @@ pub fn size_class(diameter_mm: f64) -> usize {
 }
 
 /// Yield of one block.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BlockYield {
     /// Number of apples.
     pub apples: usize,

@@ -185,7 +185,15 @@ fn process_end_to_end() {
     let m: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out1.join("manifest.json")).unwrap())
             .unwrap();
-    assert_eq!(m["inputs"][0]["sha256"].as_str().unwrap().len(), 64);
+    // Default fingerprint: quick (size + mtime + ends), no whole-file SHA-256.
+    assert_eq!(m["checksum"]["mode"], "quick");
+    assert_eq!(m["inputs"][0]["checksum"], "quick");
+    assert!(m["inputs"][0]["sha256"].is_null());
+    assert!(m["inputs"][0]["fingerprint"]
+        .as_str()
+        .unwrap()
+        .starts_with("quick:"));
+    assert_eq!(m["inputs"][0]["ends_blake3"].as_str().unwrap().len(), 64);
     assert_eq!(
         m["counts"]["apples"].as_u64().unwrap() as usize,
         apples.len()

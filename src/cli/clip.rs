@@ -31,6 +31,11 @@ pub struct Args {
     /// section `[ground]`) or `none`.
     #[arg(long, value_parser = ["none", "csf"], default_value = "none")]
     pub ground: String,
+    /// Only these blocks (comma-separated ids): one file and one blocks.csv row for each.
+    /// Clipping still uses every polygon, so a point in two overlapping polygons goes where a
+    /// whole run puts it.
+    #[arg(long, value_delimiter = ',', value_name = "IDS")]
+    pub only_blocks: Vec<String>,
     /// Polygon attribute columns.
     #[command(flatten)]
     pub columns: super::BlockColumnArgs,
@@ -107,10 +112,12 @@ pub fn report_clip_warnings(blocks: &BlockSet, out: &ClipOutput) {
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut cfg = common.load_config()?;
     args.columns.apply(&mut cfg.blocks);
-    let (blocks, warnings) = read_blocks(&args.blocks, &cfg.blocks)?;
+    let (all_blocks, warnings) = read_blocks(&args.blocks, &cfg.blocks)?;
     for w in &warnings {
         eprintln!("warning: {w}");
     }
+    let selected = all_blocks.select(&super::clean_ids(&args.only_blocks))?;
+    let blocks = all_blocks.subset(&selected);
     let ext = match args.format.as_deref() {
         Some(f) => f.to_string(),
         None => match args.cloud.extension().and_then(|e| e.to_str()) {
@@ -130,10 +137,16 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
 
     let header = crate::io::CloudReader::point_count(&args.cloud)?;
     let bar = progress::bar(header, "clip", common.quiet);
-    let clipped = clip_cloud(&args.cloud, &blocks, &cfg.colour, None, &|n| {
+    let mut clipped = clip_cloud(&args.cloud, &all_blocks, &cfg.colour, None, &|n| {
         bar.set_position(n)
     })?;
     bar.finish_and_clear();
+    let mut all_points = std::mem::take(&mut clipped.blocks);
+    clipped.blocks = selected
+        .iter()
+        .map(|&i| std::mem::take(&mut all_points[i]))
+        .collect();
+    drop(all_points);
     report_clip_warnings(&blocks, &clipped);
 
     let opts = WriteOptions {

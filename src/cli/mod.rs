@@ -34,6 +34,8 @@ pub mod evaluate;
 pub mod ground;
 pub mod info;
 pub mod lidar2d;
+pub mod merge;
+pub mod plan;
 pub mod process;
 pub mod progress;
 pub mod sweep;
@@ -111,6 +113,14 @@ impl BlockColumnArgs {
     }
 }
 
+/// Block ids from a comma-separated `--only-blocks` list: trimmed, empty ones dropped.
+pub fn clean_ids(ids: &[String]) -> Vec<String> {
+    ids.iter()
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .collect()
+}
+
 /// The subcommands.
 #[derive(Debug, Subcommand)]
 pub enum Command {
@@ -122,6 +132,10 @@ pub enum Command {
     Clip(clip::Args),
     /// Detect apples and estimate the yield of every block (the main job).
     Process(process::Args),
+    /// Split flights into `process --only-blocks` tasks: tasks.csv and a Slurm job array.
+    Plan(plan::Args),
+    /// Join the part folders of planned tasks into the outputs of one whole run.
+    Merge(merge::Args),
     /// Make a synthetic orchard with ground truth.
     Synth(synth::Args),
     /// Score detected apples against a synthetic orchard's truth.
@@ -153,6 +167,8 @@ pub fn main() -> ExitCode {
         Command::Config(a) => config::run(a, &cli.common),
         Command::Clip(a) => clip::run(a, &cli.common),
         Command::Process(a) => process::run(a, &cli.common),
+        Command::Plan(a) => plan::run(a, &cli.common),
+        Command::Merge(a) => merge::run(a, &cli.common),
         Command::Synth(a) => synth::run(a, &cli.common),
         Command::Evaluate(a) => evaluate::run(a, &cli.common),
         Command::Calibrate(a) => calibrate::run(a, &cli.common),

@@ -4,6 +4,7 @@
 
 use super::{progress, Common};
 use crate::io::atomic::OutputDir;
+use crate::process::part::{Part, PART_FILE};
 use crate::process::{self, write::OUTPUTS, ProcessOptions};
 use anyhow::Context;
 use std::path::PathBuf;
@@ -31,6 +32,15 @@ pub struct Args {
     /// calibration has a count model).
     #[arg(long, value_name = "TOML")]
     pub calibration: Option<PathBuf>,
+    /// Only these blocks (comma-separated ids): outputs hold just them, each with the result it
+    /// has in a whole run, plus `part.json` for `orchard merge`.
+    #[arg(long, value_delimiter = ',', value_name = "IDS")]
+    pub only_blocks: Vec<String>,
+    /// What the manifest's input fingerprint covers: `quick` (size + modification time + BLAKE3
+    /// of the first and last MiB: reads 2 MiB per file), `blake3` (BLAKE3 of the whole file, on
+    /// all cores) or `full` (BLAKE3 and SHA-256 of the whole file, filling `sha256`).
+    #[arg(long, value_parser = ["quick", "blake3", "full"], default_value = "quick")]
+    pub checksum: String,
     /// Polygon attribute columns.
     #[command(flatten)]
     pub columns: super::BlockColumnArgs,
@@ -51,14 +61,22 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         Some(path) => Some(load_calibration(path)?),
         None => None,
     };
+    let only = super::clean_ids(&args.only_blocks);
     let out_dir = OutputDir::create(&args.out, common.force)?;
     out_dir.check(&OUTPUTS)?;
+    if !only.is_empty() {
+        out_dir.check(&[PART_FILE])?;
+    }
 
-    // Checksums run alongside the pipeline (the files are in the page cache after the read).
+    // Fingerprints run alongside the pipeline (the files are in the page cache after the read).
     let files = process::input_files(&args.cloud, &args.blocks);
+    let mode = process::ChecksumMode::parse(&args.checksum)?;
     let hasher = std::thread::spawn(move || {
         let t = std::time::Instant::now();
-        let r: crate::Result<Vec<_>> = files.iter().map(|f| process::describe_input(f)).collect();
+        let r: crate::Result<Vec<_>> = files
+            .iter()
+            .map(|f| process::describe_input(f, mode))
+            .collect();
         (r, t.elapsed().as_secs_f64())
     });
 
@@ -69,6 +87,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let opts = ProcessOptions {
         ground: args.ground == "csf",
         quiet: common.quiet,
+        only_blocks: only.clone(),
     };
     let mut processed = process::process(
         &args.cloud,
@@ -93,6 +112,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     processed.timings.checksums = hash_s;
     process::write::write_outputs(&out_dir, &mut processed, &cfg, &inputs)
         .with_context(|| format!("writing outputs to {}", args.out.display()))?;
+    if !only.is_empty() {
+        Part::of(&processed, &cfg, &inputs)
+            .write(&out_dir)
+            .with_context(|| format!("writing the part record to {}", args.out.display()))?;
+    }
     if let Some(cal) = &calibration {
         // blocks.csv was just written by this run: rewrite it (atomically) with the columns added
         let path = out_dir.path("blocks.csv");

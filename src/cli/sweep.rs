@@ -66,12 +66,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         .map(Objective::parse)
         .transpose()?;
     let grid = Grid::from_file(&args.grid, &cfg)?;
-    let only: Vec<String> = args
-        .only_blocks
-        .iter()
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .collect();
+    let only = super::clean_ids(&args.only_blocks);
     let opts = SweepOptions {
         ground: args.ground == "csf",
         only_blocks: only,

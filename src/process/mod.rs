@@ -11,8 +11,13 @@
 //! default density is configured). A block with no red points or no apples is a row of zeros.
 //! Outputs are written by [`mod@write`]; the yield map by [`plot`].
 
+pub mod fingerprint;
+pub mod merge;
+pub mod part;
 pub mod plot;
 pub mod write;
+
+pub use fingerprint::{describe_input, ChecksumMode, InputFile};
 
 use crate::blocks::BlockSet;
 use crate::clip::{clip_cloud, BlockPoints};
@@ -23,7 +28,7 @@ use crate::io::polygons::read_blocks;
 use crate::yields::{block_yield, BlockYield, YieldParams};
 use crate::Result;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -35,10 +40,14 @@ pub struct ProcessOptions {
     pub ground: bool,
     /// No progress output from the ground filter.
     pub quiet: bool,
+    /// Detect only these block ids (empty: every block). Clipping still uses every polygon, so
+    /// a point in two overlapping polygons goes where a whole run puts it, and each block keeps
+    /// its seed: a block's result does not depend on which other blocks run.
+    pub only_blocks: Vec<String>,
 }
 
 /// The result for one block.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BlockResult {
     /// Index of the block in the block set.
     pub index: usize,
@@ -68,7 +77,7 @@ pub struct BlockResult {
 }
 
 /// Counts of the read/clip stage.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct ClipCounts {
     /// Points read from the file.
     pub points_read: u64,
@@ -87,7 +96,7 @@ pub struct ClipCounts {
 }
 
 /// Wall time of each stage, seconds.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Timings {
     /// Reading the block polygons.
     pub read_blocks: f64,
@@ -126,6 +135,9 @@ pub struct Processed {
     pub seed: u64,
     /// Whether the ground filter ran.
     pub ground_filter: bool,
+    /// Every block id of the polygon file, in file order (`blocks` holds only the processed
+    /// ones when the run was limited with [`ProcessOptions::only_blocks`]).
+    pub all_block_ids: Vec<String>,
 }
 
 /// Checks, before any point is read, that every block has a known density.
@@ -191,47 +203,6 @@ pub fn detect_blocks(
         .collect()
 }
 
-/// Inputs of a run with their sizes and SHA-256 checksums (for the manifest).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct InputFile {
-    /// Path as given.
-    pub path: PathBuf,
-    /// File name.
-    pub name: String,
-    /// Size, bytes.
-    pub bytes: u64,
-    /// SHA-256, lower-case hex.
-    pub sha256: String,
-}
-
-/// Size and SHA-256 of a file.
-pub fn describe_input(path: &Path) -> Result<InputFile> {
-    use sha2::{Digest, Sha256};
-    use std::io::Read;
-    let mut f = std::fs::File::open(path).map_err(|e| crate::Error::io(path, e))?;
-    let mut h = Sha256::new();
-    let mut buf = vec![0u8; 1 << 20];
-    let mut bytes = 0u64;
-    loop {
-        let n = f.read(&mut buf).map_err(|e| crate::Error::io(path, e))?;
-        if n == 0 {
-            break;
-        }
-        bytes += n as u64;
-        h.update(&buf[..n]);
-    }
-    let sha256 = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
-    Ok(InputFile {
-        path: path.to_path_buf(),
-        name: path
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default(),
-        bytes,
-        sha256,
-    })
-}
-
 /// The input files of a run: the cloud, the polygon file and its sidecars (.dbf, .shx, .prj,
 /// .cpg for shapefiles) when present.
 pub fn input_files(cloud: &Path, blocks: &Path) -> Vec<PathBuf> {
@@ -249,6 +220,34 @@ pub fn input_files(cloud: &Path, blocks: &Path) -> Vec<PathBuf> {
         }
     }
     out
+}
+
+/// The warnings of single blocks (a doubled cloud, dropped red points), in block order.
+pub fn block_warnings(results: &[BlockResult]) -> Vec<String> {
+    let mut warnings = Vec::new();
+    for r in results {
+        let d = &r.detection.doubling;
+        if d.suspected {
+            warnings.push(format!(
+                "block {}: the cloud looks doubled (two copies of the surface shifted by \
+                 ({:.3}, {:.3}, {:.3}) m: {} sphere pairs, {:.0} % of apples); apple counts and \
+                 masses are unreliable",
+                r.block_id,
+                d.shift[0],
+                d.shift[1],
+                d.shift[2],
+                d.pairs,
+                100.0 * d.paired_share
+            ));
+        }
+        if r.detection.invalid_points > 0 {
+            warnings.push(format!(
+                "block {}: dropped {} red point(s) with non-finite coordinates",
+                r.block_id, r.detection.invalid_points
+            ));
+        }
+    }
+    warnings
 }
 
 /// Runs the whole pipeline (no output written). `clip_progress` gets the points read so far;
@@ -269,7 +268,9 @@ pub fn process(
         cfg.ground.check()?;
     }
     let mut timings = Timings::default();
-    let (blocks, mut warnings) = read_blocks(blocks_path, &cfg.blocks)?;
+    let (all_blocks, mut warnings) = read_blocks(blocks_path, &cfg.blocks)?;
+    let selected = all_blocks.select(&opts.only_blocks)?;
+    let blocks = all_blocks.subset(&selected);
     let densities = check_cultivars(&blocks, &cfg.yields)?;
     timings.read_blocks = t0.elapsed().as_secs_f64();
 
@@ -284,8 +285,20 @@ pub fn process(
     timings.ground = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let clipped = clip_cloud(cloud, &blocks, &cfg.colour, model.as_ref(), clip_progress)?;
+    let mut clipped = clip_cloud(
+        cloud,
+        &all_blocks,
+        &cfg.colour,
+        model.as_ref(),
+        clip_progress,
+    )?;
     timings.clip = t.elapsed().as_secs_f64();
+    let mut all_points = std::mem::take(&mut clipped.blocks);
+    clipped.blocks = selected
+        .iter()
+        .map(|&i| std::mem::take(&mut all_points[i]))
+        .collect();
+    drop(all_points);
     let counts = ClipCounts {
         points_read: clipped.points_read,
         points_invalid: clipped.points_invalid,
@@ -322,28 +335,7 @@ pub fn process(
     )?;
     timings.detect = t.elapsed().as_secs_f64();
     timings.detect_block_sum = results.iter().map(|r| r.seconds).sum();
-    for r in &results {
-        let d = &r.detection.doubling;
-        if d.suspected {
-            warnings.push(format!(
-                "block {}: the cloud looks doubled (two copies of the surface shifted by \
-                 ({:.3}, {:.3}, {:.3}) m: {} sphere pairs, {:.0} % of apples); apple counts and \
-                 masses are unreliable",
-                r.block_id,
-                d.shift[0],
-                d.shift[1],
-                d.shift[2],
-                d.pairs,
-                100.0 * d.paired_share
-            ));
-        }
-        if r.detection.invalid_points > 0 {
-            warnings.push(format!(
-                "block {}: dropped {} red point(s) with non-finite coordinates",
-                r.block_id, r.detection.invalid_points
-            ));
-        }
-    }
+    warnings.extend(block_warnings(&results));
     timings.total = t0.elapsed().as_secs_f64();
     Ok(Processed {
         cloud: clipped.cloud,
@@ -354,5 +346,6 @@ pub fn process(
         warnings,
         seed: cfg.run.seed,
         ground_filter: opts.ground,
+        all_block_ids: all_blocks.blocks.iter().map(|b| b.id.clone()).collect(),
     })
 }

@@ -170,7 +170,8 @@ pub fn apple_columns(p: &Processed) -> (Vec<[f64; 3]>, Vec<Column>) {
     (xyz, cols)
 }
 
-/// `manifest.json`: tool version, effective config, seed, inputs (size, SHA-256), counts after
+/// `manifest.json`: tool version, effective config, seed, inputs (size, fingerprint: see
+/// [`super::fingerprint`]; the top-level `checksum` names the mode), counts after
 /// every stage, time per stage, warnings.
 pub fn manifest(p: &Processed, cfg: &Config, inputs: &[InputFile]) -> Value {
     let apples: usize = p.results.iter().map(|r| r.yields.apples).sum();
@@ -223,6 +224,10 @@ pub fn manifest(p: &Processed, cfg: &Config, inputs: &[InputFile]) -> Value {
         "ground_filter": p.ground_filter,
         "config": cfg,
         "inputs": inputs,
+        "checksum": inputs.first().map(|i| json!({
+            "mode": i.checksum,
+            "covers": i.checksum.description(),
+        })),
         "cloud": p.cloud,
         "counts": {
             "read": p.counts,
@@ -254,6 +259,17 @@ pub fn write_outputs(
     cfg: &Config,
     inputs: &[InputFile],
 ) -> Result<()> {
+    write_outputs_with_notes(dir, p, cfg, inputs, serde_json::Map::new())
+}
+
+/// [`write_outputs`] with extra top-level manifest keys (`merge` records its parts there).
+pub fn write_outputs_with_notes(
+    dir: &OutputDir,
+    p: &mut Processed,
+    cfg: &Config,
+    inputs: &[InputFile],
+    notes: serde_json::Map<String, Value>,
+) -> Result<()> {
     let t = std::time::Instant::now();
     dir.check(&OUTPUTS)?;
     dir.write_with("blocks.csv", |w| write_blocks_csv(w, p))?;
@@ -279,7 +295,10 @@ pub fn write_outputs(
     super::plot::write_yield_map(dir, p)?;
     p.timings.write = t.elapsed().as_secs_f64();
     p.timings.total += p.timings.write;
-    let m = manifest(p, cfg, inputs);
+    let mut m = manifest(p, cfg, inputs);
+    if let Some(obj) = m.as_object_mut() {
+        obj.extend(notes);
+    }
     dir.write_with("manifest.json", |w| write_json(w, &m))?;
     Ok(())
 }

@@ -208,7 +208,7 @@ pub fn plan(
             None => {
                 let (blocks, warnings) = read_blocks(blocks_path, &s.config.blocks)?;
                 let ids: Vec<String> = blocks.blocks.iter().map(|b| b.id.clone()).collect();
-                let selected = select_blocks(&ids, &options.only_blocks, blocks_path)?;
+                let selected = blocks.select(&options.only_blocks)?;
                 reference.check_blocks(&ids, blocks_path)?;
                 block_sets.push(PlannedBlocks {
                     columns: s.config.blocks.clone(),
@@ -224,7 +224,7 @@ pub fn plan(
     // Densities of the swept blocks, per setting.
     let mut densities = Vec::with_capacity(settings.len());
     for (s, &k) in settings.iter().zip(&set_of) {
-        let sub = subset(&block_sets[k].blocks, &block_sets[k].selected);
+        let sub = block_sets[k].blocks.subset(&block_sets[k].selected);
         densities.push(check_cultivars(&sub, &s.config.yields)?);
     }
     // The objective must be computable over the swept blocks.
@@ -283,33 +283,6 @@ pub fn plan(
     })
 }
 
-fn select_blocks(ids: &[String], only: &[String], path: &Path) -> Result<Vec<usize>> {
-    if only.is_empty() {
-        return Ok((0..ids.len()).collect());
-    }
-    let unknown: Vec<String> = only.iter().filter(|o| !ids.contains(o)).cloned().collect();
-    if !unknown.is_empty() {
-        return Err(Error::param(
-            "only-blocks",
-            format!(
-                "block(s) {} are not in the polygons {} (they hold {})",
-                crate::calibrate::input::id_list(&unknown),
-                path.display(),
-                crate::calibrate::input::id_list(ids)
-            ),
-        ));
-    }
-    Ok((0..ids.len()).filter(|&i| only.contains(&ids[i])).collect())
-}
-
-fn subset(blocks: &BlockSet, selected: &[usize]) -> BlockSet {
-    BlockSet {
-        path: blocks.path.clone(),
-        blocks: selected.iter().map(|&i| blocks.blocks[i].clone()).collect(),
-        crs: blocks.crs.clone(),
-    }
-}
-
 /// Progress callbacks of [`run`].
 pub struct Progress<'a> {
     /// A group's read starts: (group number from 0, groups).
@@ -360,7 +333,7 @@ pub fn run(plan: Plan, progress: &Progress) -> Result<Swept> {
                 clipped.points_invalid
             ));
         }
-        let sub = subset(&pb.blocks, &pb.selected);
+        let sub = pb.blocks.subset(&pb.selected);
         let mut all = clipped.blocks;
         let points: Vec<BlockPoints> = pb
             .selected

@@ -1,0 +1,285 @@
+//! `plan` → the task commands run by a shell loop → `merge` on the committed sample
+//! (data/sample), against one `process` run: the CSVs and GeoJSON byte for byte; and the parts
+//! `merge` must refuse (missing, doubled, other seed) without leaving a merged folder behind.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn orchard(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_orchard"))
+        .args(args)
+        .output()
+        .expect("run orchard")
+}
+
+fn sample() -> (PathBuf, PathBuf) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/sample");
+    (root.join("cloud.laz"), root.join("blocks.geojson"))
+}
+
+fn ok(o: &std::process::Output, what: &str) {
+    assert!(
+        o.status.success(),
+        "{what} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn planned_tasks_merge_into_the_one_machine_run() {
+    let (cloud, blocks) = sample();
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    ok(
+        &orchard(&[
+            "-q",
+            "process",
+            "--cloud",
+            s(&cloud),
+            "--blocks",
+            s(&blocks),
+            "--out",
+            s(&whole),
+        ]),
+        "process",
+    );
+
+    let plan = tmp.path().join("plan");
+    ok(
+        &orchard(&[
+            "-q",
+            "plan",
+            "--cloud",
+            s(&cloud),
+            "--blocks",
+            s(&blocks),
+            "--tasks",
+            "2",
+            "--out",
+            s(&plan),
+        ]),
+        "plan",
+    );
+    // tasks.csv: the promised columns, every block in one task, a command per task.
+    let mut rdr = csv::Reader::from_path(plan.join("tasks.csv")).unwrap();
+    assert_eq!(
+        rdr.headers().unwrap().iter().collect::<Vec<_>>(),
+        vec!["task", "flight", "block_ids", "points_estimate", "command"]
+    );
+    let rows: Vec<csv::StringRecord> = rdr.records().map(|r| r.unwrap()).collect();
+    assert_eq!(rows.len(), 2);
+    let mut ids: Vec<String> = rows
+        .iter()
+        .flat_map(|r| r[2].split(',').map(String::from).collect::<Vec<_>>())
+        .collect();
+    ids.sort();
+    let whole_csv = std::fs::read_to_string(whole.join("blocks.csv")).unwrap();
+    let mut want: Vec<String> = whole_csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap().to_string())
+        .collect();
+    want.sort();
+    assert_eq!(ids, want);
+    for r in &rows {
+        assert!(r[3].parse::<u64>().unwrap() > 0);
+        assert!(r[4].contains(" process ") && r[4].contains("--only-blocks"));
+    }
+    let sbatch = std::fs::read_to_string(plan.join("process.sbatch")).unwrap();
+    assert!(sbatch.contains("#SBATCH --array=1-2"));
+    for r in &rows {
+        assert!(
+            sbatch.contains(&r[4]),
+            "the sbatch script runs task {}",
+            &r[0]
+        );
+    }
+
+    // The shell loop any engine could be: one command per line.
+    let list = tmp.path().join("commands.txt");
+    let text: String = rows.iter().map(|r| format!("{}\n", &r[4])).collect();
+    std::fs::write(&list, text).unwrap();
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(r#"while IFS= read -r cmd; do sh -c "$cmd" || exit 1; done < "$1""#)
+        .arg("sh")
+        .arg(&list)
+        .output()
+        .unwrap();
+    ok(&o, "the task loop");
+
+    let parts: Vec<PathBuf> = {
+        let mut v: Vec<PathBuf> = std::fs::read_dir(plan.join("parts"))
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(parts.len(), 2);
+    let merged = plan.join("merged");
+    let mut args = vec!["-q", "merge", "--out", s(&merged), "--parts"];
+    // Given in reverse: the merge follows the polygon file's order, not the parts'.
+    args.extend(parts.iter().rev().map(|p| s(p)));
+    ok(&orchard(&args), "merge");
+    for f in [
+        "blocks.csv",
+        "apples.csv",
+        "blocks.geojson",
+        "apples.geojson",
+    ] {
+        assert_eq!(
+            std::fs::read(merged.join(f)).unwrap(),
+            std::fs::read(whole.join(f)).unwrap(),
+            "{f} differs from the one-machine run"
+        );
+    }
+    for f in ["yield_map.png", "yield_map.svg", "manifest.json"] {
+        assert!(merged.join(f).exists(), "{f} missing");
+    }
+    let m: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(merged.join("manifest.json")).unwrap())
+            .unwrap();
+    let w: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("manifest.json")).unwrap())
+            .unwrap();
+    assert_eq!(m["counts"], w["counts"]);
+    assert_eq!(m["inputs"], w["inputs"]);
+    assert_eq!(m["merge"]["parts"].as_array().unwrap().len(), 2);
+
+    // Refusals leave no merged folder.
+    let refused = |args: &[&str], needle: &str| {
+        let out = tmp.path().join("refused");
+        let mut a = vec!["-q", "merge", "--out", s(&out), "--parts"];
+        a.extend_from_slice(args);
+        let o = orchard(&a);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert!(!o.status.success(), "merge of {args:?} was not refused");
+        assert!(err.contains(needle), "{err}");
+        assert!(
+            !out.exists(),
+            "a refused merge left {} behind",
+            out.display()
+        );
+    };
+    refused(&[s(&parts[0])], "in no part");
+    refused(
+        &[s(&parts[0]), s(&parts[1]), s(&parts[0])],
+        "more than one part",
+    );
+    refused(&[s(&whole)], "not the output of");
+    // A part made with another seed.
+    let ids0 = rows
+        .iter()
+        .find(|r| {
+            plan.join("parts")
+                .join(format!("task-{:04}", r[0].parse::<u32>().unwrap()))
+                == parts[0]
+        })
+        .map(|r| r[2].to_string())
+        .unwrap();
+    let other = tmp.path().join("other-seed");
+    ok(
+        &orchard(&[
+            "-q",
+            "--seed",
+            "99",
+            "process",
+            "--cloud",
+            s(&cloud),
+            "--blocks",
+            s(&blocks),
+            "--only-blocks",
+            &ids0,
+            "--out",
+            s(&other),
+        ]),
+        "process with another seed",
+    );
+    refused(&[s(&other), s(&parts[1])], "another config");
+    // An existing merged folder is kept without --force.
+    let o = orchard(&[
+        "-q",
+        "merge",
+        "--out",
+        s(&merged),
+        "--parts",
+        s(&parts[0]),
+        s(&parts[1]),
+    ]);
+    assert!(!o.status.success());
+}
+
+#[test]
+fn only_blocks_is_refused_for_unknown_ids_and_clip_writes_just_those_blocks() {
+    let (cloud, blocks) = sample();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("p");
+    let o = orchard(&[
+        "-q",
+        "process",
+        "--cloud",
+        s(&cloud),
+        "--blocks",
+        s(&blocks),
+        "--only-blocks",
+        "no-such-block",
+        "--out",
+        s(&out),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no-such-block"));
+
+    // clip: all blocks, then one; the one's row and file equal the whole run's.
+    let all = tmp.path().join("clip-all");
+    ok(
+        &orchard(&[
+            "-q",
+            "clip",
+            "--cloud",
+            s(&cloud),
+            "--blocks",
+            s(&blocks),
+            "--out",
+            s(&all),
+        ]),
+        "clip",
+    );
+    let text = std::fs::read_to_string(all.join("blocks.csv")).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert!(rows.len() >= 3, "the sample has two blocks");
+    let last = rows[rows.len() - 1];
+    let id = last.split(',').next().unwrap();
+    let one = tmp.path().join("clip-one");
+    ok(
+        &orchard(&[
+            "-q",
+            "clip",
+            "--cloud",
+            s(&cloud),
+            "--blocks",
+            s(&blocks),
+            "--only-blocks",
+            id,
+            "--out",
+            s(&one),
+        ]),
+        "clip --only-blocks",
+    );
+    let one_text = std::fs::read_to_string(one.join("blocks.csv")).unwrap();
+    assert_eq!(one_text, format!("{}\n{last}\n", rows[0]));
+    let files: Vec<String> = std::fs::read_dir(&one)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n != "blocks.csv")
+        .collect();
+    assert_eq!(files.len(), 1, "{files:?}");
+    assert_eq!(
+        std::fs::read(one.join(&files[0])).unwrap(),
+        std::fs::read(all.join(&files[0])).unwrap()
+    );
+}
