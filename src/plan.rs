@@ -389,6 +389,29 @@ mod tests {
     }
 
     #[test]
+    fn flights_csv_names_the_line_of_a_missing_cloud() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("a.laz"), b"").unwrap();
+        std::fs::write(dir.path().join("b.geojson"), b"").unwrap();
+        let csv = dir.path().join("flights.csv");
+        std::fs::write(
+            &csv,
+            "flight,cloud,blocks\nf1,a.laz,b.geojson\nf2,gone.laz,b.geojson\n",
+        )
+        .unwrap();
+        let e = read_flights(&csv).unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("gone.laz"), "{e}");
+        std::fs::write(&csv, "flight,cloud,blocks\nf1,a.laz,b.geojson\n").unwrap();
+        let f = read_flights(&csv).unwrap();
+        assert_eq!(f[0].cloud, dir.path().join("a.laz"));
+        std::fs::write(&csv, "flight,cloud\nf1,a.laz\n").unwrap();
+        assert!(read_flights(&csv)
+            .unwrap_err()
+            .to_string()
+            .contains("blocks"));
+    }
+
+    #[test]
     fn shell_quoting_survives_spaces_and_quotes() {
         assert_eq!(shell_quote("a/b-c.laz"), "a/b-c.laz");
         assert_eq!(shell_quote("my dir"), "'my dir'");

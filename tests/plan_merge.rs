@@ -283,3 +283,54 @@ fn only_blocks_is_refused_for_unknown_ids_and_clip_writes_just_those_blocks() {
         std::fs::read(all.join(&files[0])).unwrap()
     );
 }
+
+#[test]
+fn ground_only_blocks_writes_those_points_with_their_whole_run_classes() {
+    let (cloud, blocks) = sample();
+    let tmp = tempfile::tempdir().unwrap();
+    let all = tmp.path().join("all.las");
+    ok(
+        &orchard(&["-q", "ground", "--cloud", s(&cloud), "--out", s(&all)]),
+        "ground",
+    );
+    let (set, _) =
+        orchard::io::polygons::read_blocks(&blocks, &orchard::clip::BlockColumns::default())
+            .unwrap();
+    let k = set.blocks.len() - 1;
+    let id = set.blocks[k].id.clone();
+    let one = tmp.path().join("one.las");
+    ok(
+        &orchard(&[
+            "-q",
+            "ground",
+            "--cloud",
+            s(&cloud),
+            "--blocks",
+            s(&blocks),
+            "--only-blocks",
+            &id,
+            "--out",
+            s(&one),
+        ]),
+        "ground --only-blocks",
+    );
+    let index = orchard::clip::BlockIndex::new(&set);
+    let read = |p: &Path| -> Vec<(f64, f64, f64, u8)> {
+        let mut r = las::Reader::from_path(p).unwrap();
+        r.read_all()
+            .unwrap()
+            .points()
+            .map(|p| {
+                let p = p.unwrap();
+                (p.x, p.y, p.z, u8::from(p.classification))
+            })
+            .collect()
+    };
+    let want: Vec<_> = read(&all)
+        .into_iter()
+        .filter(|p| matches!(index.locate(p.0, p.1), Some((b, _)) if b == k))
+        .collect();
+    assert!(!want.is_empty());
+    assert!(want.iter().any(|p| p.3 == 2), "some ground in the block");
+    assert_eq!(read(&one), want);
+}

@@ -46,6 +46,16 @@ pub struct Args {
     /// Metres per coordinate unit of the cloud, e.g. 0.3048 for feet (ground.unit_m).
     #[arg(long, value_name = "M")]
     pub unit_m: Option<f64>,
+    /// Block polygons, for `--only-blocks`.
+    #[arg(long, value_name = "FILE", requires = "only_blocks")]
+    pub blocks: Option<PathBuf>,
+    /// Only the points of these blocks (comma-separated ids, with `--blocks`) are counted and
+    /// written; the cloth is still built over the whole cloud, so each keeps its whole-run class.
+    #[arg(long, value_delimiter = ',', value_name = "IDS", requires = "blocks")]
+    pub only_blocks: Vec<String>,
+    /// Polygon attribute columns (with `--blocks`).
+    #[command(flatten)]
+    pub columns: super::BlockColumnArgs,
     /// Ground refinement, metres, 0 = off: in cells with something standing above the ground
     /// band, ground only up to this height above the cloth (ground.refine_threshold_m).
     #[arg(long, value_name = "M")]
@@ -105,9 +115,26 @@ struct Report<'a> {
 
 /// Runs `orchard ground`.
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
-    let cfg = common.load_config()?;
+    let mut cfg = common.load_config()?;
+    args.columns.apply(&mut cfg.blocks);
     let params = args.params(cfg.ground.clone());
     params.check()?;
+    // With --only-blocks: the polygons and the selection, checked before any work.
+    let selection = match &args.blocks {
+        Some(path) => {
+            let (blocks, warnings) = crate::io::polygons::read_blocks(path, &cfg.blocks)?;
+            for w in &warnings {
+                eprintln!("warning: {w}");
+            }
+            let chosen = blocks.select(&super::clean_ids(&args.only_blocks))?;
+            let mut selected = vec![false; blocks.blocks.len()];
+            for k in chosen {
+                selected[k] = true;
+            }
+            Some((crate::clip::BlockIndex::new(&blocks), selected))
+        }
+        None => None,
+    };
     if let Some(out) = &args.out {
         crate::io::atomic::check_writable(out, common.force)?;
     }
@@ -123,11 +150,21 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         eprintln!("warning: {}: {w}", args.cloud.display());
     }
     let t2 = Instant::now();
-    let counts = match &args.out {
-        Some(out) => {
+    let counts = match (&args.out, &selection) {
+        (out, Some((index, selected))) => {
+            let filter = ground::subset::BlockFilter { index, selected };
+            ground::subset::label_blocks(
+                &args.cloud,
+                out.as_deref(),
+                &model,
+                &filter,
+                common.force,
+            )?
+        }
+        (Some(out), None) => {
             ground::write_labelled_las(&args.cloud, out, &model, common.force, common.quiet)?
         }
-        None => ground::label_las(&args.cloud, &model, common.quiet)?,
+        (None, None) => ground::label_las(&args.cloud, &model, common.quiet)?,
     };
     let t3 = t2.elapsed().as_secs_f64();
 

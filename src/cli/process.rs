@@ -110,7 +110,17 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         .map_err(|_| anyhow::anyhow!("the checksum thread failed"))?;
     let inputs = inputs?;
     processed.timings.checksums = hash_s;
-    process::write::write_outputs(&out_dir, &mut processed, &cfg, &inputs)
+    // A limited run says so in its manifest: counts in blocks cover these blocks only.
+    let mut notes = serde_json::Map::new();
+    if !only.is_empty() {
+        let ids: Vec<&str> = processed
+            .results
+            .iter()
+            .map(|r| r.block_id.as_str())
+            .collect();
+        notes.insert("only_blocks".into(), serde_json::json!(ids));
+    }
+    process::write::write_outputs_with_notes(&out_dir, &mut processed, &cfg, &inputs, notes)
         .with_context(|| format!("writing outputs to {}", args.out.display()))?;
     if !only.is_empty() {
         Part::of(&processed, &cfg, &inputs)

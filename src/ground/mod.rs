@@ -46,6 +46,7 @@
 pub mod cloth;
 pub mod raster;
 pub mod stream;
+pub mod subset;
 
 use crate::{Error, Result};
 use raster::{ClothGrid, Raster, RasterMode};

@@ -52,7 +52,7 @@ pub const CLASS_LOW_NOISE: u8 = 7;
 /// LAS classification written for above-ground points that were ground or noise before.
 pub const CLASS_UNCLASSIFIED: u8 = 1;
 
-fn open(path: &Path) -> Result<Reader> {
+pub(crate) fn open(path: &Path) -> Result<Reader> {
     // The shared reader checks the header against the file size and decodes a first chunk with
     // decoder panics contained, so corrupt or truncated files fail here with a clear message.
     crate::io::las::LasSource::open(path, 4096)?;
@@ -60,12 +60,12 @@ fn open(path: &Path) -> Result<Reader> {
         .map_err(|e| Error::bad_input(path, format!("cannot read as LAS/LAZ: {e}")))
 }
 
-fn read_err(path: &Path, e: las::Error) -> Error {
+pub(crate) fn read_err(path: &Path, e: las::Error) -> Error {
     Error::bad_input(path, format!("cannot read points: {e}"))
 }
 
 /// Whether `path` is a PLY file (by its first bytes, as the cloud reader decides).
-fn is_ply(path: &Path) -> Result<bool> {
+pub(crate) fn is_ply(path: &Path) -> Result<bool> {
     use std::io::Read;
     let mut magic = [0u8; 4];
     let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
@@ -540,7 +540,7 @@ pub fn count_records(model: &GroundModel, pd: &PointData) -> GroundCounts {
 /// Counts one class (`None`: no ground height, counted as unlabelled above-ground) and
 /// returns it.
 #[inline]
-fn count_one(counts: &mut GroundCounts, c: Option<PointClass>) -> PointClass {
+pub(crate) fn count_one(counts: &mut GroundCounts, c: Option<PointClass>) -> PointClass {
     let c = c.unwrap_or_else(|| {
         counts.unlabelled += 1;
         PointClass::AboveGround
@@ -566,16 +566,22 @@ fn class_slot(extended: bool) -> (usize, u8) {
 /// Sets the LAS classification of one record from its class.
 #[inline]
 fn set_class(rec: &mut [u8], (at, mask): (usize, u8), c: PointClass) {
-    let old = rec[at] & mask;
-    let new = match c {
+    let new = new_class(rec[at] & mask, c);
+    rec[at] = (rec[at] & !mask) | new;
+}
+
+/// The LAS class a point of class `old` gets: ground 2, below ground 7, above ground keeps its
+/// class unless it was 2 or 7 (then 1).
+#[inline]
+pub(crate) fn new_class(old: u8, c: PointClass) -> u8 {
+    match c {
         PointClass::Ground => CLASS_GROUND,
         PointClass::BelowGround => CLASS_LOW_NOISE,
         PointClass::AboveGround if old == CLASS_GROUND || old == CLASS_LOW_NOISE => {
             CLASS_UNCLASSIFIED
         }
         PointClass::AboveGround => old,
-    };
-    rec[at] = (rec[at] & !mask) | new;
+    }
 }
 
 /// Sets the LAS classification of every record in `bytes` from `classes`.
@@ -617,6 +623,21 @@ fn label_records(
         })
 }
 
+/// The header of a labelled copy of `input` (LAZ when `compress`): the input's, without its
+/// LASzip record (the writer adds its own when compressing).
+pub(crate) fn output_header(
+    header: &las::Header,
+    input: &Path,
+    compress: bool,
+) -> Result<las::Header> {
+    let mut builder = las::Builder::from(header.clone());
+    builder.point_format.is_compressed = compress;
+    builder.vlrs.retain(|v| !las::laz::is_laszip_vlr(v));
+    builder
+        .into_header()
+        .map_err(|e| Error::bad_input(input, format!("cannot copy the header: {e}")))
+}
+
 /// Pass 2 with output: writes `output` (LAS, or LAZ when its extension is `.laz`) as a copy of
 /// `input` with the classification set from `model`, atomically (refusing to overwrite without
 /// `force`), and returns the counts. An uncompressed input written as LAS is copied byte for
@@ -644,13 +665,7 @@ pub fn write_labelled_las(
         drop(reader);
         return copy_labelled_las(input, output, model, transforms, extended, force, quiet);
     }
-    let mut builder = las::Builder::from(reader.header().clone());
-    builder.point_format.is_compressed = compress;
-    // The writer adds its own LASzip record when compressing.
-    builder.vlrs.retain(|v| !las::laz::is_laszip_vlr(v));
-    let header = builder
-        .into_header()
-        .map_err(|e| Error::bad_input(input, format!("cannot copy the header: {e}")))?;
+    let header = output_header(reader.header(), input, compress)?;
     let extended = header.point_format().is_extended;
 
     let mut out = AtomicFile::create(output, force)?;

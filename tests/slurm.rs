@@ -1,0 +1,99 @@
+//! `plan`'s job array on a real Slurm cluster: `sbatch --wait DIR/process.sbatch`, then `merge`,
+//! against one `process` run on the committed sample (data/sample), byte for byte for the CSVs.
+//!
+//! Needs a cluster whose `sbatch` reaches it (`scripts/slurm-local.sh start` brings up one on
+//! this machine; `.ci/run` does so) and `ORCHARD_SLURM_TEST=1`. Without that variable the test
+//! skips with a message, except under `CI=true`, where it fails.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn orchard(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_orchard"))
+        .args(args)
+        .output()
+        .expect("run orchard")
+}
+
+fn ok(o: &std::process::Output, what: &str) {
+    assert!(
+        o.status.success(),
+        "{what} failed: {}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn the_plan_runs_as_a_slurm_job_array_and_merges_into_the_one_machine_run() {
+    if std::env::var("ORCHARD_SLURM_TEST").as_deref() != Ok("1") {
+        if std::env::var("CI").as_deref() == Ok("true") {
+            panic!("CI=true but ORCHARD_SLURM_TEST is not 1: start the cluster with scripts/slurm-local.sh start");
+        }
+        eprintln!("skipped: set ORCHARD_SLURM_TEST=1 with a running cluster (scripts/slurm-local.sh start)");
+        return;
+    }
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/sample");
+    let (cloud, blocks) = (root.join("cloud.laz"), root.join("blocks.geojson"));
+    // The job's tasks must see the folder: a temporary folder on this machine's file system.
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    ok(
+        &orchard(&[
+            "-q",
+            "process",
+            "--cloud",
+            s(&cloud),
+            "--blocks",
+            s(&blocks),
+            "--out",
+            s(&whole),
+        ]),
+        "process",
+    );
+    let plan = tmp.path().join("plan");
+    ok(
+        &orchard(&[
+            "-q",
+            "plan",
+            "--cloud",
+            s(&cloud),
+            "--blocks",
+            s(&blocks),
+            "--tasks",
+            "2",
+            "--cpus-per-task",
+            "1",
+            "--out",
+            s(&plan),
+        ]),
+        "plan",
+    );
+    let o = Command::new("sbatch")
+        .arg("--wait")
+        .arg(plan.join("process.sbatch"))
+        .output()
+        .expect("sbatch is not installed or not on PATH");
+    ok(&o, "sbatch --wait");
+    let mut parts: Vec<PathBuf> = std::fs::read_dir(plan.join("parts"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    parts.sort();
+    assert_eq!(parts.len(), 2, "one part per array task");
+    let merged = plan.join("merged");
+    let mut args = vec!["-q", "merge", "--out", s(&merged), "--parts"];
+    args.extend(parts.iter().map(|p| s(p)));
+    ok(&orchard(&args), "merge");
+    for f in ["blocks.csv", "apples.csv"] {
+        assert_eq!(
+            std::fs::read(merged.join(f)).unwrap(),
+            std::fs::read(whole.join(f)).unwrap(),
+            "{f}: the Slurm run differs from the one-machine run"
+        );
+    }
+}
