@@ -372,14 +372,16 @@ mod tests {
     #[test]
     fn balance_deals_largest_first_and_keeps_file_order() {
         let g = balance(&[10, 1, 7, 3, 3], 2);
-        assert_eq!(g, vec![vec![0, 1], vec![2, 3, 4]]);
+        // 10 | 7, 3 | then 3 to the first (equal loads: fewer blocks), 1 to the second: 13 and 11
+        assert_eq!(g, vec![vec![0, 4], vec![1, 2, 3]]);
         // more tasks than blocks: one block each
         assert_eq!(balance(&[5, 5], 4), vec![vec![0], vec![1]]);
         let loads: Vec<u64> = balance(&[9, 8, 7, 6, 5, 4, 3, 2, 1], 3)
             .iter()
             .map(|v| v.iter().map(|&i| [9, 8, 7, 6, 5, 4, 3, 2, 1][i]).sum())
             .collect();
-        assert_eq!(loads, vec![15, 15, 15]);
+        // Largest first is not optimal (15, 15, 15 exists) but within 4/3 of it.
+        assert_eq!(loads, vec![16, 15, 14]);
     }
 
     #[test]
