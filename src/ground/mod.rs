@@ -47,6 +47,7 @@ pub mod cloth;
 pub mod local;
 pub mod raster;
 pub mod stream;
+pub mod subset;
 
 use crate::{Error, Result};
 use raster::{ClothGrid, Raster, RasterMode};
