@@ -11,7 +11,8 @@ use std::path::{Path, PathBuf};
 /// Arguments of `orchard info`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Cloud files (LAS/LAZ/COPC/PLY) and polygon files (.shp/.geojson/.gpkg).
+    /// Cloud files (LAS/LAZ/COPC/PLY), polygon files (.shp/.geojson/.gpkg) and 2D LiDAR scan
+    /// files (.csv/.dat).
     #[arg(required = true, value_name = "FILE")]
     pub files: Vec<PathBuf>,
     /// Print JSON (one array of objects) for scripts.
@@ -30,6 +31,17 @@ fn is_polygon_file(p: &Path) -> bool {
             .map(|e| e.to_ascii_lowercase())
             .as_deref(),
         Some("shp" | "geojson" | "json" | "gpkg")
+    )
+}
+
+/// Scan files of the 2D LiDAR (CSV, BreezySLAM .dat): described by [`crate::lidar2d::scan_info`].
+fn is_scan_file(p: &Path) -> bool {
+    matches!(
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref(),
+        Some("csv" | "dat")
     )
 }
 
@@ -128,7 +140,7 @@ fn print_text(v: &Value) -> anyhow::Result<()> {
 }
 
 /// Describes each file; fails (exit 1) if any file could not be read.
-pub fn run(args: &Args, _common: &Common) -> anyhow::Result<()> {
+pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut all = Vec::new();
     let mut failed = 0;
     for f in &args.files {
@@ -139,6 +151,10 @@ pub fn run(args: &Args, _common: &Common) -> anyhow::Result<()> {
                 }
                 v
             })
+        } else if is_scan_file(f) {
+            let scan_params = common.load_config()?.lidar2d.scan;
+            crate::lidar2d::scan_info::scan_info(f, &scan_params)
+                .map(|i| serde_json::to_value(i).unwrap_or(Value::Null))
         } else {
             describe_cloud(f, args.check)
         };

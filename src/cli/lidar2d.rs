@@ -54,6 +54,9 @@ pub struct RegisterArgs {
     /// Tree detector (run only): lapo-dbscan, dbscan or lapo.
     #[arg(long)]
     pub method: Option<String>,
+    /// Output frame: first-scan, or row (x along the alley, y to the left, origin at the start).
+    #[arg(long, default_value = "first-scan")]
+    pub frame: String,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -82,6 +85,10 @@ pub struct SimulateArgs {
     /// Scene: paper, long or hard.
     #[arg(long, default_value = "paper")]
     pub scene: String,
+    /// Sensor frame of the written scans: x-forward, or x-right (+x to the robot's right, +y
+    /// forward; truth and odometry are then in that frame too).
+    #[arg(long, default_value = "x-forward")]
+    pub sensor_frame: String,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -108,6 +115,13 @@ pub struct EvaluateArgs {
     /// Also write one line per run to this CSV.
     #[arg(long, value_name = "FILE")]
     pub csv: Option<PathBuf>,
+    /// Score a folder of scans with truth (scans.csv, poses_truth.csv, trees_truth.csv,
+    /// odometry.csv) instead of a simulated scene; the seeds vary the detector's search.
+    #[arg(long, value_name = "DIR")]
+    pub data: Option<PathBuf>,
+    /// Turn the sensor frame by this many degrees first (lidar2d.eval.sensor_turn_deg).
+    #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
+    pub turn_deg: Option<f64>,
 }
 
 /// Runs `orchard lidar2d`.
@@ -144,6 +158,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             if a.no_odometry {
                 params.eval.use_odometry = false;
             }
+            if let Some(t) = a.turn_deg {
+                params.eval.sensor_turn_deg = t;
+            }
+            params.check()?;
             evaluate_cmd(a, &params, common, seed)
         }
     }
@@ -203,19 +221,38 @@ fn register_cmd(
     }
     warn(common, &log.warnings);
     let odo = match &a.odometry {
-        Some(p) => Some(scan::read_odometry(p, &log.scans)?),
+        Some(p) => Some(scan::convert_odometry(
+            &params.scan,
+            scan::read_odometry(p, &log.scans)?,
+        )),
         None => None,
     };
+    let frame: lidar2d::direction::OutputFrame = a.frame.parse()?;
     let t0 = std::time::Instant::now();
-    let (reg, trees, rows, warnings) = if with_trees {
+    let (mut reg, mut trees, mut rows, warnings, travel) = if with_trees {
         let o = lidar2d::run_pipeline(&log, odo.as_deref(), params, seed)?;
-        (o.registration, o.trees.trees, o.rows, o.warnings)
+        let travel = o.trees.travel;
+        (o.registration, o.trees.trees, o.rows, o.warnings, travel)
     } else {
         let (r, _, w) = lidar2d::register_log(&log, odo.as_deref(), params)?;
-        (r, Vec::new(), Vec::new(), w)
+        let travel = lidar2d::direction::Travel::from_path(&r.poses, 0.0);
+        (r, Vec::new(), Vec::new(), w, Some(travel))
     };
     let elapsed = t0.elapsed().as_secs_f64();
-    warn(common, &warnings);
+    let name = a.scans.display();
+    for w in &warnings {
+        eprintln!("warning: {name}: {w}");
+    }
+    if let Some(t) = travel {
+        if !common.quiet {
+            eprintln!("{}", lidar2d::direction::describe(&t));
+        }
+        if frame == lidar2d::direction::OutputFrame::Row {
+            let to =
+                lidar2d::direction::into_row_frame(&t, &mut reg.poses, &mut reg.map, &mut trees);
+            rows = rows.iter().map(|r| r.transformed(&to)).collect();
+        }
+    }
     output::write_poses(&out, "poses.csv", &log.scans, &reg.poses)?;
     output::write_map(&out, &reg.map, &reg.hits)?;
     if with_trees {
@@ -285,7 +322,9 @@ fn trees_cmd(
     };
     let t0 = std::time::Instant::now();
     let res = lidar2d::trees::detect(&map, &poses, &params.trees, seed)?;
-    let rows = lidar2d::rows::fit_rows(&res.trees);
+    warn(common, &res.warnings);
+    let heading = res.travel.map_or(0.0, |t| t.heading_rad);
+    let rows = lidar2d::rows::fit_rows(&res.trees, heading);
     let ms = t0.elapsed().as_secs_f64() * 1000.0;
     output::write_trees(&out, &res.trees)?;
     output::write_rows(&out, &rows)?;
@@ -322,7 +361,13 @@ fn simulate_cmd(
         "truth_trees.csv",
         "truth_poses.csv",
     ])?;
-    let run = sim::simulate(scene, seed, &params.sim)?;
+    let turn = match a.sensor_frame.as_str() {
+        "x-forward" => 0.0,
+        "x-right" => std::f64::consts::FRAC_PI_2,
+        s => anyhow::bail!("--sensor-frame `{s}`: expected x-forward or x-right"),
+    };
+    let mut run = sim::simulate(scene, seed, &params.sim)?;
+    run.turn_sensor(turn);
     let (tp, tt) = run.truth_in_first_frame();
     output::write_scans_long(&out, "scans.csv", &run.scans)?;
     output::write_poses(&out, "odometry.csv", &run.scans, &run.odometry)?;
@@ -344,20 +389,31 @@ fn evaluate_cmd(
     common: &Common,
     seed: u64,
 ) -> anyhow::Result<()> {
-    let scene: sim::Scene = a.scene.parse()?;
     if let Some(p) = &a.csv {
         crate::io::atomic::check_writable(p, common.force)?;
     }
     let bar = super::progress::bar(a.runs as u64, "runs", common.quiet);
     let t0 = std::time::Instant::now();
-    let scores = eval::evaluate(scene, a.runs, seed, params.trees.method, params, || {
-        bar.inc(1)
-    })
-    .with_context(|| format!("evaluating the {scene} scene"))?;
+    let (scene, scores) = match &a.data {
+        Some(dir) => (
+            dir.display().to_string(),
+            eval::evaluate_folder(dir, a.runs, seed, params, || bar.inc(1))
+                .with_context(|| format!("evaluating {}", dir.display()))?,
+        ),
+        None => {
+            let scene: sim::Scene = a.scene.parse()?;
+            let s = eval::evaluate(scene, a.runs, seed, params.trees.method, params, || {
+                bar.inc(1)
+            })
+            .with_context(|| format!("evaluating the {scene} scene"))?;
+            (scene.to_string(), s)
+        }
+    };
     bar.finish_and_clear();
     let s = eval::summarise(&scores);
     outln!(
-        "scene {scene}, method {}, registration {:?}{}, {} runs (seeds {}..{}), {:.1} s",
+        "scene {scene}, sensor turned {}°, method {}, registration {:?}{}, {} runs (seeds {}..{}), {:.1} s",
+        params.eval.sensor_turn_deg,
         params.trees.method,
         params.register.mode,
         if params.eval.use_odometry {

@@ -8,7 +8,7 @@
 //! [`EvalParams::match_distance_m`]; pairs are matched one to one, closest first.
 
 use super::sim::{self, Scene, TruthTree};
-use super::trees::{Tree, TreeMethod};
+use super::trees::{Side, Tree, TreeMethod};
 use super::{Lidar2dParams, Pose2};
 use crate::{Error, Result};
 use rayon::prelude::*;
@@ -22,6 +22,9 @@ pub struct EvalParams {
     pub match_distance_m: f64,
     /// Register with the simulator's (noisy) odometry as prior.
     pub use_odometry: bool,
+    /// Turn the sensor frame by this before running (every beam angle grows by it; truth and
+    /// odometry follow), degrees: the pipeline must find the same trees at any mounting.
+    pub sensor_turn_deg: f64,
 }
 
 impl Default for EvalParams {
@@ -29,6 +32,7 @@ impl Default for EvalParams {
         EvalParams {
             match_distance_m: 0.5,
             use_odometry: true,
+            sensor_turn_deg: 0.0,
         }
     }
 }
@@ -36,7 +40,14 @@ impl Default for EvalParams {
 impl EvalParams {
     /// Checks the parameters.
     pub fn check(&self) -> Result<()> {
-        super::positive("lidar2d.eval.match_distance_m", self.match_distance_m)
+        super::positive("lidar2d.eval.match_distance_m", self.match_distance_m)?;
+        if !self.sensor_turn_deg.is_finite() {
+            return Err(Error::param(
+                "lidar2d.eval.sensor_turn_deg",
+                "must be a finite number of degrees",
+            ));
+        }
+        Ok(())
     }
 }
 
@@ -148,24 +159,174 @@ pub struct RunScore {
 
 /// Simulates, runs and scores one seeded run.
 pub fn run_once(scene: Scene, seed: u64, params: &Lidar2dParams) -> Result<RunScore> {
-    let run = sim::simulate(scene, seed, &params.sim)?;
+    let mut run = sim::simulate(scene, seed, &params.sim)?;
+    run.turn_sensor(params.eval.sensor_turn_deg.to_radians());
     let distance_m = run.distance_m();
     let (truth_poses, truth_trees) = run.truth_in_first_frame();
     let odometry = run.odometry.clone();
     let log = super::scan::from_raw(run.scans, None, &params.scan)?;
-    let odo = params.eval.use_odometry.then_some(odometry.as_slice());
-    let out = super::run_pipeline(&log, odo, params, seed)?;
-    let (rms, end) = trajectory_error(&out.registration.poses, &truth_poses);
+    let input = Truthed {
+        log,
+        odometry: Some(odometry),
+        truth_poses,
+        truth_trees,
+        distance_m,
+    };
+    score(&input, params, seed)
+}
+
+/// Scans with their truth (trees and poses in the first scan's frame), ready to be scored.
+#[derive(Debug, Clone)]
+pub struct Truthed {
+    /// The scans.
+    pub log: super::scan::ScanLog,
+    /// Odometry, one pose per scan (the registration prior when
+    /// [`EvalParams::use_odometry`]).
+    pub odometry: Option<Vec<Pose2>>,
+    /// True poses, one per scan.
+    pub truth_poses: Vec<Pose2>,
+    /// True trees.
+    pub truth_trees: Vec<TruthTree>,
+    /// Distance driven, metres.
+    pub distance_m: f64,
+}
+
+/// Runs the pipeline on `input` with `seed` and scores it.
+pub fn score(input: &Truthed, params: &Lidar2dParams, seed: u64) -> Result<RunScore> {
+    let odo = if params.eval.use_odometry {
+        input.odometry.as_deref()
+    } else {
+        None
+    };
+    let out = super::run_pipeline(&input.log, odo, params, seed)?;
+    let (rms, end) = trajectory_error(&out.registration.poses, &input.truth_poses);
     Ok(RunScore {
         seed,
-        detection: score_detections(&out.trees.trees, &truth_trees, params.eval.match_distance_m),
+        detection: score_detections(
+            &out.trees.trees,
+            &input.truth_trees,
+            params.eval.match_distance_m,
+        ),
         trajectory_rms_m: rms,
         end_drift_m: end,
-        distance_m,
-        scans: log.scans.len(),
+        distance_m: input.distance_m,
+        scans: input.log.scans.len(),
         register_s: out.register_s,
         trees_s: out.trees_s,
     })
+}
+
+/// Reads a folder of scans with truth, as `../shared/data/foreign/lidar2d/*` holds them:
+/// `scans.csv`, `poses_truth.csv` (frame,t_s,x,y,yaw), `trees_truth.csv` (x, y, radius_m and a
+/// `side` of L/R or left/right), and `odometry.csv` when present. The sensor frame is turned by
+/// [`EvalParams::sensor_turn_deg`] (scans, truth and odometry alike).
+pub fn read_folder(dir: &std::path::Path, params: &Lidar2dParams) -> Result<Truthed> {
+    use super::scan;
+    let turn = params.eval.sensor_turn_deg.to_radians();
+    let mut sp = params.scan;
+    sp.angle_offset_rad += turn;
+    let log = scan::read_scans(&dir.join("scans.csv"), scan::ScanFormat::Auto, &sp)?;
+    let odo_path = dir.join("odometry.csv");
+    let odometry = if odo_path.exists() {
+        Some(scan::convert_odometry(
+            &sp,
+            scan::read_odometry(&odo_path, &log.scans)?,
+        ))
+    } else {
+        None
+    };
+    let truth_conv = sp.convention();
+    let truth_poses: Vec<Pose2> = super::output::read_poses(&dir.join("poses_truth.csv"))?
+        .into_iter()
+        .map(|p| truth_conv.pose(p))
+        .collect();
+    if truth_poses.len() != log.scans.len() {
+        return Err(Error::bad_input(
+            dir.join("poses_truth.csv"),
+            format!("{} poses for {} scans", truth_poses.len(), log.scans.len()),
+        ));
+    }
+    let truth_trees = read_truth_trees(&dir.join("trees_truth.csv"))?
+        .into_iter()
+        .map(|t| {
+            let [x, y] = truth_conv.point([t.x, t.y]);
+            let side = if truth_conv.mirror {
+                match t.side {
+                    Side::Left => Side::Right,
+                    Side::Right => Side::Left,
+                }
+            } else {
+                t.side
+            };
+            TruthTree { x, y, side, ..t }
+        })
+        .collect();
+    let distance_m = truth_poses.windows(2).map(|w| w[0].distance(&w[1])).sum();
+    Ok(Truthed {
+        log,
+        odometry,
+        truth_poses,
+        truth_trees,
+        distance_m,
+    })
+}
+
+/// Reads a truth tree CSV by header names: x, y, radius_m (optional), side (L/R/left/right).
+fn read_truth_trees(path: &std::path::Path) -> Result<Vec<TruthTree>> {
+    let mut rdr =
+        csv::Reader::from_path(path).map_err(|e| Error::bad_input(path, e.to_string()))?;
+    let h = rdr
+        .headers()
+        .map_err(|e| Error::bad_input(path, e.to_string()))?
+        .clone();
+    let col = |n: &str| h.iter().position(|c| c.trim() == n);
+    let (Some(cx), Some(cy)) = (col("x"), col("y")) else {
+        return Err(Error::bad_input(path, "truth trees need columns x and y"));
+    };
+    let (cr, cs) = (col("radius_m"), col("side"));
+    let mut out = Vec::new();
+    for (i, rec) in rdr.records().enumerate() {
+        let rec = rec.map_err(|e| Error::bad_input(path, format!("line {}: {e}", i + 2)))?;
+        let num = |c: usize| -> Result<f64> {
+            rec.get(c)
+                .and_then(|v| v.trim().parse::<f64>().ok())
+                .ok_or_else(|| Error::bad_input(path, format!("line {}: not a number", i + 2)))
+        };
+        let side = match cs.and_then(|c| rec.get(c)).map(str::trim) {
+            Some("R" | "right") => Side::Right,
+            _ => Side::Left,
+        };
+        out.push(TruthTree {
+            side,
+            x: num(cx)?,
+            y: num(cy)?,
+            radius_m: cr.map(num).transpose()?.unwrap_or(0.0),
+        });
+    }
+    Ok(out)
+}
+
+/// Scores the pipeline on a folder ([`read_folder`]) with `runs` seeds (`seed0..`): the
+/// detector's random search is what varies.
+pub fn evaluate_folder(
+    dir: &std::path::Path,
+    runs: usize,
+    seed0: u64,
+    params: &Lidar2dParams,
+    progress: impl Fn() + Sync,
+) -> Result<Vec<RunScore>> {
+    if runs == 0 {
+        return Err(Error::param("runs", "must be at least 1"));
+    }
+    let input = read_folder(dir, params)?;
+    (0..runs as u64)
+        .into_par_iter()
+        .map(|i| {
+            let r = score(&input, params, seed0 + i);
+            progress();
+            r
+        })
+        .collect()
 }
 
 /// Aggregate over runs.
@@ -275,7 +436,6 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lidar2d::trees::Side;
 
     #[test]
     fn scoring_is_one_to_one() {

@@ -29,6 +29,8 @@ use crate::{Error, Result};
 use serde::{Deserialize, Serialize};
 
 mod arc_chain;
+pub mod convention;
+pub mod direction;
 pub mod eval;
 pub mod icp;
 pub mod lapo;
@@ -38,6 +40,7 @@ pub mod preprocess;
 pub mod register;
 pub mod rows;
 pub mod scan;
+pub mod scan_info;
 pub mod sim;
 pub mod trees;
 
@@ -231,13 +234,34 @@ pub fn register_log(
     params.check()?;
     let mut warnings = Vec::new();
     let raw: Vec<Vec<[f64; 2]>> = log.scans.iter().map(|s| s.points()).collect();
+    // Registration runs in a frame turned onto the rows' axis (found from the data), so that its
+    // grids meet the scene the same way whatever the sensor's mounting yaw; poses and map are
+    // turned back into the first scan's frame at the end.
+    let axis = if params.preprocess.mode == preprocess::BandMode::Auto {
+        direction::row_axis(&raw).unwrap_or(0.0)
+    } else {
+        0.0
+    };
+    let canon = Pose2::new(0.0, 0.0, -axis);
+    let raw: Vec<Vec<[f64; 2]>> = if axis == 0.0 {
+        raw
+    } else {
+        raw.into_iter()
+            .map(|s| s.into_iter().map(|p| canon.apply(p)).collect())
+            .collect()
+    };
+    let odometry_canon: Option<Vec<Pose2>> = odometry.or(log.odometry.as_deref()).map(|o| {
+        o.iter()
+            .map(|p| canon.compose(p).compose(&canon.inverse()))
+            .collect()
+    });
     let bands = preprocess::find_bands(&raw, &params.preprocess, &mut warnings);
     let kept: Vec<Vec<[f64; 2]>> = raw
         .iter()
         .map(|p| preprocess::apply(p, &bands, &params.preprocess))
         .collect();
-    let odo = odometry.or(log.odometry.as_deref());
-    let reg = if params.register.align_outer && !bands.all {
+    let odo = odometry_canon.as_deref();
+    let mut reg = if params.register.align_outer && !bands.all {
         let outer: Vec<Vec<[f64; 2]>> = raw
             .iter()
             .map(|p| preprocess::outside_lane(p, &bands))
@@ -266,6 +290,17 @@ pub fn register_log(
             }
         ));
     }
+    if axis != 0.0 {
+        let back = canon.inverse();
+        for p in reg.poses.iter_mut() {
+            *p = back.compose(p).compose(&canon);
+        }
+        for p in reg.map.iter_mut() {
+            *p = back.apply(*p);
+        }
+    }
+    let mut bands = bands;
+    bands.axis_rad = wrap_angle(bands.axis_rad + axis);
     Ok((reg, bands, warnings))
 }
 
@@ -277,11 +312,13 @@ pub fn run_pipeline(
     seed: u64,
 ) -> Result<PipelineOutput> {
     let t0 = std::time::Instant::now();
-    let (registration, bands, warnings) = register_log(log, odometry, params)?;
+    let (registration, bands, mut warnings) = register_log(log, odometry, params)?;
     let register_s = t0.elapsed().as_secs_f64();
     let t1 = std::time::Instant::now();
     let trees = trees::detect(&registration.map, &registration.poses, &params.trees, seed)?;
-    let rows = rows::fit_rows(&trees.trees);
+    warnings.extend(trees.warnings.iter().cloned());
+    let heading = trees.travel.map_or(0.0, |t| t.heading_rad);
+    let rows = rows::fit_rows(&trees.trees, heading);
     let trees_s = t1.elapsed().as_secs_f64();
     Ok(PipelineOutput {
         bands,
@@ -292,4 +329,112 @@ pub fn run_pipeline(
         register_s,
         trees_s,
     })
+}
+
+#[cfg(test)]
+mod mounting_tests {
+    use super::convention::SensorConvention;
+    use super::*;
+
+    /// The paper scene seen by a sensor turned by `offset` (and mirrored): its scans and odometry
+    /// in that sensor's frame, and the convention that maps them back.
+    fn remount(run: &sim::SimRun, conv: SensorConvention) -> (scan::ScanLog, Vec<Pose2>) {
+        // `conv` maps the remounted frame back; the remounted beam angle of a true angle a is
+        // the inverse: mirror(a − offset).
+        let inv = |a: f64| {
+            let b = a - conv.offset_rad;
+            if conv.mirror {
+                -b
+            } else {
+                b
+            }
+        };
+        let scans: Vec<scan::Scan> = run
+            .scans
+            .iter()
+            .map(|s| scan::Scan {
+                angles_rad: s.angles_rad.iter().map(|&a| inv(a)).collect(),
+                ..s.clone()
+            })
+            .collect();
+        let log = scan::from_raw(scans, None, &scan::ScanParams::default()).unwrap();
+        // Odometry in the remounted frame: undo `conv.pose`.
+        let odo = run
+            .odometry
+            .iter()
+            .map(|p| {
+                let back = SensorConvention {
+                    degrees: false,
+                    mirror: false,
+                    offset_rad: -conv.offset_rad,
+                };
+                let q = back.pose(*p);
+                if conv.mirror {
+                    Pose2::new(q.x, -q.y, -q.yaw)
+                } else {
+                    q
+                }
+            })
+            .collect();
+        (log, odo)
+    }
+
+    #[test]
+    fn rotated_and_mirrored_sensors_give_the_same_trees() {
+        let params = Lidar2dParams::default();
+        let run = sim::simulate(sim::Scene::Paper, 7, &params.sim).unwrap();
+        let ident = SensorConvention {
+            degrees: false,
+            mirror: false,
+            offset_rad: 0.0,
+        };
+        let (log, odo) = remount(&run, ident);
+        let base = run_pipeline(&log, Some(&odo), &params, 7)
+            .unwrap()
+            .trees
+            .trees;
+        assert_eq!(base.len(), 14, "{base:?}");
+        for (deg, mirror) in [
+            (37.0f64, false),
+            (90.0, false),
+            (180.0, false),
+            (270.0, false),
+            (0.0, true),
+            (-90.0, true),
+        ] {
+            let conv = SensorConvention {
+                degrees: false,
+                mirror,
+                offset_rad: deg.to_radians(),
+            };
+            let (log, odo) = remount(&run, conv);
+            let got = run_pipeline(&log, Some(&odo), &params, 7)
+                .unwrap()
+                .trees
+                .trees;
+            assert_eq!(got.len(), base.len(), "{deg}° mirror {mirror}");
+            for t in &got {
+                let p = conv.point([t.x, t.y]);
+                let b = base
+                    .iter()
+                    .min_by(|a, b| {
+                        let da = (a.x - p[0]).hypot(a.y - p[1]);
+                        let db = (b.x - p[0]).hypot(b.y - p[1]);
+                        da.total_cmp(&db)
+                    })
+                    .unwrap();
+                let d = (b.x - p[0]).hypot(b.y - p[1]);
+                assert!(
+                    d < 0.01,
+                    "{deg}° mirror {mirror}: tree {t:?} is {d:.4} m from {b:?}"
+                );
+                // Left and right are relative to travel, so a mirrored scene swaps them.
+                assert_eq!(
+                    b.side == t.side,
+                    !mirror,
+                    "{deg}° mirror {mirror}: {t:?} vs {b:?}"
+                );
+            }
+        }
+    }
 }

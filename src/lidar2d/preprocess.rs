@@ -1,9 +1,12 @@
 //! Preprocessing: points in the sensor frame, keeping only the nearest tree row on each side, as
 //! the paper does (it discards the rows behind and the "zero points").
 //!
-//! The band of each side is found from the data: a histogram of the lateral offset `y` of all
-//! points within [`PreprocessParams::forward_window_m`] ahead of or behind the sensor, over all
-//! scans (the robot follows the row, so its wobble only blurs the peaks). On each side the
+//! The band of each side is found from the data: first the direction of the rows in the sensor
+//! frame ([`super::direction::row_axis`]; the sensor may be mounted at any yaw), then a histogram
+//! of the lateral offset across that axis of all points within
+//! [`PreprocessParams::forward_window_m`] along it, over all scans (the robot follows the row, so
+//! its wobble only blurs the peaks). "Left" and "right" here are the two sides of the axis, not
+//! yet of the direction of travel (which registration gives). On each side the
 //! nearest bin whose (3-bin smoothed) count reaches [`PreprocessParams::min_peak_fraction`] of
 //! that side's largest bin starts the row; the local maximum after it is the row line, and the
 //! band is the row line ± [`PreprocessParams::band_half_width_m`]. With `mode = "fixed"` the bands
@@ -83,9 +86,13 @@ impl PreprocessParams {
     }
 }
 
-/// The lateral bands kept, metres in the sensor frame (`None`: that side is dropped).
+/// The lateral bands kept, metres across the row axis in the sensor frame (`None`: that side is
+/// dropped).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bands {
+    /// Direction of the rows in the sensor frame, radians from its x axis (0 for fixed bands and
+    /// for mode off): points are measured along (`u`) and across (`v`, "lateral") it.
+    pub axis_rad: f64,
     /// Left band [low, high] (y > 0).
     pub left: Option<[f64; 2]>,
     /// Right band [low, high] (y < 0).
@@ -102,11 +109,13 @@ pub fn find_bands(
 ) -> Bands {
     match params.mode {
         BandMode::Off => Bands {
+            axis_rad: 0.0,
             left: None,
             right: None,
             all: true,
         },
         BandMode::Fixed => Bands {
+            axis_rad: 0.0,
             left: Some(params.left_band_m),
             right: Some(params.right_band_m),
             all: false,
@@ -115,8 +124,19 @@ pub fn find_bands(
             let nb = (params.max_lateral_m / params.histogram_bin_m).ceil() as usize;
             let mut left = vec![0f64; nb];
             let mut right = vec![0f64; nb];
+            let axis_rad = match super::direction::row_axis(scans) {
+                Some(a) => a,
+                None => {
+                    warnings.push(
+                        "too few points to find the direction of the rows; the sensor's x axis is taken as the row"
+                            .into(),
+                    );
+                    0.0
+                }
+            };
             for s in scans {
                 for p in s {
+                    let p = to_axis(*p, axis_rad);
                     if p[0].abs() > params.forward_window_m {
                         continue;
                     }
@@ -134,19 +154,32 @@ pub fn find_bands(
             let l = row_line(&left, params);
             let r = row_line(&right, params);
             if l.is_none() {
-                warnings.push("no tree row found on the left; left side dropped".into());
+                warnings
+                    .push("no tree row found on one side of the lane; that side dropped".into());
             }
             if r.is_none() {
-                warnings.push("no tree row found on the right; right side dropped".into());
+                warnings.push(
+                    "no tree row found on the other side of the lane; that side dropped".into(),
+                );
             }
             let h = params.band_half_width_m;
             Bands {
+                axis_rad,
                 left: l.map(|y| [(y - h).max(0.0), y + h]),
                 right: r.map(|y| [-(y + h), -(y - h).max(0.0)]),
                 all: false,
             }
         }
     }
+}
+
+/// A sensor-frame point as (along, across) the row axis `axis_rad`, metres.
+fn to_axis(p: [f64; 2], axis_rad: f64) -> [f64; 2] {
+    if axis_rad == 0.0 {
+        return p;
+    }
+    let (s, c) = axis_rad.sin_cos();
+    [c * p[0] + s * p[1], -s * p[0] + c * p[1]]
 }
 
 /// The lateral offset (|y|, metres) of the nearest row in one side's histogram.
@@ -189,6 +222,7 @@ pub fn apply(points: &[[f64; 2]], bands: &Bands, params: &PreprocessParams) -> V
     points
         .iter()
         .filter(|p| {
+            let p = to_axis(**p, bands.axis_rad);
             p[0].abs() <= params.forward_window_m
                 && (bands.left.is_some_and(|b| p[1] >= b[0] && p[1] <= b[1])
                     || bands.right.is_some_and(|b| p[1] >= b[0] && p[1] <= b[1]))
@@ -209,6 +243,7 @@ pub fn outside_lane(points: &[[f64; 2]], bands: &Bands) -> Vec<[f64; 2]> {
     points
         .iter()
         .filter(|p| {
+            let p = to_axis(**p, bands.axis_rad);
             bands.left.is_some_and(|b| p[1] >= b[0]) || bands.right.is_some_and(|b| p[1] <= b[1])
         })
         .copied()
@@ -243,12 +278,13 @@ mod tests {
         assert!(kept.len() >= 390);
         assert!(w.is_empty());
         let b = find_bands(&[vec![]], &PreprocessParams::default(), &mut w);
-        assert!(b.left.is_none() && w.len() == 2);
+        assert!(b.left.is_none() && w.len() == 3, "{w:?}");
     }
 
     #[test]
     fn outside_lane_keeps_the_rows_behind_and_far_points() {
         let b = Bands {
+            axis_rad: 0.0,
             left: Some([1.0, 3.5]),
             right: Some([-3.2, -0.8]),
             all: false,

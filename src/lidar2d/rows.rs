@@ -2,7 +2,8 @@
 //!
 //! Each side's tree centres get a total-least-squares line (principal axis through their mean).
 //! The navigation line runs midway between the two: its direction is the mean of the two row
-//! directions (both oriented along travel, +x of the first scan), its point the midpoint of the
+//! directions (both oriented along the direction of travel, which the caller gives, from
+//! [`super::direction::Travel`]), its point the midpoint of the
 //! two rows' closest points to the origin. `offset_m` is the signed distance of the first scan's
 //! sensor from a line (positive when the sensor is to the line's left), `heading_rad` the line's
 //! direction in the first scan's frame.
@@ -28,7 +29,28 @@ pub struct RowLine {
     pub rms_m: f64,
 }
 
-fn fit_line(name: &'static str, pts: &[[f64; 2]]) -> Option<(RowLine, [f64; 2], [f64; 2])> {
+impl RowLine {
+    /// The line in another frame: `to` maps this line's frame into the new one.
+    pub fn transformed(&self, to: &super::Pose2) -> RowLine {
+        let start = to.apply(self.start);
+        let end = to.apply(self.end);
+        let heading_rad = super::wrap_angle(self.heading_rad + to.yaw);
+        let d = [heading_rad.cos(), heading_rad.sin()];
+        RowLine {
+            heading_rad,
+            offset_m: offset(start, d),
+            start,
+            end,
+            ..*self
+        }
+    }
+}
+
+fn fit_line(
+    name: &'static str,
+    pts: &[[f64; 2]],
+    travel: [f64; 2],
+) -> Option<(RowLine, [f64; 2], [f64; 2])> {
     if pts.len() < 2 {
         return None;
     }
@@ -46,7 +68,7 @@ fn fit_line(name: &'static str, pts: &[[f64; 2]]) -> Option<(RowLine, [f64; 2], 
     }
     let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
     let mut d = [theta.cos(), theta.sin()];
-    if d[0] < 0.0 {
+    if d[0] * travel[0] + d[1] * travel[1] < 0.0 {
         d = [-d[0], -d[1]];
     }
     let ts: Vec<f64> = pts
@@ -80,8 +102,10 @@ fn offset(m: [f64; 2], d: [f64; 2]) -> f64 {
 }
 
 /// The left and right row lines (when a side has at least two trees) and the centre line (when
-/// both exist).
-pub fn fit_rows(trees: &[Tree]) -> Vec<RowLine> {
+/// both exist), oriented along `travel_heading_rad` (the direction of travel, first scan's
+/// frame, radians).
+pub fn fit_rows(trees: &[Tree], travel_heading_rad: f64) -> Vec<RowLine> {
+    let travel = [travel_heading_rad.cos(), travel_heading_rad.sin()];
     let side = |s: Side| -> Vec<[f64; 2]> {
         trees
             .iter()
@@ -89,8 +113,8 @@ pub fn fit_rows(trees: &[Tree]) -> Vec<RowLine> {
             .map(|t| [t.x, t.y])
             .collect()
     };
-    let l = fit_line("left", &side(Side::Left));
-    let r = fit_line("right", &side(Side::Right));
+    let l = fit_line("left", &side(Side::Left), travel);
+    let r = fit_line("right", &side(Side::Right), travel);
     let mut out = Vec::new();
     if let Some((ll, _, _)) = &l {
         out.push(*ll);
@@ -148,7 +172,7 @@ mod tests {
             t.push(tree(Side::Left, x, 2.5 + 0.05 * x));
             t.push(tree(Side::Right, x, -1.5 + 0.05 * x));
         }
-        let rows = fit_rows(&t);
+        let rows = fit_rows(&t, 0.0);
         assert_eq!(rows.len(), 3);
         let c = rows[2];
         assert_eq!(c.name, "centre");
@@ -160,6 +184,15 @@ mod tests {
             c.offset_m
         );
         assert!(rows[0].rms_m < 1e-9 && rows[0].offset_m < 0.0);
-        assert!(fit_rows(&t[..1]).is_empty());
+        assert!(fit_rows(&t[..1], 0.0).is_empty());
+        // Driven the other way, the lines point the other way (and the origin is to their left).
+        let back = fit_rows(&t, 3.0);
+        assert!((back[2].heading_rad.abs() - (std::f64::consts::PI - 0.05f64.atan())).abs() < 1e-9);
+        assert!((back[2].offset_m + c.offset_m).abs() < 1e-9);
+        // Moving the frame keeps the line: the offset of the identity's origin is unchanged
+        // under a pure rotation about it.
+        let turned = c.transformed(&crate::lidar2d::Pose2::new(0.0, 0.0, 0.7));
+        assert!((turned.offset_m - c.offset_m).abs() < 1e-9);
+        assert!((turned.heading_rad - c.heading_rad - 0.7).abs() < 1e-9);
     }
 }

@@ -18,6 +18,12 @@
 //!   77 mm, half axle 165 mm, ticks × 180/2000 = wheel degrees, forward motion = radius × (left +
 //!   right wheel radians), yaw change = radius/half-axle × (right − left)), as upstream computes it.
 //!
+//! Sensor conventions ([`ScanParams::angle_unit`], [`ScanParams::clockwise`],
+//! [`ScanParams::upside_down`], [`ScanParams::angle_offset_rad`]; see [`super::convention`]) are
+//! applied to every beam in one place, `finish`, which every reader (and [`from_raw`]) ends in.
+//! Angles beyond ±2π read as radians look like degrees: that is an error naming the file and the
+//! key to set.
+//!
 //! Validity: a return is kept when its range is finite and within
 //! [`ScanParams::min_range_m`, `ScanParams::max_range_m`]; zero ("no return") and over-range values
 //! are dropped and counted.
@@ -35,6 +41,26 @@ pub struct ScanParams {
     pub min_range_m: f64,
     /// Longest valid range, metres (the paper's sensor: 30 m).
     pub max_range_m: f64,
+    /// Unit of the beam angles in the file: "rad" or "deg".
+    pub angle_unit: AngleUnit,
+    /// The driver counts angles clockwise (seen from above).
+    pub clockwise: bool,
+    /// The sensor is mounted upside down (its count runs clockwise seen from above).
+    pub upside_down: bool,
+    /// Mounting yaw: added to every beam angle (after mirroring), radians. Set it so that angle 0
+    /// looks forward to get outputs in an x-forward frame; the pipeline itself finds the rows and
+    /// the direction of travel from the data.
+    pub angle_offset_rad: f64,
+}
+
+/// Unit of the beam angles in a scan file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AngleUnit {
+    /// Radians.
+    Rad,
+    /// Degrees.
+    Deg,
 }
 
 impl Default for ScanParams {
@@ -42,6 +68,10 @@ impl Default for ScanParams {
         ScanParams {
             min_range_m: 0.1,
             max_range_m: 30.0,
+            angle_unit: AngleUnit::Rad,
+            clockwise: false,
+            upside_down: false,
+            angle_offset_rad: 0.0,
         }
     }
 }
@@ -53,8 +83,34 @@ impl ScanParams {
             "lidar2d.scan.[min_range_m, max_range_m]",
             [self.min_range_m, self.max_range_m],
         )?;
-        super::positive("lidar2d.scan.max_range_m", self.max_range_m)
+        super::positive("lidar2d.scan.max_range_m", self.max_range_m)?;
+        if !self.angle_offset_rad.is_finite() {
+            return Err(Error::param(
+                "lidar2d.scan.angle_offset_rad",
+                "must be a finite number of radians",
+            ));
+        }
+        Ok(())
     }
+
+    /// The sensor convention these options describe.
+    pub fn convention(&self) -> super::convention::SensorConvention {
+        super::convention::SensorConvention {
+            degrees: self.angle_unit == AngleUnit::Deg,
+            mirror: self.clockwise != self.upside_down,
+            offset_rad: self.angle_offset_rad,
+        }
+    }
+}
+
+/// Odometry of the sensor in the file's frame, converted with the sensor convention of `params`
+/// (as the scans are, see [`super::convention`]).
+pub fn convert_odometry(params: &ScanParams, odometry: Vec<Pose2>) -> Vec<Pose2> {
+    let c = params.convention();
+    if c.is_identity() {
+        return odometry;
+    }
+    odometry.into_iter().map(|p| c.pose(p)).collect()
 }
 
 /// One scan: its valid beams only.
@@ -95,6 +151,8 @@ pub struct ScanLog {
     pub beams_read: usize,
     /// Beams dropped as zero, invalid or out of range.
     pub beams_dropped: usize,
+    /// Beams read per scan, valid or not: [fewest, most].
+    pub raw_beams_per_scan: [usize; 2],
     /// Things a user should know (non-monotonic angles, empty scans, mismatched beam counts).
     pub warnings: Vec<String>,
 }
@@ -497,10 +555,29 @@ fn finish(
         Some((a, b)) => (params.min_range_m.max(a), params.max_range_m.min(b)),
         None => (params.min_range_m, params.max_range_m),
     };
+    let conv = params.convention();
+    if !conv.degrees {
+        let widest = raw
+            .iter()
+            .flat_map(|r| r.angles.iter())
+            .filter(|a| a.is_finite())
+            .fold(0.0f64, |m, a| m.max(a.abs()));
+        if widest > std::f64::consts::TAU + 1e-6 {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "beam angles reach {widest:.3}, beyond ±2π: they look like degrees; set lidar2d.scan.angle_unit = \"deg\" (or convert them to radians)"
+                ),
+            ));
+        }
+    }
+    let odometry = odometry.map(|o| convert_odometry(params, o));
     let mut log = ScanLog {
         odometry,
         ..Default::default()
     };
+    let mut zero_beams = 0usize;
+    log.raw_beams_per_scan = [usize::MAX, 0];
     let mut non_monotonic = 0usize;
     let mut empty = 0usize;
     let mut bad_angles = 0usize;
@@ -515,6 +592,8 @@ fn finish(
             ..Default::default()
         };
         log.beams_read += r.ranges.len();
+        log.raw_beams_per_scan[0] = log.raw_beams_per_scan[0].min(r.ranges.len());
+        log.raw_beams_per_scan[1] = log.raw_beams_per_scan[1].max(r.ranges.len());
         // Steps against the scan's main direction, other than a wrap (a jump of about 2π),
         // mean the beams are out of order.
         let (mut rising, mut falling, mut up_steps, mut down_steps) =
@@ -542,6 +621,10 @@ fn finish(
             non_monotonic += 1;
         }
         for (a, d) in r.angles.iter().zip(&r.ranges) {
+            if *d == 0.0 {
+                zero_beams += 1;
+            }
+            let a = &conv.beam_angle(*a);
             if !a.is_finite() {
                 bad_angles += 1;
                 log.beams_dropped += 1;
@@ -571,6 +654,15 @@ fn finish(
     }
     if empty > 0 {
         warnings.push(format!("{empty} scan(s) have no valid return"));
+    }
+    if log.beams_read > 0 && zero_beams == log.beams_read {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "every range of every scan is 0 (no return; {} beams read): nothing to register; check that the range column holds the ranges",
+                log.beams_read
+            ),
+        ));
     }
     if log.scans.iter().all(|s| s.ranges_m.is_empty()) {
         return Err(Error::bad_input(
@@ -794,7 +886,44 @@ mod tests {
         assert!(read_scans(&p, ScanFormat::Auto, &ScanParams::default()).is_err());
         let p = write(&d, "z.csv", "frame,angle_rad,range_m\n0,0,0\n0,1,0\n");
         let e = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap_err();
+        assert!(
+            e.to_string().contains("every range") && e.to_string().contains("z.csv"),
+            "{e}"
+        );
+        let p = write(&d, "r.csv", "frame,angle_rad,range_m\n0,0,0.01\n0,1,0\n");
+        let e = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap_err();
         assert!(e.to_string().contains("no valid return"), "{e}");
+        let p = write(&d, "deg.csv", "frame,angle_rad,range_m\n0,-90,1\n0,90,2\n");
+        let e = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap_err();
+        assert!(
+            e.to_string().contains("angle_unit") && e.to_string().contains("deg.csv"),
+            "{e}"
+        );
+        let deg = ScanParams {
+            angle_unit: AngleUnit::Deg,
+            clockwise: true,
+            angle_offset_rad: 0.1,
+            ..Default::default()
+        };
+        let log = read_scans(&p, ScanFormat::Auto, &deg).unwrap();
+        let a = &log.scans[0].angles_rad;
+        assert!(
+            (a[0] - (std::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12,
+            "{a:?}"
+        );
+        assert!(
+            (a[1] - (-std::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12,
+            "{a:?}"
+        );
+        // Upside down and clockwise cancel.
+        let both = ScanParams {
+            angle_unit: AngleUnit::Deg,
+            clockwise: true,
+            upside_down: true,
+            ..Default::default()
+        };
+        let log = read_scans(&p, ScanFormat::Auto, &both).unwrap();
+        assert!((log.scans[0].angles_rad[0] + std::f64::consts::FRAC_PI_2).abs() < 1e-12);
         let p = write(&d, "x.csv", "frame,angle_rad,range_m\n0,abc,1\n");
         assert!(read_scans(&p, ScanFormat::Auto, &ScanParams::default()).is_err());
         let p = write(&d, "n.csv", "frame,angle\n0,1\n");

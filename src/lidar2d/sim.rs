@@ -174,6 +174,32 @@ impl SimRun {
         (poses, trees)
     }
 
+    /// Turns the sensor against the robot: every beam angle grows by `turn_rad` (so +π/2 gives a
+    /// sensor with +x to the robot's right and +y forward); poses and odometry follow (they are
+    /// the sensor's), the trees stay where they are.
+    pub fn turn_sensor(&mut self, turn_rad: f64) {
+        if turn_rad == 0.0 {
+            return;
+        }
+        for s in &mut self.scans {
+            for a in &mut s.angles_rad {
+                *a += turn_rad;
+            }
+        }
+        let mount = Pose2::new(0.0, 0.0, -turn_rad);
+        for p in &mut self.truth_poses {
+            *p = p.compose(&mount);
+        }
+        let conv = super::convention::SensorConvention {
+            degrees: false,
+            mirror: false,
+            offset_rad: turn_rad,
+        };
+        for p in &mut self.odometry {
+            *p = conv.pose(*p);
+        }
+    }
+
     /// Distance driven, metres.
     pub fn distance_m(&self) -> f64 {
         self.truth_poses

@@ -295,6 +295,10 @@ pub struct TreeResult {
     pub trees: Vec<Tree>,
     /// Clusters that failed Dyn_rad / Dyn_pts.
     pub rejected: usize,
+    /// The direction of travel the trees were found along (left/right are relative to it).
+    pub travel: Option<super::direction::Travel>,
+    /// Things a user should know (a run too short to give a direction).
+    pub warnings: Vec<String>,
 }
 
 /// A fitted circle.
@@ -387,28 +391,15 @@ pub(super) struct PathFrame {
 }
 
 impl PathFrame {
-    fn new(path: &[Pose2]) -> Self {
-        let mut pos: Vec<[f64; 2]> = Vec::new();
-        let mut heading = Vec::new();
-        let mut s = Vec::new();
-        let mut acc = 0.0;
-        for p in path {
-            if let Some(last) = pos.last() {
-                let d = (p.x - last[0]).hypot(p.y - last[1]);
-                if d < 0.1 {
-                    continue;
-                }
-                acc += d;
-            }
-            pos.push([p.x, p.y]);
-            heading.push(p.yaw);
-            s.push(acc);
-        }
+    /// The frame of `path`, with the direction of motion as heading at every position
+    /// ([`super::direction::motion_headings`]); a path of one position gets `fallback`.
+    fn new(path: &[Pose2], fallback: f64) -> Self {
+        let (mut pos, mut s, _) = super::direction::thin_path(path);
         if pos.is_empty() {
             pos.push([0.0, 0.0]);
-            heading.push(0.0);
             s.push(0.0);
         }
+        let heading = super::direction::motion_headings(&pos, &s, fallback);
         let index = KdIndex::new(&pos);
         PathFrame {
             pos,
@@ -429,6 +420,12 @@ impl PathFrame {
 
 /// Detects trees in `map` (metres, first scan's frame) along `path` (the registered poses; a
 /// single identity pose when unknown). Seeded: same input and seed, same trees.
+///
+/// Left and right are relative to the direction of travel, which comes from the path
+/// ([`super::direction::Travel`]); a path shorter than [`super::direction::MIN_TRAVEL_M`] falls
+/// back on the map's dominant line, oriented towards the first pose's x axis, with a warning.
+/// Detection runs in the row frame (x along travel, origin at the first pose), so the trees do
+/// not depend on how the sensor was mounted; they are reported in the first scan's frame.
 pub fn detect(
     map: &[[f64; 2]],
     path: &[Pose2],
@@ -436,11 +433,56 @@ pub fn detect(
     seed: u64,
 ) -> Result<TreeResult> {
     params.check()?;
+    let path: Vec<Pose2> = if path.is_empty() {
+        vec![Pose2::identity()]
+    } else {
+        path.to_vec()
+    };
+    let mut warnings = Vec::new();
+    let mut travel = super::direction::Travel::from_path(&path, path[0].yaw);
+    if !travel.from_path {
+        let axis = super::direction::row_axis_of_points(map);
+        if let Some(axis) = axis {
+            travel.heading_rad = super::direction::orient(axis, path[0].yaw);
+        }
+        warnings.push(format!(
+            "the run drove {:.2} m (less than {} m): too short to give the direction of travel; {}, and left/right assume the sensor's x axis points forward (set lidar2d.scan.angle_offset_rad so that it does)",
+            travel.distance_m,
+            super::direction::MIN_TRAVEL_M,
+            match axis {
+                Some(_) => format!(
+                    "the map's dominant line ({:.1}° from the x axis) is taken as the row",
+                    travel.heading_rad.to_degrees()
+                ),
+                None => "the map has no dominant line either, so the x axis is taken as the row".to_string(),
+            }
+        ));
+    }
+    let row = travel.row_frame(&path);
+    let to_row = row.inverse();
+    let map_row: Vec<[f64; 2]> = map.iter().map(|p| to_row.apply(*p)).collect();
+    let path_row: Vec<Pose2> = path.iter().map(|p| to_row.compose(p)).collect();
+    let mut result = detect_in_row_frame(&map_row, &path_row, params, seed)?;
+    for t in &mut result.trees {
+        [t.x, t.y] = row.apply([t.x, t.y]);
+    }
+    result.travel = Some(travel);
+    result.warnings = warnings;
+    Ok(result)
+}
+
+/// [`detect`] on a map and path already in the row frame (the path runs along +x).
+fn detect_in_row_frame(
+    map: &[[f64; 2]],
+    path: &[Pose2],
+    params: &TreeParams,
+    seed: u64,
+) -> Result<TreeResult> {
     let mut grid = super::register::VoxelMap::new(params.cell_m);
     grid.add(map.iter().copied());
     let (map, _) = grid.points(None);
     let map = map.as_slice();
-    let frame = PathFrame::new(path);
+    let frame = PathFrame::new(path, 0.0);
     let mut result = TreeResult::default();
     for (side_id, side) in [Side::Left, Side::Right].into_iter().enumerate() {
         let mut pts = Vec::new();
