@@ -321,3 +321,149 @@ fn tilt_bump_ground_lines_stay_out_of_the_alignment_map() {
         s.end_drift_m
     );
 }
+
+/// A folder of `../shared/data/foreign/`: must exist under CI, may be skipped elsewhere.
+fn foreign(rel: &str) -> Option<PathBuf> {
+    let p = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/foreign/"
+    ))
+    .join(rel);
+    if p.exists() {
+        return Some(p);
+    }
+    assert!(
+        std::env::var("CI").as_deref() != Ok("true"),
+        "{} is missing (CI=true: the shared data must be there)",
+        p.display()
+    );
+    eprintln!("skipping: {} is not here", p.display());
+    None
+}
+
+/// (found, false, mean centre error) of detections against truth rows (x at 2, y at 3, side at 1).
+fn match_trees(det: &[Vec<String>], truth: &[Vec<String>]) -> (usize, usize, f64, usize) {
+    let mut used = vec![false; det.len()];
+    let (mut found, mut err, mut wrong_side) = (0, 0.0, 0);
+    for t in truth {
+        let (tx, ty): (f64, f64) = (t[2].parse().unwrap(), t[3].parse().unwrap());
+        let best = det
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !used[*i])
+            .map(|(i, d)| {
+                let (x, y): (f64, f64) = (d[2].parse().unwrap(), d[3].parse().unwrap());
+                (i, (x - tx).hypot(y - ty))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        if let Some((i, e)) = best.filter(|b| b.1 < 0.5) {
+            used[i] = true;
+            found += 1;
+            err += e;
+            if !det[i][1].starts_with(&t[1].to_lowercase()) {
+                wrong_side += 1;
+            }
+        }
+    }
+    (
+        found,
+        det.len() - found,
+        err / found.max(1) as f64,
+        wrong_side,
+    )
+}
+
+#[test]
+fn paper_3101_sensor_with_x_to_the_right_finds_its_trees() {
+    let Some(dir) = foreign("lidar2d/paper_3101") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let truth = csv_rows(&dir.join("trees_truth.csv"));
+    for frame in ["first-scan", "row"] {
+        let out = tmp.path().join(frame);
+        let st = bin()
+            .args(["-q", "lidar2d", "run", "--frame", frame, "--scans"])
+            .arg(dir.join("scans.csv"))
+            .arg("--odometry")
+            .arg(dir.join("odometry.csv"))
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        let det = csv_rows(&out.join("trees.csv"));
+        if frame == "first-scan" {
+            // Measured: 14 of 14, 0 false, mean centre error 0.06–0.07 m, every side right.
+            let (found, falses, err, wrong_side) = match_trees(&det, &truth);
+            assert!(found >= 13 && falses <= 1, "{found} found, {falses} false");
+            assert!(
+                err < 0.09 && wrong_side == 0,
+                "error {err}, {wrong_side} wrong sides"
+            );
+        } else {
+            // Row frame: x along the alley, left trees at y > 0, right ones at y < 0.
+            assert!(det.len() >= 13);
+            for d in &det {
+                let y: f64 = d[3].parse().unwrap();
+                assert_eq!(d[1] == "left", y > 0.0, "{d:?}");
+            }
+        }
+    }
+    let info = bin()
+        .arg("info")
+        .arg(dir.join("scans.csv"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&info.stdout);
+    assert!(
+        info.status.success() && text.contains("[2000,2000]"),
+        "{text}"
+    );
+    assert!(
+        text.contains("rate_hz") && text.contains("angle_step_rad"),
+        "{text}"
+    );
+}
+
+#[test]
+fn angles_in_degrees_and_all_zero_ranges_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let deg = tmp.path().join("deg.csv");
+    let mut text = String::from("t_s,angle_min,angle_increment,ranges\n");
+    for k in 0..5 {
+        text.push_str(&format!("{}.0,-180,0.5", k));
+        for _ in 0..720 {
+            text.push_str(",3.0");
+        }
+        text.push('\n');
+    }
+    std::fs::write(&deg, &text).unwrap();
+    let zero = tmp.path().join("zero.csv");
+    std::fs::write(
+        &zero,
+        text.replace(",3.0", ",0")
+            .replace("-180,0.5", "-3.14,0.0087"),
+    )
+    .unwrap();
+    for (file, words) in [(&deg, "angle_unit"), (&zero, "every range")] {
+        let st = bin()
+            .args(["-q", "lidar2d", "run", "--scans"])
+            .arg(file)
+            .arg("--out")
+            .arg(tmp.path().join("out"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&st.stderr);
+        assert!(!st.status.success(), "{err}");
+        assert!(
+            err.contains(words) && err.contains(file.file_name().unwrap().to_str().unwrap()),
+            "{err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+}

@@ -183,7 +183,7 @@ impl SimRun {
         }
         for s in &mut self.scans {
             for a in &mut s.angles_rad {
-                *a += turn_rad;
+                *a = wrap_angle(*a + turn_rad);
             }
         }
         let mount = Pose2::new(0.0, 0.0, -turn_rad);

@@ -432,6 +432,19 @@ pub fn detect(
     params: &TreeParams,
     seed: u64,
 ) -> Result<TreeResult> {
+    detect_with_axis(map, path, params, seed, None)
+}
+
+/// [`detect`], with the rows' axis in the first scan's frame (radians, no sign; e.g. from the
+/// scans, [`super::preprocess::Bands::axis_rad`]) to fall back on when the run is too short to
+/// give a direction; `None` uses the map's dominant line.
+pub fn detect_with_axis(
+    map: &[[f64; 2]],
+    path: &[Pose2],
+    params: &TreeParams,
+    seed: u64,
+    axis_hint: Option<f64>,
+) -> Result<TreeResult> {
     params.check()?;
     let path: Vec<Pose2> = if path.is_empty() {
         vec![Pose2::identity()]
@@ -441,7 +454,7 @@ pub fn detect(
     let mut warnings = Vec::new();
     let mut travel = super::direction::Travel::from_path(&path, path[0].yaw);
     if !travel.from_path {
-        let axis = super::direction::row_axis_of_points(map);
+        let axis = axis_hint.or_else(|| super::direction::row_axis_of_points(map));
         if let Some(axis) = axis {
             travel.heading_rad = super::direction::orient(axis, path[0].yaw);
         }
@@ -451,7 +464,7 @@ pub fn detect(
             super::direction::MIN_TRAVEL_M,
             match axis {
                 Some(_) => format!(
-                    "the map's dominant line ({:.1}° from the x axis) is taken as the row",
+                    "the scans' dominant line ({:.1}° from the x axis) is taken as the row",
                     travel.heading_rad.to_degrees()
                 ),
                 None => "the map has no dominant line either, so the x axis is taken as the row".to_string(),
@@ -484,7 +497,7 @@ fn detect_in_row_frame(
     let map = map.as_slice();
     let frame = PathFrame::new(path, 0.0);
     let mut result = TreeResult::default();
-    for (side_id, side) in [Side::Left, Side::Right].into_iter().enumerate() {
+    for side in [Side::Left, Side::Right] {
         let mut pts = Vec::new();
         let mut s_of = Vec::new();
         for p in map {
@@ -526,10 +539,10 @@ fn detect_in_row_frame(
                 if win.len() < params.min_pts {
                     return (side_trees, rejected);
                 }
-                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(
-                    seed,
-                    (side_id as u64) << 32 | w as u64,
-                ));
+                // The stream depends on the window, not on the side, so that a mirrored scene
+                // (left and right swapped) searches the same way.
+                let mut rng =
+                    rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(seed, w as u64));
                 let clusters = match params.method {
                     TreeMethod::LapoDbscan => lapo_dbscan(&win, params, &mut rng),
                     TreeMethod::Dbscan => plain_dbscan(&win, params),
