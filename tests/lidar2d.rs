@@ -201,7 +201,7 @@ fn bad_scan_files_fail_cleanly() {
         (
             "zeros.csv",
             "frame,angle_rad,range_m\n0,0.0,0\n0,0.1,0\n",
-            "no valid return",
+            "every range of every scan is 0",
         ),
         (
             "text.csv",
@@ -292,8 +292,11 @@ fn worst_paper_runs_hold_the_drift_goal_with_the_outer_alignment() {
         assert!(s.detection.false_rate() <= 0.01, "{:?}", s.detection);
         let o = eval::run_once(Scene::Paper, seed, &old).unwrap();
         let old_drift = o.end_drift_m / o.distance_m;
+        // Since registration runs in a frame turned onto the rows' axis (issue 17) the bands-only
+        // mode drifts less on these seeds too (seed 114: 0.088 % against 0.056 %), so only the
+        // order is kept.
         assert!(
-            old_drift > 2.0 * drift,
+            old_drift > drift,
             "seed {seed}: bands only {:.3} %, outer {:.3} %",
             100.0 * old_drift,
             100.0 * drift
