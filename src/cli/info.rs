@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 /// Arguments of `orchard info`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Cloud files (LAS/LAZ/COPC/PLY), polygon files (.shp/.geojson/.gpkg) and ROS bags
-    /// (rosbag2 folder, .mcap, .db3, ROS 1 .bag).
+    /// Cloud files (LAS/LAZ/COPC/PLY), polygon files (.shp/.geojson/.gpkg), 2D LiDAR scan
+    /// files (.csv/.dat) and ROS bags (rosbag2 folder, .mcap, .db3, ROS 1 .bag).
     #[arg(required = true, value_name = "FILE")]
     pub files: Vec<PathBuf>,
     /// Print JSON (one array of objects) for scripts.
@@ -31,6 +31,17 @@ fn is_polygon_file(p: &Path) -> bool {
             .map(|e| e.to_ascii_lowercase())
             .as_deref(),
         Some("shp" | "geojson" | "json" | "gpkg")
+    )
+}
+
+/// Scan files of the 2D LiDAR (CSV, BreezySLAM .dat): described by [`crate::lidar2d::scan_info`].
+fn is_scan_file(p: &Path) -> bool {
+    matches!(
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref(),
+        Some("csv" | "dat")
     )
 }
 
@@ -132,7 +143,7 @@ fn print_text(v: &Value) -> anyhow::Result<()> {
 }
 
 /// Describes each file; fails (exit 1) if any file could not be read.
-pub fn run(args: &Args, _common: &Common) -> anyhow::Result<()> {
+pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut all = Vec::new();
     let mut failed = 0;
     for f in &args.files {
@@ -145,6 +156,10 @@ pub fn run(args: &Args, _common: &Common) -> anyhow::Result<()> {
             })
         } else if crate::lidar2d::bag::is_bag(f) {
             super::bag_info::describe(f)
+        } else if is_scan_file(f) {
+            let scan_params = common.load_config()?.lidar2d.scan;
+            crate::lidar2d::scan_info::scan_info(f, &scan_params)
+                .map(|i| serde_json::to_value(i).unwrap_or(Value::Null))
         } else {
             describe_cloud(f, args.check)
         };

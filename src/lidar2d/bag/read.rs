@@ -12,7 +12,7 @@ use super::decode::{LaserScan, OdometryPose, Wire};
 use super::source::Topic;
 use super::types::{self, Known, TypeEvidence};
 use super::{bag_files, open_file, union_topics};
-use crate::lidar2d::scan::{Scan, ScanLog, ScanParams};
+use crate::lidar2d::scan::{convert_odometry, Scan, ScanLog, ScanParams};
 use crate::lidar2d::{wrap_angle, Pose2};
 use crate::{Error, Result};
 use std::path::Path;
@@ -287,7 +287,26 @@ pub fn read_bag(path: &Path, opts: &BagOptions, params: &ScanParams) -> Result<S
         }
         Ok(())
     })?;
-    finish(path, stats, scans, odometry)
+    let mut log = finish(path, stats, scans, odometry)?;
+    apply_convention(&mut log, params);
+    Ok(log)
+}
+
+/// Applies the sensor convention (`lidar2d.scan.clockwise`, `upside_down`, `angle_offset_rad`)
+/// to the scans and odometry of a bag, as [`crate::lidar2d::scan::read_scans`] does to files.
+fn apply_convention(log: &mut ScanLog, params: &ScanParams) {
+    let conv = params.convention();
+    if conv.is_identity() {
+        return;
+    }
+    for s in &mut log.scans {
+        for a in &mut s.angles_rad {
+            *a = conv.beam_angle(*a);
+        }
+    }
+    if let Some(o) = log.odometry.take() {
+        log.odometry = Some(convert_odometry(params, o));
+    }
 }
 
 /// Turns one decoded LaserScan into a scan of valid beams.
