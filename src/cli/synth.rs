@@ -65,6 +65,10 @@ pub struct Args {
     /// Share of the blocks that get the shifted copy (with --double-shift).
     #[arg(long, value_name = "FRACTION")]
     pub double_shift_fraction: Option<f64>,
+    /// How alike blocks are in the share of their crop the camera sees: `even` (the default
+    /// scene) or `varied` (per-block leafiness and fruit depth spread, seen share ≈ 30–85 %).
+    #[arg(long, default_value = "even", value_name = "even|varied")]
+    pub occlusion: String,
     /// Also write a side view of one block as PNG (DIR/preview.png).
     #[arg(long)]
     pub preview: bool,
@@ -110,6 +114,11 @@ pub fn params(args: &Args, seed: u64) -> anyhow::Result<SynthParams> {
     if let Some(f) = args.ground_density_factor {
         p.ground_density_factor = f;
     }
+    p.occlusion = match args.occlusion.to_ascii_lowercase().as_str() {
+        "even" => None,
+        "varied" => Some(crate::synth::occlusion::OcclusionSpread::default()),
+        other => anyhow::bail!("--occlusion takes `even` or `varied`, got `{other}`"),
+    };
     p.double_shift_m = args.double_shift;
     if let Some(f) = args.double_shift_fraction {
         p.double_shift_fraction = f;

@@ -39,6 +39,7 @@
 
 pub mod labels;
 pub mod noise;
+pub mod occlusion;
 pub mod output;
 pub mod preview;
 pub mod scene;
@@ -151,6 +152,9 @@ pub struct SynthParams {
     pub double_shift_m: Option<f64>,
     /// Share of tiles that get the shifted copy when `double_shift_m` is set.
     pub double_shift_fraction: f64,
+    /// Per-block spread of leafiness and fruit depth, so blocks hide different shares of their
+    /// crop (None = every block alike, the default scene).
+    pub occlusion: Option<occlusion::OcclusionSpread>,
 }
 
 impl Default for SynthParams {
@@ -197,6 +201,7 @@ impl Default for SynthParams {
             density_scatter: 0.02,
             double_shift_m: None,
             double_shift_fraction: 0.5,
+            occlusion: None,
         }
     }
 }
@@ -327,6 +332,9 @@ impl SynthParams {
             if c.radius_mean_m > 0.1 {
                 return Err(Error::param("cultivars.radius_mean_m", "at most 0.1 m"));
             }
+        }
+        if let Some(o) = &self.occlusion {
+            o.check()?;
         }
         if let Some(s) = self.double_shift_m {
             if !(s.is_finite() && s > 0.0 && s <= 1.0) {

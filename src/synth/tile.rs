@@ -5,6 +5,7 @@
 use super::labels::{self, APPLE_BASE};
 use super::mix_seed;
 use super::noise::{fast_floor, noise2, noise3};
+use super::occlusion::{fruit_depth, occlusion_traits, OcclusionTraits};
 use super::scene::{hsv_to_rgb16, view_directions, Scene, TileSpec};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -28,6 +29,8 @@ pub struct TileTraits {
     pub pollinators: Vec<usize>,
     /// The tile got the superimposed shifted copy.
     pub shifted: bool,
+    /// How fruit is spread through the canopy's depth (and the leafiness, when spread).
+    pub occlusion: OcclusionTraits,
 }
 
 /// An apple of the harvest, as generated (world coordinates except u/v in the local frame).
@@ -352,7 +355,9 @@ pub fn tile_traits(sc: &Scene, spec: &TileSpec) -> TileTraits {
     let lerp = |r: [f64; 2], t: f64| r[0] + (r[1] - r[0]) * t;
     let apple_density = lerp(p.apple_density_per_cm2, rng.gen());
     let noise = lerp(p.noise_sd_m, rng.gen());
+    let occlusion = occlusion_traits(p, spec);
     let leafiness = lerp(p.leafiness_per_m, rng.gen());
+    let leafiness = occlusion.leafiness_per_m.unwrap_or(leafiness);
     let target = lerp(p.block_yield_kg, rng.gen());
     let cultivar = (spec.block + spec.row) % p.cultivars.len();
     let mut pollinators = Vec::new();
@@ -371,6 +376,7 @@ pub fn tile_traits(sc: &Scene, spec: &TileSpec) -> TileTraits {
         cultivar,
         pollinators,
         shifted,
+        occlusion,
     }
 }
 
@@ -484,12 +490,7 @@ pub fn generate_tile(sc: &Scene, spec: &TileSpec) -> TileResult {
         if hw < 2.0 * r {
             continue;
         }
-        let depth = if rng.gen::<f64>() < 0.6 {
-            -(rng.gen::<f64>().max(1e-12)).ln() * 0.08 - 0.2 * r
-        } else {
-            rng.gen_range(0.0..(hw - r))
-        }
-        .clamp(-0.5 * r, hw - r);
+        let depth = fruit_depth(&traits.occlusion, &mut rng, r, hw);
         let c = [u, side * (hw - depth), h];
         if !free(&fruits, &bins, c, r) {
             continue;
