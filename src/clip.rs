@@ -14,6 +14,7 @@ use crate::colour::RedFilter;
 use crate::ground::{GroundCounts, GroundModel, PointClass};
 use crate::io::reader::{CloudReader, DEFAULT_CHUNK};
 use crate::io::records::{prefetch, CloudRecords, PointRecords, PREFETCH_AHEAD};
+use crate::unseen::CanopySample;
 use crate::{Error, Result};
 use geo::{Area, BoundingRect, MultiPolygon};
 use rayon::prelude::*;
@@ -314,6 +315,9 @@ pub struct BlockPoints {
     pub red: PointChunk,
     /// Bounds of all points in the block.
     pub bounds: Bounds,
+    /// A bounded sample of all the block's points, for the canopy structure of the unseen-crop
+    /// model ([`crate::unseen`]).
+    pub canopy: CanopySample,
 }
 
 /// What clipping a cloud produced.
@@ -380,6 +384,7 @@ fn no_overlap(cloud: &CloudInfo, blocks: &BlockSet, cb: &Bounds, pb: &Bounds) ->
 struct Partial {
     in_block: Vec<u64>,
     red: Vec<PointChunk>,
+    canopy: Vec<CanopySample>,
     bounds: Vec<Bounds>,
     invalid: u64,
     ground: GroundCounts,
@@ -402,6 +407,7 @@ impl Partial {
         Partial {
             in_block: vec![0; blocks],
             red: vec![PointChunk::default(); blocks],
+            canopy: vec![CanopySample::default(); blocks],
             bounds: vec![Bounds::empty(); blocks],
             cloud_bounds: Bounds::empty(),
             ..Default::default()
@@ -432,6 +438,7 @@ impl Partial {
         }
         self.in_block[k] += 1;
         self.bounds[k].grow([x, y, z]);
+        self.canopy[k].offer(x, y, z);
         if ctx.colour.is_red(ctx.depth.normalise(c)) {
             self.red[k].push(x, y, z, Some(c));
         }
@@ -515,6 +522,7 @@ fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
             b.red.y.extend_from_slice(&r.y);
             b.red.z.extend_from_slice(&r.z);
             b.red.rgb.extend_from_slice(&r.rgb);
+            b.canopy.merge(&p.canopy[k]);
         }
     }
 }

@@ -24,6 +24,8 @@ pub struct Config {
     pub ground: crate::ground::CsfParams,
     /// The 2D LiDAR tree finder.
     pub lidar2d: crate::lidar2d::Lidar2dParams,
+    /// The unseen-crop model (whole-harvest estimate per block).
+    pub unseen: crate::unseen::UnseenParams,
 }
 
 /// Run-wide settings.

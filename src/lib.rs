@@ -28,6 +28,7 @@ pub mod neighbours;
 pub mod process;
 pub mod sweep;
 pub mod synth;
+pub mod unseen;
 pub mod yields;
 
 pub use error::{Error, Result};

@@ -146,6 +146,17 @@ fn process_end_to_end() {
     assert_eq!(&rows[2][3], "0");
     assert_eq!(&rows[2][5], "0");
     assert_eq!(rows[2][8].parse::<f64>().unwrap(), 0.0);
+    // the whole-crop columns follow; an empty block gets no number but a reason
+    let cols: Vec<&str> = header.split(',').collect();
+    let at = |name: &str| cols.iter().position(|c| *c == name).unwrap();
+    assert!(at("mass_total_kg") > at("explained_share"));
+    assert_eq!(&rows[2][at("mass_total_kg")], "");
+    assert_eq!(&rows[2][at("mass_total_note")], "no canopy points");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("block C: no whole-crop estimate"),
+        "{stderr}"
+    );
 
     // Apples agree with the truth; block masses are the sum of their apples.
     let apples = read_apples(&out1.join("apples.csv"));

@@ -20,6 +20,7 @@ use crate::cloud::CloudInfo;
 use crate::config::Config;
 use crate::detect::{detect_block, stable_seed, BlockDetection, DetectParams};
 use crate::io::polygons::read_blocks;
+use crate::unseen::{estimate_block, UnseenEstimate, UnseenParams};
 use crate::yields::{block_yield, BlockYield, YieldParams};
 use crate::Result;
 use rayon::prelude::*;
@@ -62,6 +63,9 @@ pub struct BlockResult {
     pub detection: BlockDetection,
     /// Yield from the detected apples.
     pub yields: BlockYield,
+    /// Whole-crop estimate, seen and hidden ([`crate::unseen`]; empty until
+    /// [`estimate_unseen`] ran).
+    pub unseen: UnseenEstimate,
     /// Detection wall time of this block, seconds (not written to the CSV: it varies per run).
     #[serde(skip)]
     pub seconds: f64,
@@ -99,6 +103,8 @@ pub struct Timings {
     pub detect: f64,
     /// Sum of the per-block detection times (CPU-side view of the detect stage).
     pub detect_block_sum: f64,
+    /// Unseen-crop model over all blocks (wall time).
+    pub unseen: f64,
     /// Writing outputs (filled by the writer).
     pub write: f64,
     /// Input checksums (run alongside the other stages).
@@ -183,10 +189,42 @@ pub fn detect_blocks(
                 explained_share: detection.explained_share(),
                 detection,
                 yields,
+                unseen: UnseenEstimate::default(),
                 seconds: start.elapsed().as_secs_f64(),
             };
             progress(blocks.blocks.len());
             Ok(res)
+        })
+        .collect()
+}
+
+/// The whole-crop estimate of every block (in parallel), from its point sample and detected
+/// apples; a block that cannot be modelled gets a warning naming it and the reason.
+pub fn estimate_unseen(
+    results: &mut [BlockResult],
+    points: &[BlockPoints],
+    densities: &[f64],
+    params: &UnseenParams,
+    seed: u64,
+) -> Vec<String> {
+    results.par_iter_mut().for_each(|r| {
+        let k = r.index;
+        r.unseen = estimate_block(
+            &points[k].canopy.xyz,
+            &r.detection.apples,
+            densities[k],
+            params,
+            stable_seed(seed, &r.block_id, 2),
+        );
+    });
+    results
+        .iter()
+        .filter(|r| !r.unseen.note.is_empty())
+        .map(|r| {
+            format!(
+                "block {}: no whole-crop estimate ({})",
+                r.block_id, r.unseen.note
+            )
         })
         .collect()
 }
@@ -265,6 +303,7 @@ pub fn process(
     cfg.detect.check()?;
     cfg.yields.check()?;
     cfg.colour.check()?;
+    cfg.unseen.check()?;
     if opts.ground {
         cfg.ground.check()?;
     }
@@ -312,7 +351,7 @@ pub fn process(
     }
 
     let t = Instant::now();
-    let results = detect_blocks(
+    let mut results = detect_blocks(
         &blocks,
         &clipped.blocks,
         &densities,
@@ -322,6 +361,15 @@ pub fn process(
     )?;
     timings.detect = t.elapsed().as_secs_f64();
     timings.detect_block_sum = results.iter().map(|r| r.seconds).sum();
+    let t = Instant::now();
+    warnings.extend(estimate_unseen(
+        &mut results,
+        &clipped.blocks,
+        &densities,
+        &cfg.unseen,
+        cfg.run.seed,
+    ));
+    timings.unseen = t.elapsed().as_secs_f64();
     for r in &results {
         let d = &r.detection.doubling;
         if d.suspected {

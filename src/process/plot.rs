@@ -1,6 +1,6 @@
 //! The yield map (`yield_map.png` and `yield_map.svg`, plotters): block polygons filled by their
-//! estimated mass (kg, a yellow–red ramp with a colour bar), each labelled with its id and mass,
-//! the detected apples as dots, axes in the cloud's metres (easting, northing) at equal scale, and
+//! estimated mass (kg, a yellow–red ramp with a colour bar), each labelled with its id, its seen
+//! mass and its whole-crop estimate ([`crate::unseen`]), the detected apples as dots, axes in the cloud's metres (easting, northing) at equal scale, and
 //! a north arrow (the grid north of the projected CRS), like Figs. 11–13 of Hobart et al. 2025.
 
 use super::Processed;
@@ -147,7 +147,11 @@ where
         if let Some(c) = b.geometry.centroid() {
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!("{} {:.1} kg", b.id, r.yields.mass_kg),
+                    match r.unseen.mass_total_kg {
+                        // seen mass, then the whole-crop estimate
+                        Some(t) => format!("{} {:.1} kg (all {:.0} kg)", b.id, r.yields.mass_kg, t),
+                        None => format!("{} {:.1} kg", b.id, r.yields.mass_kg),
+                    },
                     (c.x(), c.y()),
                     ("sans-serif", 13)
                         .into_font()

@@ -44,6 +44,24 @@ pub const BLOCK_COLUMNS: [&str; 13] = [
     "explained_share",
 ];
 
+/// The whole-crop columns of `blocks.csv`, after the size classes ([`crate::unseen`]); empty
+/// values where the block could not be modelled, with the reason in `mass_total_note`.
+pub const UNSEEN_COLUMNS: [&str; 7] = [
+    "mass_total_kg",
+    "mass_total_lo_kg",
+    "mass_total_hi_kg",
+    "apples_total",
+    "seen_share",
+    "mass_total_note",
+    "ray_depth_m",
+];
+
+fn opt(v: Option<f64>, decimals: usize) -> String {
+    v.filter(|x| x.is_finite())
+        .map(|x| format!("{x:.decimals$}"))
+        .unwrap_or_default()
+}
+
 /// The columns of `apples.csv`.
 pub const APPLE_COLUMNS: [&str; 9] = [
     "apple_id", "block_id", "x", "y", "z", "radius_m", "pass", "inliers", "rms_m",
@@ -53,6 +71,7 @@ pub const APPLE_COLUMNS: [&str; 9] = [
 pub fn write_blocks_csv(w: &mut dyn Write, p: &Processed) -> std::io::Result<()> {
     let mut header: Vec<String> = BLOCK_COLUMNS.iter().map(|s| s.to_string()).collect();
     header.extend(size_class_names());
+    header.extend(UNSEEN_COLUMNS.iter().map(|s| s.to_string()));
     let mut csv = csv::Writer::from_writer(w);
     csv.write_record(&header)?;
     for r in &p.results {
@@ -74,6 +93,16 @@ pub fn write_blocks_csv(w: &mut dyn Write, p: &Processed) -> std::io::Result<()>
             format!("{:.6}", r.explained_share),
         ];
         rec.extend(y.size_classes.iter().map(|c| c.to_string()));
+        let u = &r.unseen;
+        rec.extend([
+            opt(u.mass_total_kg, 3),
+            opt(u.mass_total_lo_kg, 3),
+            opt(u.mass_total_hi_kg, 3),
+            opt(u.apples_total, 1),
+            opt(u.seen_share, 4),
+            u.note.clone(),
+            opt(u.ray_depth_m, 4),
+        ]);
         csv.write_record(&rec)?;
     }
     csv.flush()
@@ -138,6 +167,18 @@ pub fn block_columns(p: &Processed) -> Vec<Column> {
             r.iter().map(|x| x.yields.size_classes[k] as i64).collect(),
         ));
     }
+    let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    cols.extend([
+        num("mass_total_kg", &|x| nan(x.unseen.mass_total_kg)),
+        num("mass_total_lo_kg", &|x| nan(x.unseen.mass_total_lo_kg)),
+        num("mass_total_hi_kg", &|x| nan(x.unseen.mass_total_hi_kg)),
+        num("apples_total", &|x| nan(x.unseen.apples_total)),
+        num("seen_share", &|x| nan(x.unseen.seen_share)),
+        Column::text(
+            "mass_total_note",
+            r.iter().map(|x| x.unseen.note.clone()).collect(),
+        ),
+    ]);
     cols
 }
 

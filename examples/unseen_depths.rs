@@ -1,0 +1,123 @@
+//! Diagnoses the unseen-crop model on an orchard with truth: per block, the empirical share of
+//! truth apples with ≥ 25 % of their surface seen, binned by the depth of their front below the
+//! canopy surface the model finds, next to the ray-depth survival S(d) of the block's canopy.
+//!
+//! `cargo run --release --example unseen_depths -- CLOUD BLOCKS TRUTH_APPLES.csv`
+
+use orchard::clip::{clip_cloud, BlockColumns};
+use orchard::colour::RedFilter;
+use orchard::io::polygons::read_blocks;
+use orchard::unseen::canopy::Hedge;
+use orchard::unseen::detection::DetectionFunction;
+use orchard::unseen::UnseenParams;
+use std::collections::HashMap;
+use std::path::Path;
+
+fn main() -> anyhow::Result<()> {
+    let a: Vec<String> = std::env::args().collect();
+    anyhow::ensure!(
+        a.len() >= 4,
+        "usage: unseen_depths CLOUD BLOCKS TRUTH_APPLES.csv [APPLES.csv]"
+    );
+    let mut detected: HashMap<String, Vec<([f64; 3], f64)>> = HashMap::new();
+    if let Some(path) = a.get(4) {
+        let mut rd = csv::Reader::from_path(path)?;
+        for rec in rd.records() {
+            let r = rec?;
+            let f = |i: usize| r[i].parse::<f64>().unwrap_or(f64::NAN);
+            detected
+                .entry(r[1].to_string())
+                .or_default()
+                .push(([f(2), f(3), f(4)], f(5)));
+        }
+    }
+    let (blocks, _) = read_blocks(Path::new(&a[2]), &BlockColumns::default())?;
+    let clipped = clip_cloud(
+        Path::new(&a[1]),
+        &blocks,
+        &RedFilter::default(),
+        None,
+        &|_| {},
+    )?;
+    let mut truth: HashMap<String, Vec<([f64; 3], f64, f64)>> = HashMap::new();
+    let mut rd = csv::Reader::from_path(&a[3])?;
+    let hdr = rd.headers()?.clone();
+    let col = |n: &str| hdr.iter().position(|h| h == n);
+    let (ib, ix, iy, iz, ir, iv) = (
+        col("block_id").unwrap(),
+        col("x").unwrap(),
+        col("y").unwrap(),
+        col("z").unwrap(),
+        col("radius_m").unwrap(),
+        col("visible_fraction").unwrap(),
+    );
+    let ik = col("tree_kind");
+    for rec in rd.records() {
+        let r = rec?;
+        if ik.is_some_and(|k| &r[k] != "block") {
+            continue;
+        }
+        let f = |i: usize| r[i].parse::<f64>().unwrap_or(f64::NAN);
+        truth
+            .entry(r[ib].to_string())
+            .or_default()
+            .push(([f(ix), f(iy), f(iz)], f(ir), f(iv)));
+    }
+    let p = UnseenParams::default();
+    let edges = [0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 9.0];
+    for (k, b) in blocks.blocks.iter().enumerate() {
+        let h = match Hedge::from_sample(&clipped.blocks[k].canopy.xyz, &p) {
+            Ok(h) => h,
+            Err(e) => {
+                println!("{}: {}", b.id, e.note());
+                continue;
+            }
+        };
+        let f = DetectionFunction::new(h.point_depths.clone(), 0.75, 1.0, 1.0);
+        let mut sorted = h.point_depths.clone();
+        sorted.sort_by(|a, b| a.total_cmp(b));
+        let q = |t: f64| sorted[((sorted.len() - 1) as f64 * t) as usize];
+        let apples = truth.get(&b.id).cloned().unwrap_or_default();
+        let seen = apples.iter().filter(|x| x.2 >= 0.25).count();
+        print!(
+            "{} hw {:.2} ray {:.3} q {:.3} {:.3} {:.3} seen {:.2} |",
+            b.id,
+            h.half_width_m,
+            f.ray_depth_m(0.5),
+            q(0.25),
+            q(0.5),
+            q(0.75),
+            seen as f64 / apples.len().max(1) as f64
+        );
+        let mut bins = vec![(0usize, 0usize); edges.len() - 1];
+        for (c, r, v) in &apples {
+            let d = h.front_depth(*c, *r).unwrap_or(-1.0);
+            if let Some(i) = edges.windows(2).position(|w| d >= w[0] && d < w[1]) {
+                bins[i].0 += 1;
+                bins[i].1 += (*v >= 0.25) as usize;
+            }
+        }
+        for (i, (n, s)) in bins.iter().enumerate() {
+            let mid = 0.5 * (edges[i] + edges[i + 1].min(0.7));
+            print!(
+                " {:>3}:{:.2}/S{:.2}",
+                n,
+                *s as f64 / (*n).max(1) as f64,
+                f.survival(mid)
+            );
+        }
+        println!();
+        if let Some(det) = detected.get(&b.id) {
+            let d: Vec<String> = det
+                .iter()
+                .map(|(c, r)| format!("{:.4}:{:.5}", h.front_depth(*c, *r).unwrap_or(0.0), r))
+                .collect();
+            println!("DET {} {}", b.id, d.join(" "));
+            let qs: Vec<String> = (1..20)
+                .map(|i| format!("{:.4}", q(i as f64 / 20.0)))
+                .collect();
+            println!("RAY {} {}", b.id, qs.join(" "));
+        }
+    }
+    Ok(())
+}
