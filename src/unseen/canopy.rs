@@ -4,7 +4,7 @@
 //! Ground is the lowest point of each 0.5 m cell (the lowest of its 3 × 3 neighbourhood, since
 //! the strip under the trees is mostly hidden); canopy points stand more than `min_height_m`
 //! above it. The row axis is the principal axis of the canopy points in plan; the centre line is
-//! the median across-row offset in 0.25 m steps along the row. Each side of the hedge is cut into
+//! the middle of the 5–95 % range of across-row offsets in 0.25 m steps along the row. Each side of the hedge is cut into
 //! cells along the row and in height; a cell's surface is a high quantile of its points' offsets
 //! (not the outermost point, which is often an apple sticking out or an outlier). The
 //! depth of a point is its cell's surface offset minus its own.
@@ -94,9 +94,12 @@ struct Local {
 /// Fewest points in a surface cell to place its surface.
 const MIN_CELL_POINTS: usize = 5;
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
+/// Middle between the 5 % and 95 % quantiles: the centre of a hedge seen from both sides (its
+/// median would sit on one face when the inside holds few points).
+fn mid_range(v: &mut [f64]) -> f64 {
+    let lo = quantile(v, 0.05);
+    let hi = quantile(v, 0.95);
+    0.5 * (lo + hi)
 }
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
@@ -193,10 +196,10 @@ impl Hedge {
             per_step[i].push(across(q));
         }
         let mut all_w: Vec<f64> = canopy.iter().map(across).collect();
-        let global = median(&mut all_w);
+        let global = mid_range(&mut all_w);
         let centre: Vec<f64> = per_step
             .iter_mut()
-            .map(|v| if v.len() >= 20 { median(v) } else { global })
+            .map(|v| if v.len() >= 20 { mid_range(v) } else { global })
             .collect();
         let mut hedge = Hedge {
             origin,
