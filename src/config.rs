@@ -26,6 +26,8 @@ pub struct Config {
     pub local_ground: crate::ground::local::LocalGroundParams,
     /// The 2D LiDAR tree finder.
     pub lidar2d: crate::lidar2d::Lidar2dParams,
+    /// The unseen-crop model (whole-harvest estimate per block).
+    pub unseen: crate::unseen::UnseenParams,
 }
 
 /// Run-wide settings.

@@ -29,6 +29,7 @@ pub mod plan;
 pub mod process;
 pub mod sweep;
 pub mod synth;
+pub mod unseen;
 pub mod yields;
 
 pub use error::{Error, Result};

@@ -26,6 +26,7 @@ use crate::config::Config;
 use crate::detect::{detect_block, stable_seed, BlockDetection, DetectParams};
 use crate::ground::local::LowRaster;
 use crate::io::polygons::read_blocks;
+use crate::unseen::{estimate_block, UnseenEstimate, UnseenParams};
 use crate::yields::{block_yield, BlockYield, YieldParams};
 use crate::Result;
 use rayon::prelude::*;
@@ -88,6 +89,9 @@ pub struct BlockResult {
     pub detection: BlockDetection,
     /// Yield from the detected apples.
     pub yields: BlockYield,
+    /// Whole-crop estimate, seen and hidden ([`crate::unseen`]; empty until
+    /// [`estimate_unseen`] ran).
+    pub unseen: UnseenEstimate,
     /// Detection wall time of this block, seconds (not written to the CSV: it varies per run).
     #[serde(skip)]
     pub seconds: f64,
@@ -128,6 +132,8 @@ pub struct Timings {
     pub detect: f64,
     /// Sum of the per-block detection times (CPU-side view of the detect stage).
     pub detect_block_sum: f64,
+    /// Unseen-crop model over all blocks (wall time).
+    pub unseen: f64,
     /// Writing outputs (filled by the writer).
     pub write: f64,
     /// Input checksums (run alongside the other stages).
@@ -217,12 +223,35 @@ pub fn detect_blocks(
                 explained_share: detection.explained_share(),
                 detection,
                 yields,
+                unseen: UnseenEstimate::default(),
                 seconds: start.elapsed().as_secs_f64(),
             };
             progress(blocks.blocks.len());
             Ok(res)
         })
         .collect()
+}
+
+/// The whole-crop estimate of every block (in parallel), from its point sample and detected
+/// apples; a block that cannot be modelled keeps the reason in its note (see
+/// [`block_warnings`]).
+pub fn estimate_unseen(
+    results: &mut [BlockResult],
+    points: &[BlockPoints],
+    densities: &[f64],
+    params: &UnseenParams,
+    seed: u64,
+) {
+    results.par_iter_mut().for_each(|r| {
+        let k = r.index;
+        r.unseen = estimate_block(
+            &points[k].canopy.xyz,
+            &r.detection.apples,
+            densities[k],
+            params,
+            stable_seed(seed, &r.block_id, 2),
+        );
+    });
 }
 
 /// The input files of a run: the cloud, the polygon file and its sidecars (.dbf, .shx, .prj,
@@ -268,6 +297,12 @@ pub fn block_warnings(results: &[BlockResult]) -> Vec<String> {
                 r.block_id, r.detection.invalid_points
             ));
         }
+        if !r.unseen.note.is_empty() {
+            warnings.push(format!(
+                "block {}: no whole-crop estimate ({})",
+                r.block_id, r.unseen.note
+            ));
+        }
     }
     warnings
 }
@@ -286,6 +321,7 @@ pub fn process(
     cfg.detect.check()?;
     cfg.yields.check()?;
     cfg.colour.check()?;
+    cfg.unseen.check()?;
     if opts.ground {
         cfg.ground.check()?;
     }
@@ -363,7 +399,7 @@ pub fn process(
     }
 
     let t = Instant::now();
-    let results = detect_blocks(
+    let mut results = detect_blocks(
         &blocks,
         &clipped.blocks,
         &densities,
@@ -373,6 +409,15 @@ pub fn process(
     )?;
     timings.detect = t.elapsed().as_secs_f64();
     timings.detect_block_sum = results.iter().map(|r| r.seconds).sum();
+    let t = Instant::now();
+    estimate_unseen(
+        &mut results,
+        &clipped.blocks,
+        &densities,
+        &cfg.unseen,
+        cfg.run.seed,
+    );
+    timings.unseen = t.elapsed().as_secs_f64();
     warnings.extend(block_warnings(&results));
     timings.total = t0.elapsed().as_secs_f64();
     Ok(Processed {

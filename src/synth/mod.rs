@@ -40,6 +40,7 @@
 pub mod hard;
 pub mod labels;
 pub mod noise;
+pub mod occlusion;
 pub mod output;
 pub mod preview;
 pub mod scene;
@@ -154,6 +155,10 @@ pub struct SynthParams {
     pub double_shift_fraction: f64,
     /// Immature colour, low sun and wind smear of the fruit (all off by default; see [`hard`]).
     pub flight: hard::FlightEffects,
+
+    /// Per-block spread of leafiness and fruit depth, so blocks hide different shares of their
+    /// crop (None = every block alike, the default scene).
+    pub occlusion: Option<occlusion::OcclusionSpread>,
 }
 
 impl Default for SynthParams {
@@ -201,6 +206,8 @@ impl Default for SynthParams {
             double_shift_m: None,
             double_shift_fraction: 0.5,
             flight: hard::FlightEffects::default(),
+
+            occlusion: None,
         }
     }
 }
@@ -347,6 +354,9 @@ impl SynthParams {
             if c.radius_mean_m > 0.1 {
                 return Err(Error::param("cultivars.radius_mean_m", "at most 0.1 m"));
             }
+        }
+        if let Some(o) = &self.occlusion {
+            o.check()?;
         }
         if let Some(s) = self.double_shift_m {
             if !(s.is_finite() && s > 0.0 && s <= 1.0) {
