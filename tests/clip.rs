@@ -119,7 +119,7 @@ fn clip_gives_the_known_counts_per_block() {
     let rows = read_csv(&out.join("blocks.csv"));
     assert_eq!(
         rows[0].join(","),
-        "block_id,row,cultivar,area_m2,points_in_block,red_points"
+        "block_id,row,cultivar,area_m2,points_in_block,red_points,file"
     );
     let (_, inside, red) = cloud();
     // the edge point (10, 5) belongs to R under the half-open rule

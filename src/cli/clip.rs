@@ -5,7 +5,7 @@
 use super::{progress, Common};
 use crate::blocks::BlockSet;
 use crate::clip::{clip_cloud, ClipOutput};
-use crate::io::atomic::OutputDir;
+use crate::io::output_set::OutputSet;
 use crate::io::polygons::read_blocks;
 use crate::io::write::{write_cloud, WriteOptions};
 use anyhow::Context;
@@ -53,6 +53,25 @@ pub fn file_stem(id: &str) -> String {
     } else {
         s
     }
+}
+
+/// One file stem per block id, all different even where ids sanitise to the same stem (`a/b`
+/// and `a_b`) or differ only in case (case-insensitive file systems): a later block whose stem
+/// is taken gets `_2`, `_3`, … appended. Deterministic in block order.
+pub fn unique_file_stems<'a>(ids: impl IntoIterator<Item = &'a str>) -> Vec<String> {
+    let mut taken = std::collections::HashSet::new();
+    let mut out = Vec::new();
+    for id in ids {
+        let base = file_stem(id);
+        let mut stem = base.clone();
+        let mut k = 1;
+        while !taken.insert(stem.to_lowercase()) {
+            k += 1;
+            stem = format!("{base}_{k}");
+        }
+        out.push(stem);
+    }
+    out
 }
 
 /// The ground model asked for by `--ground` (`none` or `csf`), built by the cloth simulation's
@@ -118,15 +137,29 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             _ => "las".into(),
         },
     };
-    let out_dir = OutputDir::create(&args.out, common.force)?;
-    let names: Vec<String> = blocks
+    let mut out_set = OutputSet::begin(&args.out, common.force)?;
+    let inputs = crate::process::input_files(&args.cloud, &args.blocks);
+    out_set.protect(&inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>());
+    let stems = unique_file_stems(blocks.blocks.iter().map(|b| b.id.as_str()));
+    let renamed: Vec<String> = blocks
         .blocks
         .iter()
-        .map(|b| format!("{}.{ext}", file_stem(&b.id)))
+        .zip(&stems)
+        .filter(|(b, s)| file_stem(&b.id) != **s)
+        .map(|(b, s)| format!("{} -> {s}.{ext}", b.id))
         .collect();
+    if !renamed.is_empty() {
+        eprintln!(
+            "warning: {} block id(s) give the same file name as an earlier block once made safe for a file name; their files get a number (see the `file` column of blocks.csv): {}",
+            renamed.len(),
+            renamed.join(", ")
+        );
+    }
+    let names: Vec<String> = stems.iter().map(|s| format!("{s}.{ext}")).collect();
     let mut all: Vec<&str> = names.iter().map(String::as_str).collect();
     all.push("blocks.csv");
-    out_dir.check(&all)?;
+    out_set.check(&all)?;
+    let out_dir = out_set.dir();
 
     let header = crate::io::CloudReader::point_count(&args.cloud)?;
     let bar = progress::bar(header, "clip", common.quiet);
@@ -157,10 +190,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     out_dir.write_with("blocks.csv", |w| {
         writeln!(
             w,
-            "block_id,row,cultivar,area_m2,points_in_block,red_points"
+            "block_id,row,cultivar,area_m2,points_in_block,red_points,file"
         )?;
         let mut csv = csv::Writer::from_writer(w);
-        for (b, p) in blocks.blocks.iter().zip(&clipped.blocks) {
+        for ((b, p), file) in blocks.blocks.iter().zip(&clipped.blocks).zip(&names) {
             csv.write_record([
                 b.id.clone(),
                 b.row.clone().unwrap_or_default(),
@@ -168,10 +201,14 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 format!("{:.3}", p.area_m2),
                 p.points_in_block.to_string(),
                 p.red.len().to_string(),
+                file.clone(),
             ])?;
         }
         csv.flush()
     })?;
+    if let Some(w) = out_set.commit()? {
+        eprintln!("warning: {w}");
+    }
     if !common.quiet {
         if let Some(g) = &clipped.ground {
             eprintln!(
@@ -193,4 +230,15 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn block_file_names_are_unique_per_block() {
+        let stems = unique_file_stems(["a/b", "a_b", "A_B", "a_b_2", "", "x"]);
+        assert_eq!(stems, ["a_b", "a_b_2", "A_B_3", "a_b_2_2", "block_", "x"]);
+    }
 }

@@ -139,7 +139,14 @@ pub enum Command {
 /// Parses the command line, runs the command, prints any error with its causes.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
-    if let Some(n) = cli.common.threads {
+    if let Some(asked) = cli.common.threads {
+        let n = capped_threads(asked, available_cores());
+        if n != asked {
+            eprintln!(
+                "warning: --threads {asked} is more than {MAX_THREADS_PER_CORE} per core ({} cores): using {n}",
+                available_cores()
+            );
+        }
         if let Err(e) = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()
@@ -171,10 +178,38 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// The most worker threads per core `--threads` may ask for; more only add switching cost
+/// (results do not depend on the thread count).
+pub const MAX_THREADS_PER_CORE: usize = 4;
+
+/// The number of cores this process may use (1 when unknown).
+fn available_cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// The thread count used for `--threads asked` on `cores` cores: at most
+/// [`MAX_THREADS_PER_CORE`] per core; 0 keeps rayon's default (one per core).
+pub fn capped_threads(asked: usize, cores: usize) -> usize {
+    asked.min(MAX_THREADS_PER_CORE * cores.max(1))
+}
+
 /// True when an error (or one of its causes) is a write into a closed pipe.
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
     e.chain().any(|c| {
         c.downcast_ref::<std::io::Error>()
             .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thread_count_is_capped_at_a_multiple_of_the_cores() {
+        assert_eq!(capped_threads(100_000, 2), 2 * MAX_THREADS_PER_CORE);
+        assert_eq!(capped_threads(3, 2), 3);
+        assert_eq!(capped_threads(0, 2), 0);
+        assert_eq!(capped_threads(9, 0), MAX_THREADS_PER_CORE.min(9));
+    }
 }

@@ -3,7 +3,7 @@
 //! `yield_map.svg` and `manifest.json` (see [`crate::process`]), then prints a per-block table.
 
 use super::{progress, Common};
-use crate::io::atomic::OutputDir;
+use crate::io::output_set::OutputSet;
 use crate::process::{self, write::OUTPUTS, ProcessOptions};
 use anyhow::Context;
 use std::path::PathBuf;
@@ -51,8 +51,13 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         Some(path) => Some(load_calibration(path)?),
         None => None,
     };
-    let out_dir = OutputDir::create(&args.out, common.force)?;
-    out_dir.check(&OUTPUTS)?;
+    // One output set: staged beside --out, swapped in at the end (nothing left on failure).
+    let mut out_set = OutputSet::begin(&args.out, common.force)?;
+    let mut inputs = process::input_files(&args.cloud, &args.blocks);
+    inputs.extend(args.calibration.clone());
+    out_set.protect(&inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>());
+    out_set.check(&OUTPUTS)?;
+    let out_dir = out_set.dir();
 
     // Checksums run alongside the pipeline (the files are in the page cache after the read).
     let files = process::input_files(&args.cloud, &args.blocks);
@@ -91,7 +96,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         .map_err(|_| anyhow::anyhow!("the checksum thread failed"))?;
     let inputs = inputs?;
     processed.timings.checksums = hash_s;
-    process::write::write_outputs(&out_dir, &mut processed, &cfg, &inputs)
+    process::write::write_outputs(out_dir, &mut processed, &cfg, &inputs)
         .with_context(|| format!("writing outputs to {}", args.out.display()))?;
     if let Some(cal) = &calibration {
         // blocks.csv was just written by this run: rewrite it (atomically) with the columns added
@@ -106,6 +111,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
     }
 
+    if let Some(w) = out_set.commit()? {
+        processed.warnings.push(w);
+    }
     for w in &processed.warnings {
         eprintln!("warning: {w}");
     }

@@ -3,7 +3,7 @@
 //! then prints the settings ranked by the objective.
 
 use super::{progress, Common};
-use crate::io::atomic::OutputDir;
+use crate::io::output_set::OutputSet;
 use crate::sweep::{self, write::OUTPUTS, Grid, Objective, Reference, SweepOptions};
 use anyhow::Context;
 use std::path::PathBuf;
@@ -79,8 +79,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         quiet: common.quiet,
     };
     let plan = sweep::plan(&args.cloud, &args.blocks, &grid, &cfg, reference, opts)?;
-    let out_dir = OutputDir::create(&args.out, common.force)?;
-    out_dir.check(&OUTPUTS)?;
+    let mut out_set = OutputSet::begin(&args.out, common.force)?;
+    let inputs = crate::process::input_files(&args.cloud, &args.blocks);
+    out_set.protect(&inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>());
+    out_set.check(&OUTPUTS)?;
+    let out_dir = out_set.dir();
     let n_blocks = plan.block_sets[0].selected.len() as u64;
     let n_settings = plan.settings.len();
     if !common.quiet {
@@ -116,8 +119,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     .with_context(|| format!("sweeping {}", args.cloud.display()))?;
     read_bar.finish_and_clear();
     bar.finish_and_clear();
-    sweep::write::write_outputs(&out_dir, &mut swept)
+    sweep::write::write_outputs(out_dir, &mut swept)
         .with_context(|| format!("writing outputs to {}", args.out.display()))?;
+    if let Some(w) = out_set.commit()? {
+        swept.warnings.push(w);
+    }
     for w in &swept.warnings {
         eprintln!("warning: {w}");
     }

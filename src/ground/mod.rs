@@ -305,8 +305,9 @@ impl GroundModel {
         if !(fx >= 0.0 && fy >= 0.0) {
             return None;
         }
+        // (Saturating casts: an infinite coordinate becomes usize::MAX, which must not wrap.)
         let (c, r) = (fx as usize, fy as usize);
-        if c + 1 >= g.width || r + 1 >= g.height {
+        if c >= g.width.saturating_sub(1) || r >= g.height.saturating_sub(1) {
             return None;
         }
         let (sx, sy) = (fx - c as f64, fy - r as f64);
@@ -341,8 +342,9 @@ impl GroundModel {
         if !(fx >= 0.0 && fy >= 0.0 && z.is_finite()) {
             return None;
         }
+        // (Saturating casts: an infinite coordinate becomes usize::MAX, which must not wrap.)
         let (c, r) = (fx as usize, fy as usize);
-        if c + 1 >= g.width || r + 1 >= g.height {
+        if c >= g.width.saturating_sub(1) || r >= g.height.saturating_sub(1) {
             return None;
         }
         let (sx, sy) = (fx - c as f64, fy - r as f64);

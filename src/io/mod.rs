@@ -3,6 +3,7 @@
 pub mod atomic;
 pub mod crs;
 pub mod las;
+pub mod output_set;
 pub mod ply;
 pub mod polygons;
 pub mod reader;

@@ -60,6 +60,12 @@ where
         lo = [0.0, 0.0];
         hi = [1.0, 1.0];
     }
+    if !drawable_extent(lo, hi) {
+        return Err(Error::Numeric(format!(
+            "yield map: the block polygons span x {:e}..{:e}, y {:e}..{:e}, too wide to draw",
+            lo[0], hi[0], lo[1], hi[1]
+        )));
+    }
     let pad = 0.05 * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(1.0);
     let (mut x0, mut x1, mut y0, mut y1) = (lo[0] - pad, hi[0] + pad, lo[1] - pad, hi[1] + pad);
     let (pw, ph) = ((SIZE.0 - 190 - 150) as f64, (SIZE.1 - 140) as f64);
@@ -249,19 +255,61 @@ where
     Ok(())
 }
 
-/// Writes `yield_map.png` and `yield_map.svg` into the output folder, atomically.
-pub fn write_yield_map(dir: &crate::io::atomic::OutputDir, p: &Processed) -> Result<()> {
-    let png = dir.file("yield_map.png")?;
-    {
-        let root = BitMapBackend::new(png.temp_path(), SIZE).into_drawing_area();
-        draw(root, p)?;
-    }
-    png.commit()?;
+/// True when an extent of block polygons can be drawn: finite, and its width, height and
+/// the padding around it finite too (plotters asserts on infinite ranges).
+fn drawable_extent(lo: [f64; 2], hi: [f64; 2]) -> bool {
+    let span = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+    // 1e15 m is far beyond any orchard; the bound keeps padding and scaling finite.
+    lo.iter()
+        .chain(&hi)
+        .all(|v| v.is_finite() && v.abs() < 1e15)
+        && span.is_finite()
+}
+
+/// Draws with `draw`, turning a panic inside the plotting library into an error.
+fn draw_contained<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &Processed) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let _quiet = crate::io::QuietPanics::new();
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| draw(root, p))).unwrap_or_else(|_| {
+        Err(Error::Numeric(
+            "yield map: the plotting library failed on these polygons".into(),
+        ))
+    })
+}
+
+/// The yield map as SVG text, drawn in memory: an error here means the map cannot be drawn
+/// (not that a file could not be written).
+pub fn yield_map_svg(p: &Processed) -> Result<String> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();
-        draw(root, p)?;
+        draw_contained(root, p)?;
     }
+    Ok(svg)
+}
+
+/// Writes `yield_map.png` and `yield_map.svg` into the output folder, atomically. Both are
+/// drawn before either is written, so a failure leaves neither.
+pub fn write_yield_map(dir: &crate::io::atomic::OutputDir, p: &Processed) -> Result<()> {
+    let svg = yield_map_svg(p)?;
+    write_yield_map_files(dir, p, &svg)
+}
+
+/// Writes `yield_map.png` (drawn again, into the file) and the SVG `svg` from
+/// [`yield_map_svg`]; errors are write errors (e.g. a full disk).
+pub fn write_yield_map_files(
+    dir: &crate::io::atomic::OutputDir,
+    p: &Processed,
+    svg: &str,
+) -> Result<()> {
+    let png = dir.file("yield_map.png")?;
+    {
+        let root = BitMapBackend::new(png.temp_path(), SIZE).into_drawing_area();
+        draw_contained(root, p)?;
+    }
+    png.commit()?;
     dir.write_with("yield_map.svg", |w| w.write_all(svg.as_bytes()))?;
     Ok(())
 }

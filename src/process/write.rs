@@ -276,10 +276,31 @@ pub fn write_outputs(
         &cols,
         dir.force,
     )?;
-    super::plot::write_yield_map(dir, p)?;
+    // The map is an illustration: when the polygons cannot be drawn (e.g. coordinates near
+    // 1e308), the run warns and writes the tables without it.
+    let map_drawn = match super::plot::yield_map_svg(p) {
+        Ok(svg) => {
+            // a failure here is a write error (disk full): the run fails
+            super::plot::write_yield_map_files(dir, p, &svg)?;
+            true
+        }
+        Err(e) => {
+            p.warnings
+                .push(format!("yield_map.png and yield_map.svg not written: {e}"));
+            false
+        }
+    };
     p.timings.write = t.elapsed().as_secs_f64();
     p.timings.total += p.timings.write;
-    let m = manifest(p, cfg, inputs);
+    let mut m = manifest(p, cfg, inputs);
+    if !map_drawn {
+        let written: Vec<&str> = OUTPUTS
+            .iter()
+            .copied()
+            .filter(|n| !n.starts_with("yield_map."))
+            .collect();
+        m["outputs"] = json!(written);
+    }
     dir.write_with("manifest.json", |w| write_json(w, &m))?;
     Ok(())
 }
