@@ -30,3 +30,80 @@ pub struct BlockSet {
     /// CRS the file states, if any.
     pub crs: Option<Crs>,
 }
+
+/// Rings longer than this are not checked by [`ring_crossing`] (the test is quadratic).
+pub const MAX_CHECKED_RING: usize = 4000;
+
+/// A point where a ring of `geometry` crosses itself (a bow-tie), if any: two non-adjacent
+/// edges of one ring that properly cross (touching at a vertex does not count). Such a polygon
+/// has a meaningless area (its lobes cancel). Rings over [`MAX_CHECKED_RING`] vertices are
+/// skipped.
+pub fn ring_crossing(geometry: &MultiPolygon<f64>) -> Option<(f64, f64)> {
+    geometry
+        .0
+        .iter()
+        .flat_map(|p| std::iter::once(p.exterior()).chain(p.interiors()))
+        .find_map(|ring| {
+            let c: Vec<[f64; 2]> = ring.coords().map(|c| [c.x, c.y]).collect();
+            let n = c.len().saturating_sub(1); // closed: last == first
+            if n < 4 || n > MAX_CHECKED_RING {
+                return None;
+            }
+            for i in 0..n {
+                for j in i + 2..n {
+                    if i == 0 && j == n - 1 {
+                        continue; // adjacent through the closing vertex
+                    }
+                    if let Some(p) = proper_crossing(c[i], c[i + 1], c[j], c[j + 1]) {
+                        return Some(p);
+                    }
+                }
+            }
+            None
+        })
+}
+
+/// The point where segments a–b and c–d cross in their interiors, if they do.
+fn proper_crossing(a: [f64; 2], b: [f64; 2], c: [f64; 2], d: [f64; 2]) -> Option<(f64, f64)> {
+    let orient = |p: [f64; 2], q: [f64; 2], r: [f64; 2]| {
+        (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    };
+    let (d1, d2) = (orient(a, b, c), orient(a, b, d));
+    let (d3, d4) = (orient(c, d, a), orient(c, d, b));
+    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+        let t = d3 / (d3 - d4);
+        Some((a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])))
+    } else {
+        None
+    }
+}
+
+#[cfg(test)]
+mod validity_tests {
+    use super::*;
+    use geo::{LineString, Polygon};
+
+    fn poly(pts: &[(f64, f64)]) -> MultiPolygon<f64> {
+        MultiPolygon(vec![Polygon::new(LineString::from(pts.to_vec()), vec![])])
+    }
+
+    #[test]
+    fn bow_tie_polygons_are_found_and_simple_ones_pass() {
+        let bow = poly(&[(0.0, 0.0), (2.0, 2.0), (2.0, 0.0), (0.0, 2.0), (0.0, 0.0)]);
+        let at = ring_crossing(&bow).expect("a bow-tie crosses itself");
+        assert!((at.0 - 1.0).abs() < 1e-12 && (at.1 - 1.0).abs() < 1e-12);
+        let square = poly(&[(0.0, 0.0), (2.0, 0.0), (2.0, 2.0), (0.0, 2.0), (0.0, 0.0)]);
+        assert_eq!(ring_crossing(&square), None);
+        // an L shape whose edges only meet at vertices
+        let l = poly(&[
+            (0.0, 0.0),
+            (2.0, 0.0),
+            (2.0, 1.0),
+            (1.0, 1.0),
+            (1.0, 2.0),
+            (0.0, 2.0),
+            (0.0, 0.0),
+        ]);
+        assert_eq!(ring_crossing(&l), None);
+    }
+}

@@ -353,10 +353,9 @@ pub fn check_compatible(cloud: &CloudInfo, blocks: &BlockSet, index: &BlockIndex
             )));
         }
     }
-    if !cloud.bounds.is_empty() && cloud.point_count > 0 && !cloud.bounds.overlaps_xy(&index.extent)
-    {
-        return Err(no_overlap(cloud, blocks, &cloud.bounds, &index.extent));
-    }
+    // No refusal on the header's bounds alone: they can be wrong while every point lies
+    // inside the blocks. `clip_cloud` refuses after the read, on the points' own bounds.
+    let _ = index;
     Ok(())
 }
 

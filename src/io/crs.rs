@@ -85,6 +85,26 @@ impl Crs {
         }
     }
 
+    /// True when the CRS's linear unit is a foot (international or US survey), recognised from
+    /// the WKT's last `UNIT` (the projected CRS's own) or a name such as `… (ftUS)`.
+    pub fn is_in_feet(&self) -> bool {
+        let footish = |n: &str| {
+            let n = n.to_ascii_lowercase();
+            n.contains("foot") || n.contains("feet") || n == "ft" || n.contains("ftus")
+        };
+        if let Some(w) = &self.wkt {
+            if let Some(pos) = w.rfind("UNIT[") {
+                if let Some(name) = first_quoted(&w[pos..]) {
+                    return footish(&name);
+                }
+            }
+        }
+        self.name.as_deref().is_some_and(|n| {
+            let l = n.to_ascii_lowercase();
+            l.contains("(ft") || l.contains("ftus") || l.contains(" feet") || l.contains(" foot")
+        })
+    }
+
     /// Whether two stated CRSs are the same: `Some(true/false)` when it can be decided (both
     /// EPSG codes known, or identical WKT), `None` when it cannot.
     pub fn same_as(&self, other: &Crs) -> Option<bool> {
@@ -230,6 +250,21 @@ const WKT_25833: &str = r#"PROJCS["ETRS89 / UTM zone 33N",GEOGCS["ETRS89",DATUM[
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn feet_are_recognised_from_the_projected_unit() {
+        let ft = r#"PROJCS["NAD83 / Oregon GIC Lambert (ft)",GEOGCS["NAD83",DATUM["North_American_Datum_1983",SPHEROID["GRS 1980",6378137,298.257222101]],UNIT["degree",0.0174532925199433]],PROJECTION["Lambert_Conformal_Conic_2SP"],UNIT["foot",0.3048],AUTHORITY["EPSG","2992"]]"#;
+        assert!(Crs::from_wkt(ft).unwrap().is_in_feet());
+        let us = r#"PROJCS["x",GEOGCS["NAD83",UNIT["degree",0.01745]],UNIT["US survey foot",0.3048006096012192]]"#;
+        assert!(Crs::from_wkt(us).unwrap().is_in_feet());
+        assert!(!Crs::from_wkt(WKT_25833).unwrap().is_in_feet());
+        assert!(!Crs::from_epsg(25833).is_in_feet());
+        let named = Crs {
+            name: Some("NAD83 / Oregon GIC Lambert (ft)".into()),
+            ..Default::default()
+        };
+        assert!(named.is_in_feet());
+    }
 
     #[test]
     fn epsg_from_wkt_uses_outer_authority() {

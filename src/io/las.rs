@@ -30,6 +30,14 @@ struct RawHeader {
     compressed: bool,
     record_len: u16,
     n_points: u64,
+    /// The point data format byte as stored (compression bits included).
+    format_byte: u8,
+    /// The legacy 32-bit point count and, from LAS 1.4, the 64-bit one.
+    legacy_points: u32,
+    big_points: Option<u64>,
+    /// Scale and offset per axis.
+    scale: [f64; 3],
+    offset: [f64; 3],
 }
 
 fn read_raw_header(path: &Path) -> Result<(RawHeader, u64)> {
@@ -55,9 +63,13 @@ fn read_raw_header(path: &Path) -> Result<(RawHeader, u64)> {
     let version = (buf[24], buf[25]);
     let header_size = u16_at(94);
     let format_byte = buf[104];
-    let mut n_points = u32_at(107) as u64;
+    let f64_at = |o: usize| f64::from_le_bytes(buf[o..o + 8].try_into().unwrap_or([0; 8]));
+    let legacy_points = u32_at(107);
+    let mut n_points = legacy_points as u64;
+    let mut big_points = None;
     if version >= (1, 4) && got >= 255 && header_size >= 375 {
         let big = u64::from_le_bytes(buf[247..255].try_into().unwrap_or([0; 8]));
+        big_points = Some(big);
         if big > 0 {
             n_points = big;
         }
@@ -72,6 +84,11 @@ fn read_raw_header(path: &Path) -> Result<(RawHeader, u64)> {
             compressed: format_byte & 0xc0 != 0,
             record_len: u16_at(105),
             n_points,
+            format_byte,
+            legacy_points,
+            big_points,
+            scale: [f64_at(131), f64_at(139), f64_at(147)],
+            offset: [f64_at(155), f64_at(163), f64_at(171)],
         },
         file_len,
     ))
@@ -94,7 +111,10 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
     if h.format > 10 {
         return Err(Error::bad_input(
             path,
-            format!("unknown point data format {}", h.format),
+            format!(
+                "unknown point data format {} (header byte {})",
+                h.format, h.format_byte
+            ),
         ));
     }
     if h.record_len < RECORD_LEN[h.format as usize] {
@@ -106,7 +126,16 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
             ),
         ));
     }
-    if (h.offset_to_points as u64) > file_len || h.offset_to_points < h.header_size as u32 {
+    if h.offset_to_points < h.header_size as u32 {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "point data offset {} lies inside the {}-byte header: corrupt header",
+                h.offset_to_points, h.header_size
+            ),
+        ));
+    }
+    if (h.offset_to_points as u64) > file_len {
         return Err(Error::bad_input(
             path,
             format!(
@@ -125,6 +154,7 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
             ),
         ));
     }
+    validate_numbers(path, h)?;
     if !h.compressed {
         let data = file_len - h.offset_to_points as u64;
         let have = data / h.record_len as u64;
@@ -134,6 +164,45 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
                 format!(
                     "truncated: header says {} points but the file holds {} complete point records",
                     h.n_points, have
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Coordinates beyond this magnitude (cloud units) keep less than about 0.1 mm in f64.
+pub const MAX_COORDINATE: f64 = 1e11;
+
+/// Checks the header's scales, offsets and point counts: a zero or non-finite scale, an
+/// offset so large that f64 coordinates lose their precision, and LAS 1.4 legacy and 64-bit
+/// counts that disagree are errors (each would give silently wrong points).
+fn validate_numbers(path: &Path, h: &RawHeader) -> Result<()> {
+    for (axis, (&s, &o)) in ["x", "y", "z"].iter().zip(h.scale.iter().zip(&h.offset)) {
+        if !(s.is_finite() && s != 0.0) {
+            return Err(Error::bad_input(
+                path,
+                format!("the header's {axis} scale is {s}: every coordinate would be wrong (corrupt header)"),
+            ));
+        }
+        let reach = o.abs() + s.abs() * i32::MAX as f64;
+        if !o.is_finite() || o.abs() > MAX_COORDINATE {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "the header's {axis} offset is {o:e}: coordinates that large keep only {:.2e} units of precision; shift the cloud to a local origin first (e.g. PDAL filters.transformation)",
+                    reach.max(o.abs()) * f64::EPSILON
+                ),
+            ));
+        }
+    }
+    if let Some(big) = h.big_points {
+        if h.legacy_points != 0 && u64::from(h.legacy_points) != big {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "the header's legacy point count ({}) and its 64-bit count ({big}) disagree (LAS 1.4 requires them equal or the legacy one 0): corrupt header; rewrite it (e.g. las2las or PDAL)",
+                    h.legacy_points
                 ),
             ));
         }

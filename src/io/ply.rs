@@ -5,7 +5,8 @@
 //! here, because ply-rs builds one map per vertex and holds the whole file in memory, which a
 //! 10⁸-point dense cloud cannot afford. Binary vertices without list properties take a fast path:
 //! fixed-size records decoded by offset. x/y/z may be any scalar type; colour is read from
-//! `red/green/blue` or `diffuse_red/…`, as uchar (8-bit), ushort (16-bit) or float (0–1).
+//! `red/green/blue` or `diffuse_red/…`, as uchar (8-bit), ushort (16-bit) or float (0–1, or 0–255 as some exporters write it: told
+//! apart by the largest value of the first chunk).
 //! Other properties (normals, alpha, scalars) and other elements (faces) are skipped.
 //! PLY has no CRS field: a `comment crs EPSG:n` (or `obj_info crs …`) header line, as this
 //! project's writer puts it, names one. Binary vertices also offer their records for reading by
@@ -104,7 +105,8 @@ enum ColourKind {
     Byte,
     /// ushort / short / int: stored as is (depth found from the data).
     Wide,
-    /// float / double in [0, 1]: scaled to 0–65535.
+    /// float / double, in [0, 1] or in [0, 255]: stored as value × 255, so that [0, 1] reads
+    /// as 8-bit and [0, 255] as 16-bit colour ([`ColourDepth::from_max`]).
     Unit,
 }
 
@@ -113,8 +115,7 @@ impl ColourKind {
     fn depth(self, max: u16) -> ColourDepth {
         match self {
             ColourKind::Byte => ColourDepth::Bits8,
-            ColourKind::Unit => ColourDepth::Bits16,
-            ColourKind::Wide => ColourDepth::from_max(max),
+            ColourKind::Unit | ColourKind::Wide => ColourDepth::from_max(max),
         }
     }
 }
@@ -123,7 +124,7 @@ impl ColourKind {
 #[inline(always)]
 fn colour_value(kind: ColourKind, v: f64) -> u16 {
     match kind {
-        ColourKind::Unit => (v.clamp(0.0, 1.0) * 65535.0).round() as u16,
+        ColourKind::Unit => (v.clamp(0.0, 257.0) * 255.0).round() as u16,
         // signed char colours (seen in VCG exports) are reinterpreted as unsigned bytes
         ColourKind::Byte => (v as i64).rem_euclid(256) as u16,
         ColourKind::Wide => v.clamp(0.0, 65535.0) as u16,

@@ -89,16 +89,34 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
     let use_cultivar = optional(&columns.cultivar, &defaults.cultivar)?;
     let mut blocks = Vec::with_capacity(features.len());
     let mut seen: BTreeMap<String, usize> = BTreeMap::new();
+    let mut no_id = Vec::new();
     for (i, f) in features.into_iter().enumerate() {
         let id = if use_id {
-            f.attributes
+            match f
+                .attributes
                 .get(&columns.block_id)
-                .cloned()
-                .filter(|s| !s.is_empty())
-                .unwrap_or_else(|| (i + 1).to_string())
+                .filter(|s| !s.trim().is_empty())
+            {
+                Some(s) => s.clone(),
+                None => {
+                    no_id.push((i + 1).to_string());
+                    continue;
+                }
+            }
         } else {
             (i + 1).to_string()
         };
+        if let Some(at) = crate::blocks::ring_crossing(&f.geometry) {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "block `{id}` (feature {}): its polygon's boundary crosses itself near ({:.3}, {:.3}) (a bow-tie), so its area and densities would be wrong; fix the geometry (QGIS: Vector > Geometry Tools > Check Validity)",
+                    i + 1,
+                    at.0,
+                    at.1
+                ),
+            ));
+        }
         if let Some(prev) = seen.insert(id.clone(), i + 1) {
             return Err(Error::bad_input(
                 path,
@@ -118,6 +136,17 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
             geometry: f.geometry,
             attributes: f.attributes,
         });
+    }
+    if !no_id.is_empty() {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "{} feature(s) have an empty or null `{}`: feature(s) {} (counted from 1); give every block an id",
+                no_id.len(),
+                columns.block_id,
+                no_id.join(", ")
+            ),
+        ));
     }
     Ok((
         BlockSet {

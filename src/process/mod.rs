@@ -251,6 +251,39 @@ pub fn input_files(cloud: &Path, blocks: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// Fails when the cloud gives nothing to measure: no points at all, or no point with finite
+/// coordinates (a yield of 0 would look like an answer).
+pub fn check_usable_points(cloud: &Path, counts: &ClipCounts) -> Result<()> {
+    if counts.points_read == 0 {
+        return Err(crate::Error::bad_input(cloud, "the cloud holds no points"));
+    }
+    if counts.points_invalid == counts.points_read {
+        return Err(crate::Error::bad_input(
+            cloud,
+            format!(
+                "every one of its {} point(s) has a NaN or infinite coordinate",
+                counts.points_read
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Refuses a cloud whose CRS is in feet: every parameter of the detection (DBSCAN eps,
+/// sphere radii, densities per m³) is in metres, and a run in feet would silently misfit.
+pub fn check_metric(cloud: &Path, crs: Option<&crate::io::crs::Crs>) -> Result<()> {
+    match crs {
+        Some(c) if c.is_in_feet() => Err(crate::Error::bad_input(
+            cloud,
+            format!(
+                "its CRS {} is in feet, but orchard's parameters (DBSCAN eps, sphere radii, densities per m³) are in metres: reproject the cloud and the polygons to a metre CRS first (e.g. PDAL filters.reprojection, QGIS)",
+                c.label()
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
 /// Runs the whole pipeline (no output written). `clip_progress` gets the points read so far;
 /// `block_progress` is called once per finished block with the number of blocks.
 pub fn process(
@@ -298,10 +331,18 @@ pub fn process(
         points_in_blocks: clipped.blocks.iter().map(|b| b.points_in_block).sum(),
         red_points: clipped.blocks.iter().map(|b| b.red.len() as u64).sum(),
     };
+    check_usable_points(cloud, &counts)?;
+    check_metric(cloud, clipped.cloud.crs.as_ref().or(blocks.crs.as_ref()))?;
     if counts.points_invalid > 0 {
         warnings.push(format!(
             "dropped {} point(s) with NaN or infinite coordinates",
             counts.points_invalid
+        ));
+    }
+    if counts.points_in_blocks > 0 && counts.red_points == 0 {
+        warnings.push(format!(
+            "none of the {} point(s) inside the blocks is red, so every yield is 0: check the cloud's colours (`orchard info --check`; all-black colour means the file stores none)",
+            counts.points_in_blocks
         ));
     }
     if counts.points_in_overlaps > 0 {
