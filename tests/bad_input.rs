@@ -312,7 +312,7 @@ fn blocks_without_an_id_are_an_error_naming_the_features() {
 }
 
 #[test]
-fn bow_tie_block_polygon_is_an_error_naming_the_block() {
+fn bow_tie_block_polygon_is_a_warning_naming_the_block() {
     let dir = tempfile::tempdir().unwrap();
     let blocks = edited_blocks(dir.path(), "bowtie.geojson", |f| {
         f[0]["geometry"] = serde_json::json!({"type": "Polygon", "coordinates": [[
@@ -320,8 +320,11 @@ fn bow_tie_block_polygon_is_an_error_naming_the_block() {
             [363012.0, 5815038.0], [363012.0, 5815032.0]]]});
     });
     let (code, e) = process(&sample("cloud.laz"), &blocks, &dir.path().join("out"));
-    assert_eq!(code, Some(1), "{e}");
-    assert!(e.contains("crosses itself") && e.contains("R1-B01"), "{e}");
+    assert_eq!(code, Some(0), "{e}");
+    assert!(
+        e.contains("1 block polygon(s) whose boundary crosses itself") && e.contains("`R1-B01`"),
+        "{e}"
+    );
 }
 
 /// `info` of a copy of `las` with `patch` applied to its bytes: (exit code, stderr).

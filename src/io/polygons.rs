@@ -90,6 +90,7 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
     let mut blocks = Vec::with_capacity(features.len());
     let mut seen: BTreeMap<String, usize> = BTreeMap::new();
     let mut no_id = Vec::new();
+    let mut crossing = Vec::new();
     for (i, f) in features.into_iter().enumerate() {
         let id = if use_id {
             match f
@@ -107,15 +108,7 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
             (i + 1).to_string()
         };
         if let Some(at) = crate::blocks::ring_crossing(&f.geometry) {
-            return Err(Error::bad_input(
-                path,
-                format!(
-                    "block `{id}` (feature {}): its polygon's boundary crosses itself near ({:.3}, {:.3}) (a bow-tie), so its area and densities would be wrong; fix the geometry (QGIS: Vector > Geometry Tools > Check Validity)",
-                    i + 1,
-                    at.0,
-                    at.1
-                ),
-            ));
+            crossing.push(format!("`{id}` near ({:.3}, {:.3})", at.0, at.1));
         }
         if let Some(prev) = seen.insert(id.clone(), i + 1) {
             return Err(Error::bad_input(
@@ -136,6 +129,14 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
             geometry: f.geometry,
             attributes: f.attributes,
         });
+    }
+    if !crossing.is_empty() {
+        warnings.push(format!(
+            "{}: {} block polygon(s) whose boundary crosses itself (a bow-tie): their area, and so canopy_density, is meaningless; fix the geometry (QGIS: Vector > Geometry Tools > Check Validity): {}",
+            path.display(),
+            crossing.len(),
+            crossing.join(", ")
+        ));
     }
     if !no_id.is_empty() {
         return Err(Error::bad_input(
