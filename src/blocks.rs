@@ -46,7 +46,7 @@ pub fn ring_crossing(geometry: &MultiPolygon<f64>) -> Option<(f64, f64)> {
         .find_map(|ring| {
             let c: Vec<[f64; 2]> = ring.coords().map(|c| [c.x, c.y]).collect();
             let n = c.len().saturating_sub(1); // closed: last == first
-            if n < 4 || n > MAX_CHECKED_RING {
+            if !(4..=MAX_CHECKED_RING).contains(&n) {
                 return None;
             }
             for i in 0..n {
