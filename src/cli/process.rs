@@ -3,7 +3,7 @@
 //! `yield_map.svg` and `manifest.json` (see [`crate::process`]), then prints a per-block table.
 
 use super::{progress, Common};
-use crate::io::atomic::OutputDir;
+use crate::io::output_set::OutputSet;
 use crate::process::part::{Part, PART_FILE};
 use crate::process::{self, write::OUTPUTS, ProcessOptions};
 use anyhow::Context;
@@ -64,11 +64,16 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         None => None,
     };
     let only = super::clean_ids(&args.only_blocks);
-    let out_dir = OutputDir::create(&args.out, common.force)?;
-    out_dir.check(&OUTPUTS)?;
+    // One output set: staged beside --out, swapped in at the end (nothing left on failure).
+    let mut out_set = OutputSet::begin(&args.out, common.force)?;
+    let mut protected = process::input_files(&args.cloud, &args.blocks);
+    protected.extend(args.calibration.clone());
+    out_set.protect(&protected.iter().map(PathBuf::as_path).collect::<Vec<_>>());
+    out_set.check(&OUTPUTS)?;
     if !only.is_empty() {
-        out_dir.check(&[PART_FILE])?;
+        out_set.check(&[PART_FILE])?;
     }
+    let out_dir = out_set.dir();
 
     // Fingerprints run alongside the pipeline (the files are in the page cache after the read).
     let files = process::input_files(&args.cloud, &args.blocks);
@@ -123,11 +128,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             .collect();
         notes.insert("only_blocks".into(), serde_json::json!(ids));
     }
-    process::write::write_outputs_with_notes(&out_dir, &mut processed, &cfg, &inputs, notes)
+    process::write::write_outputs_with_notes(out_dir, &mut processed, &cfg, &inputs, notes)
         .with_context(|| format!("writing outputs to {}", args.out.display()))?;
     if !only.is_empty() {
         Part::of(&processed, &cfg, &inputs)
-            .write(&out_dir)
+            .write(out_dir)
             .with_context(|| format!("writing the part record to {}", args.out.display()))?;
     }
     if let Some(cal) = &calibration {
@@ -143,6 +148,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
     }
 
+    if let Some(w) = out_set.commit()? {
+        processed.warnings.push(w);
+    }
     for w in &processed.warnings {
         eprintln!("warning: {w}");
     }

@@ -129,7 +129,7 @@ impl UnseenParams {
 }
 
 /// A block's whole-crop estimate.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct UnseenEstimate {
     /// Estimated mass of all apples, seen or not, kg (None: not modelled, see `note`).
     pub mass_total_kg: Option<f64>,

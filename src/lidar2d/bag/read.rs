@@ -161,6 +161,8 @@ pub struct BagStats {
     pub beams_read: usize,
     /// Beams dropped as no return or out of range.
     pub beams_dropped: usize,
+    /// Beams per LaserScan message, valid or not: [fewest, most] (0, 0 before any message).
+    pub raw_beams_per_scan: [usize; 2],
     /// Scans dropped for a non-finite or zero angle step.
     pub bad_geometry: usize,
     /// Scans with no valid beam.
@@ -313,6 +315,14 @@ fn apply_convention(log: &mut ScanLog, params: &ScanParams) {
 fn take_scan(m: &LaserScan, log_ns: i64, params: &ScanParams, c: &mut BagStats) -> Option<BagItem> {
     let n = m.ranges.len();
     c.beams_read += n;
+    c.raw_beams_per_scan = if c.scan_messages <= 1 && c.raw_beams_per_scan == [0, 0] {
+        [n, n]
+    } else {
+        [
+            c.raw_beams_per_scan[0].min(n),
+            c.raw_beams_per_scan[1].max(n),
+        ]
+    };
     let (a0, da) = (m.angle_min as f64, m.angle_increment as f64);
     if !(a0.is_finite() && da.is_finite()) || (da == 0.0 && n > 1) {
         c.bad_geometry += 1;
@@ -443,6 +453,7 @@ fn finish(
         odometry,
         beams_read: c.beams_read,
         beams_dropped: c.beams_dropped,
+        raw_beams_per_scan: c.raw_beams_per_scan,
         warnings,
     })
 }
