@@ -2,6 +2,8 @@
 //! silent wrong answer; each case ends in a clear error or a warning with a count. Inputs are
 //! made here from the committed sample orchard or written byte by byte.
 
+mod common;
+
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -12,13 +14,7 @@ fn orchard(args: &[&str]) -> Output {
         .expect("run orchard")
 }
 
-fn sample(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data/sample")
-        .join(name)
-        .to_string_lossy()
-        .into_owned()
-}
+use common::sample;
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

@@ -5,6 +5,8 @@
 //! kills and disk-full errors are injected with `strace -e inject` (skipped with a message where
 //! strace or ptrace is unavailable; the timed `kill -9` test always runs).
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
@@ -21,13 +23,7 @@ fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_orchard")
 }
 
-fn sample(name: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("data/sample")
-        .join(name)
-        .to_string_lossy()
-        .into_owned()
-}
+use common::sample;
 
 /// The arguments of a `process` run of the sample into `out` with `seed`.
 fn process_args(out: &Path, seed: u64) -> Vec<String> {

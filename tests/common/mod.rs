@@ -31,3 +31,12 @@ pub fn shared_data(rel: &str) -> Option<PathBuf> {
     eprintln!("skipping: {} is not present", p.display());
     None
 }
+
+/// The path of `name` in the committed sample orchard (`data/sample/`), as a string argument.
+pub fn sample(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("data/sample")
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
