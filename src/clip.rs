@@ -348,6 +348,19 @@ pub struct ClipOutput {
     pub seconds_total: f64,
 }
 
+impl ClipOutput {
+    /// Keeps only the blocks at `selected` (indices into [`ClipOutput::blocks`], in that
+    /// order), for runs limited to some blocks: every polygon was clipped, so each kept block
+    /// holds exactly the points a run over all blocks gives it.
+    pub fn keep_blocks(&mut self, selected: &[usize]) {
+        let mut all = std::mem::take(&mut self.blocks);
+        self.blocks = selected
+            .iter()
+            .map(|&i| std::mem::take(&mut all[i]))
+            .collect();
+    }
+}
+
 /// Checks, before reading points, that the cloud and the polygons can belong together.
 pub fn check_compatible(cloud: &CloudInfo, blocks: &BlockSet, index: &BlockIndex) -> Result<()> {
     if let (Some(a), Some(b)) = (&cloud.crs, &blocks.crs) {

@@ -174,12 +174,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         bar.set_position(n)
     })?;
     bar.finish_and_clear();
-    let mut all_points = std::mem::take(&mut clipped.blocks);
-    clipped.blocks = selected
-        .iter()
-        .map(|&i| std::mem::take(&mut all_points[i]))
-        .collect();
-    drop(all_points);
+    clipped.keep_blocks(&selected);
     report_clip_warnings(&blocks, &clipped);
 
     let opts = WriteOptions {

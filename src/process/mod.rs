@@ -391,12 +391,7 @@ pub fn process(
         clip_progress,
     )?;
     timings.clip = t.elapsed().as_secs_f64();
-    let mut all_points = std::mem::take(&mut clipped.blocks);
-    clipped.blocks = selected
-        .iter()
-        .map(|&i| std::mem::take(&mut all_points[i]))
-        .collect();
-    drop(all_points);
+    clipped.keep_blocks(&selected);
     let red_points_low: u64 = match clipped.low.take() {
         Some(low) => clipped
             .blocks
