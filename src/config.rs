@@ -69,14 +69,33 @@ impl Config {
         }
     }
 
-    /// The configuration as TOML, as `orchard config` prints it.
+    /// The configuration as TOML, as `orchard config` prints it; a value TOML cannot hold (an
+    /// integer of 2⁶³ or more, such as a large seed) becomes a comment line instead.
     pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print config: {e}\n"))
+        self.try_to_toml()
+            .unwrap_or_else(|e| format!("# cannot print config: {e}\n"))
+    }
+
+    /// The configuration as TOML, or an error when a value has no TOML form (TOML integers
+    /// are 64-bit signed, so a seed of 2⁶³ or more cannot be written).
+    pub fn try_to_toml(&self) -> Result<String> {
+        toml::to_string_pretty(self)
+            .map_err(|e| Error::param("config", format!("cannot be written as TOML: {e}")))
     }
 }
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn a_seed_beyond_toml_integers_is_an_error_not_a_silent_comment() {
+        let mut cfg = Config::default();
+        cfg.run.seed = u64::MAX;
+        let e = cfg.try_to_toml().unwrap_err().to_string();
+        assert!(e.contains("cannot be written as TOML"), "{e}");
+        cfg.run.seed = 7;
+        assert!(cfg.try_to_toml().unwrap().contains("seed = 7"));
+    }
     use super::*;
 
     #[test]

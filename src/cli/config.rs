@@ -9,6 +9,6 @@ pub struct Args {}
 /// Prints the effective configuration (defaults < `--config` < flags) as TOML.
 pub fn run(_args: &Args, common: &Common) -> anyhow::Result<()> {
     let cfg = common.load_config()?;
-    out!("{}", cfg.to_toml());
+    out!("{}", cfg.try_to_toml()?);
     Ok(())
 }
