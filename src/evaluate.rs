@@ -465,7 +465,7 @@ fn no_match_warning(truth: &Truth, detected: &[DetectedApple], tp: usize) -> Opt
 pub fn read_detected(path: &Path) -> Result<Vec<DetectedApple>> {
     let cols = ["apple_id", "block_id", "x", "y", "z", "radius_m"];
     let t = Table::read(path, &cols)?;
-    let ix: Vec<usize> = cols.iter().map(|c| t.col(c).unwrap_or(0)).collect();
+    let ix = t.columns(&cols);
     let mut out = Vec::with_capacity(t.rows.len());
     for (k, r) in t.rows.iter().enumerate() {
         let line = k + 2;
@@ -493,7 +493,7 @@ pub fn read_detected(path: &Path) -> Result<Vec<DetectedApple>> {
 pub fn read_block_estimates(path: &Path) -> Result<Vec<BlockEstimate>> {
     let cols = ["block_id", "apples", "mass_kg"];
     let t = Table::read(path, &cols)?;
-    let ix: Vec<usize> = cols.iter().map(|c| t.col(c).unwrap_or(0)).collect();
+    let ix = t.columns(&cols);
     let mut out = Vec::with_capacity(t.rows.len());
     for (k, r) in t.rows.iter().enumerate() {
         let line = k + 2;

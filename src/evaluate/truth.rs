@@ -98,6 +98,11 @@ impl Table {
             .iter()
             .position(|h| h.eq_ignore_ascii_case(name))
     }
+
+    /// Positions of the columns `names`, which [`Table::read`] has checked are all there.
+    pub fn columns(&self, names: &[&str]) -> Vec<usize> {
+        names.iter().map(|c| self.col(c).unwrap_or(0)).collect()
+    }
 }
 
 /// A finite number from field `i` of `rec` (an error naming file, line and column otherwise).
@@ -150,7 +155,7 @@ type ApplesRead = (
 fn read_apples(path: &Path, yields: &YieldParams) -> Result<ApplesRead> {
     let req = ["block_id", "x", "y", "z", "radius_m", "visible_fraction"];
     let t = Table::read(path, &req)?;
-    let ix: Vec<usize> = req.iter().map(|c| t.col(c).unwrap_or(0)).collect();
+    let ix = t.columns(&req);
     let (c_id, c_cult, c_kind) = (t.col("apple_id"), t.col("cultivar"), t.col("tree_kind"));
     let has_mass = t.col("mass_kg").is_some();
     let (mut apples, mut extras, mut others, mut notes) = (vec![], vec![], vec![], vec![]);
@@ -230,7 +235,7 @@ fn read_harvest(path: &Path) -> Result<Vec<HarvestRow>> {
         "mass_visible25_kg",
     ];
     let t = Table::read(path, &cols)?;
-    let ix: Vec<usize> = cols.iter().map(|c| t.col(c).unwrap_or(0)).collect();
+    let ix = t.columns(&cols);
     let mut harvest = Vec::with_capacity(t.rows.len());
     for (k, r) in t.rows.iter().enumerate() {
         let n = |j: usize| num(path, r, ix[j], cols[j], k + 2);
@@ -249,7 +254,7 @@ fn read_harvest(path: &Path) -> Result<Vec<HarvestRow>> {
 fn read_distractors(path: &Path) -> Result<Vec<Distractor>> {
     let cols = ["kind", "x", "y", "z"];
     let t = Table::read(path, &cols)?;
-    let ix: Vec<usize> = cols.iter().map(|c| t.col(c).unwrap_or(0)).collect();
+    let ix = t.columns(&cols);
     let mut out = Vec::with_capacity(t.rows.len());
     for (k, r) in t.rows.iter().enumerate() {
         let line = k + 2;
