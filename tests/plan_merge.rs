@@ -2,6 +2,8 @@
 //! (data/sample), against one `process` run: the CSVs and GeoJSON byte for byte; and the parts
 //! `merge` must refuse (missing, doubled, other seed) without leaving a merged folder behind.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -31,39 +33,9 @@ fn s(p: &Path) -> &str {
 
 #[test]
 fn planned_tasks_merge_into_the_one_machine_run() {
-    let (cloud, blocks) = sample();
     let tmp = tempfile::tempdir().unwrap();
-    let whole = tmp.path().join("whole");
-    ok(
-        &orchard(&[
-            "-q",
-            "process",
-            "--cloud",
-            s(&cloud),
-            "--blocks",
-            s(&blocks),
-            "--out",
-            s(&whole),
-        ]),
-        "process",
-    );
-
-    let plan = tmp.path().join("plan");
-    ok(
-        &orchard(&[
-            "-q",
-            "plan",
-            "--cloud",
-            s(&cloud),
-            "--blocks",
-            s(&blocks),
-            "--tasks",
-            "2",
-            "--out",
-            s(&plan),
-        ]),
-        "plan",
-    );
+    let (whole, plan) = common::sample_whole_run_and_plan(tmp.path(), &[]);
+    let (cloud, blocks) = sample();
     // tasks.csv: the promised columns, every block in one task, a command per task.
     let mut rdr = csv::Reader::from_path(plan.join("tasks.csv")).unwrap();
     assert_eq!(

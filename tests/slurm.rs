@@ -5,6 +5,8 @@
 //! this machine; `.ci/run` does so) and `ORCHARD_SLURM_TEST=1`. Without that variable the test
 //! skips with a message, except under `CI=true`, where it fails.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -37,42 +39,9 @@ fn the_plan_runs_as_a_slurm_job_array_and_merges_into_the_one_machine_run() {
         eprintln!("skipped: set ORCHARD_SLURM_TEST=1 with a running cluster (scripts/slurm-local.sh start)");
         return;
     }
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/sample");
-    let (cloud, blocks) = (root.join("cloud.laz"), root.join("blocks.geojson"));
     // The job's tasks must see the folder: a temporary folder on this machine's file system.
     let tmp = tempfile::tempdir().unwrap();
-    let whole = tmp.path().join("whole");
-    ok(
-        &orchard(&[
-            "-q",
-            "process",
-            "--cloud",
-            s(&cloud),
-            "--blocks",
-            s(&blocks),
-            "--out",
-            s(&whole),
-        ]),
-        "process",
-    );
-    let plan = tmp.path().join("plan");
-    ok(
-        &orchard(&[
-            "-q",
-            "plan",
-            "--cloud",
-            s(&cloud),
-            "--blocks",
-            s(&blocks),
-            "--tasks",
-            "2",
-            "--cpus-per-task",
-            "1",
-            "--out",
-            s(&plan),
-        ]),
-        "plan",
-    );
+    let (whole, plan) = common::sample_whole_run_and_plan(tmp.path(), &["--cpus-per-task", "1"]);
     let o = Command::new("sbatch")
         .arg("--wait")
         .arg(plan.join("process.sbatch"))

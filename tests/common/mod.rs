@@ -40,3 +40,38 @@ pub fn sample(name: &str) -> String {
         .to_string_lossy()
         .into_owned()
 }
+
+/// Runs `orchard ARGS` and fails the test, with its output, when it does not succeed (`what`
+/// names the step in the message).
+pub fn run_ok(args: &[&str], what: &str) -> std::process::Output {
+    let o = orchard().args(args).output().expect("run orchard");
+    assert!(
+        o.status.success(),
+        "{what} failed: {}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// One `process` run over the committed sample orchard into `tmp/whole`, and its `plan` in two
+/// tasks (with `plan_args` added) into `tmp/plan`; returns the two folders.
+pub fn sample_whole_run_and_plan(tmp: &Path, plan_args: &[&str]) -> (PathBuf, PathBuf) {
+    let (cloud, blocks) = (sample("cloud.laz"), sample("blocks.geojson"));
+    let whole = tmp.join("whole");
+    let plan = tmp.join("plan");
+    let (w, p) = (whole.to_string_lossy(), plan.to_string_lossy());
+    run_ok(
+        &[
+            "-q", "process", "--cloud", &cloud, "--blocks", &blocks, "--out", &w,
+        ],
+        "process",
+    );
+    let mut args = vec![
+        "-q", "plan", "--cloud", &cloud, "--blocks", &blocks, "--tasks", "2",
+    ];
+    args.extend_from_slice(plan_args);
+    args.extend(["--out", &p]);
+    run_ok(&args, "plan");
+    (whole, plan)
+}
