@@ -62,7 +62,7 @@ fn scene(dir: &Path) -> (PathBuf, BlockSet) {
         las,
         BlockSet {
             blocks,
-            crs: Some(orchard::io::crs::Crs::from_epsg(25833)),
+            crs: Some(orchard::crs::Crs::from_epsg(25833)),
             path: PathBuf::from("bench"),
         },
     )

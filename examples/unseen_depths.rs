@@ -4,7 +4,8 @@
 //!
 //! `cargo run --release --example unseen_depths -- CLOUD BLOCKS TRUTH_APPLES.csv`
 
-use orchard::clip::{clip_cloud, BlockColumns};
+use orchard::blocks::BlockColumns;
+use orchard::clip::clip_cloud;
 use orchard::colour::RedFilter;
 use orchard::io::polygons::read_blocks;
 use orchard::unseen::canopy::Hedge;

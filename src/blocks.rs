@@ -1,9 +1,42 @@
 //! Tree blocks: the polygons users draw in QGIS, with their block id, row and cultivar.
 
-use crate::io::crs::Crs;
+use crate::crs::Crs;
 use geo::MultiPolygon;
 use std::collections::BTreeMap;
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
+
+/// Which polygon attribute columns hold the block id, row and cultivar.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BlockColumns {
+    /// Column with the block id; when missing, the feature index is used (with a warning).
+    pub block_id: String,
+    /// Column with the row number or name.
+    pub row: String,
+    /// Column with the cultivar name (matched against `yields.densities`).
+    pub cultivar: String,
+}
+
+impl Default for BlockColumns {
+    fn default() -> Self {
+        BlockColumns {
+            block_id: "block_id".into(),
+            row: "row".into(),
+            cultivar: "cultivar".into(),
+        }
+    }
+}
+
+/// A list of ids for a message: the first 20, then "and N more".
+pub fn id_list(ids: &[String]) -> String {
+    const MAX: usize = 20;
+    let mut s = ids.iter().take(MAX).cloned().collect::<Vec<_>>().join(", ");
+    if ids.len() > MAX {
+        s.push_str(&format!(" and {} more", ids.len() - MAX));
+    }
+    s
+}
 
 /// One tree block: its polygon(s) and attributes.
 #[derive(Debug, Clone, PartialEq)]
@@ -45,9 +78,9 @@ impl BlockSet {
                 "only-blocks",
                 format!(
                     "block(s) {} are not in the polygons {} (they hold {})",
-                    crate::calibrate::input::id_list(&unknown),
+                    id_list(&unknown),
                     self.path.display(),
-                    crate::calibrate::input::id_list(&ids)
+                    id_list(&ids)
                 ),
             ));
         }

@@ -174,7 +174,7 @@ pub struct CloudInfo {
     /// Bounds the header declares (LAS) or computed while reading (PLY: filled after a full read).
     pub bounds: Bounds,
     /// Coordinate reference system, when the file names one.
-    pub crs: Option<crate::io::crs::Crs>,
+    pub crs: Option<crate::crs::Crs>,
     /// True when points carry RGB.
     pub has_colour: bool,
     /// Colour depth, found from the first chunk of points.

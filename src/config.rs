@@ -13,7 +13,7 @@ pub struct Config {
     /// Run-wide settings (seed).
     pub run: RunParams,
     /// Which polygon attribute columns hold block id, row and cultivar.
-    pub blocks: crate::clip::BlockColumns,
+    pub blocks: crate::blocks::BlockColumns,
     /// Red (apple-colour) filter thresholds.
     pub colour: crate::colour::RedFilter,
     /// Apple detection: DBSCAN, split, RANSAC sphere fit, radius window, overlap rule, passes.

@@ -8,6 +8,7 @@
 //! Every stage is a module with its own parameters struct; [`config::Config`] composes them.
 #![deny(missing_docs)]
 
+pub mod block_index;
 pub mod blocks;
 pub mod calibrate;
 pub mod cli;
@@ -16,6 +17,7 @@ pub mod cloud;
 pub mod cluster;
 pub mod colour;
 pub mod config;
+pub mod crs;
 pub mod detect;
 pub mod error;
 pub mod evaluate;
@@ -27,6 +29,7 @@ pub mod lidar2d;
 pub mod neighbours;
 pub mod plan;
 pub mod process;
+pub mod progress;
 pub mod sweep;
 pub mod synth;
 pub mod unseen;

@@ -210,7 +210,7 @@ pub fn plan_tasks(
     flights: &[Flight],
     tasks: usize,
     out: &Path,
-    columns: &crate::clip::BlockColumns,
+    columns: &crate::blocks::BlockColumns,
     template: &CommandTemplate,
 ) -> Result<Vec<Task>> {
     if tasks < flights.len() {

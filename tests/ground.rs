@@ -122,7 +122,7 @@ fn library_passes_agree_with_the_in_memory_model() {
     let input = dir.path().join("o.las");
     write_las(&cloud, &input, false);
     let params = CsfParams::default();
-    let streamed = ground::build_ground_model(&input, &params, true).unwrap();
+    let streamed = ground::build_ground_model(&input, &params, &orchard::progress::Silent).unwrap();
     // The in-memory model from the same coordinates as stored (LAS keeps millimetres).
     let (mut xs, mut ys, mut zs) = (Vec::new(), Vec::new(), Vec::new());
     ground::stream::for_each_xyz_chunk(&input, |x, y, z| {
@@ -149,7 +149,7 @@ fn library_passes_agree_with_the_in_memory_model() {
         .map(|(a, b)| (a - b).abs())
         .fold(0.0, f64::max);
     assert!(max_diff < 1e-9, "{max_diff}");
-    let counts = ground::label_las(&input, &streamed, true).unwrap();
+    let counts = ground::label_las(&input, &streamed, &orchard::progress::Silent).unwrap();
     let mut direct = ground::GroundCounts::default();
     for i in 0..xs.len() {
         direct.add(memory.classify(xs[i], ys[i], zs[i]));

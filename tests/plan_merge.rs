@@ -266,7 +266,7 @@ fn ground_only_blocks_writes_those_points_with_their_whole_run_classes() {
         "ground",
     );
     let (set, _) =
-        orchard::io::polygons::read_blocks(&blocks, &orchard::clip::BlockColumns::default())
+        orchard::io::polygons::read_blocks(&blocks, &orchard::blocks::BlockColumns::default())
             .unwrap();
     let k = set.blocks.len() - 1;
     let id = set.blocks[k].id.clone();
@@ -286,7 +286,7 @@ fn ground_only_blocks_writes_those_points_with_their_whole_run_classes() {
         ]),
         "ground --only-blocks",
     );
-    let index = orchard::clip::BlockIndex::new(&set);
+    let index = orchard::block_index::BlockIndex::new(&set);
     let read = |p: &Path| -> Vec<(f64, f64, f64, u8)> {
         let mut r = las::Reader::from_path(p).unwrap();
         r.read_all()

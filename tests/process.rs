@@ -5,7 +5,7 @@
 use orchard::cloud::PointChunk;
 use orchard::detect::scene::{generate, score, SceneParams, TruthApple};
 use orchard::detect::Apple;
-use orchard::io::crs::Crs;
+use orchard::crs::Crs;
 use orchard::io::write::{write_cloud, WriteOptions};
 use rand::{Rng, SeedableRng};
 use std::path::Path;

@@ -236,7 +236,8 @@ fn every_polygon_file_is_read_or_refused_clearly() {
 
 #[test]
 fn records_read_by_position_equal_the_chunk_reader() {
-    use orchard::io::records::{CloudRecords, PointRecords};
+    use orchard::io::reader::CloudRecords;
+    use orchard::io::records::PointRecords;
     let Some(dir) = real_dir() else { return };
     fn decode(r: &impl PointRecords) -> (Vec<[f64; 3]>, Vec<[u16; 3]>) {
         let mut buf = Vec::new();

@@ -176,7 +176,7 @@ fn truth_is_consistent_with_the_cloud_and_the_harvest() {
     }
     let prj = std::fs::read_to_string(d.join("blocks.prj")).unwrap();
     assert_eq!(
-        orchard::io::crs::Crs::from_wkt(&prj).unwrap().epsg,
+        orchard::crs::Crs::from_wkt(&prj).unwrap().epsg,
         Some(25833)
     );
     let gj: serde_json::Value =

@@ -19,6 +19,7 @@
 //!   or twice for the same flight in the harvest, is an error.
 //! - When both files give a cultivar and they differ, the join is probably wrong: an error.
 
+use crate::blocks::id_list;
 use crate::{Error, Result};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -434,16 +435,6 @@ pub fn read_harvest(path: &Path) -> Result<(Harvest, Vec<String>)> {
         },
         warnings,
     ))
-}
-
-/// Lists at most 20 ids, then how many more.
-pub fn id_list(ids: &[String]) -> String {
-    const MAX: usize = 20;
-    let mut s = ids.iter().take(MAX).cloned().collect::<Vec<_>>().join(", ");
-    if ids.len() > MAX {
-        s.push_str(&format!(" and {} more", ids.len() - MAX));
-    }
-    s
 }
 
 /// Joins estimates to the harvest by (label when the harvest is keyed by flight/year, block

@@ -90,7 +90,7 @@ pub fn ground_model(
     if which != "csf" {
         return Ok(None);
     }
-    let model = crate::ground::build_ground_model(cloud, params, quiet)?;
+    let model = crate::ground::build_ground_model(cloud, params, &super::progress::Bars::new(quiet))?;
     for w in &model.warnings {
         eprintln!("warning: ground: {w}");
     }

@@ -131,7 +131,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             for k in chosen {
                 selected[k] = true;
             }
-            Some((crate::clip::BlockIndex::new(&blocks), selected))
+            Some((crate::block_index::BlockIndex::new(&blocks), selected))
         }
         None => None,
     };
@@ -143,7 +143,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     }
 
     let t0 = Instant::now();
-    let model = ground::build_ground_model(&args.cloud, &params, common.quiet)
+    let model = ground::build_ground_model(&args.cloud, &params, &super::progress::Bars::new(common.quiet))
         .with_context(|| format!("ground filter of {}", args.cloud.display()))?;
     let t1 = t0.elapsed().as_secs_f64();
     for w in &model.warnings {
@@ -162,9 +162,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             )?
         }
         (Some(out), None) => {
-            ground::write_labelled_las(&args.cloud, out, &model, common.force, common.quiet)?
+            ground::write_labelled_las(&args.cloud, out, &model, common.force, &super::progress::Bars::new(common.quiet))?
         }
-        (None, None) => ground::label_las(&args.cloud, &model, common.quiet)?,
+        (None, None) => ground::label_las(&args.cloud, &model, &super::progress::Bars::new(common.quiet))?,
     };
     let t3 = t2.elapsed().as_secs_f64();
 

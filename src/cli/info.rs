@@ -86,7 +86,7 @@ fn describe_cloud(path: &Path, check: bool) -> crate::Result<Value> {
 }
 
 fn describe_polygons(path: &Path) -> crate::Result<(Value, Vec<String>)> {
-    let (set, warnings) = read_blocks(path, &crate::clip::BlockColumns::default())?;
+    let (set, warnings) = read_blocks(path, &crate::blocks::BlockColumns::default())?;
     let mut bounds = Bounds::empty();
     let mut fields: Vec<String> = Vec::new();
     for b in &set.blocks {

@@ -265,7 +265,7 @@ fn register_cmd(
         }
         if frame == lidar2d::direction::OutputFrame::Row {
             let to =
-                lidar2d::direction::into_row_frame(&t, &mut reg.poses, &mut reg.map, &mut trees);
+                lidar2d::trees::into_row_frame(&t, &mut reg.poses, &mut reg.map, &mut trees);
             rows = rows.iter().map(|r| r.transformed(&to)).collect();
         }
     }

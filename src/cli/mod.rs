@@ -102,7 +102,7 @@ pub struct BlockColumnArgs {
 
 impl BlockColumnArgs {
     /// Writes the columns given on the command line into the config's block columns.
-    pub fn apply(&self, columns: &mut crate::clip::BlockColumns) {
+    pub fn apply(&self, columns: &mut crate::blocks::BlockColumns) {
         if let Some(c) = &self.block_id_column {
             columns.block_id = c.clone();
         }

@@ -94,7 +94,6 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let opts = ProcessOptions {
         ground: args.ground == "csf",
         local_ground: args.ground == "local",
-        quiet: common.quiet,
         only_blocks: only.clone(),
     };
     let mut processed = process::process(
@@ -102,6 +101,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         &args.blocks,
         &cfg,
         &opts,
+        &progress::Bars::new(common.quiet),
         &|n| bar.set_position(n),
         &|total| {
             let k = done.fetch_add(1, Ordering::Relaxed) + 1;

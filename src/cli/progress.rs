@@ -19,3 +19,36 @@ pub fn bar(total: u64, message: &str, quiet: bool) -> ProgressBar {
     pb.enable_steady_tick(std::time::Duration::from_millis(1000));
     pb
 }
+
+/// Terminal bars for the library's [`crate::progress::Progress`] reports.
+pub struct Bars {
+    quiet: bool,
+}
+
+impl Bars {
+    /// Bars on stderr, or nothing when `quiet`.
+    pub fn new(quiet: bool) -> Self {
+        Bars { quiet }
+    }
+}
+
+impl crate::progress::Progress for Bars {
+    fn stage(&self, total: u64, label: &str) -> Box<dyn crate::progress::ProgressStage> {
+        Box::new(BarStage(bar(total, label, self.quiet)))
+    }
+}
+
+/// One bar, cleared when the stage ends.
+struct BarStage(ProgressBar);
+
+impl crate::progress::ProgressStage for BarStage {
+    fn advance(&self, units: u64) {
+        self.0.inc(units);
+    }
+}
+
+impl Drop for BarStage {
+    fn drop(&mut self) {
+        self.0.finish_and_clear();
+    }
+}

@@ -71,7 +71,6 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         ground: args.ground == "csf",
         only_blocks: only,
         objective,
-        quiet: common.quiet,
     };
     let plan = sweep::plan(&args.cloud, &args.blocks, &grid, &cfg, reference, opts)?;
     let mut out_set = OutputSet::begin(&args.out, common.force)?;
@@ -109,6 +108,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 let k = done.fetch_add(1, Ordering::Relaxed) + 1;
                 bar.set_position(k);
             },
+            ground: &progress::Bars::new(common.quiet),
         },
     )
     .with_context(|| format!("sweeping {}", args.cloud.display()))?;

@@ -24,6 +24,7 @@ use crate::io::atomic::AtomicFile;
 use crate::io::las::LasRecords;
 use crate::io::ply::PlyRecords;
 use crate::io::records::{prefetch, PointRecords, PREFETCH_AHEAD};
+use crate::progress::Progress;
 use crate::{Error, Result};
 use las::{PointData, PointDataBuilder, Reader, Writer};
 use std::io::BufWriter;
@@ -195,8 +196,8 @@ pub fn for_each_xyz_chunk(
 }
 
 /// Pass 1 and the simulation: the ground model of the cloud in `path` (LAS or LAZ).
-pub fn build_ground_model(path: &Path, params: &CsfParams, quiet: bool) -> Result<GroundModel> {
-    let (raster, mut warnings) = raster_las(path, params, quiet)?;
+pub fn build_ground_model(path: &Path, params: &CsfParams, reporter: &dyn Progress) -> Result<GroundModel> {
+    let (raster, mut warnings) = raster_las(path, params, reporter)?;
     let mut model = model_from_raster(&raster, params).map_err(|e| match e {
         Error::Numeric(m) => Error::bad_input(path, m),
         other => other,
@@ -208,7 +209,7 @@ pub fn build_ground_model(path: &Path, params: &CsfParams, quiet: bool) -> Resul
 
 /// Pass 1 alone: the raster of the cloud in `path` on the grid of its header bounds (repeated
 /// on the bounds of the points when points fall outside them), with warnings.
-pub fn raster_las(path: &Path, params: &CsfParams, quiet: bool) -> Result<(Raster, Vec<String>)> {
+pub fn raster_las(path: &Path, params: &CsfParams, reporter: &dyn Progress) -> Result<(Raster, Vec<String>)> {
     params.check()?;
     let (n, min, max) = header_bounds(path)?;
     if n == 0 {
@@ -222,7 +223,7 @@ pub fn raster_las(path: &Path, params: &CsfParams, quiet: bool) -> Result<(Raste
             other => other,
         })?;
     check_cloth_size(path, grid.len(), n, params)?;
-    let mut raster = pass1(path, Raster::for_params(grid, params), n, quiet)?;
+    let mut raster = pass1(path, Raster::for_params(grid, params), n, reporter)?;
     // The header's box is normally the points' box to the file's precision. Repeat pass 1 on
     // the points' own box when points fell off the grid, or when the header's box is loose by
     // more than a cloth cell (the cloth would then sit on a shifted grid).
@@ -237,7 +238,7 @@ pub fn raster_las(path: &Path, params: &CsfParams, quiet: bool) -> Result<(Raste
         ));
         let grid = params.grid_for(raster.min[0], raster.min[1], raster.max[0], raster.max[1])?;
         check_cloth_size(path, grid.len(), n, params)?;
-        raster = pass1(path, Raster::for_params(grid, params), n, quiet)?;
+        raster = pass1(path, Raster::for_params(grid, params), n, reporter)?;
     }
     Ok((raster, warnings))
 }
@@ -264,9 +265,9 @@ fn check_cloth_size(path: &Path, particles: usize, points: u64, params: &CsfPara
     Ok(())
 }
 
-fn pass1(path: &Path, mut raster: Raster, n: u64, quiet: bool) -> Result<Raster> {
-    let pb = crate::cli::progress::bar(n, "ground pass 1", quiet);
-    let progress = |m: u64| pb.inc(m);
+fn pass1(path: &Path, mut raster: Raster, n: u64, reporter: &dyn Progress) -> Result<Raster> {
+    let pb = reporter.stage(n, "ground pass 1");
+    let progress = |m: u64| pb.advance(m);
     let raster = match Input::of(path)? {
         Input::LasRecords(records) => {
             let len = records.record_len();
@@ -308,7 +309,7 @@ fn pass1(path: &Path, mut raster: Raster, n: u64, quiet: bool) -> Result<Raster>
             raster
         }
     };
-    pb.finish_and_clear();
+    drop(pb);
     Ok(raster)
 }
 
@@ -481,11 +482,11 @@ fn count_by_position(
 }
 
 /// Pass 2 without output: counts of each class over the file.
-pub fn label_las(path: &Path, model: &GroundModel, quiet: bool) -> Result<GroundCounts> {
+pub fn label_las(path: &Path, model: &GroundModel, reporter: &dyn Progress) -> Result<GroundCounts> {
     // The count only (for the progress bar): a PLY's bounds would cost a read of the file.
     let n = crate::io::CloudReader::point_count(path)?;
-    let pb = crate::cli::progress::bar(n, "ground pass 2", quiet);
-    let progress = |m: u64| pb.inc(m);
+    let pb = reporter.stage(n, "ground pass 2");
+    let progress = |m: u64| pb.advance(m);
     let mut counts = GroundCounts::default();
     match Input::of(path)? {
         Input::LasRecords(records) => counts = count_by_position(&records, model, &progress)?,
@@ -507,7 +508,7 @@ pub fn label_las(path: &Path, model: &GroundModel, quiet: bool) -> Result<Ground
             })?;
         }
     }
-    pb.finish_and_clear();
+    drop(pb);
     Ok(counts)
 }
 
@@ -648,10 +649,10 @@ pub fn write_labelled_las(
     output: &Path,
     model: &GroundModel,
     force: bool,
-    quiet: bool,
+    reporter: &dyn Progress,
 ) -> Result<GroundCounts> {
     if is_ply(input)? {
-        return write_labelled_from_ply(input, output, model, force, quiet);
+        return write_labelled_from_ply(input, output, model, force, reporter);
     }
     let reader = open(input)?;
     let n = reader.header().number_of_points();
@@ -663,7 +664,7 @@ pub fn write_labelled_las(
         let transforms = *reader.header().transforms();
         let extended = reader.header().point_format().is_extended;
         drop(reader);
-        return copy_labelled_las(input, output, model, transforms, extended, force, quiet);
+        return copy_labelled_las(input, output, model, transforms, extended, force, reporter);
     }
     let header = output_header(reader.header(), input, compress)?;
     let extended = header.point_format().is_extended;
@@ -674,7 +675,7 @@ pub fn write_labelled_las(
     let mut writer = Writer::new(BufWriter::new(file), header).map_err(write_err)?;
     let template = PointDataBuilder::new().for_header(reader.header());
 
-    let pb = crate::cli::progress::bar(n, "ground labels", quiet);
+    let pb = reporter.stage(n, "ground labels");
     let mut counts = GroundCounts::default();
     // A writer thread writes chunk i while chunk i + 1 is labelled (two buffers in turn).
     let (full_tx, full_rx) = std::sync::mpsc::sync_channel::<PointData>(1);
@@ -705,7 +706,7 @@ pub fn write_labelled_las(
             full_tx
                 .send(buf)
                 .map_err(|_| Error::bad_input(output, "the LAS writer stopped"))?;
-            pb.inc(len as u64);
+            pb.advance(len as u64);
             Ok(())
         });
         drop(full_tx);
@@ -716,7 +717,7 @@ pub fn write_labelled_las(
         written?;
         labelled.map(|_| ())
     })?;
-    pb.finish_and_clear();
+    drop(pb);
     out.commit()?;
     Ok(counts)
 }
@@ -729,7 +730,7 @@ fn write_labelled_from_ply(
     output: &Path,
     model: &GroundModel,
     force: bool,
-    quiet: bool,
+    reporter: &dyn Progress,
 ) -> Result<GroundCounts> {
     let reader = crate::io::CloudReader::open(input)?;
     let n = reader.info().point_count;
@@ -740,7 +741,7 @@ fn write_labelled_from_ply(
     };
     drop(reader);
     let mut writer = crate::io::write::CloudWriter::create(output, &opts, force)?;
-    let pb = crate::cli::progress::bar(n, "ground labels", quiet);
+    let pb = reporter.stage(n, "ground labels");
     let mut counts = GroundCounts::default();
     let mut classes = Vec::new();
     for_each_ply_chunk(input, |c| {
@@ -754,11 +755,11 @@ fn write_labelled_from_ply(
             });
         }
         writer.write_chunk_with(c, Some(&classes), None)?;
-        pb.inc(c.len() as u64);
+        pb.advance(c.len() as u64);
         Ok(())
     })?;
     writer.finish()?;
-    pb.finish_and_clear();
+    drop(pb);
     Ok(counts)
 }
 
@@ -770,7 +771,7 @@ fn copy_labelled_las(
     transforms: las::Vector<las::Transform>,
     extended: bool,
     force: bool,
-    quiet: bool,
+    reporter: &dyn Progress,
 ) -> Result<GroundCounts> {
     use rayon::prelude::*;
     use std::io::{Read, Seek, SeekFrom, Write};
@@ -804,7 +805,7 @@ fn copy_labelled_las(
     reader.read_exact(&mut head).map_err(io_in)?;
     writer.write_all(&head).map_err(io_out)?;
 
-    let pb = crate::cli::progress::bar(n, "ground labels", quiet);
+    let pb = reporter.stage(n, "ground labels");
     let slot = class_slot(extended);
     let mut counts = GroundCounts::default();
     let records = match Input::of(input)? {
@@ -850,7 +851,7 @@ fn copy_labelled_las(
         counts.merge(&got);
         for b in &bufs {
             writer.write_all(b).map_err(io_out)?;
-            pb.inc((b.len() / len) as u64);
+            pb.advance((b.len() / len) as u64);
         }
         s0 = s1;
     }
@@ -861,7 +862,7 @@ fn copy_labelled_las(
     std::io::copy(&mut reader, &mut writer).map_err(io_in)?;
     writer.flush().map_err(io_out)?;
     drop(writer);
-    pb.finish_and_clear();
+    drop(pb);
     out.commit()?;
     Ok(counts)
 }
@@ -935,7 +936,7 @@ mod tests {
                     .build()
                     .unwrap();
                 let empty = Raster::new(grid, mode).tracking_max();
-                let got = pool.install(|| pass1(&path, empty, 300_000, true)).unwrap();
+                let got = pool.install(|| pass1(&path, empty, 300_000, &crate::progress::Silent)).unwrap();
                 let same = |u: &[f64], v: &[f64]| {
                     u.iter()
                         .zip(v)

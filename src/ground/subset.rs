@@ -11,7 +11,7 @@ use super::stream::{
     count_one, is_ply, new_class, open, output_header, read_err, CLASS_UNCLASSIFIED,
 };
 use super::{GroundCounts, GroundModel};
-use crate::clip::BlockIndex;
+use crate::block_index::BlockIndex;
 use crate::io::atomic::AtomicFile;
 use crate::{Error, Result};
 use std::io::BufWriter;

@@ -8,7 +8,7 @@
 //! every call into it is contained and turned into an error.
 
 use crate::cloud::{Bounds, CloudFormat, CloudInfo, ColourDepth, PointChunk};
-use crate::io::crs::{self, Crs};
+use crate::crs::{self, Crs};
 use crate::io::records::{PointRecords, RecordFile};
 use crate::{Error, Result};
 use las::{PointData, PointDataBuilder, Reader};

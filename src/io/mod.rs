@@ -1,7 +1,6 @@
 //! Reading and writing files: clouds (LAS/LAZ/PLY), block polygons, CRS, atomic outputs.
 
 pub mod atomic;
-pub mod crs;
 pub mod las;
 pub mod output_set;
 pub mod ply;

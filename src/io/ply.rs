@@ -342,7 +342,7 @@ impl PlySource {
                 .iter()
                 .chain(&header.obj_infos)
                 .find_map(|c| c.trim().strip_prefix("crs "))
-                .and_then(crate::io::crs::Crs::from_name),
+                .and_then(crate::crs::Crs::from_name),
             has_colour: rgb.is_some(),
             colour_depth: None,
             extra_dims,

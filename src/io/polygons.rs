@@ -7,8 +7,8 @@
 //! that lists the columns there are.
 
 use crate::blocks::{Block, BlockSet};
-use crate::clip::BlockColumns;
-use crate::io::crs::Crs;
+use crate::blocks::BlockColumns;
+use crate::crs::Crs;
 use crate::{Error, Result};
 use geo::{Contains, Coord, LineString, MultiPolygon, Polygon};
 use std::collections::BTreeMap;

@@ -8,6 +8,14 @@ use crate::{Error, Result};
 use std::io::Read;
 use std::path::Path;
 
+/// The point records of a cloud that has them (uncompressed LAS, binary PLY without lists).
+pub enum CloudRecords {
+    /// LAS point records.
+    Las(super::las::LasRecords),
+    /// PLY vertex records.
+    Ply(super::ply::PlyRecords),
+}
+
 /// Points per chunk: large enough to amortise decoding, small enough to bound memory (~40 MB).
 pub const DEFAULT_CHUNK: usize = 1 << 20;
 
@@ -67,8 +75,7 @@ impl CloudReader {
 
     /// The fixed-size point records of an uncompressed LAS or a binary PLY (without list
     /// properties), for one-pass parallel readers; `None` for LAZ/COPC and ascii PLY.
-    pub fn records(&self) -> Result<Option<super::records::CloudRecords>> {
-        use super::records::CloudRecords;
+    pub fn records(&self) -> Result<Option<CloudRecords>> {
         Ok(match self {
             CloudReader::Las(s) => s.records()?.map(CloudRecords::Las),
             CloudReader::Ply(s) => s.records()?.map(CloudRecords::Ply),

@@ -216,14 +216,6 @@ pub trait PointRecords: Sync {
     }
 }
 
-/// The point records of a cloud that has them (uncompressed LAS, binary PLY without lists).
-pub enum CloudRecords {
-    /// LAS point records.
-    Las(super::las::LasRecords),
-    /// PLY vertex records.
-    Ply(super::ply::PlyRecords),
-}
-
 #[cfg(unix)]
 fn read_exact_at(file: &std::fs::File, buf: &mut [u8], at: u64) -> std::io::Result<()> {
     use std::os::unix::fs::FileExt;

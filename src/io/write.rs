@@ -9,7 +9,7 @@
 //! (`Writer::write_points`), which keeps the header statistics and, for LAZ, compresses in parallel.
 //!
 //! CRS: LAS 1.2 files get a GeoTIFF GeoKeyDirectory (VLR 34735, ProjectedCSTypeGeoKey = EPSG code)
-//! and, when the WKT of the code is known ([`crate::io::crs::wkt_for_epsg`]) or given, an OGC WKT
+//! and, when the WKT of the code is known ([`crate::crs::wkt_for_epsg`]) or given, an OGC WKT
 //! VLR (record 2112). LAS 1.4 files get the WKT VLR and the global-encoding WKT bit (the 1.4 rule);
 //! when no WKT is available they fall back to the GeoKeyDirectory. PLY has no CRS field: the EPSG
 //! code goes into a `comment crs EPSG:n` header line.
@@ -21,7 +21,7 @@
 
 use crate::cloud::PointChunk;
 use crate::io::atomic::AtomicFile;
-use crate::io::crs::{wkt_for_epsg, Crs};
+use crate::crs::{wkt_for_epsg, Crs};
 use crate::{Error, Result};
 use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
@@ -733,7 +733,7 @@ mod tests {
                     .map(|b| u16::from_le_bytes([b[0], b[1]]))
                     .collect();
                 assert_eq!(
-                    crate::io::crs::from_geotiff_keys(&keys).unwrap().epsg,
+                    crate::crs::from_geotiff_keys(&keys).unwrap().epsg,
                     Some(25833)
                 );
             }

@@ -13,7 +13,7 @@
 
 use crate::blocks::{Block, BlockSet};
 use crate::io::atomic::{check_writable, write_bytes};
-use crate::io::crs::{wkt_for_epsg, Crs};
+use crate::crs::{wkt_for_epsg, Crs};
 use crate::{Error, Result};
 use serde_json::{json, Map, Value};
 use std::io::Cursor;

@@ -3,7 +3,8 @@
 //! runs, and each run is re-cut by dynamic programming into the cheapest chain of crown arcs
 //! and clutter. See the module docs of [`super::trees`] for why and how the costs were chosen.
 
-use super::trees::{mean, PathFrame, TreeParams};
+use super::path_frame::{mean, PathFrame};
+use super::tree_params::TreeParams;
 
 /// Prefix sums of the Kåsa circle-fit moments over points sorted along the path.
 struct Moments {

@@ -261,27 +261,6 @@ impl std::str::FromStr for OutputFrame {
     }
 }
 
-/// Re-expresses poses, map points and trees (first scan's frame) in the row frame of `travel`
-/// along `path`; returns the transform applied (first scan's frame → row frame), for row lines.
-pub fn into_row_frame(
-    travel: &Travel,
-    poses: &mut [Pose2],
-    map: &mut [[f64; 2]],
-    trees: &mut [super::trees::Tree],
-) -> Pose2 {
-    let to_row = travel.row_frame(poses).inverse();
-    for p in poses.iter_mut() {
-        *p = to_row.compose(p);
-    }
-    for p in map.iter_mut() {
-        *p = to_row.apply(*p);
-    }
-    for t in trees.iter_mut() {
-        [t.x, t.y] = to_row.apply([t.x, t.y]);
-    }
-    to_row
-}
-
 /// Of the two directions of an axis (radians), the one closer to `towards`.
 pub fn orient(axis: f64, towards: f64) -> f64 {
     if wrap_angle(axis - towards).abs() <= PI / 2.0 {

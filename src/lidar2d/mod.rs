@@ -38,6 +38,7 @@ pub mod eval;
 pub mod icp;
 pub mod lapo;
 pub mod output;
+mod path_frame;
 pub mod plot;
 pub mod preprocess;
 pub mod register;
@@ -45,6 +46,7 @@ pub mod rows;
 pub mod scan;
 pub mod scan_info;
 pub mod sim;
+pub mod tree_params;
 pub mod trees;
 
 /// Parameters of the 2D LiDAR pipeline, one sub-struct per stage (`[lidar2d.*]` in the config).

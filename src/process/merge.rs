@@ -202,7 +202,7 @@ pub fn merge_parts(dirs: &[PathBuf]) -> Result<Merged> {
     if !doubled.is_empty() {
         return Err(Error::Mismatch(format!(
             "blocks in more than one part: {}",
-            crate::calibrate::input::id_list(&doubled)
+            crate::blocks::id_list(&doubled)
         )));
     }
     let missing: Vec<String> = first
@@ -215,7 +215,7 @@ pub fn merge_parts(dirs: &[PathBuf]) -> Result<Merged> {
         return Err(Error::Mismatch(format!(
             "{} block(s) are in no part: {}",
             missing.len(),
-            crate::calibrate::input::id_list(&missing)
+            crate::blocks::id_list(&missing)
         )));
     }
     // The inputs again: polygons for the GeoJSON and map, the cloud's header for the manifest.

@@ -44,8 +44,6 @@ pub struct ProcessOptions {
     /// lowest points of a coarse raster built in the clipping pass, [`crate::ground::local`]):
     /// fallen apples and plates without a second read of the cloud.
     pub local_ground: bool,
-    /// No progress output from the ground filter.
-    pub quiet: bool,
     /// Detect only these block ids (empty: every block). Clipping still uses every polygon, so
     /// a point in two overlapping polygons goes where a whole run puts it, and each block keeps
     /// its seed: a block's result does not depend on which other blocks run.
@@ -293,7 +291,7 @@ pub fn check_usable_points(cloud: &Path, counts: &ClipCounts) -> Result<()> {
 
 /// Refuses a cloud whose CRS is in feet: every parameter of the detection (DBSCAN eps,
 /// sphere radii, densities per m³) is in metres, and a run in feet would silently misfit.
-pub fn check_metric(cloud: &Path, crs: Option<&crate::io::crs::Crs>) -> Result<()> {
+pub fn check_metric(cloud: &Path, crs: Option<&crate::crs::Crs>) -> Result<()> {
     match crs {
         Some(c) if c.is_in_feet() => Err(crate::Error::bad_input(
             cloud,
@@ -340,13 +338,15 @@ pub fn block_warnings(results: &[BlockResult]) -> Vec<String> {
     warnings
 }
 
-/// Runs the whole pipeline (no output written). `clip_progress` gets the points read so far;
+/// Runs the whole pipeline (no output written). `ground_progress` hears the ground filter's
+/// passes; `clip_progress` gets the points read so far;
 /// `block_progress` is called once per finished block with the number of blocks.
 pub fn process(
     cloud: &Path,
     blocks_path: &Path,
     cfg: &Config,
     opts: &ProcessOptions,
+    ground_progress: &dyn crate::progress::Progress,
     clip_progress: &(dyn Fn(u64) + Sync),
     block_progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Processed> {
@@ -370,7 +370,7 @@ pub fn process(
 
     let t = Instant::now();
     let model = if opts.ground {
-        let m = crate::ground::build_ground_model(cloud, &cfg.ground, opts.quiet)?;
+        let m = crate::ground::build_ground_model(cloud, &cfg.ground, ground_progress)?;
         warnings.extend(m.warnings.iter().map(|w| format!("ground filter: {w}")));
         Some(m)
     } else {

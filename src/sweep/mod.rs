@@ -30,7 +30,8 @@ pub mod plot;
 pub mod write;
 
 use crate::blocks::BlockSet;
-use crate::clip::{clip_cloud, BlockColumns, BlockPoints};
+use crate::blocks::BlockColumns;
+use crate::clip::{clip_cloud, BlockPoints};
 use crate::config::Config;
 use crate::evaluate::{evaluate, BlockEstimate, DetectedApple};
 use crate::io::polygons::read_blocks;
@@ -52,8 +53,6 @@ pub struct SweepOptions {
     pub only_blocks: Vec<String>,
     /// The objective; `None`: the default for the reference ([`Objective::default_for`]).
     pub objective: Option<Objective>,
-    /// No progress output from the ground filter.
-    pub quiet: bool,
 }
 
 /// One clip group: settings that share the read stage.
@@ -247,7 +246,7 @@ pub fn plan(
         return Err(Error::Mismatch(format!(
             "the reference {} has no value for any of the swept blocks ({})",
             reference.path.display(),
-            crate::calibrate::input::id_list(&swept)
+            crate::blocks::id_list(&swept)
         )));
     }
     let objective = options
@@ -291,6 +290,8 @@ pub struct Progress<'a> {
     pub points: &'a (dyn Fn(u64) + Sync),
     /// One block of one setting finished.
     pub block: &'a (dyn Fn() + Sync),
+    /// The ground filter's passes.
+    pub ground: &'a dyn crate::progress::Progress,
 }
 
 /// Runs a planned sweep (no output written).
@@ -310,7 +311,7 @@ pub fn run(plan: Plan, progress: &Progress) -> Result<Swept> {
         let t = Instant::now();
         let model = if plan.options.ground {
             let m =
-                crate::ground::build_ground_model(&plan.cloud, &first.ground, plan.options.quiet)?;
+                crate::ground::build_ground_model(&plan.cloud, &first.ground, progress.ground)?;
             warnings.extend(m.warnings.iter().map(|w| format!("ground filter: {w}")));
             Some(m)
         } else {

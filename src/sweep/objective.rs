@@ -215,8 +215,8 @@ impl Reference {
             "the reference {} names block(s) that are not in the polygons {}: {} (the polygons hold {})",
             self.path.display(),
             polygons.display(),
-            crate::calibrate::input::id_list(&missing),
-            crate::calibrate::input::id_list(known)
+            crate::blocks::id_list(&missing),
+            crate::blocks::id_list(known)
         )))
     }
 

@@ -25,7 +25,7 @@ use super::SynthParams;
 use crate::blocks::{Block, BlockSet};
 use crate::cloud::PointChunk;
 use crate::io::atomic::{AtomicFile, OutputDir};
-use crate::io::crs::Crs;
+use crate::crs::Crs;
 use crate::io::write::{CloudFileKind, CloudWriter, WriteOptions};
 use crate::io::write_polygons::{write_blocks_geojson, write_blocks_shapefile};
 use crate::{Error, Result};
