@@ -64,7 +64,9 @@ fn bench_file(path: &Path, params: &CsfParams, write: bool) {
         "  cloth                  wall {tc:7.3} s  cpu {cc:7.2} s  ({} x {} particles, {} iterations)",
         model.stats.width, model.stats.height, model.stats.iterations
     );
-    let ((t2, c2), counts) = best(3, || ground::label_las(path, &model, &orchard::progress::Silent).expect("pass 2"));
+    let ((t2, c2), counts) = best(3, || {
+        ground::label_las(path, &model, &orchard::progress::Silent).expect("pass 2")
+    });
     println!(
         "  pass 2 (labels)        wall {t2:7.3} s  cpu {c2:7.2} s  {:7.1} M points/s (wall)",
         mps(t2)
@@ -76,7 +78,8 @@ fn bench_file(path: &Path, params: &CsfParams, write: bool) {
     if write {
         let out = std::env::temp_dir().join("orchard-ground-bench.las");
         let ((tw, cw), _) = best(3, || {
-            ground::write_labelled_las(path, &out, &model, true, &orchard::progress::Silent).expect("write")
+            ground::write_labelled_las(path, &out, &model, true, &orchard::progress::Silent)
+                .expect("write")
         });
         let _ = std::fs::remove_file(&out);
         println!(

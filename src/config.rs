@@ -2,7 +2,7 @@
 //! (TOML, any subset of sections and keys) < command-line flags. Each stage owns its section's
 //! struct; this module only composes them. Unknown keys are an error, so typos do not pass silently.
 
-use crate::{Error, Result};
+use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -13,21 +13,21 @@ pub struct Config {
     /// Run-wide settings (seed).
     pub run: RunParams,
     /// Which polygon attribute columns hold block id, row and cultivar.
-    pub blocks: crate::blocks::BlockColumns,
+    pub blocks: orchard_core::blocks::BlockColumns,
     /// Red (apple-colour) filter thresholds.
-    pub colour: crate::colour::RedFilter,
+    pub colour: orchard_uav::colour::RedFilter,
     /// Apple detection: DBSCAN, split, RANSAC sphere fit, radius window, overlap rule, passes.
-    pub detect: crate::detect::DetectParams,
+    pub detect: orchard_uav::detect::DetectParams,
     /// Cultivar densities and mass.
-    pub yields: crate::yields::YieldParams,
+    pub yields: orchard_uav::yields::YieldParams,
     /// Cloth simulation ground filter.
-    pub ground: crate::ground::CsfParams,
+    pub ground: orchard_uav::ground::CsfParams,
     /// The local-ground height test of `process` (the default ground handling).
-    pub local_ground: crate::ground::local::LocalGroundParams,
+    pub local_ground: orchard_uav::ground::local::LocalGroundParams,
     /// The 2D LiDAR tree finder.
-    pub lidar2d: crate::lidar2d::Lidar2dParams,
+    pub lidar2d: orchard_lidar2d::Lidar2dParams,
     /// The unseen-crop model (whole-harvest estimate per block).
-    pub unseen: crate::unseen::UnseenParams,
+    pub unseen: orchard_uav::unseen::UnseenParams,
 }
 
 /// Run-wide settings.

@@ -24,9 +24,9 @@
 //! counts are the detections per block_id and masses Σ 4/3·π·r³ × the cultivar's density as the
 //! truth implies it (mean of mass / volume over the cultivar's true apples).
 
-use crate::index::KdIndex;
-use crate::synth::{HarvestRow, TruthApple};
-use crate::{Error, Result};
+use orchard_core::{Error, Result};
+use orchard_spatial::index::KdIndex;
+use orchard_synth::{HarvestRow, TruthApple};
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};

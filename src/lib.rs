@@ -6,33 +6,24 @@
 //!
 //! Data flows one way: read → (ground) → clip → colour filter → cluster → split → fit → yield → write.
 //! Every stage is a module with its own parameters struct; [`config::Config`] composes them.
+//!
+//! The work lives in the workspace's crates (see ARCHITECTURE.md), from the bottom up:
+//! `orchard-core` (errors, CRS, blocks, point chunks, progress), `orchard-spatial` (search,
+//! clustering, fits), `orchard-io` (files), the stages in `orchard-uav`, `orchard-lidar2d` and
+//! `orchard-synth`; this crate holds the pipelines (`process`, `sweep`, `evaluate`, `plan`)
+//! and the configuration, and re-exports the crates under one name.
 #![deny(missing_docs)]
+#![deny(unsafe_code)]
 
-pub mod block_index;
-pub mod blocks;
-pub mod calibrate;
-pub mod cli;
-pub mod clip;
-pub mod cloud;
-pub mod cluster;
-pub mod colour;
+pub use orchard_core::{block_index, blocks, cloud, crs, error, progress, Error, Result};
+pub use orchard_io as io;
+pub use orchard_lidar2d as lidar2d;
+pub use orchard_spatial::{cluster, fit, index, neighbours};
+pub use orchard_synth as synth;
+pub use orchard_uav::{calibrate, clip, colour, detect, ground, unseen, yields};
+
 pub mod config;
-pub mod crs;
-pub mod detect;
-pub mod error;
 pub mod evaluate;
-pub mod fit;
-pub mod ground;
-pub mod index;
-pub mod io;
-pub mod lidar2d;
-pub mod neighbours;
 pub mod plan;
 pub mod process;
-pub mod progress;
 pub mod sweep;
-pub mod synth;
-pub mod unseen;
-pub mod yields;
-
-pub use error::{Error, Result};

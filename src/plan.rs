@@ -9,10 +9,10 @@
 //! file order. Every task still reads its whole cloud: the split shares the detection, which is
 //! most of the time, not the read.
 
-use crate::blocks::BlockSet;
-use crate::io::polygons::read_blocks;
-use crate::{Error, Result};
 use geo::Area;
+use orchard_core::blocks::BlockSet;
+use orchard_core::{Error, Result};
+use orchard_io::polygons::read_blocks;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -136,7 +136,7 @@ pub fn read_flights(path: &Path) -> Result<Vec<Flight>> {
 
 /// Estimated points per block (see the module docs).
 pub fn estimate_points(cloud: &Path, blocks: &BlockSet) -> Result<Vec<u64>> {
-    let info = crate::io::CloudReader::open(cloud)?.info().clone();
+    let info = orchard_io::CloudReader::open(cloud)?.info().clone();
     let areas: Vec<f64> = blocks
         .blocks
         .iter()
@@ -210,7 +210,7 @@ pub fn plan_tasks(
     flights: &[Flight],
     tasks: usize,
     out: &Path,
-    columns: &crate::blocks::BlockColumns,
+    columns: &orchard_core::blocks::BlockColumns,
     template: &CommandTemplate,
 ) -> Result<Vec<Task>> {
     if tasks < flights.len() {

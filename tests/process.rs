@@ -3,9 +3,9 @@
 //! in UTM coordinates, written as LAS with a CRS; a third block with no points at all.
 
 use orchard::cloud::PointChunk;
+use orchard::crs::Crs;
 use orchard::detect::scene::{generate, score, SceneParams, TruthApple};
 use orchard::detect::Apple;
-use orchard::crs::Crs;
 use orchard::io::write::{write_cloud, WriteOptions};
 use rand::{Rng, SeedableRng};
 use std::path::Path;

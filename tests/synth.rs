@@ -175,10 +175,7 @@ fn truth_is_consistent_with_the_cloud_and_the_harvest() {
         assert!(shapes[0].1.get(f).is_some(), "dbf lacks {f}");
     }
     let prj = std::fs::read_to_string(d.join("blocks.prj")).unwrap();
-    assert_eq!(
-        orchard::crs::Crs::from_wkt(&prj).unwrap().epsg,
-        Some(25833)
-    );
+    assert_eq!(orchard::crs::Crs::from_wkt(&prj).unwrap().epsg, Some(25833));
     let gj: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("blocks.geojson")).unwrap()).unwrap();
     assert_eq!(

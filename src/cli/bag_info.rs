@@ -1,12 +1,12 @@
 //! `orchard info BAG`: a ROS bag's storage, time span and topics (type, count, rate; beam count,
 //! angle range and step for LaserScan topics).
 
-use crate::lidar2d::bag;
+use orchard::lidar2d::bag;
 use serde_json::{json, Value};
 use std::path::Path;
 
 /// The bag's description as JSON (`kind: "bag"`); stopped reads become warnings.
-pub fn describe(path: &Path) -> crate::Result<Value> {
+pub fn describe(path: &Path) -> orchard_core::Result<Value> {
     let s = bag::describe(path)?;
     for w in &s.stopped {
         eprintln!("warning: {w}");

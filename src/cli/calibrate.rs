@@ -2,8 +2,8 @@
 //! save the model; or, with `--apply`, calibrate an estimates file with a saved model.
 
 use super::Common;
-use crate::calibrate::{self, CalibrateParams, Calibration, CovariateTerms};
 use anyhow::Context;
+use orchard::calibrate::{self, CalibrateParams, Calibration, CovariateTerms};
 use std::path::PathBuf;
 
 /// How covariates enter the multiple regression.
@@ -103,7 +103,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     };
     params.check()?;
     // Refuse before any work when outputs exist.
-    let dir = crate::io::atomic::OutputDir {
+    let dir = orchard::io::atomic::OutputDir {
         dir: args.out.clone(),
         force: common.force,
     };

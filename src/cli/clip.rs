@@ -3,12 +3,12 @@
 //! to the input's resolution, colours and CRS kept).
 
 use super::{progress, Common};
-use crate::blocks::BlockSet;
-use crate::clip::{clip_cloud, ClipOutput};
-use crate::io::output_set::OutputSet;
-use crate::io::polygons::read_blocks;
-use crate::io::write::{write_cloud, WriteOptions};
 use anyhow::Context;
+use orchard::blocks::BlockSet;
+use orchard::clip::{clip_cloud, ClipOutput};
+use orchard::io::output_set::OutputSet;
+use orchard::io::polygons::read_blocks;
+use orchard::io::write::{write_cloud, WriteOptions};
 use rayon::prelude::*;
 use std::path::PathBuf;
 
@@ -79,24 +79,6 @@ pub fn unique_file_stems<'a>(ids: impl IntoIterator<Item = &'a str>) -> Vec<Stri
     out
 }
 
-/// The ground model asked for by `--ground` (`none` or `csf`), built by the cloth simulation's
-/// first pass over the cloud.
-pub fn ground_model(
-    which: &str,
-    cloud: &std::path::Path,
-    params: &crate::ground::CsfParams,
-    quiet: bool,
-) -> anyhow::Result<Option<crate::ground::GroundModel>> {
-    if which != "csf" {
-        return Ok(None);
-    }
-    let model = crate::ground::build_ground_model(cloud, params, &super::progress::Bars::new(quiet))?;
-    for w in &model.warnings {
-        eprintln!("warning: ground: {w}");
-    }
-    Ok(Some(model))
-}
-
 /// Prints the warnings a clip produced (overlaps, invalid points, empty blocks).
 pub fn report_clip_warnings(blocks: &BlockSet, out: &ClipOutput) {
     if out.points_invalid > 0 {
@@ -145,7 +127,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         },
     };
     let mut out_set = OutputSet::begin(&args.out, common.force)?;
-    let inputs = crate::process::input_files(&args.cloud, &args.blocks);
+    let inputs = orchard::process::input_files(&args.cloud, &args.blocks);
     out_set.protect(&inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>());
     let stems = unique_file_stems(blocks.blocks.iter().map(|b| b.id.as_str()));
     let renamed: Vec<String> = blocks
@@ -168,7 +150,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     out_set.check(&all)?;
     let out_dir = out_set.dir();
 
-    let header = crate::io::CloudReader::point_count(&args.cloud)?;
+    let header = orchard::io::CloudReader::point_count(&args.cloud)?;
     let bar = progress::bar(header, "clip", common.quiet);
     let mut clipped = clip_cloud(&args.cloud, &all_blocks, &cfg.colour, None, &|n| {
         bar.set_position(n)

@@ -1,9 +1,9 @@
 //! `orchard evaluate`: score detected apples against a synthetic orchard's truth
-//! (see [`crate::evaluate`] for the matching and the metrics).
+//! (see [`orchard::evaluate`] for the matching and the metrics).
 
 use super::Common;
-use crate::evaluate::{evaluate, format_table, read_block_estimates, read_detected, Truth};
 use anyhow::Context;
+use orchard::evaluate::{evaluate, format_table, read_block_estimates, read_detected, Truth};
 use std::path::PathBuf;
 
 /// Arguments of `orchard evaluate`.

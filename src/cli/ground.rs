@@ -3,8 +3,8 @@
 //! PLY input: x, y, z, colour and the class), and prints the counts. Flags override the config's `[ground]` section.
 
 use super::Common;
-use crate::ground::{self, raster::RasterMode, CsfParams};
 use anyhow::Context;
+use orchard::ground::{self, raster::RasterMode, CsfParams};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -122,7 +122,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     // With --only-blocks: the polygons and the selection, checked before any work.
     let selection = match &args.blocks {
         Some(path) => {
-            let (blocks, warnings) = crate::io::polygons::read_blocks(path, &cfg.blocks)?;
+            let (blocks, warnings) = orchard::io::polygons::read_blocks(path, &cfg.blocks)?;
             for w in &warnings {
                 eprintln!("warning: {w}");
             }
@@ -131,20 +131,24 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             for k in chosen {
                 selected[k] = true;
             }
-            Some((crate::block_index::BlockIndex::new(&blocks), selected))
+            Some((orchard::block_index::BlockIndex::new(&blocks), selected))
         }
         None => None,
     };
     if let Some(out) = &args.out {
-        crate::io::atomic::check_writable(out, common.force)?;
+        orchard::io::atomic::check_writable(out, common.force)?;
     }
     if let Some(s) = &args.stats {
-        crate::io::atomic::check_writable(s, common.force)?;
+        orchard::io::atomic::check_writable(s, common.force)?;
     }
 
     let t0 = Instant::now();
-    let model = ground::build_ground_model(&args.cloud, &params, &super::progress::Bars::new(common.quiet))
-        .with_context(|| format!("ground filter of {}", args.cloud.display()))?;
+    let model = ground::build_ground_model(
+        &args.cloud,
+        &params,
+        &super::progress::Bars::new(common.quiet),
+    )
+    .with_context(|| format!("ground filter of {}", args.cloud.display()))?;
     let t1 = t0.elapsed().as_secs_f64();
     for w in &model.warnings {
         eprintln!("warning: {}: {w}", args.cloud.display());
@@ -161,10 +165,18 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 common.force,
             )?
         }
-        (Some(out), None) => {
-            ground::write_labelled_las(&args.cloud, out, &model, common.force, &super::progress::Bars::new(common.quiet))?
-        }
-        (None, None) => ground::label_las(&args.cloud, &model, &super::progress::Bars::new(common.quiet))?,
+        (Some(out), None) => ground::write_labelled_las(
+            &args.cloud,
+            out,
+            &model,
+            common.force,
+            &super::progress::Bars::new(common.quiet),
+        )?,
+        (None, None) => ground::label_las(
+            &args.cloud,
+            &model,
+            &super::progress::Bars::new(common.quiet),
+        )?,
     };
     let t3 = t2.elapsed().as_secs_f64();
 
@@ -209,7 +221,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             seconds_pass2: t3,
             warnings: &model.warnings,
         };
-        crate::io::atomic::write_with(s, common.force, |w| {
+        orchard::io::atomic::write_with(s, common.force, |w| {
             serde_json::to_writer_pretty(&mut *w, &report)?;
             writeln!(w)
         })?;

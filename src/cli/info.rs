@@ -2,9 +2,9 @@
 //! One failing file is reported and the rest still described; the exit code is 1 if any failed.
 
 use super::Common;
-use crate::cloud::{Bounds, PointChunk};
-use crate::io::polygons::read_blocks;
-use crate::io::reader::{CloudReader, DEFAULT_CHUNK};
+use orchard::cloud::{Bounds, PointChunk};
+use orchard::io::polygons::read_blocks;
+use orchard::io::reader::{CloudReader, DEFAULT_CHUNK};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
@@ -34,7 +34,7 @@ fn is_polygon_file(p: &Path) -> bool {
     )
 }
 
-/// Scan files of the 2D LiDAR (CSV, BreezySLAM .dat): described by [`crate::lidar2d::scan_info`].
+/// Scan files of the 2D LiDAR (CSV, BreezySLAM .dat): described by [`orchard::lidar2d::scan_info`].
 fn is_scan_file(p: &Path) -> bool {
     matches!(
         p.extension()
@@ -53,10 +53,10 @@ fn bounds_json(b: &Bounds) -> Value {
     }
 }
 
-fn describe_cloud(path: &Path, check: bool) -> crate::Result<Value> {
+fn describe_cloud(path: &Path, check: bool) -> orchard_core::Result<Value> {
     let mut reader = CloudReader::open(path)?;
     let info = reader.info().clone();
-    let is_ply = matches!(info.format, crate::cloud::CloudFormat::Ply { .. });
+    let is_ply = matches!(info.format, orchard::cloud::CloudFormat::Ply { .. });
     let mut v = serde_json::to_value(&info).unwrap_or(Value::Null);
     v["kind"] = json!("cloud");
     v["bounds"] = bounds_json(&info.bounds);
@@ -85,8 +85,8 @@ fn describe_cloud(path: &Path, check: bool) -> crate::Result<Value> {
     Ok(v)
 }
 
-fn describe_polygons(path: &Path) -> crate::Result<(Value, Vec<String>)> {
-    let (set, warnings) = read_blocks(path, &crate::blocks::BlockColumns::default())?;
+fn describe_polygons(path: &Path) -> orchard_core::Result<(Value, Vec<String>)> {
+    let (set, warnings) = read_blocks(path, &orchard::blocks::BlockColumns::default())?;
     let mut bounds = Bounds::empty();
     let mut fields: Vec<String> = Vec::new();
     for b in &set.blocks {
@@ -154,11 +154,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 }
                 v
             })
-        } else if crate::lidar2d::bag::is_bag(f) {
+        } else if orchard::lidar2d::bag::is_bag(f) {
             super::bag_info::describe(f)
         } else if is_scan_file(f) {
             let scan_params = common.load_config()?.lidar2d.scan;
-            crate::lidar2d::scan_info::scan_info(f, &scan_params)
+            orchard::lidar2d::scan_info::scan_info(f, &scan_params)
                 .map(|i| serde_json::to_value(i).unwrap_or(Value::Null))
         } else {
             describe_cloud(f, args.check)

@@ -1,10 +1,10 @@
 //! `orchard lidar2d`: the 2D LiDAR tree finder (register | trees | run | simulate | evaluate).
 
 use super::Common;
-use crate::io::atomic::OutputDir;
-use crate::lidar2d::{self, eval, output, plot, scan, sim, Pose2};
 use anyhow::Context;
 use clap::{Args as ClapArgs, Subcommand};
+use orchard::io::atomic::OutputDir;
+use orchard::lidar2d::{self, eval, output, plot, scan, sim, Pose2};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `orchard lidar2d`.
@@ -264,8 +264,7 @@ fn register_cmd(
             eprintln!("{}", lidar2d::direction::describe(&t));
         }
         if frame == lidar2d::direction::OutputFrame::Row {
-            let to =
-                lidar2d::trees::into_row_frame(&t, &mut reg.poses, &mut reg.map, &mut trees);
+            let to = lidar2d::trees::into_row_frame(&t, &mut reg.poses, &mut reg.map, &mut trees);
             rows = rows.iter().map(|r| r.transformed(&to)).collect();
         }
     }
@@ -406,7 +405,7 @@ fn evaluate_cmd(
     seed: u64,
 ) -> anyhow::Result<()> {
     if let Some(p) = &a.csv {
-        crate::io::atomic::check_writable(p, common.force)?;
+        orchard::io::atomic::check_writable(p, common.force)?;
     }
     let bar = super::progress::bar(a.runs as u64, "runs", common.quiet);
     let t0 = std::time::Instant::now();
@@ -469,7 +468,7 @@ fn evaluate_cmd(
 }
 
 fn write_eval_csv(path: &Path, force: bool, scores: &[eval::RunScore]) -> anyhow::Result<()> {
-    crate::io::atomic::write_with(path, force, |w| {
+    orchard::io::atomic::write_with(path, force, |w| {
         writeln!(w, "seed,true_trees,detections,matched,positive_rate,false_rate,centre_error_m,trajectory_rms_m,end_drift_m,distance_m,scans,register_s,trees_s")?;
         for r in scores {
             writeln!(

@@ -1,12 +1,12 @@
 //! `orchard merge`: joins the part folders of `process --only-blocks` runs (one plan's tasks)
-//! into the outputs of one whole `process` run (see [`crate::process::merge`]). Everything is
+//! into the outputs of one whole `process` run (see [`orchard::process::merge`]). Everything is
 //! checked and written into a temporary sibling folder first, which is renamed into place: a
 //! refused or failed merge leaves no `--out` folder behind.
 
 use super::Common;
-use crate::io::atomic::OutputDir;
-use crate::process::{merge, write};
 use anyhow::Context;
+use orchard::io::atomic::OutputDir;
+use orchard::process::{merge, write};
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -29,7 +29,7 @@ fn is_empty_dir(p: &Path) -> bool {
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let out = &args.out;
     if out.exists() && !common.force && !is_empty_dir(out) {
-        return Err(crate::Error::OutputExists { path: out.clone() }.into());
+        return Err(orchard_core::Error::OutputExists { path: out.clone() }.into());
     }
     if out.exists() && !out.is_dir() {
         anyhow::bail!("{} exists and is not a folder", out.display());
@@ -39,11 +39,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
     };
-    std::fs::create_dir_all(&parent).map_err(|e| crate::Error::io(&parent, e))?;
+    std::fs::create_dir_all(&parent).map_err(|e| orchard_core::Error::io(&parent, e))?;
     let temp = tempfile::Builder::new()
         .prefix(".orchard-tmp-merge-")
         .tempdir_in(&parent)
-        .map_err(|e| crate::Error::io(&parent, e))?;
+        .map_err(|e| orchard_core::Error::io(&parent, e))?;
     let dir = OutputDir {
         dir: temp.path().to_path_buf(),
         force: false,
@@ -65,18 +65,18 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         let old = tempfile::Builder::new()
             .prefix(".orchard-tmp-old-")
             .tempdir_in(&parent)
-            .map_err(|e| crate::Error::io(&parent, e))?;
+            .map_err(|e| orchard_core::Error::io(&parent, e))?;
         let old_path = old.path().join("merged");
-        std::fs::rename(out, &old_path).map_err(|e| crate::Error::io(out, e))?;
+        std::fs::rename(out, &old_path).map_err(|e| orchard_core::Error::io(out, e))?;
         if let Err(e) = std::fs::rename(&staged, out) {
             let _ = std::fs::rename(&old_path, out);
             let _ = std::fs::remove_dir_all(&staged);
-            return Err(crate::Error::io(out, e).into());
+            return Err(orchard_core::Error::io(out, e).into());
         }
         drop(old);
     } else if let Err(e) = std::fs::rename(&staged, out) {
         let _ = std::fs::remove_dir_all(&staged);
-        return Err(crate::Error::io(out, e).into());
+        return Err(orchard_core::Error::io(out, e).into());
     }
     for w in &p.warnings {
         eprintln!("warning: {w}");

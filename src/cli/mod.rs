@@ -77,8 +77,8 @@ pub struct Common {
 
 impl Common {
     /// The effective configuration: defaults < `--config` file < `--seed`.
-    pub fn load_config(&self) -> anyhow::Result<crate::config::Config> {
-        let mut cfg = crate::config::Config::load(self.config.as_deref())?;
+    pub fn load_config(&self) -> anyhow::Result<orchard::config::Config> {
+        let mut cfg = orchard::config::Config::load(self.config.as_deref())?;
         if let Some(seed) = self.seed {
             cfg.run.seed = seed;
         }
@@ -102,7 +102,7 @@ pub struct BlockColumnArgs {
 
 impl BlockColumnArgs {
     /// Writes the columns given on the command line into the config's block columns.
-    pub fn apply(&self, columns: &mut crate::blocks::BlockColumns) {
+    pub fn apply(&self, columns: &mut orchard::blocks::BlockColumns) {
         if let Some(c) = &self.block_id_column {
             columns.block_id = c.clone();
         }

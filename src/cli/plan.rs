@@ -1,12 +1,12 @@
 //! `orchard plan`: splits one flight (`--cloud`, `--blocks`) or many (`--flights flights.csv`)
-//! into `--tasks N` `process --only-blocks` tasks of about equal points (see [`crate::plan`]).
+//! into `--tasks N` `process --only-blocks` tasks of about equal points (see [`orchard::plan`]).
 //! Writes `DIR/tasks.csv` (`task,flight,block_ids,points_estimate,command`), `DIR/process.sbatch`
 //! (a Slurm job array running task N at array index N) and `DIR/merge.sh` (the `orchard merge`
 //! of every flight once the tasks ran).
 
 use super::Common;
-use crate::io::atomic::OutputDir;
-use crate::plan::{self, CommandTemplate, Flight};
+use orchard::io::atomic::OutputDir;
+use orchard::plan::{self, CommandTemplate, Flight};
 use std::path::{Path, PathBuf};
 
 /// Arguments of `orchard plan`.
@@ -123,7 +123,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     dir.write_with("process.sbatch", |w| w.write_all(sbatch.as_bytes()))?;
     let merge = plan::merge_script(&tasks, &out, &program);
     dir.write_with("merge.sh", |w| w.write_all(merge.as_bytes()))?;
-    std::fs::create_dir_all(out.join("logs")).map_err(|e| crate::Error::io(out.join("logs"), e))?;
+    std::fs::create_dir_all(out.join("logs"))
+        .map_err(|e| orchard_core::Error::io(out.join("logs"), e))?;
     if !common.quiet {
         let max = tasks.iter().map(|t| t.points_estimate).max().unwrap_or(0);
         let min = tasks.iter().map(|t| t.points_estimate).min().unwrap_or(0);

@@ -1,12 +1,12 @@
 //! `orchard process`: apples and yield per block from one flight's cloud and the block polygons.
 //! Writes `DIR/blocks.csv`, `apples.csv`, `blocks.geojson`, `apples.geojson`, `yield_map.png`,
-//! `yield_map.svg` and `manifest.json` (see [`crate::process`]), then prints a per-block table.
+//! `yield_map.svg` and `manifest.json` (see [`orchard::process`]), then prints a per-block table.
 
 use super::{progress, Common};
-use crate::io::output_set::OutputSet;
-use crate::process::part::{Part, PART_FILE};
-use crate::process::{self, write::OUTPUTS, ProcessOptions};
 use anyhow::Context;
+use orchard::io::output_set::OutputSet;
+use orchard::process::part::{Part, PART_FILE};
+use orchard::process::{self, write::OUTPUTS, ProcessOptions};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -80,14 +80,14 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mode = process::ChecksumMode::parse(&args.checksum)?;
     let hasher = std::thread::spawn(move || {
         let t = std::time::Instant::now();
-        let r: crate::Result<Vec<_>> = files
+        let r: orchard_core::Result<Vec<_>> = files
             .iter()
             .map(|f| process::describe_input(f, mode))
             .collect();
         (r, t.elapsed().as_secs_f64())
     });
 
-    let header = crate::io::CloudReader::point_count(&args.cloud)?;
+    let header = orchard::io::CloudReader::point_count(&args.cloud)?;
     let bar = progress::bar(header, "clip", common.quiet);
     let blocks_bar = progress::bar(0, "detect", common.quiet);
     let done = AtomicU64::new(0);
@@ -138,7 +138,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     if let Some(cal) = &calibration {
         // blocks.csv was just written by this run: rewrite it (atomically) with the columns added
         let path = out_dir.path("blocks.csv");
-        let summary = crate::calibrate::apply_csv(cal, &path, &path, true)
+        let summary = orchard::calibrate::apply_csv(cal, &path, &path, true)
             .with_context(|| "applying the calibration to blocks.csv")?;
         if summary.negative > 0 {
             eprintln!(
@@ -168,8 +168,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
 
 /// Loads a calibration and checks, before any work, that every covariate it needs is a column
 /// that `process` writes.
-fn load_calibration(path: &std::path::Path) -> anyhow::Result<crate::calibrate::Calibration> {
-    use crate::calibrate::{Calibration, Target};
+fn load_calibration(path: &std::path::Path) -> anyhow::Result<orchard::calibrate::Calibration> {
+    use orchard::calibrate::{Calibration, Target};
     let cal = Calibration::load(path)?;
     for target in [Target::Mass, Target::Apples] {
         for c in cal.required_covariates(target) {

@@ -20,7 +20,7 @@ pub fn bar(total: u64, message: &str, quiet: bool) -> ProgressBar {
     pb
 }
 
-/// Terminal bars for the library's [`crate::progress::Progress`] reports.
+/// Terminal bars for the library's [`orchard::progress::Progress`] reports.
 pub struct Bars {
     quiet: bool,
 }
@@ -32,8 +32,8 @@ impl Bars {
     }
 }
 
-impl crate::progress::Progress for Bars {
-    fn stage(&self, total: u64, label: &str) -> Box<dyn crate::progress::ProgressStage> {
+impl orchard::progress::Progress for Bars {
+    fn stage(&self, total: u64, label: &str) -> Box<dyn orchard::progress::ProgressStage> {
         Box::new(BarStage(bar(total, label, self.quiet)))
     }
 }
@@ -41,7 +41,7 @@ impl crate::progress::Progress for Bars {
 /// One bar, cleared when the stage ends.
 struct BarStage(ProgressBar);
 
-impl crate::progress::ProgressStage for BarStage {
+impl orchard::progress::ProgressStage for BarStage {
     fn advance(&self, units: u64) {
         self.0.inc(units);
     }

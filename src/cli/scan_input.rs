@@ -1,7 +1,7 @@
 //! The scan input of `orchard lidar2d register|run`: a scan file (CSV, BreezySLAM log) or a ROS
 //! bag, with the bag's topic choice and `--odometry none`.
 
-use crate::lidar2d::{bag, scan};
+use orchard::lidar2d::{bag, scan};
 use std::path::Path;
 
 /// Whether `--odometry` says `none` (no odometry at all, neither a file's nor the bag's).

@@ -1,11 +1,11 @@
 //! `orchard sweep`: the detection over a grid of parameter settings, scored against a reference
-//! (see [`crate::sweep`]). Writes `DIR/sweep.csv`, `best.toml`, `sweep.png` and `sweep.svg`,
+//! (see [`orchard::sweep`]). Writes `DIR/sweep.csv`, `best.toml`, `sweep.png` and `sweep.svg`,
 //! then prints the settings ranked by the objective.
 
 use super::{progress, Common};
-use crate::io::output_set::OutputSet;
-use crate::sweep::{self, write::OUTPUTS, Grid, Objective, Reference, SweepOptions};
 use anyhow::Context;
+use orchard::io::output_set::OutputSet;
+use orchard::sweep::{self, write::OUTPUTS, Grid, Objective, Reference, SweepOptions};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -74,7 +74,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     };
     let plan = sweep::plan(&args.cloud, &args.blocks, &grid, &cfg, reference, opts)?;
     let mut out_set = OutputSet::begin(&args.out, common.force)?;
-    let inputs = crate::process::input_files(&args.cloud, &args.blocks);
+    let inputs = orchard::process::input_files(&args.cloud, &args.blocks);
     out_set.protect(&inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>());
     out_set.check(&OUTPUTS)?;
     let out_dir = out_set.dir();
@@ -88,7 +88,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         );
     }
 
-    let header = crate::io::CloudReader::point_count(&args.cloud)?;
+    let header = orchard::io::CloudReader::point_count(&args.cloud)?;
     let read_bar = progress::bar(header, "read", common.quiet);
     let bar = progress::bar(
         n_settings as u64 * n_blocks,

@@ -1,9 +1,9 @@
-//! `orchard synth`: make a synthetic orchard with ground truth (see [`crate::synth`]).
+//! `orchard synth`: make a synthetic orchard with ground truth (see [`orchard::synth`]).
 
 use super::Common;
-use crate::io::write::CloudFileKind;
-use crate::synth::{write_orchard, Preset, SynthParams};
 use anyhow::Context;
+use orchard::io::write::CloudFileKind;
+use orchard::synth::{write_orchard, Preset, SynthParams};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -124,7 +124,7 @@ pub fn params(args: &Args, seed: u64) -> anyhow::Result<SynthParams> {
     }
     p.occlusion = match args.occlusion.to_ascii_lowercase().as_str() {
         "even" => None,
-        "varied" => Some(crate::synth::occlusion::OcclusionSpread::default()),
+        "varied" => Some(orchard::synth::occlusion::OcclusionSpread::default()),
         other => anyhow::bail!("--occlusion takes `even` or `varied`, got `{other}`"),
     };
     p.double_shift_m = args.double_shift;

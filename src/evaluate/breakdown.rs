@@ -7,7 +7,7 @@
 //! max(size, 2 cm) + 2 cm (its `kind`, e.g. `fallen_apple`); otherwise `unexplained`.
 
 use super::{DetectedApple, Truth};
-use crate::index::KdIndex;
+use orchard_spatial::index::KdIndex;
 use serde::Serialize;
 use std::collections::BTreeMap;
 

@@ -10,9 +10,9 @@
 //! - `apple_id`, `cultivar`, `n_points`, `n_red_points`, `wind_blurred` are optional.
 
 use super::Truth;
-use crate::synth::{HarvestRow, TruthApple};
-use crate::yields::{sphere_volume, YieldParams};
-use crate::{Error, Result};
+use orchard_core::{Error, Result};
+use orchard_synth::{HarvestRow, TruthApple};
+use orchard_uav::yields::{sphere_volume, YieldParams};
 use std::path::Path;
 
 /// Extra facts about a true apple that some truths carry (`None` when the column is absent).

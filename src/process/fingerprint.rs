@@ -12,7 +12,7 @@
 //! Every entry carries `fingerprint`, a string that is equal for two runs exactly when their
 //! inputs match under the mode used (`merge` compares it between parts).
 
-use crate::{Error, Result};
+use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};

@@ -3,7 +3,7 @@
 //! `apples.csv`, byte for byte, as one `process` over every block.
 //!
 //! This holds because a block's result depends only on its own points and its own seed (run
-//! seed + block id, [`crate::detect::stable_seed`]), and every part clips with every polygon.
+//! seed + block id, [`orchard_uav::detect::stable_seed`]), and every part clips with every polygon.
 //! Before anything is joined, the parts must agree on the tool version (and be this one's), the
 //! effective config, seed, ground filter, input fingerprints, the polygon file's block ids and
 //! the whole-read counts; every block must be in exactly one part. The polygons and the cloud's
@@ -12,8 +12,8 @@
 use super::part::Part;
 use super::{block_warnings, describe_input, ChecksumMode, ClipCounts, Processed, Timings};
 use crate::config::Config;
-use crate::io::polygons::read_blocks;
-use crate::{Error, Result};
+use orchard_core::{Error, Result};
+use orchard_io::polygons::read_blocks;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -202,7 +202,7 @@ pub fn merge_parts(dirs: &[PathBuf]) -> Result<Merged> {
     if !doubled.is_empty() {
         return Err(Error::Mismatch(format!(
             "blocks in more than one part: {}",
-            crate::blocks::id_list(&doubled)
+            orchard_core::blocks::id_list(&doubled)
         )));
     }
     let missing: Vec<String> = first
@@ -215,7 +215,7 @@ pub fn merge_parts(dirs: &[PathBuf]) -> Result<Merged> {
         return Err(Error::Mismatch(format!(
             "{} block(s) are in no part: {}",
             missing.len(),
-            crate::blocks::id_list(&missing)
+            orchard_core::blocks::id_list(&missing)
         )));
     }
     // The inputs again: polygons for the GeoJSON and map, the cloud's header for the manifest.
@@ -236,7 +236,7 @@ pub fn merge_parts(dirs: &[PathBuf]) -> Result<Merged> {
             blocks_path.display()
         )));
     }
-    let cloud = crate::io::CloudReader::open(cloud_path)?.info().clone();
+    let cloud = orchard_io::CloudReader::open(cloud_path)?.info().clone();
 
     let position: BTreeMap<&str, usize> = ids
         .iter()

@@ -1,9 +1,9 @@
 //! `process`: one flight's dense cloud + block polygons → apples and yield per block.
 //!
 //! The pipeline is read blocks → (optional cloth ground filter) → clip + red filter (one
-//! streaming read, [`crate::clip::clip_cloud`]) → per block, in parallel: the four-pass detector
-//! ([`crate::detect::detect_block`]) and the yield ([`crate::yields`]). Every block's random
-//! stages are seeded from the run seed and the block id ([`crate::detect::stable_seed`]), so a
+//! streaming read, [`orchard_uav::clip::clip_cloud`]) → per block, in parallel: the four-pass detector
+//! ([`orchard_uav::detect::detect_block`]) and the yield ([`orchard_uav::yields`]). Every block's random
+//! stages are seeded from the run seed and the block id ([`orchard_uav::detect::stable_seed`]), so a
 //! block's result depends neither on the thread count nor on which other blocks are in the file.
 //!
 //! Everything that can be checked before the cloud is read is checked first: parameters, and the
@@ -19,16 +19,16 @@ pub mod write;
 
 pub use fingerprint::{describe_input, ChecksumMode, InputFile};
 
-use crate::blocks::BlockSet;
-use crate::clip::{clip_cloud_with_low, BlockPoints};
-use crate::cloud::CloudInfo;
 use crate::config::Config;
-use crate::detect::{detect_block, stable_seed, BlockDetection, DetectParams};
-use crate::ground::local::LowRaster;
-use crate::io::polygons::read_blocks;
-use crate::unseen::{estimate_block, UnseenEstimate, UnseenParams};
-use crate::yields::{block_yield, BlockYield, YieldParams};
-use crate::Result;
+use orchard_core::blocks::BlockSet;
+use orchard_core::cloud::CloudInfo;
+use orchard_core::Result;
+use orchard_io::polygons::read_blocks;
+use orchard_uav::clip::{clip_cloud_with_low, BlockPoints};
+use orchard_uav::detect::{detect_block, stable_seed, BlockDetection, DetectParams};
+use orchard_uav::ground::local::LowRaster;
+use orchard_uav::unseen::{estimate_block, UnseenEstimate, UnseenParams};
+use orchard_uav::yields::{block_yield, BlockYield, YieldParams};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -41,7 +41,7 @@ pub struct ProcessOptions {
     /// and below-ground points before clipping; `canopy_points` then counts non-ground points.
     pub ground: bool,
     /// Drop red points less than `[local_ground] min_height_m` above the local ground (the
-    /// lowest points of a coarse raster built in the clipping pass, [`crate::ground::local`]):
+    /// lowest points of a coarse raster built in the clipping pass, [`orchard_uav::ground::local`]):
     /// fallen apples and plates without a second read of the cloud.
     pub local_ground: bool,
     /// Detect only these block ids (empty: every block). Clipping still uses every polygon, so
@@ -87,7 +87,7 @@ pub struct BlockResult {
     pub detection: BlockDetection,
     /// Yield from the detected apples.
     pub yields: BlockYield,
-    /// Whole-crop estimate, seen and hidden ([`crate::unseen`]; empty until
+    /// Whole-crop estimate, seen and hidden ([`orchard_uav::unseen`]; empty until
     /// [`estimate_unseen`] ran).
     pub unseen: UnseenEstimate,
     /// Detection wall time of this block, seconds (not written to the CSV: it varies per run).
@@ -173,8 +173,8 @@ pub fn check_cultivars(blocks: &BlockSet, yields: &YieldParams) -> Result<Vec<f6
         .iter()
         .map(|b| {
             yields.density(b.cultivar.as_deref()).map_err(|e| match e {
-                crate::Error::InvalidParam { name, message } => {
-                    crate::Error::param(name, format!("block {}: {message}", b.id))
+                orchard_core::Error::InvalidParam { name, message } => {
+                    orchard_core::Error::param(name, format!("block {}: {message}", b.id))
                 }
                 other => other,
             })
@@ -275,10 +275,13 @@ pub fn input_files(cloud: &Path, blocks: &Path) -> Vec<PathBuf> {
 /// coordinates (a yield of 0 would look like an answer).
 pub fn check_usable_points(cloud: &Path, counts: &ClipCounts) -> Result<()> {
     if counts.points_read == 0 {
-        return Err(crate::Error::bad_input(cloud, "the cloud holds no points"));
+        return Err(orchard_core::Error::bad_input(
+            cloud,
+            "the cloud holds no points",
+        ));
     }
     if counts.points_invalid == counts.points_read {
-        return Err(crate::Error::bad_input(
+        return Err(orchard_core::Error::bad_input(
             cloud,
             format!(
                 "every one of its {} point(s) has a NaN or infinite coordinate",
@@ -291,9 +294,9 @@ pub fn check_usable_points(cloud: &Path, counts: &ClipCounts) -> Result<()> {
 
 /// Refuses a cloud whose CRS is in feet: every parameter of the detection (DBSCAN eps,
 /// sphere radii, densities per m³) is in metres, and a run in feet would silently misfit.
-pub fn check_metric(cloud: &Path, crs: Option<&crate::crs::Crs>) -> Result<()> {
+pub fn check_metric(cloud: &Path, crs: Option<&orchard_core::crs::Crs>) -> Result<()> {
     match crs {
-        Some(c) if c.is_in_feet() => Err(crate::Error::bad_input(
+        Some(c) if c.is_in_feet() => Err(orchard_core::Error::bad_input(
             cloud,
             format!(
                 "its CRS {} is in feet, but orchard's parameters (DBSCAN eps, sphere radii, densities per m³) are in metres: reproject the cloud and the polygons to a metre CRS first (e.g. PDAL filters.reprojection, QGIS)",
@@ -346,7 +349,7 @@ pub fn process(
     blocks_path: &Path,
     cfg: &Config,
     opts: &ProcessOptions,
-    ground_progress: &dyn crate::progress::Progress,
+    ground_progress: &dyn orchard_core::progress::Progress,
     clip_progress: &(dyn Fn(u64) + Sync),
     block_progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Processed> {
@@ -370,7 +373,7 @@ pub fn process(
 
     let t = Instant::now();
     let model = if opts.ground {
-        let m = crate::ground::build_ground_model(cloud, &cfg.ground, ground_progress)?;
+        let m = orchard_uav::ground::build_ground_model(cloud, &cfg.ground, ground_progress)?;
         warnings.extend(m.warnings.iter().map(|w| format!("ground filter: {w}")));
         Some(m)
     } else {

@@ -11,8 +11,8 @@
 
 use super::{block_warnings, BlockResult, ClipCounts, InputFile, Processed, Timings};
 use crate::config::Config;
-use crate::io::atomic::OutputDir;
-use crate::{Error, Result};
+use orchard_core::{Error, Result};
+use orchard_io::atomic::OutputDir;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 

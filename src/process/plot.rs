@@ -1,11 +1,11 @@
 //! The yield map (`yield_map.png` and `yield_map.svg`, plotters): block polygons filled by their
 //! estimated mass (kg, a yellow–red ramp with a colour bar), each labelled with its id, its seen
-//! mass and its whole-crop estimate ([`crate::unseen`]), the detected apples as dots, axes in the cloud's metres (easting, northing) at equal scale, and
+//! mass and its whole-crop estimate ([`orchard_uav::unseen`]), the detected apples as dots, axes in the cloud's metres (easting, northing) at equal scale, and
 //! a north arrow (the grid north of the projected CRS), like Figs. 11–13 of Hobart et al. 2025.
 
 use super::Processed;
-use crate::{Error, Result};
 use geo::Centroid;
+use orchard_core::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -275,7 +275,7 @@ fn draw_contained<DB: DrawingBackend>(root: DrawingArea<DB, Shift>, p: &Processe
 where
     DB::ErrorType: 'static,
 {
-    let _quiet = crate::io::QuietPanics::new();
+    let _quiet = orchard_io::QuietPanics::new();
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| draw(root, p))).unwrap_or_else(|_| {
         Err(Error::Numeric(
             "yield map: the plotting library failed on these polygons".into(),
@@ -296,7 +296,7 @@ pub fn yield_map_svg(p: &Processed) -> Result<String> {
 
 /// Writes `yield_map.png` and `yield_map.svg` into the output folder, atomically. Both are
 /// drawn before either is written, so a failure leaves neither.
-pub fn write_yield_map(dir: &crate::io::atomic::OutputDir, p: &Processed) -> Result<()> {
+pub fn write_yield_map(dir: &orchard_io::atomic::OutputDir, p: &Processed) -> Result<()> {
     let svg = yield_map_svg(p)?;
     write_yield_map_files(dir, p, &svg)
 }
@@ -304,7 +304,7 @@ pub fn write_yield_map(dir: &crate::io::atomic::OutputDir, p: &Processed) -> Res
 /// Writes `yield_map.png` (drawn again, into the file) and the SVG `svg` from
 /// [`yield_map_svg`]; errors are write errors (e.g. a full disk).
 pub fn write_yield_map_files(
-    dir: &crate::io::atomic::OutputDir,
+    dir: &orchard_io::atomic::OutputDir,
     p: &Processed,
     svg: &str,
 ) -> Result<()> {

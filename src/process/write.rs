@@ -4,15 +4,15 @@
 //! input, config and seed, whatever the thread count: numbers are printed with fixed decimals
 //! and rows follow block order.
 //!
-//! GeoJSON goes through [`crate::io::write_polygons`] (named EPSG `crs` member, which QGIS and
+//! GeoJSON goes through [`orchard_io::write_polygons`] (named EPSG `crs` member, which QGIS and
 //! GDAL read): blocks with their attributes and yield columns, apples as 3D points (x, y, z).
 
 use super::{InputFile, Processed};
 use crate::config::Config;
-use crate::io::atomic::OutputDir;
-use crate::io::write_polygons::{write_blocks_geojson, write_points_geojson, Column};
-use crate::yields::size_class_names;
-use crate::Result;
+use orchard_core::Result;
+use orchard_io::atomic::OutputDir;
+use orchard_io::write_polygons::{write_blocks_geojson, write_points_geojson, Column};
+use orchard_uav::yields::size_class_names;
 use serde_json::{json, Value};
 use std::io::Write;
 
@@ -44,7 +44,7 @@ pub const BLOCK_COLUMNS: [&str; 13] = [
     "explained_share",
 ];
 
-/// The whole-crop columns of `blocks.csv`, after the size classes ([`crate::unseen`]); empty
+/// The whole-crop columns of `blocks.csv`, after the size classes ([`orchard_uav::unseen`]); empty
 /// values where the block could not be modelled, with the reason in `mass_total_note`.
 pub const UNSEEN_COLUMNS: [&str; 7] = [
     "mass_total_kg",
@@ -225,7 +225,7 @@ pub fn manifest(p: &Processed, cfg: &Config, inputs: &[InputFile]) -> Value {
         .unwrap_or(0);
     let per_pass: Vec<Value> = (0..passes)
         .map(|k| {
-            let mut s = crate::detect::PassStats {
+            let mut s = orchard_uav::detect::PassStats {
                 pass: k as u32 + 1,
                 ..Default::default()
             };

@@ -27,7 +27,7 @@
 //! the Cartesian product with the first parameter varying slowest, numbered from 0.
 
 use crate::config::Config;
-use crate::{Error, Result};
+use orchard_core::{Error, Result};
 use serde::de::{Deserialize, Deserializer, MapAccess, SeqAccess, Visitor};
 use std::fmt;
 use std::path::Path;

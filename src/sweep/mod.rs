@@ -4,13 +4,13 @@
 //! # Work is shared, not repeated
 //! Settings are grouped by what the read stage depends on: the red filter (`colour.*`), the
 //! polygon columns (`blocks.*`) and, with the ground filter, `ground.*`. Each group's cloud is
-//! read, (ground-filtered,) clipped and colour-filtered once ([`crate::clip::clip_cloud`]) and
+//! read, (ground-filtered,) clipped and colour-filtered once ([`orchard_uav::clip::clip_cloud`]) and
 //! its red points held in memory while all its settings run in parallel (rayon, settings ×
 //! blocks), each through the very function `process` uses
 //! ([`crate::process::detect_blocks`]) with the setting's own seed. So a sweep's row is exactly
 //! what `process` gives with that setting alone, whatever the thread count.
 //!
-//! The detector builds its DBSCAN cell grid per pass inside [`crate::detect::detect_block`]
+//! The detector builds its DBSCAN cell grid per pass inside [`orchard_uav::detect::detect_block`]
 //! (cells of eps/√3, so it depends on the setting's eps, and after the first pass on the points
 //! the setting's fits removed); a setting shares the clipped points with the others but not
 //! the grid.
@@ -29,16 +29,16 @@ pub mod objective;
 pub mod plot;
 pub mod write;
 
-use crate::blocks::BlockSet;
-use crate::blocks::BlockColumns;
-use crate::clip::{clip_cloud, BlockPoints};
 use crate::config::Config;
 use crate::evaluate::{evaluate, BlockEstimate, DetectedApple};
-use crate::io::polygons::read_blocks;
 use crate::process::{check_cultivars, detect_blocks};
-use crate::{Error, Result};
 pub use grid::{Grid, Setting};
 pub use objective::{Errors, Objective, Reference, TruthScores};
+use orchard_core::blocks::BlockColumns;
+use orchard_core::blocks::BlockSet;
+use orchard_core::{Error, Result};
+use orchard_io::polygons::read_blocks;
+use orchard_uav::clip::{clip_cloud, BlockPoints};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -246,7 +246,7 @@ pub fn plan(
         return Err(Error::Mismatch(format!(
             "the reference {} has no value for any of the swept blocks ({})",
             reference.path.display(),
-            crate::blocks::id_list(&swept)
+            orchard_core::blocks::id_list(&swept)
         )));
     }
     let objective = options
@@ -291,7 +291,7 @@ pub struct Progress<'a> {
     /// One block of one setting finished.
     pub block: &'a (dyn Fn() + Sync),
     /// The ground filter's passes.
-    pub ground: &'a dyn crate::progress::Progress,
+    pub ground: &'a dyn orchard_core::progress::Progress,
 }
 
 /// Runs a planned sweep (no output written).
@@ -310,8 +310,11 @@ pub fn run(plan: Plan, progress: &Progress) -> Result<Swept> {
         let pb = &plan.block_sets[g.block_set];
         let t = Instant::now();
         let model = if plan.options.ground {
-            let m =
-                crate::ground::build_ground_model(&plan.cloud, &first.ground, progress.ground)?;
+            let m = orchard_uav::ground::build_ground_model(
+                &plan.cloud,
+                &first.ground,
+                progress.ground,
+            )?;
             warnings.extend(m.warnings.iter().map(|w| format!("ground filter: {w}")));
             Some(m)
         } else {

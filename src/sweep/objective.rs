@@ -21,7 +21,7 @@
 //! setting in grid order; a setting whose objective cannot be computed ranks last.
 
 use crate::evaluate::{self, Truth};
-use crate::{Error, Result};
+use orchard_core::{Error, Result};
 use serde::Serialize;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -139,7 +139,7 @@ impl Reference {
     /// Reads a harvest sheet (the format of `orchard calibrate --harvest`); returns it with the
     /// reader's warnings.
     pub fn harvest(path: &Path) -> Result<(Reference, Vec<String>)> {
-        let (h, warnings) = crate::calibrate::input::read_harvest(path)?;
+        let (h, warnings) = orchard_uav::calibrate::input::read_harvest(path)?;
         let mut blocks: Vec<RefBlock> = Vec::new();
         for r in &h.rows {
             if blocks.iter().any(|b| b.block_id == r.block_id) {
@@ -215,8 +215,8 @@ impl Reference {
             "the reference {} names block(s) that are not in the polygons {}: {} (the polygons hold {})",
             self.path.display(),
             polygons.display(),
-            crate::blocks::id_list(&missing),
-            crate::blocks::id_list(known)
+            orchard_core::blocks::id_list(&missing),
+            orchard_core::blocks::id_list(known)
         )))
     }
 

@@ -7,7 +7,7 @@
 
 use super::grid::show;
 use super::Swept;
-use crate::{Error, Result};
+use orchard_core::{Error, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -293,7 +293,7 @@ fn reference_name(s: &Swept) -> String {
 }
 
 /// Writes `sweep.png` and `sweep.svg` into the output folder, atomically.
-pub fn write_heatmap(dir: &crate::io::atomic::OutputDir, s: &Swept) -> Result<()> {
+pub fn write_heatmap(dir: &orchard_io::atomic::OutputDir, s: &Swept) -> Result<()> {
     let png = dir.file("sweep.png")?;
     {
         let root = BitMapBackend::new(png.temp_path(), SIZE).into_drawing_area();

@@ -5,8 +5,8 @@
 
 use super::grid::show;
 use super::{SettingResult, Swept};
-use crate::io::atomic::OutputDir;
-use crate::Result;
+use orchard_core::Result;
+use orchard_io::atomic::OutputDir;
 use std::io::Write;
 use std::time::Instant;
 

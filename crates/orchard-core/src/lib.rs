@@ -1,0 +1,14 @@
+//! The base layer of orchard: the types every other crate uses, and that use nothing of ours.
+//!
+//! Errors ([`Error`], [`Result`]), coordinate reference systems ([`crs`]), tree blocks and their
+//! polygon index ([`blocks`], [`block_index`]), point chunks as structure of arrays ([`cloud`]),
+//! and the [`progress`] trait through which long work reports without drawing anything.
+
+pub mod block_index;
+pub mod blocks;
+pub mod cloud;
+pub mod crs;
+pub mod error;
+pub mod progress;
+
+pub use error::{Error, Result};

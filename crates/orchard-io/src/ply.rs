@@ -1,0 +1,647 @@
+//! Stanford PLY clouds (ascii, binary little and big endian), streamed in chunks.
+//!
+//! The header is parsed with ply-rs-bw (the maintained fork of ply-rs: it keeps the header
+//! grammar up to date and exposes the reader so the body can be streamed); the body is decoded
+//! here, because ply-rs builds one map per vertex and holds the whole file in memory, which a
+//! 10⁸-point dense cloud cannot afford. Binary vertices without list properties take a fast path:
+//! fixed-size records decoded by offset. x/y/z may be any scalar type; colour is read from
+//! `red/green/blue` or `diffuse_red/…`, as uchar (8-bit), ushort (16-bit) or float (0–1, or 0–255 as some exporters write it: told
+//! apart by the largest value of the first chunk).
+//! Other properties (normals, alpha, scalars) and other elements (faces) are skipped.
+//! PLY has no CRS field: a `comment crs EPSG:n` (or `obj_info crs …`) header line, as this
+//! project's writer puts it, names one. Binary vertices also offer their records for reading by
+//! position on many threads ([`PlySource::records`]).
+
+use crate::records::{PointRecords, RecordFile};
+use orchard_core::cloud::{Bounds, CloudFormat, CloudInfo, ColourDepth, PointChunk};
+use orchard_core::{Error, Result};
+use ply_rs_bw::parser::{Parser, Reader as PlyReader};
+use ply_rs_bw::ply::{DefaultElement, Encoding, PropertyType, ScalarType as PlyScalar};
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read};
+use std::path::{Path, PathBuf};
+
+/// PLY scalar types (a `Copy` mirror of ply-rs-bw's `ScalarType`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Scalar {
+    Char,
+    UChar,
+    Short,
+    UShort,
+    Int,
+    UInt,
+    Float,
+    Double,
+}
+
+impl From<&PlyScalar> for Scalar {
+    fn from(t: &PlyScalar) -> Self {
+        match t {
+            PlyScalar::Char => Scalar::Char,
+            PlyScalar::UChar => Scalar::UChar,
+            PlyScalar::Short => Scalar::Short,
+            PlyScalar::UShort => Scalar::UShort,
+            PlyScalar::Int => Scalar::Int,
+            PlyScalar::UInt => Scalar::UInt,
+            PlyScalar::Float => Scalar::Float,
+            PlyScalar::Double => Scalar::Double,
+        }
+    }
+}
+
+fn scalar_size(t: Scalar) -> usize {
+    match t {
+        Scalar::Char | Scalar::UChar => 1,
+        Scalar::Short | Scalar::UShort => 2,
+        Scalar::Int | Scalar::UInt | Scalar::Float => 4,
+        Scalar::Double => 8,
+    }
+}
+
+#[inline(always)]
+fn decode_scalar(t: Scalar, b: &[u8], big_endian: bool) -> f64 {
+    macro_rules! num {
+        ($ty:ty, $n:expr) => {{
+            let mut a = [0u8; $n];
+            a.copy_from_slice(&b[..$n]);
+            if big_endian {
+                <$ty>::from_be_bytes(a) as f64
+            } else {
+                <$ty>::from_le_bytes(a) as f64
+            }
+        }};
+    }
+    match t {
+        Scalar::Char => b[0] as i8 as f64,
+        Scalar::UChar => b[0] as f64,
+        Scalar::Short => num!(i16, 2),
+        Scalar::UShort => num!(u16, 2),
+        Scalar::Int => num!(i32, 4),
+        Scalar::UInt => num!(u32, 4),
+        Scalar::Float => num!(f32, 4),
+        Scalar::Double => num!(f64, 8),
+    }
+}
+
+/// One property of an element, as the decoder needs it.
+#[derive(Debug, Clone, Copy)]
+enum Prop {
+    Scalar(Scalar),
+    List(Scalar, Scalar),
+}
+
+/// An element declared in the header.
+#[derive(Debug, Clone)]
+struct Element {
+    name: String,
+    count: usize,
+    props: Vec<(String, Prop)>,
+}
+
+/// How colour values map to 16-bit raw values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ColourKind {
+    /// uchar / char: stored as 0–255 (depth 8-bit).
+    Byte,
+    /// ushort / short / int: stored as is (depth found from the data).
+    Wide,
+    /// float / double, in [0, 1] or in [0, 255]: stored as value × 255, so that [0, 1] reads
+    /// as 8-bit and [0, 255] as 16-bit colour ([`ColourDepth::from_max`]).
+    Unit,
+}
+
+impl ColourKind {
+    /// The colour depth of a file of this kind whose largest raw colour value is `max`.
+    fn depth(self, max: u16) -> ColourDepth {
+        match self {
+            ColourKind::Byte => ColourDepth::Bits8,
+            ColourKind::Unit | ColourKind::Wide => ColourDepth::from_max(max),
+        }
+    }
+}
+
+/// How a colour value of the file becomes a raw 16-bit value.
+#[inline(always)]
+fn colour_value(kind: ColourKind, v: f64) -> u16 {
+    match kind {
+        ColourKind::Unit => (v.clamp(0.0, 257.0) * 255.0).round() as u16,
+        // signed char colours (seen in VCG exports) are reinterpreted as unsigned bytes
+        ColourKind::Byte => (v as i64).rem_euclid(256) as u16,
+        ColourKind::Wide => v.clamp(0.0, 65535.0) as u16,
+    }
+}
+
+/// The vertex records of a binary PLY without list properties, read by position
+/// ([`RecordFile`]); decoded exactly as the chunk reader decodes them.
+pub struct PlyRecords {
+    file: RecordFile,
+    /// Type and byte offset within the record of x, y, z.
+    xyz: [(Scalar, usize); 3],
+    /// Type and byte offset of red, green, blue.
+    rgb: Option<[(Scalar, usize); 3]>,
+    big_endian: bool,
+    colour_kind: ColourKind,
+}
+
+impl PointRecords for PlyRecords {
+    fn file(&self) -> &RecordFile {
+        &self.file
+    }
+
+    #[inline(always)]
+    fn xyz(&self, rec: &[u8]) -> [f64; 3] {
+        let big = self.big_endian;
+        let [(tx, ox), (ty, oy), (tz, oz)] = self.xyz;
+        [
+            decode_scalar(tx, &rec[ox..], big),
+            decode_scalar(ty, &rec[oy..], big),
+            decode_scalar(tz, &rec[oz..], big),
+        ]
+    }
+
+    #[inline(always)]
+    fn rgb(&self, rec: &[u8]) -> [u16; 3] {
+        let Some([(tr, or), (tg, og), (tb, ob)]) = self.rgb else {
+            return [0; 3];
+        };
+        let (big, kind) = (self.big_endian, self.colour_kind);
+        [
+            colour_value(kind, decode_scalar(tr, &rec[or..], big)),
+            colour_value(kind, decode_scalar(tg, &rec[og..], big)),
+            colour_value(kind, decode_scalar(tb, &rec[ob..], big)),
+        ]
+    }
+}
+
+/// A PLY file opened for chunked reading of its vertices.
+pub struct PlySource {
+    path: PathBuf,
+    reader: BufReader<File>,
+    encoding: Encoding,
+    vertex: Element,
+    /// Property indices of x, y, z and (optionally) r, g, b within the vertex element.
+    xyz: [usize; 3],
+    rgb: Option<[usize; 3]>,
+    colour_kind: ColourKind,
+    /// Byte offsets of each scalar property for the fast path, and the record size.
+    fixed: Option<(Vec<usize>, usize)>,
+    /// Byte offset of the first vertex (binary files).
+    vertex_offset: Option<u64>,
+    remaining: usize,
+    info: CloudInfo,
+    pending: Option<PointChunk>,
+    line: String,
+    bytes: Vec<u8>,
+}
+
+impl PlySource {
+    /// Opens a PLY file, parses its header, skips elements before `vertex`, reads a first chunk.
+    pub fn open(path: &Path, chunk_size: usize) -> Result<Self> {
+        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        let mut ply_reader = PlyReader::new(BufReader::new(file));
+        let header = Parser::<DefaultElement>::new()
+            .read_header(&mut ply_reader)
+            .map_err(|e| Error::bad_input(path, format!("invalid PLY header: {e}")))?;
+        let mut reader = ply_reader.into_inner();
+        let elements: Vec<Element> = header
+            .elements
+            .values()
+            .map(|e| Element {
+                name: e.name.clone(),
+                count: e.count,
+                props: e
+                    .properties
+                    .values()
+                    .map(|p| {
+                        let prop = match &p.data_type {
+                            PropertyType::Scalar(t) => Prop::Scalar(t.into()),
+                            PropertyType::List(i, t) => Prop::List(i.into(), t.into()),
+                        };
+                        (p.name.clone(), prop)
+                    })
+                    .collect(),
+            })
+            .collect();
+        // "vertex" by convention; some writers call the element "point"
+        let Some(vpos) = elements
+            .iter()
+            .position(|e| e.name == "vertex")
+            .or_else(|| elements.iter().position(|e| e.name == "point"))
+        else {
+            return Err(Error::bad_input(
+                path,
+                "PLY file has no vertex (or point) element",
+            ));
+        };
+        let vertex = elements[vpos].clone();
+        let find = |names: &[&str]| -> Option<usize> {
+            names
+                .iter()
+                .find_map(|n| vertex.props.iter().position(|(pn, _)| pn == n))
+        };
+        let xyz = match (find(&["x"]), find(&["y"]), find(&["z"])) {
+            (Some(x), Some(y), Some(z)) => [x, y, z],
+            _ => {
+                return Err(Error::bad_input(
+                    path,
+                    "PLY vertex element lacks x, y or z properties",
+                ))
+            }
+        };
+        for &i in &xyz {
+            if let Prop::List(..) = vertex.props[i].1 {
+                return Err(Error::bad_input(
+                    path,
+                    "PLY x/y/z must be scalar properties",
+                ));
+            }
+        }
+        let rgb = match (
+            find(&["red", "diffuse_red", "r"]),
+            find(&["green", "diffuse_green", "g"]),
+            find(&["blue", "diffuse_blue", "b"]),
+        ) {
+            (Some(r), Some(g), Some(b)) => Some([r, g, b]),
+            _ => None,
+        };
+        let mut colour_kind = ColourKind::Byte;
+        if let Some(c) = rgb {
+            let kinds: Vec<ColourKind> = c
+                .iter()
+                .map(|&i| match vertex.props[i].1 {
+                    Prop::Scalar(Scalar::Char | Scalar::UChar) => Ok(ColourKind::Byte),
+                    Prop::Scalar(Scalar::Float | Scalar::Double) => Ok(ColourKind::Unit),
+                    Prop::Scalar(_) => Ok(ColourKind::Wide),
+                    Prop::List(..) => Err(()),
+                })
+                .collect::<std::result::Result<_, _>>()
+                .map_err(|_| Error::bad_input(path, "PLY colour must be scalar properties"))?;
+            colour_kind = if kinds.contains(&ColourKind::Unit) {
+                ColourKind::Unit
+            } else if kinds.contains(&ColourKind::Wide) {
+                ColourKind::Wide
+            } else {
+                ColourKind::Byte
+            };
+        }
+        let encoding = header.encoding;
+        let mut line = String::new();
+        for e in &elements[..vpos] {
+            skip_element(path, &mut reader, encoding, e, &mut line)?;
+        }
+        let vertex_offset = if encoding == Encoding::Ascii {
+            None
+        } else {
+            use std::io::Seek;
+            reader.stream_position().ok()
+        };
+        let fixed = if encoding == Encoding::Ascii {
+            None
+        } else {
+            let mut offsets = Vec::new();
+            let mut off = 0;
+            let mut ok = true;
+            for (_, p) in &vertex.props {
+                match p {
+                    Prop::Scalar(t) => {
+                        offsets.push(off);
+                        off += scalar_size(*t);
+                    }
+                    Prop::List(..) => ok = false,
+                }
+            }
+            ok.then_some((offsets, off))
+        };
+        let extra_dims = vertex
+            .props
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !xyz.contains(i) && !rgb.is_some_and(|c| c.contains(i)))
+            .map(|(_, (n, _))| n.clone())
+            .chain(
+                elements
+                    .iter()
+                    .filter(|e| e.name != vertex.name)
+                    .map(|e| format!("element {} ({})", e.name, e.count)),
+            )
+            .collect();
+        let info = CloudInfo {
+            path: path.to_path_buf(),
+            format: CloudFormat::Ply {
+                encoding: match encoding {
+                    Encoding::Ascii => "ascii",
+                    Encoding::BinaryLittleEndian => "binary_little_endian",
+                    Encoding::BinaryBigEndian => "binary_big_endian",
+                }
+                .to_string(),
+            },
+            point_count: vertex.count as u64,
+            bounds: Bounds::empty(),
+            crs: header
+                .comments
+                .iter()
+                .chain(&header.obj_infos)
+                .find_map(|c| c.trim().strip_prefix("crs "))
+                .and_then(orchard_core::crs::Crs::from_name),
+            has_colour: rgb.is_some(),
+            colour_depth: None,
+            extra_dims,
+            scale: None,
+            offset: None,
+        };
+        let mut src = PlySource {
+            path: path.to_path_buf(),
+            reader,
+            encoding,
+            remaining: vertex.count,
+            vertex,
+            xyz,
+            rgb,
+            colour_kind,
+            fixed,
+            vertex_offset,
+            info,
+            pending: None,
+            line,
+            bytes: Vec::new(),
+        };
+        // Binary vertices all present: nothing is decoded here, the colour depth (when the
+        // type leaves it open) comes from the first chunk's records read by position.
+        if let Some(records) = src.records()? {
+            if src.rgb.is_some() {
+                let max = if src.colour_kind == ColourKind::Wide {
+                    records.max_colour(chunk_size as u64)?
+                } else {
+                    0
+                };
+                src.info.colour_depth = Some(src.colour_kind.depth(max));
+            }
+            return Ok(src);
+        }
+        let mut first = PointChunk::default();
+        src.decode_next(chunk_size, &mut first)?;
+        if src.rgb.is_some() {
+            let max = first
+                .rgb
+                .iter()
+                .map(|c| c[0].max(c[1]).max(c[2]))
+                .max()
+                .unwrap_or(0);
+            src.info.colour_depth = Some(src.colour_kind.depth(max));
+        }
+        src.pending = Some(first);
+        Ok(src)
+    }
+
+    /// What the file says of itself (bounds are not in a PLY header: empty until computed).
+    pub fn info(&self) -> &CloudInfo {
+        &self.info
+    }
+
+    /// Reads up to `max` vertices into `out` (cleared first); returns how many; 0 at the end.
+    pub fn read_chunk(&mut self, max: usize, out: &mut PointChunk) -> Result<usize> {
+        if let Some(first) = self.pending.take() {
+            *out = first;
+            return Ok(out.len());
+        }
+        self.decode_next(max, out)
+    }
+
+    fn colour_value(&self, v: f64) -> u16 {
+        colour_value(self.colour_kind, v)
+    }
+
+    /// The vertex records for reading by position on many threads: binary vertices without
+    /// list properties, all present in the file; `None` otherwise (ascii, lists, or a file
+    /// too short, which the chunk reader then reports).
+    pub fn records(&self) -> Result<Option<PlyRecords>> {
+        let (Some((offsets, rec)), Some(at)) = (&self.fixed, self.vertex_offset) else {
+            return Ok(None);
+        };
+        let file = RecordFile::open(&self.path, at, *rec, self.vertex.count as u64)?;
+        let need = at + self.vertex.count as u64 * *rec as u64;
+        if file.file_len()? < need {
+            return Ok(None);
+        }
+        let field = |i: usize| match self.vertex.props[i].1 {
+            Prop::Scalar(t) | Prop::List(_, t) => (t, offsets[i]),
+        };
+        Ok(Some(PlyRecords {
+            file,
+            xyz: self.xyz.map(field),
+            rgb: self.rgb.map(|c| c.map(field)),
+            big_endian: self.encoding == Encoding::BinaryBigEndian,
+            colour_kind: self.colour_kind,
+        }))
+    }
+
+    fn truncated(&self, done: usize) -> Error {
+        Error::bad_input(
+            &self.path,
+            format!(
+                "truncated: header says {} vertices, data ended after {}",
+                self.vertex.count,
+                self.vertex.count - self.remaining + done
+            ),
+        )
+    }
+
+    fn decode_next(&mut self, max: usize, out: &mut PointChunk) -> Result<usize> {
+        out.clear();
+        let n = max.min(self.remaining);
+        if n == 0 {
+            return Ok(0);
+        }
+        match self.encoding {
+            Encoding::Ascii => self.decode_ascii(n, out)?,
+            _ => {
+                if self.fixed.is_some() {
+                    self.decode_fixed(n, out)?
+                } else {
+                    self.decode_binary_lists(n, out)?
+                }
+            }
+        }
+        self.remaining -= n;
+        Ok(n)
+    }
+
+    fn decode_fixed(&mut self, n: usize, out: &mut PointChunk) -> Result<()> {
+        let (offsets, rec) = self.fixed.clone().unwrap_or_default();
+        let big = self.encoding == Encoding::BinaryBigEndian;
+        self.bytes.resize(n * rec, 0);
+        read_exact_or(&mut self.reader, &mut self.bytes)
+            .map_err(|got| self.truncated(got / rec.max(1)))?;
+        let types: Vec<Scalar> = self
+            .vertex
+            .props
+            .iter()
+            .map(|(_, p)| match p {
+                Prop::Scalar(t) => *t,
+                Prop::List(_, t) => *t,
+            })
+            .collect();
+        let [ix, iy, iz] = self.xyz;
+        let (tx, ty, tz) = (types[ix], types[iy], types[iz]);
+        let (ox, oy, oz) = (offsets[ix], offsets[iy], offsets[iz]);
+        out.x.reserve(n);
+        out.y.reserve(n);
+        out.z.reserve(n);
+        for r in self.bytes.chunks_exact(rec) {
+            out.x.push(decode_scalar(tx, &r[ox..], big));
+            out.y.push(decode_scalar(ty, &r[oy..], big));
+            out.z.push(decode_scalar(tz, &r[oz..], big));
+        }
+        if let Some([ir, ig, ib]) = self.rgb {
+            out.rgb.reserve(n);
+            let (tr, tg, tb) = (types[ir], types[ig], types[ib]);
+            let (or, og, ob) = (offsets[ir], offsets[ig], offsets[ib]);
+            for r in self.bytes.chunks_exact(rec) {
+                let c = [
+                    self.colour_value(decode_scalar(tr, &r[or..], big)),
+                    self.colour_value(decode_scalar(tg, &r[og..], big)),
+                    self.colour_value(decode_scalar(tb, &r[ob..], big)),
+                ];
+                out.rgb.push(c);
+            }
+        }
+        Ok(())
+    }
+
+    fn decode_binary_lists(&mut self, n: usize, out: &mut PointChunk) -> Result<()> {
+        let big = self.encoding == Encoding::BinaryBigEndian;
+        let mut values = vec![0.0f64; self.vertex.props.len()];
+        let mut buf = [0u8; 8];
+        for done in 0..n {
+            for (k, (_, p)) in self.vertex.props.iter().enumerate() {
+                match *p {
+                    Prop::Scalar(t) => {
+                        let s = scalar_size(t);
+                        read_exact_or(&mut self.reader, &mut buf[..s])
+                            .map_err(|_| self.truncated(done))?;
+                        values[k] = decode_scalar(t, &buf, big);
+                    }
+                    Prop::List(ti, t) => {
+                        let s = scalar_size(ti);
+                        read_exact_or(&mut self.reader, &mut buf[..s])
+                            .map_err(|_| self.truncated(done))?;
+                        let len = decode_scalar(ti, &buf, big).max(0.0) as usize;
+                        let mut skip = vec![0u8; len * scalar_size(t)];
+                        read_exact_or(&mut self.reader, &mut skip)
+                            .map_err(|_| self.truncated(done))?;
+                    }
+                }
+            }
+            self.push_values(&values, out);
+        }
+        Ok(())
+    }
+
+    fn decode_ascii(&mut self, n: usize, out: &mut PointChunk) -> Result<()> {
+        let mut values = vec![0.0f64; self.vertex.props.len()];
+        for done in 0..n {
+            self.line.clear();
+            let got = self
+                .reader
+                .read_line(&mut self.line)
+                .map_err(|e| Error::io(&self.path, e))?;
+            if got == 0 {
+                return Err(self.truncated(done));
+            }
+            let mut tokens = self.line.split_ascii_whitespace();
+            let vertex_no = self.vertex.count - self.remaining + done;
+            let bad = |what: &str| {
+                Error::bad_input(
+                    &self.path,
+                    format!(
+                        "vertex {vertex_no}: {what} (line: {:?})",
+                        self.line.trim_end()
+                    ),
+                )
+            };
+            for (k, (_, p)) in self.vertex.props.iter().enumerate() {
+                let mut next = || -> Result<f64> {
+                    let t = tokens.next().ok_or_else(|| bad("too few values"))?;
+                    t.parse::<f64>().map_err(|_| bad("not a number"))
+                };
+                match p {
+                    Prop::Scalar(_) => values[k] = next()?,
+                    Prop::List(..) => {
+                        let len = next()?.max(0.0) as usize;
+                        for _ in 0..len {
+                            next()?;
+                        }
+                    }
+                }
+            }
+            if tokens.next().is_some() {
+                return Err(bad("more values than the header declares"));
+            }
+            self.push_values(&values, out);
+        }
+        Ok(())
+    }
+
+    fn push_values(&self, values: &[f64], out: &mut PointChunk) {
+        let [ix, iy, iz] = self.xyz;
+        out.x.push(values[ix]);
+        out.y.push(values[iy]);
+        out.z.push(values[iz]);
+        if let Some([r, g, b]) = self.rgb {
+            out.rgb.push([
+                self.colour_value(values[r]),
+                self.colour_value(values[g]),
+                self.colour_value(values[b]),
+            ]);
+        }
+    }
+}
+
+/// Fills `buf` completely, or returns how many bytes were read before the end.
+fn read_exact_or(r: &mut impl Read, buf: &mut [u8]) -> std::result::Result<(), usize> {
+    let mut got = 0;
+    while got < buf.len() {
+        match r.read(&mut buf[got..]) {
+            Ok(0) => return Err(got),
+            Ok(k) => got += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(_) => return Err(got),
+        }
+    }
+    Ok(())
+}
+
+fn skip_element(
+    path: &Path,
+    reader: &mut BufReader<File>,
+    encoding: Encoding,
+    e: &Element,
+    line: &mut String,
+) -> Result<()> {
+    let short = || Error::bad_input(path, format!("truncated in element {}", e.name));
+    let big = encoding == Encoding::BinaryBigEndian;
+    for _ in 0..e.count {
+        if encoding == Encoding::Ascii {
+            line.clear();
+            if reader.read_line(line).map_err(|err| Error::io(path, err))? == 0 {
+                return Err(short());
+            }
+            continue;
+        }
+        let mut buf = [0u8; 8];
+        for (_, p) in &e.props {
+            match *p {
+                Prop::Scalar(t) => {
+                    read_exact_or(reader, &mut buf[..scalar_size(t)]).map_err(|_| short())?
+                }
+                Prop::List(ti, t) => {
+                    read_exact_or(reader, &mut buf[..scalar_size(ti)]).map_err(|_| short())?;
+                    let len = decode_scalar(ti, &buf, big).max(0.0) as usize;
+                    let mut skip = vec![0u8; len * scalar_size(t)];
+                    read_exact_or(reader, &mut skip).map_err(|_| short())?;
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,720 @@
+//! Registration of the scans into one map of both rows, in the frame of the first scan.
+//!
+//! Two modes ([`RegisterMode`]):
+//! - `frame`: the paper's frame-to-frame ICP, each scan against the previous one. Consecutive
+//!   10 Hz scans of porous crowns differ mostly by noise, so this drifts.
+//! - `map` (default): each scan against a local map, an occupancy-free voxel map of the keyframe
+//!   scans already registered (one point a cell, the mean of its hits), within
+//!   [`RegisterParams::local_map_radius_m`] of the predicted pose. A scan becomes a keyframe (its
+//!   points enter the map) after [`RegisterParams::keyframe_distance_m`] or
+//!   [`RegisterParams::keyframe_angle_rad`] of motion since the last one.
+//!
+//! The prediction (ICP's start) is the previous pose composed with the odometry increment when
+//! odometry is given, else with the previous increment (constant velocity). An alignment that
+//! fails (too few pairs) or corrects the prediction by more than
+//! [`RegisterParams::max_correction_m`] / [`RegisterParams::max_correction_rad`] is rejected: the
+//! scan keeps the predicted pose and is counted in [`Registration::failed_frames`].
+//!
+//! Each scan is first reduced to one point per [`RegisterParams::scan_voxel_m`] cell (the mean
+//! of its beams there, [`cell_means`]): beams a metre or two away are millimetres apart, so this
+//! cuts ICP's work without losing shape.
+//!
+//! Our additions to the paper's ICP (each with a config switch; the paper's frame-to-frame ICP
+//! stays `frame`; measured effects are in BENCHMARKS.md, "2D LiDAR"):
+//! - *Odometry calibration* ([`RegisterParams::odometry_calibration_scans`]): the odometry's
+//!   yaw bias per scan and its distance scale are tracked as running means of the registered
+//!   increment against the odometry increment, and taken out of the prediction. Wheel odometry
+//!   drifts steadily in heading, and ICP keeps part of a biased prediction in every keyframe, so
+//!   without this the map bends along a long row. Point-to-line pairs
+//!   ([`IcpParams::point_to_line`]) serve the same end: they converge without sliding along the
+//!   crowns' outlines.
+//! - *Coarse to fine* ([`RegisterParams::max_scan_points`]): ICP first runs on an even
+//!   subsample of the scan, then refines on every point.
+//! - *Grid queries* ([`icp::GridIndex`], inside [`icp::Target`]): the local map's nearest-point
+//!   and nearest-neighbour queries go through a dense grid of map cells, exact and faster than
+//!   the kd-tree (which remains the fallback for a map too wide for a grid).
+//! - *Static map* ([`RegisterParams::min_keyframes`]): the output map keeps only cells seen by
+//!   at least two keyframes, so walking people and the ground hits of a tilt bump (each in one
+//!   keyframe's view) do not reach tree detection.
+//! - *Outer alignment* ([`RegisterParams::align_outer`], through [`register_split`]): ICP aligns
+//!   every return outside the lane (from each side's band inner edge outwards, at any range: the
+//!   nearest rows, the rows behind them seen through the gaps, crowns beyond the bands' forward
+//!   window), reduced to [`RegisterParams::align_voxel_m`] cells, while the output map still
+//!   holds only the two bands. The two bands alone hold only the lane-facing surfaces of the
+//!   nearest rows, a weak hold on the heading: a keyframe placed with a small heading error
+//!   bends the map that later scans align to, and the error then grows linearly with distance.
+//!   The lane itself stays out: people and the ground hits of tilt bumps are there.
+//! - *Static alignment map* ([`RegisterParams::align_min_keyframes`]): with the outer
+//!   alignment, ICP's local map also keeps only cells seen by at least two keyframes. A tilt
+//!   bump's ground hits form a straight line across the scan a few metres ahead that moves with
+//!   the robot; in the alignment map such a line would pair with the next bump's line and pull
+//!   the scan along the row. Each such line is in one keyframe only, so the two-view filter
+//!   removes it.
+//!
+//! The outer alignment costs about twice the ICP time per scan (more points to pair, a larger
+//! local map to index) for about half the end drift.
+
+use super::icp::{self, IcpParams};
+use super::{wrap_angle, Pose2};
+use orchard_core::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// Registration mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RegisterMode {
+    /// Scan to local map (keyframes), with the odometry prior.
+    Map,
+    /// Frame to frame, as the paper.
+    Frame,
+}
+
+impl std::str::FromStr for RegisterMode {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "map" => Ok(RegisterMode::Map),
+            "frame" => Ok(RegisterMode::Frame),
+            _ => Err(Error::param(
+                "mode",
+                format!("`{s}`: expected map or frame"),
+            )),
+        }
+    }
+}
+
+/// Registration parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RegisterParams {
+    /// map or frame.
+    pub mode: RegisterMode,
+    /// Cell size of the map, metres.
+    pub voxel_m: f64,
+    /// Each scan is reduced to one point per cell of this size before ICP (0: every point), metres.
+    pub scan_voxel_m: f64,
+    /// Motion after which a scan becomes a keyframe, metres.
+    pub keyframe_distance_m: f64,
+    /// Rotation after which a scan becomes a keyframe, radians.
+    pub keyframe_angle_rad: f64,
+    /// Map cells farther than this from the predicted pose are left out of the alignment, metres.
+    pub local_map_radius_m: f64,
+    /// Largest accepted correction of the prediction, metres.
+    pub max_correction_m: f64,
+    /// Largest accepted correction of the prediction, radians.
+    pub max_correction_rad: f64,
+    /// Scans with fewer points keep the predicted pose.
+    pub min_points: usize,
+    /// Coarse-to-fine ICP (our addition, for speed): the alignment first runs on at most this
+    /// many points of the (reduced) scan, an even stride over them, and then refines on every
+    /// point from where that converged, which then takes only a few iterations (0: every point
+    /// from the start).
+    pub max_scan_points: usize,
+    /// The output map keeps only cells seen by at least this many keyframes (our addition):
+    /// moving people and the ground hits of a tilt bump are in one keyframe's view, trees in
+    /// dozens. 1 keeps every cell; a map of fewer keyframes needs only as many views as it has.
+    /// (ICP always aligns to every cell.)
+    pub min_keyframes: u32,
+    /// Online odometry calibration (our addition): the odometry's yaw bias per scan and its
+    /// distance scale are tracked as running means over about this many accepted scans
+    /// (registered increment against odometry increment) and taken out of the prediction;
+    /// 0 turns it off. Wheel odometry drifts in heading steadily, and ICP started from a
+    /// steadily biased prediction keeps a little of the bias in every keyframe.
+    pub odometry_calibration_scans: usize,
+    /// Treat an alignment that stopped at [`IcpParams::max_iterations`] without its increments
+    /// falling below the tolerances as failed (the scan keeps the predicted pose). Off, such an
+    /// alignment is kept when its correction is plausible; either way it is counted in
+    /// [`Registration::unconverged_frames`]. About 2.5 % of the 100 m scene's scans end so, with
+    /// a normal residual (the trimmed pair set flips between two near-equal solutions); keeping
+    /// the prediction for them raised the end drift (long scene, seeds 42–61: mean 0.147 % →
+    /// 0.168 %, worst 0.28 % → 0.46 %), so it is off by default.
+    pub reject_unconverged: bool,
+    /// ICP aligns every valid return of a scan outside the lane (our addition): the rows behind
+    /// the nearest ones and the crowns beyond the band's forward window, not only the two bands
+    /// kept for the map (which still hold only the nearest rows). See the module docs for why.
+    /// Used by [`register_split`] through [`super::register_log`]; false: ICP aligns the bands.
+    pub align_outer: bool,
+    /// With [`RegisterParams::align_outer`], the scan points ICP aligns are reduced to one per
+    /// cell of this size (0: every point), metres.
+    pub align_voxel_m: f64,
+    /// With the outer alignment ([`register_split`] with map scans), ICP's local map holds only
+    /// cells seen by at least this many keyframes (our addition; 1: every cell): what moves with
+    /// the robot (the ground hits of a tilt bump, people) is in one keyframe, and a scan aligned
+    /// to it is pulled along the row. [`register`] (one point set, e.g. `--bands off` on an
+    /// indoor log) aligns to every cell: there, after a turn, much of what a scan sees is in
+    /// one keyframe only, and the filter bent the real exp2.dat log's second loop.
+    pub align_min_keyframes: u32,
+}
+
+impl Default for RegisterParams {
+    fn default() -> Self {
+        RegisterParams {
+            mode: RegisterMode::Map,
+            voxel_m: 0.05,
+            scan_voxel_m: 0.02,
+            keyframe_distance_m: 0.5,
+            keyframe_angle_rad: 0.05,
+            local_map_radius_m: 20.0,
+            max_correction_m: 0.5,
+            max_correction_rad: 0.2,
+            min_points: 30,
+            max_scan_points: 400,
+            min_keyframes: 2,
+            odometry_calibration_scans: 50,
+            reject_unconverged: false,
+            align_outer: true,
+            align_voxel_m: 0.05,
+            align_min_keyframes: 2,
+        }
+    }
+}
+
+impl RegisterParams {
+    /// Checks the parameters.
+    pub fn check(&self) -> Result<()> {
+        super::positive("lidar2d.register.voxel_m", self.voxel_m)?;
+        if !(self.scan_voxel_m >= 0.0 && self.scan_voxel_m.is_finite()) {
+            return Err(Error::param(
+                "lidar2d.register.scan_voxel_m",
+                "must be >= 0",
+            ));
+        }
+        super::positive(
+            "lidar2d.register.keyframe_distance_m",
+            self.keyframe_distance_m,
+        )?;
+        super::positive(
+            "lidar2d.register.keyframe_angle_rad",
+            self.keyframe_angle_rad,
+        )?;
+        super::positive(
+            "lidar2d.register.local_map_radius_m",
+            self.local_map_radius_m,
+        )?;
+        super::positive("lidar2d.register.max_correction_m", self.max_correction_m)?;
+        super::positive(
+            "lidar2d.register.max_correction_rad",
+            self.max_correction_rad,
+        )?;
+        if !(self.align_voxel_m >= 0.0 && self.align_voxel_m.is_finite()) {
+            return Err(Error::param(
+                "lidar2d.register.align_voxel_m",
+                "must be >= 0",
+            ));
+        }
+        if self.min_points < 3 {
+            return Err(Error::param(
+                "lidar2d.register.min_points",
+                "must be at least 3",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A map cell's integer coordinates.
+type Cell = (i64, i64);
+/// A map cell's sums: Σx, Σy (metres), the number of hits, the number of [`VoxelMap::add`]
+/// calls (keyframes) that hit it and the last of them.
+type CellSum = (f64, f64, u32, u32, u32);
+
+/// A voxel map: one point per occupied cell, the mean of its hits. Each [`VoxelMap::add`] call
+/// counts as one view (a keyframe), and every cell knows how many views hit it.
+#[derive(Debug, Clone, Default)]
+pub struct VoxelMap {
+    cell: f64,
+    cells: HashMap<Cell, CellSum>,
+    adds: u32,
+}
+
+impl VoxelMap {
+    /// An empty map of `cell`-metre cells.
+    pub fn new(cell: f64) -> Self {
+        VoxelMap {
+            cell,
+            cells: HashMap::new(),
+            adds: 0,
+        }
+    }
+
+    /// Adds points (map frame), as one view.
+    pub fn add(&mut self, pts: impl IntoIterator<Item = [f64; 2]>) {
+        self.adds += 1;
+        let view = self.adds;
+        for p in pts {
+            let k = (
+                (p[0] / self.cell).floor() as i64,
+                (p[1] / self.cell).floor() as i64,
+            );
+            let e = self.cells.entry(k).or_insert((0.0, 0.0, 0, 0, 0));
+            e.0 += p[0];
+            e.1 += p[1];
+            e.2 += 1;
+            if e.4 != view {
+                e.3 += 1;
+                e.4 = view;
+            }
+        }
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// True when no cell is occupied.
+    pub fn is_empty(&self) -> bool {
+        self.cells.is_empty()
+    }
+
+    /// Cell points and hit counts, sorted by cell (deterministic), optionally only within
+    /// `radius` of `centre`.
+    pub fn points(&self, near: Option<([f64; 2], f64)>) -> (Vec<[f64; 2]>, Vec<u32>) {
+        self.points_seen(near, 1)
+    }
+
+    /// As [`VoxelMap::points`], but only the cells hit by at least `min_views` views.
+    pub fn points_seen(
+        &self,
+        near: Option<([f64; 2], f64)>,
+        min_views: u32,
+    ) -> (Vec<[f64; 2]>, Vec<u32>) {
+        let mut v: Vec<(&Cell, &CellSum)> = self
+            .cells
+            .iter()
+            .filter(|(_, c)| c.3 >= min_views)
+            .filter(|(_, c)| match near {
+                Some((q, r)) => {
+                    let (x, y) = (c.0 / c.2 as f64, c.1 / c.2 as f64);
+                    (x - q[0]).powi(2) + (y - q[1]).powi(2) <= r * r
+                }
+                None => true,
+            })
+            .collect();
+        v.sort_unstable_by_key(|(k, _)| **k);
+        let pts = v
+            .iter()
+            .map(|(_, c)| [c.0 / c.2 as f64, c.1 / c.2 as f64])
+            .collect();
+        let hits = v.iter().map(|(_, c)| c.2).collect();
+        (pts, hits)
+    }
+}
+
+/// One point per occupied `cell`-metre cell of `points`, the mean of its points, in cell order:
+/// the same points, bit for bit, as a [`VoxelMap`] of one view, found by sorting instead of
+/// hashing (a scan's couple of thousand beams, every scan).
+pub fn cell_means(points: &[[f64; 2]], cell: f64) -> Vec<[f64; 2]> {
+    // (cell, input index): sorted, a cell's points stay in input order and are summed so, as the
+    // map sums them (an unstable sort on unique keys is as good as a stable one, and faster).
+    let mut keyed: Vec<(Cell, usize)> = points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let k = ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+            (k, i)
+        })
+        .collect();
+    keyed.sort_unstable();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < keyed.len() {
+        let k = keyed[i].0;
+        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0u32);
+        while i < keyed.len() && keyed[i].0 == k {
+            let p = points[keyed[i].1];
+            sx += p[0];
+            sy += p[1];
+            n += 1;
+            i += 1;
+        }
+        out.push([sx / n as f64, sy / n as f64]);
+    }
+    out
+}
+
+/// The registered trajectory and map.
+#[derive(Debug, Clone)]
+pub struct Registration {
+    /// One pose per scan (sensor frame → first scan's frame).
+    pub poses: Vec<Pose2>,
+    /// Map points (cell means), metres, first scan's frame.
+    pub map: Vec<[f64; 2]>,
+    /// Hits per map point.
+    pub hits: Vec<u32>,
+    /// Scans whose alignment was rejected (they keep the predicted pose).
+    pub failed_frames: Vec<usize>,
+    /// Scans whose alignment stopped at the iteration limit without converging (kept when
+    /// plausible unless [`RegisterParams::reject_unconverged`]).
+    pub unconverged_frames: Vec<usize>,
+    /// Scans that became keyframes.
+    pub keyframes: usize,
+    /// ICP iterations over all scans.
+    pub icp_iterations: usize,
+}
+
+/// Registers `scans` (points in each scan's sensor frame, already preprocessed): ICP aligns
+/// them and the map holds them. `odometry`, when given, holds one pose per scan in any fixed
+/// frame; only its increments are used.
+pub fn register(
+    scans: &[Vec<[f64; 2]>],
+    odometry: Option<&[Pose2]>,
+    params: &RegisterParams,
+    icp_params: &IcpParams,
+) -> Result<Registration> {
+    register_split(scans, None, odometry, params, icp_params)
+}
+
+/// As [`register`], but ICP aligns `align_scans` (reduced to
+/// [`RegisterParams::align_voxel_m`] cells) while the output map holds `map_scans` (one list per
+/// scan, the same scans, e.g. only the row bands; reduced to [`RegisterParams::scan_voxel_m`]
+/// cells). With `map_scans = None` both are `align_scans` (reduced to `scan_voxel_m`), which is
+/// [`register`].
+pub fn register_split(
+    align_scans: &[Vec<[f64; 2]>],
+    map_scans: Option<&[Vec<[f64; 2]>]>,
+    odometry: Option<&[Pose2]>,
+    params: &RegisterParams,
+    icp_params: &IcpParams,
+) -> Result<Registration> {
+    params.check()?;
+    icp_params.check()?;
+    let scans = align_scans;
+    if scans.is_empty() {
+        return Err(Error::Numeric("registration: no scan".into()));
+    }
+    if let Some(m) = map_scans {
+        if m.len() != scans.len() {
+            return Err(Error::Mismatch(format!(
+                "registration: {} map scans for {} scans",
+                m.len(),
+                scans.len()
+            )));
+        }
+    }
+    let align_voxel = if map_scans.is_some() {
+        params.align_voxel_m
+    } else {
+        params.scan_voxel_m
+    };
+    // The two-view alignment map goes with the split (outer) alignment only.
+    let align_views = if map_scans.is_some() {
+        params.align_min_keyframes
+    } else {
+        1
+    };
+    // The output map when it differs from ICP's.
+    let mut out_map = map_scans.map(|_| VoxelMap::new(params.voxel_m));
+    if let Some(o) = odometry {
+        if o.len() != scans.len() {
+            return Err(Error::Mismatch(format!(
+                "registration: {} odometry poses for {} scans",
+                o.len(),
+                scans.len()
+            )));
+        }
+    }
+    let mut map = VoxelMap::new(params.voxel_m);
+    let mut poses = Vec::with_capacity(scans.len());
+    let mut failed = Vec::new();
+    let mut unconverged = Vec::new();
+    let mut keyframes = 0usize;
+    let mut iterations = 0usize;
+    let mut last_key = Pose2::identity();
+    // Local map (map mode) or previous scan (frame mode), indexed.
+    let mut target = icp::Target::new(Vec::new(), params.voxel_m);
+    let mut target_centre = [f64::INFINITY; 2];
+    let mut map_dirty = true;
+    // Odometry calibration: yaw bias per scan (radians) and distance scale.
+    let mut odo_yaw_bias = 0.0;
+    let mut odo_scale = 1.0;
+    let calib_rate = if params.odometry_calibration_scans > 0 {
+        1.0 / params.odometry_calibration_scans as f64
+    } else {
+        0.0
+    };
+    for (k, full) in scans.iter().enumerate() {
+        // One point per map cell of the scan (near beams are far denser than the map).
+        let down = reduce(full, align_voxel);
+        // The map's own points of this scan, reduced only when it enters the map (a keyframe).
+        let map_down = |k: usize| map_scans.map(|m| reduce(&m[k], params.scan_voxel_m));
+        let pts = &down;
+        let sub: Vec<[f64; 2]>;
+        let icp_pts: &[[f64; 2]] =
+            if params.max_scan_points > 0 && pts.len() > params.max_scan_points {
+                let stride = pts.len() as f64 / params.max_scan_points as f64;
+                sub = (0..params.max_scan_points)
+                    .map(|i| pts[((i as f64 + 0.5) * stride) as usize])
+                    .collect();
+                &sub
+            } else {
+                pts
+            };
+        if k == 0 {
+            poses.push(Pose2::identity());
+            map.add(pts.iter().copied());
+            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down(k)) {
+                om.add(md.iter().copied());
+            }
+            keyframes += 1;
+            if params.mode == RegisterMode::Frame {
+                target.rebuild(down.clone(), params.voxel_m);
+            }
+            continue;
+        }
+        let prev = poses[k - 1];
+        let odo_step = odometry.map(|o| o[k - 1].between(&o[k]));
+        let step = match odo_step {
+            Some(s) => Pose2::new(s.x * odo_scale, s.y * odo_scale, s.yaw + odo_yaw_bias),
+            None if k >= 2 => poses[k - 2].between(&prev),
+            None => Pose2::identity(),
+        };
+        let predicted = prev.compose(&step);
+        if pts.len() < params.min_points {
+            poses.push(predicted);
+            failed.push(k);
+            continue;
+        }
+        let (init, to_world) = match params.mode {
+            RegisterMode::Map => {
+                let c = [predicted.x, predicted.y];
+                let moved = (c[0] - target_centre[0]).hypot(c[1] - target_centre[1]);
+                if map_dirty || moved > params.local_map_radius_m * 0.25 {
+                    let views =
+                        align_views.clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
+                    let (p, _) = map.points_seen(Some((c, params.local_map_radius_m)), views);
+                    target.rebuild(p, params.voxel_m);
+                    target_centre = c;
+                    map_dirty = false;
+                }
+                (predicted, Pose2::identity())
+            }
+            // Frame mode: align in the previous scan's frame, then chain.
+            RegisterMode::Frame => (step, prev),
+        };
+        // Coarse to fine: the subsample first, then every point from where it converged.
+        let aligned = if icp_pts.len() < pts.len() {
+            icp::align(icp_pts, &mut target, init, icp_params).and_then(|coarse| {
+                let fine = icp::align(pts, &mut target, coarse.pose, icp_params)?;
+                Ok(icp::IcpResult {
+                    iterations: coarse.iterations + fine.iterations,
+                    ..fine
+                })
+            })
+        } else {
+            icp::align(pts, &mut target, init, icp_params)
+        };
+        let pose = match aligned {
+            Ok(r) => {
+                iterations += r.iterations;
+                if !r.converged {
+                    unconverged.push(k);
+                }
+                let corr = init.between(&r.pose);
+                if corr.x.hypot(corr.y) > params.max_correction_m
+                    || corr.yaw.abs() > params.max_correction_rad
+                    || (params.reject_unconverged && !r.converged)
+                {
+                    failed.push(k);
+                    predicted
+                } else {
+                    to_world.compose(&r.pose)
+                }
+            }
+            Err(_) => {
+                failed.push(k);
+                predicted
+            }
+        };
+        if let (Some(s), false) = (odo_step, failed.last() == Some(&k)) {
+            if calib_rate > 0.0 {
+                let m = prev.between(&pose);
+                odo_yaw_bias += calib_rate * (wrap_angle(m.yaw - s.yaw) - odo_yaw_bias);
+                let d2 = s.x * s.x + s.y * s.y;
+                if d2 > 1e-6 {
+                    let ratio = (m.x * s.x + m.y * s.y) / d2;
+                    if (0.5..2.0).contains(&ratio) {
+                        odo_scale += calib_rate * (ratio - odo_scale);
+                    }
+                }
+            }
+        }
+        poses.push(pose);
+        let since = last_key.between(&pose);
+        let is_key = since.x.hypot(since.y) >= params.keyframe_distance_m
+            || since.yaw.abs() >= params.keyframe_angle_rad;
+        if is_key {
+            map.add(pts.iter().map(|p| pose.apply(*p)));
+            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down(k)) {
+                om.add(md.iter().map(|p| pose.apply(*p)));
+            }
+            last_key = pose;
+            keyframes += 1;
+            map_dirty = true;
+        }
+        if params.mode == RegisterMode::Frame {
+            target.rebuild(down, params.voxel_m);
+        }
+    }
+    // A map of fewer keyframes than `min_keyframes` (a single scan) keeps what they saw.
+    let views = params
+        .min_keyframes
+        .clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
+    let (pts, hits) = out_map.as_ref().unwrap_or(&map).points_seen(None, views);
+    Ok(Registration {
+        poses,
+        map: pts,
+        hits,
+        failed_frames: failed,
+        unconverged_frames: unconverged,
+        keyframes,
+        icp_iterations: iterations,
+    })
+}
+
+/// One point per `cell`-metre cell of `pts` (the mean of its points), sorted by cell; every
+/// point when `cell` is 0.
+fn reduce(pts: &[[f64; 2]], cell: f64) -> Vec<[f64; 2]> {
+    if cell > 0.0 {
+        cell_means(pts, cell)
+    } else {
+        pts.to_vec()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn voxel_map_means_and_order() {
+        let mut m = VoxelMap::new(0.1);
+        m.add([[0.01, 0.01], [0.03, 0.05], [1.0, 1.0]]);
+        let (p, h) = m.points(None);
+        assert_eq!(p.len(), 2);
+        assert_eq!(h, vec![2, 1]);
+        assert!((p[0][0] - 0.02).abs() < 1e-12);
+        let (p, _) = m.points(Some(([1.0, 1.0], 0.1)));
+        assert_eq!(p.len(), 1);
+        // Views: a cell hit by two add() calls survives min_views = 2, one hit twice does not.
+        m.add([[1.01, 1.01]]);
+        let (p, h) = m.points_seen(None, 2);
+        assert_eq!(p.len(), 1);
+        assert_eq!(h, vec![2]);
+        assert!((p[0][0] - 1.005).abs() < 1e-12);
+    }
+
+    #[test]
+    fn cell_means_equal_a_one_view_voxel_map() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let pts: Vec<[f64; 2]> = (0..3000)
+            .map(|_| [rng.gen_range(-3.0..3.0), rng.gen_range(-1.0..1.0)])
+            .collect();
+        for cell in [0.02, 0.1, 1.0] {
+            let mut m = VoxelMap::new(cell);
+            m.add(pts.iter().copied());
+            // Bit for bit, in the same order.
+            assert_eq!(cell_means(&pts, cell), m.points(None).0);
+        }
+        assert!(cell_means(&[], 0.1).is_empty());
+    }
+
+    #[test]
+    fn unconverged_alignments_are_counted_and_optionally_rejected() {
+        let p = super::super::Lidar2dParams::default();
+        let run = super::super::sim::simulate(super::super::sim::Scene::Paper, 3, &p.sim).unwrap();
+        let log = super::super::scan::from_raw(run.scans, None, &p.scan).unwrap();
+        let scans: Vec<Vec<[f64; 2]>> = log.scans[..40].iter().map(|s| s.points()).collect();
+        let odo = &run.odometry[..40];
+        // One iteration cannot meet the tolerances from a noisy odometry prediction.
+        let icp = IcpParams {
+            max_iterations: 1,
+            ..IcpParams::default()
+        };
+        let keep = register(&scans, Some(odo), &RegisterParams::default(), &icp).unwrap();
+        assert!(
+            keep.unconverged_frames.len() > 20,
+            "{:?}",
+            keep.unconverged_frames
+        );
+        assert!(keep.failed_frames.is_empty(), "{:?}", keep.failed_frames);
+        let reject = RegisterParams {
+            reject_unconverged: true,
+            ..RegisterParams::default()
+        };
+        let r = register(&scans, Some(odo), &reject, &icp).unwrap();
+        assert_eq!(r.failed_frames, r.unconverged_frames);
+        // A rejected scan keeps the prediction: odometry increment from the previous pose.
+        let k = r.failed_frames[0];
+        let step = odo[k - 1].between(&odo[k]);
+        let want = r.poses[k - 1].compose(&step);
+        assert!(
+            r.poses[k].distance(&want) < 0.05,
+            "{:?} {:?}",
+            r.poses[k],
+            want
+        );
+        // With the default limit the paper scene converges almost everywhere.
+        let ok = register(
+            &scans,
+            Some(odo),
+            &RegisterParams::default(),
+            &IcpParams::default(),
+        )
+        .unwrap();
+        assert!(
+            ok.unconverged_frames.len() < 4,
+            "{:?}",
+            ok.unconverged_frames
+        );
+    }
+
+    #[test]
+    fn odometry_mismatch_and_empty_are_errors() {
+        let scans = vec![vec![[1.0, 0.0]; 40]; 3];
+        let odo = vec![Pose2::identity(); 2];
+        assert!(register(
+            &scans,
+            Some(&odo),
+            &RegisterParams::default(),
+            &IcpParams::default()
+        )
+        .is_err());
+        assert!(register(&[], None, &RegisterParams::default(), &IcpParams::default()).is_err());
+        // A single frame is fine: one identity pose.
+        let r = register(
+            &scans[..1],
+            None,
+            &RegisterParams::default(),
+            &IcpParams::default(),
+        )
+        .unwrap();
+        assert_eq!(r.poses.len(), 1);
+    }
+
+    #[test]
+    fn split_registration_maps_only_the_map_scans() {
+        // Two walls of points (ICP's view) and only the left wall for the map.
+        let wall = |y: f64| (0..200).map(move |i| [-5.0 + i as f64 * 0.05, y]);
+        let post = [[2.0, 0.5], [2.02, 0.5], [4.0, -0.5], [4.02, -0.5]];
+        let scan: Vec<[f64; 2]> = wall(2.0).chain(wall(-2.0)).chain(post).collect();
+        let left: Vec<[f64; 2]> = wall(2.0).collect();
+        let scans = vec![scan; 4];
+        let maps = vec![left; 4];
+        let p = RegisterParams::default();
+        let r = register_split(&scans, Some(&maps), None, &p, &IcpParams::default()).unwrap();
+        assert_eq!(r.poses.len(), 4);
+        assert!(!r.map.is_empty());
+        assert!(
+            r.map.iter().all(|q| (q[1] - 2.0).abs() < 0.05),
+            "{:?}",
+            r.map
+        );
+        // Without map scans the map holds both walls.
+        let all = register_split(&scans, None, None, &p, &IcpParams::default()).unwrap();
+        assert!(all.map.iter().any(|q| (q[1] + 2.0).abs() < 0.05));
+        assert!(register_split(&scans, Some(&maps[..3]), None, &p, &IcpParams::default()).is_err());
+    }
+}

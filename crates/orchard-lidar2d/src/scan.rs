@@ -1,0 +1,939 @@
+//! Scan readers: every format ends as a list of [`Scan`]s of valid beams (angle, range), with the
+//! dropped returns counted and anything odd reported as a warning rather than a panic.
+//!
+//! Formats ([`ScanFormat`]):
+//! - **long** CSV, one beam a line, columns found by header name: `angle_rad`, `range_m` (required),
+//!   `frame` and/or `t_s` (optional; consecutive lines with the same frame form a scan); any other
+//!   column (e.g. `beam`) is ignored.
+//! - **wide** CSV, one scan a line: `t_s,angle_min,angle_increment,range_0,range_1,…` (radians,
+//!   metres), with or without a header line; an empty range field is a missing return.
+//! - **pairs**: headerless `angle_rad,range_m` lines forming one scan (the PythonRobotics
+//!   `lidar01.csv`, CRLF line ends, angles not monotonic).
+//! - **breezy**: a BreezySLAM log (`exp2.dat`): one scan a line, whitespace-separated; token 0 the
+//!   timestamp in microseconds, tokens 2 and 3 the left and right wheel encoder ticks, tokens 24 to
+//!   the second-to-last the ranges in millimetres (the last token is ignored, as upstream does) of a
+//!   Hokuyo URG-04LX: 240° field of view, beam `i` of `n` at `-120° + i·240°/(n−1)`. Ranges below
+//!   20 mm are the sensor's error codes and ranges above 4 m beyond its rated range; both are
+//!   dropped. Wheel odometry follows BreezySLAM's `Rover`/`WheeledVehicle` model (wheel radius
+//!   77 mm, half axle 165 mm, ticks × 180/2000 = wheel degrees, forward motion = radius × (left +
+//!   right wheel radians), yaw change = radius/half-axle × (right − left)), as upstream computes it.
+//!
+//! Sensor conventions ([`ScanParams::angle_unit`], [`ScanParams::clockwise`],
+//! [`ScanParams::upside_down`], [`ScanParams::angle_offset_rad`]; see [`super::convention`]) are
+//! applied to every beam in one place, `finish`, which every reader (and [`from_raw`]) ends in.
+//! Angles beyond ±2π read as radians look like degrees: that is an error naming the file and the
+//! key to set.
+//!
+//! Validity: a return is kept when its range is finite and within
+//! [`ScanParams::min_range_m`, `ScanParams::max_range_m`]; zero ("no return") and over-range values
+//! are dropped and counted.
+
+use super::Pose2;
+use orchard_core::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Which returns are valid.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScanParams {
+    /// Shortest valid range, metres (zero returns and hits on the robot itself are below it).
+    pub min_range_m: f64,
+    /// Longest valid range, metres (the paper's sensor: 30 m).
+    pub max_range_m: f64,
+    /// Unit of the beam angles in the file: "rad" or "deg".
+    pub angle_unit: AngleUnit,
+    /// The driver counts angles clockwise (seen from above).
+    pub clockwise: bool,
+    /// The sensor is mounted upside down (its count runs clockwise seen from above).
+    pub upside_down: bool,
+    /// Mounting yaw: added to every beam angle (after mirroring), radians. Set it so that angle 0
+    /// looks forward to get outputs in an x-forward frame; the pipeline itself finds the rows and
+    /// the direction of travel from the data.
+    pub angle_offset_rad: f64,
+}
+
+/// Unit of the beam angles in a scan file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AngleUnit {
+    /// Radians.
+    Rad,
+    /// Degrees.
+    Deg,
+}
+
+impl Default for ScanParams {
+    fn default() -> Self {
+        ScanParams {
+            min_range_m: 0.1,
+            max_range_m: 30.0,
+            angle_unit: AngleUnit::Rad,
+            clockwise: false,
+            upside_down: false,
+            angle_offset_rad: 0.0,
+        }
+    }
+}
+
+impl ScanParams {
+    /// Checks the range window.
+    pub fn check(&self) -> Result<()> {
+        super::range(
+            "lidar2d.scan.[min_range_m, max_range_m]",
+            [self.min_range_m, self.max_range_m],
+        )?;
+        super::positive("lidar2d.scan.max_range_m", self.max_range_m)?;
+        if !self.angle_offset_rad.is_finite() {
+            return Err(Error::param(
+                "lidar2d.scan.angle_offset_rad",
+                "must be a finite number of radians",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The sensor convention these options describe.
+    pub fn convention(&self) -> super::convention::SensorConvention {
+        super::convention::SensorConvention {
+            degrees: self.angle_unit == AngleUnit::Deg,
+            mirror: self.clockwise != self.upside_down,
+            offset_rad: self.angle_offset_rad,
+        }
+    }
+}
+
+/// Odometry of the sensor in the file's frame, converted with the sensor convention of `params`
+/// (as the scans are, see [`super::convention`]).
+pub fn convert_odometry(params: &ScanParams, odometry: Vec<Pose2>) -> Vec<Pose2> {
+    let c = params.convention();
+    if c.is_identity() {
+        return odometry;
+    }
+    odometry.into_iter().map(|p| c.pose(p)).collect()
+}
+
+/// One scan: its valid beams only.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Scan {
+    /// Frame number (from the file, or the scan's index).
+    pub frame: usize,
+    /// Time stamp, seconds.
+    pub t_s: f64,
+    /// Beam angles, radians, counter-clockwise from the sensor's x axis.
+    pub angles_rad: Vec<f64>,
+    /// Ranges, metres.
+    pub ranges_m: Vec<f64>,
+}
+
+impl Scan {
+    /// The beams as points `(r cos a, r sin a)` in the scan's own frame, metres.
+    pub fn points(&self) -> Vec<[f64; 2]> {
+        self.angles_rad
+            .iter()
+            .zip(&self.ranges_m)
+            .map(|(a, r)| {
+                let (s, c) = a.sin_cos();
+                [r * c, r * s]
+            })
+            .collect()
+    }
+}
+
+/// The scans of one file, with what was dropped and any warnings.
+#[derive(Debug, Clone, Default)]
+pub struct ScanLog {
+    /// The scans in file order.
+    pub scans: Vec<Scan>,
+    /// Odometry poses, one per scan, in the odometry's own frame (BreezySLAM logs carry it).
+    pub odometry: Option<Vec<Pose2>>,
+    /// Beams read, valid or not.
+    pub beams_read: usize,
+    /// Beams dropped as zero, invalid or out of range.
+    pub beams_dropped: usize,
+    /// Beams read per scan, valid or not: [fewest, most].
+    pub raw_beams_per_scan: [usize; 2],
+    /// Things a user should know (non-monotonic angles, empty scans, mismatched beam counts).
+    pub warnings: Vec<String>,
+}
+
+/// The scan file formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ScanFormat {
+    /// Guess from the extension and the first line.
+    Auto,
+    /// Long CSV, one beam a line.
+    Long,
+    /// Wide CSV, one scan a line.
+    Wide,
+    /// Headerless `angle_rad,range_m` pairs, one scan.
+    Pairs,
+    /// BreezySLAM log.
+    Breezy,
+}
+
+impl std::str::FromStr for ScanFormat {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "auto" => Ok(ScanFormat::Auto),
+            "long" => Ok(ScanFormat::Long),
+            "wide" => Ok(ScanFormat::Wide),
+            "pairs" => Ok(ScanFormat::Pairs),
+            "breezy" => Ok(ScanFormat::Breezy),
+            _ => Err(Error::param(
+                "format",
+                format!("unknown scan format `{s}` (auto, long, wide, pairs, breezy)"),
+            )),
+        }
+    }
+}
+
+/// A scan before validity filtering.
+struct RawScan {
+    frame: usize,
+    t_s: f64,
+    angles: Vec<f64>,
+    ranges: Vec<f64>,
+}
+
+/// Reads a scan file of the given format (or guessed with [`ScanFormat::Auto`]).
+/// With [`ScanFormat::Auto`], a ROS bag (see [`super::bag::is_bag`]) is read with the default
+/// [`super::bag::BagOptions`].
+pub fn read_scans(path: &Path, format: ScanFormat, params: &ScanParams) -> Result<ScanLog> {
+    params.check()?;
+    if format == ScanFormat::Auto && super::bag::is_bag(path) {
+        return super::bag::read_bag(path, &super::bag::BagOptions::default(), params);
+    }
+    let text = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    let text = String::from_utf8_lossy(&text);
+    let format = match format {
+        ScanFormat::Auto => guess_format(path, &text)?,
+        f => f,
+    };
+    let mut warnings = Vec::new();
+    let (raw, odometry, limits) = match format {
+        ScanFormat::Long => (parse_long(path, &text, &mut warnings)?, None, None),
+        ScanFormat::Wide => (parse_wide(path, &text, &mut warnings)?, None, None),
+        ScanFormat::Pairs => (parse_pairs(path, &text)?, None, None),
+        ScanFormat::Breezy => {
+            let (raw, odo) = parse_breezy(path, &text, &mut warnings)?;
+            (raw, Some(odo), Some((0.02, 4.0)))
+        }
+        ScanFormat::Auto => unreachable!("resolved above"),
+    };
+    finish(path, raw, odometry, params, limits, warnings)
+}
+
+fn guess_format(path: &Path, text: &str) -> Result<ScanFormat> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    if ext == "dat" || ext == "log" {
+        return Ok(ScanFormat::Breezy);
+    }
+    let first = text
+        .lines()
+        .find(|l| !l.trim().is_empty())
+        .ok_or_else(|| Error::bad_input(path, "the file is empty"))?;
+    let lower = first.to_ascii_lowercase();
+    if lower.contains("angle_min") || lower.contains("angle_increment") {
+        return Ok(ScanFormat::Wide);
+    }
+    if lower.contains("range") || lower.contains("angle") {
+        return Ok(ScanFormat::Long);
+    }
+    let fields: Vec<&str> = first.split(',').collect();
+    let numeric = fields.iter().all(|f| f.trim().parse::<f64>().is_ok());
+    if !numeric {
+        if first.split_whitespace().count() > 24 {
+            return Ok(ScanFormat::Breezy);
+        }
+        return Err(Error::bad_input(
+            path,
+            "cannot tell the scan format: the first line is neither a known header \
+             (angle_rad, range_m / angle_min, angle_increment) nor numbers; give --format",
+        ));
+    }
+    match fields.len() {
+        2 => Ok(ScanFormat::Pairs),
+        n if n >= 4 => Ok(ScanFormat::Wide),
+        n => Err(Error::bad_input(
+            path,
+            format!("a headerless line of {n} numbers is no known scan format; give --format"),
+        )),
+    }
+}
+
+fn csv_reader(text: &str, headers: bool) -> csv::Reader<&[u8]> {
+    csv_reader_trimmed(text, headers, csv::Trim::All)
+}
+
+/// A reader that trims as `trim` says (the csv crate's trimming copies every record: the long
+/// format, one beam a line, trims its few fields itself).
+fn csv_reader_trimmed(text: &str, headers: bool, trim: csv::Trim) -> csv::Reader<&[u8]> {
+    csv::ReaderBuilder::new()
+        .has_headers(headers)
+        .flexible(true)
+        .trim(trim)
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes())
+}
+
+fn parse_f64(path: &Path, line: u64, what: &str, s: &str) -> Result<f64> {
+    if s.is_empty() {
+        return Ok(f64::NAN);
+    }
+    s.parse::<f64>()
+        .map_err(|_| Error::bad_input(path, format!("line {line}: {what} `{s}` is not a number")))
+}
+
+fn parse_long(path: &Path, text: &str, warnings: &mut Vec<String>) -> Result<Vec<RawScan>> {
+    let mut rdr = csv_reader_trimmed(text, true, csv::Trim::None);
+    let headers = rdr
+        .headers()
+        .map_err(|e| Error::bad_input(path, format!("cannot read the header line: {e}")))?
+        .clone();
+    let find = |names: &[&str]| {
+        headers
+            .iter()
+            .position(|h| names.iter().any(|n| h.trim().eq_ignore_ascii_case(n)))
+    };
+    let angle = find(&["angle_rad", "angle"])
+        .ok_or_else(|| Error::bad_input(path, "no `angle_rad` column in the header"))?;
+    let range = find(&["range_m", "range"])
+        .ok_or_else(|| Error::bad_input(path, "no `range_m` column in the header"))?;
+    let frame_col = find(&["frame"]);
+    let t_col = find(&["t_s", "time_s", "t"]);
+    let mut out: Vec<RawScan> = Vec::new();
+    let mut key_prev: Option<String> = None;
+    let mut backwards = 0usize;
+    let mut last_frame: Option<i64> = None;
+    // One record reused for every line (no allocation per beam).
+    let mut rec = csv::StringRecord::new();
+    for i in 0.. {
+        let line = i as u64 + 2;
+        match rdr.read_record(&mut rec) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => return Err(Error::bad_input(path, format!("line {line}: {e}"))),
+        }
+        let get = |c: usize| rec.get(c).unwrap_or("").trim();
+        let a = parse_f64(path, line, "angle_rad", get(angle))?;
+        let r = parse_f64(path, line, "range_m", get(range))?;
+        let t = match t_col {
+            Some(c) => parse_f64(path, line, "t_s", get(c))?,
+            None => f64::NAN,
+        };
+        let key = match (frame_col, t_col) {
+            (Some(c), _) => get(c),
+            (None, Some(c)) => get(c),
+            (None, None) => "",
+        };
+        if key_prev.as_deref() != Some(key) {
+            let frame = match frame_col {
+                Some(_) => {
+                    let f: i64 = key.parse().map_err(|_| {
+                        Error::bad_input(
+                            path,
+                            format!("line {line}: frame `{key}` is not an integer"),
+                        )
+                    })?;
+                    if f < 0 {
+                        return Err(Error::bad_input(
+                            path,
+                            format!("line {line}: negative frame {f}"),
+                        ));
+                    }
+                    if last_frame.is_some_and(|p| f < p) {
+                        backwards += 1;
+                    }
+                    last_frame = Some(f);
+                    f as usize
+                }
+                None => out.len(),
+            };
+            out.push(RawScan {
+                frame,
+                t_s: t,
+                angles: Vec::new(),
+                ranges: Vec::new(),
+            });
+            key_prev = Some(key.to_string());
+        }
+        let s = out.last_mut().expect("pushed above");
+        s.angles.push(a);
+        s.ranges.push(r);
+    }
+    if backwards > 0 {
+        warnings.push(format!(
+            "{backwards} time(s) the frame number went backwards; scans are kept in file order"
+        ));
+    }
+    Ok(out)
+}
+
+fn parse_wide(path: &Path, text: &str, warnings: &mut Vec<String>) -> Result<Vec<RawScan>> {
+    let first = text.lines().next().unwrap_or("");
+    let has_header = first
+        .split(',')
+        .next()
+        .is_some_and(|f| f.trim().parse::<f64>().is_err());
+    let mut rdr = csv_reader(text, has_header);
+    let mut out = Vec::new();
+    let mut counts_differ = 0usize;
+    let mut first_count = None;
+    for (i, rec) in rdr.records().enumerate() {
+        let line = i as u64 + 1 + has_header as u64;
+        let rec = rec.map_err(|e| Error::bad_input(path, format!("line {line}: {e}")))?;
+        if rec.len() < 4 {
+            return Err(Error::bad_input(
+                path,
+                format!("line {line}: a wide scan line needs t_s, angle_min, angle_increment and ranges; got {} fields", rec.len()),
+            ));
+        }
+        let t = parse_f64(path, line, "t_s", &rec[0])?;
+        let a0 = parse_f64(path, line, "angle_min", &rec[1])?;
+        let da = parse_f64(path, line, "angle_increment", &rec[2])?;
+        if !(a0.is_finite() && da.is_finite()) || da == 0.0 {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "line {line}: angle_min and angle_increment must be finite, increment non-zero"
+                ),
+            ));
+        }
+        let n = rec.len() - 3;
+        match first_count {
+            None => first_count = Some(n),
+            Some(m) if m != n => counts_differ += 1,
+            _ => {}
+        }
+        let mut ranges = Vec::with_capacity(n);
+        for f in rec.iter().skip(3) {
+            ranges.push(parse_f64(path, line, "range", f)?);
+        }
+        out.push(RawScan {
+            frame: out.len(),
+            t_s: t,
+            angles: (0..n).map(|k| a0 + k as f64 * da).collect(),
+            ranges,
+        });
+    }
+    if counts_differ > 0 {
+        warnings.push(format!(
+            "{counts_differ} scan line(s) have a beam count different from the first line's {}",
+            first_count.unwrap_or(0)
+        ));
+    }
+    Ok(out)
+}
+
+fn parse_pairs(path: &Path, text: &str) -> Result<Vec<RawScan>> {
+    let mut rdr = csv_reader(text, false);
+    let mut scan = RawScan {
+        frame: 0,
+        t_s: 0.0,
+        angles: Vec::new(),
+        ranges: Vec::new(),
+    };
+    for (i, rec) in rdr.records().enumerate() {
+        let line = i as u64 + 1;
+        let rec = rec.map_err(|e| Error::bad_input(path, format!("line {line}: {e}")))?;
+        if rec.len() < 2 {
+            return Err(Error::bad_input(
+                path,
+                format!("line {line}: expected angle_rad,range_m"),
+            ));
+        }
+        scan.angles
+            .push(parse_f64(path, line, "angle_rad", &rec[0])?);
+        scan.ranges.push(parse_f64(path, line, "range_m", &rec[1])?);
+    }
+    Ok(vec![scan])
+}
+
+/// BreezySLAM `Rover` odometry constants.
+const WHEEL_RADIUS_M: f64 = 0.077;
+const HALF_AXLE_M: f64 = 0.165;
+const TICKS_TO_DEG: f64 = 180.0 / 2000.0;
+
+fn parse_breezy(
+    path: &Path,
+    text: &str,
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<RawScan>, Vec<Pose2>)> {
+    let mut out = Vec::new();
+    let mut odo = Vec::new();
+    let mut pose = Pose2::identity();
+    let mut prev_ticks: Option<(f64, f64)> = None;
+    let mut t0 = None;
+    let mut counts_differ = 0usize;
+    for (i, line) in text.lines().enumerate() {
+        let toks: Vec<&str> = line.split_whitespace().collect();
+        if toks.is_empty() {
+            continue;
+        }
+        let ln = i + 1;
+        if toks.len() < 26 {
+            return Err(Error::bad_input(
+                path,
+                format!("line {ln}: {} tokens; a BreezySLAM scan line has timestamp, odometry and ranges from token 24 on", toks.len()),
+            ));
+        }
+        let num = |k: usize, what: &str| -> Result<f64> {
+            toks[k].parse::<f64>().map_err(|_| {
+                Error::bad_input(
+                    path,
+                    format!("line {ln}: {what} `{}` is not a number", toks[k]),
+                )
+            })
+        };
+        let t_us = num(0, "timestamp")?;
+        let left = num(2, "left wheel ticks")?;
+        let right = num(3, "right wheel ticks")?;
+        let ranges_tok = &toks[24..toks.len() - 1];
+        let n = ranges_tok.len();
+        if let Some(first) = out.first().map(|s: &RawScan| s.ranges.len()) {
+            if first != n {
+                counts_differ += 1;
+            }
+        }
+        let mut ranges = Vec::with_capacity(n);
+        for (k, tok) in ranges_tok.iter().enumerate() {
+            let mm: f64 = tok.parse().map_err(|_| {
+                Error::bad_input(
+                    path,
+                    format!("line {ln}: range token {} `{tok}` is not a number", k + 24),
+                )
+            })?;
+            ranges.push(mm / 1000.0);
+        }
+        let fov = 240f64.to_radians();
+        let angles = (0..n)
+            .map(|k| -fov / 2.0 + k as f64 * fov / (n.max(2) - 1) as f64)
+            .collect();
+        let t0v = *t0.get_or_insert(t_us);
+        if let Some((pl, pr)) = prev_ticks {
+            let dl = ((left - pl) * TICKS_TO_DEG).to_radians();
+            let dr = ((right - pr) * TICKS_TO_DEG).to_radians();
+            let dxy = WHEEL_RADIUS_M * (dl + dr);
+            let dth = WHEEL_RADIUS_M / HALF_AXLE_M * (dr - dl);
+            let mid = pose.yaw + dth / 2.0;
+            pose = Pose2::new(
+                pose.x + dxy * mid.cos(),
+                pose.y + dxy * mid.sin(),
+                super::wrap_angle(pose.yaw + dth),
+            );
+        }
+        prev_ticks = Some((left, right));
+        odo.push(pose);
+        out.push(RawScan {
+            frame: out.len(),
+            t_s: (t_us - t0v) / 1e6,
+            angles,
+            ranges,
+        });
+    }
+    if counts_differ > 0 {
+        warnings.push(format!(
+            "{counts_differ} scan line(s) have a different beam count from the first"
+        ));
+    }
+    Ok((out, odo))
+}
+
+fn finish(
+    path: &Path,
+    raw: Vec<RawScan>,
+    odometry: Option<Vec<Pose2>>,
+    params: &ScanParams,
+    format_limits: Option<(f64, f64)>,
+    mut warnings: Vec<String>,
+) -> Result<ScanLog> {
+    if raw.is_empty() {
+        return Err(Error::bad_input(path, "no scan in the file"));
+    }
+    let (lo, hi) = match format_limits {
+        Some((a, b)) => (params.min_range_m.max(a), params.max_range_m.min(b)),
+        None => (params.min_range_m, params.max_range_m),
+    };
+    let conv = params.convention();
+    if !conv.degrees {
+        let widest = raw
+            .iter()
+            .flat_map(|r| r.angles.iter())
+            .filter(|a| a.is_finite())
+            .fold(0.0f64, |m, a| m.max(a.abs()));
+        if widest > std::f64::consts::TAU + 1e-6 {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "beam angles reach {widest:.3}, beyond ±2π: they look like degrees; set lidar2d.scan.angle_unit = \"deg\" (or convert them to radians)"
+                ),
+            ));
+        }
+    }
+    let odometry = odometry.map(|o| convert_odometry(params, o));
+    let mut log = ScanLog {
+        odometry,
+        ..Default::default()
+    };
+    let mut zero_beams = 0usize;
+    log.raw_beams_per_scan = [usize::MAX, 0];
+    let mut non_monotonic = 0usize;
+    let mut empty = 0usize;
+    let mut bad_angles = 0usize;
+    for r in raw {
+        let mut s = Scan {
+            frame: r.frame,
+            t_s: if r.t_s.is_finite() {
+                r.t_s
+            } else {
+                r.frame as f64 * 0.1
+            },
+            ..Default::default()
+        };
+        log.beams_read += r.ranges.len();
+        log.raw_beams_per_scan[0] = log.raw_beams_per_scan[0].min(r.ranges.len());
+        log.raw_beams_per_scan[1] = log.raw_beams_per_scan[1].max(r.ranges.len());
+        // Steps against the scan's main direction, other than a wrap (a jump of about 2π),
+        // mean the beams are out of order.
+        let (mut rising, mut falling, mut up_steps, mut down_steps) =
+            (0usize, 0usize, 0usize, 0usize);
+        for w in r.angles.windows(2) {
+            let d = w[1] - w[0];
+            if d > 0.0 {
+                rising += 1;
+                if d < std::f64::consts::PI {
+                    up_steps += 1;
+                }
+            } else if d < 0.0 {
+                falling += 1;
+                if -d < std::f64::consts::PI {
+                    down_steps += 1;
+                }
+            }
+        }
+        let against = if rising >= falling {
+            down_steps
+        } else {
+            up_steps
+        };
+        if against > 0 {
+            non_monotonic += 1;
+        }
+        for (a, d) in r.angles.iter().zip(&r.ranges) {
+            if *d == 0.0 {
+                zero_beams += 1;
+            }
+            let a = &conv.beam_angle(*a);
+            if !a.is_finite() {
+                bad_angles += 1;
+                log.beams_dropped += 1;
+                continue;
+            }
+            if d.is_finite() && *d >= lo && *d <= hi {
+                s.angles_rad.push(*a);
+                s.ranges_m.push(*d);
+            } else {
+                log.beams_dropped += 1;
+            }
+        }
+        if s.ranges_m.is_empty() {
+            empty += 1;
+        }
+        log.scans.push(s);
+    }
+    if non_monotonic > 0 {
+        warnings.push(format!(
+            "{non_monotonic} scan(s) have non-monotonic beam angles (kept: each beam is used as its own angle says)"
+        ));
+    }
+    if bad_angles > 0 {
+        warnings.push(format!(
+            "{bad_angles} beam(s) with a non-finite angle dropped"
+        ));
+    }
+    if empty > 0 {
+        warnings.push(format!("{empty} scan(s) have no valid return"));
+    }
+    if log.beams_read > 0 && zero_beams == log.beams_read {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "every range of every scan is 0 (no return; {} beams read): nothing to register; check that the range column holds the ranges",
+                log.beams_read
+            ),
+        ));
+    }
+    if log.scans.iter().all(|s| s.ranges_m.is_empty()) {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "no valid return in any scan ({} beams read, valid range {lo}..{hi} m)",
+                log.beams_read
+            ),
+        ));
+    }
+    if log.scans.len() == 1 {
+        warnings.push("a single scan: registration has nothing to align".to_string());
+    }
+    log.warnings = warnings;
+    Ok(log)
+}
+
+/// Reads an odometry CSV (`t_s,x,y,yaw`, optional `frame`; metres, radians) and returns one pose
+/// per scan: by frame number when the file has a `frame` column, by line when it has as many lines
+/// as there are scans, otherwise interpolated linearly in time.
+pub fn read_odometry(path: &Path, scans: &[Scan]) -> Result<Vec<Pose2>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut rdr = csv_reader(&text, true);
+    let headers = rdr
+        .headers()
+        .map_err(|e| Error::bad_input(path, format!("cannot read the header line: {e}")))?
+        .clone();
+    let col = |n: &str| headers.iter().position(|h| h.eq_ignore_ascii_case(n));
+    let (cx, cy, cyaw) = match (col("x"), col("y"), col("yaw")) {
+        (Some(a), Some(b), Some(c)) => (a, b, c),
+        _ => return Err(Error::bad_input(path, "odometry needs columns x, y, yaw")),
+    };
+    let cf = col("frame");
+    let ct = col("t_s");
+    let mut rows: Vec<(Option<usize>, f64, Pose2)> = Vec::new();
+    for (i, rec) in rdr.records().enumerate() {
+        let line = i as u64 + 2;
+        let rec = rec.map_err(|e| Error::bad_input(path, format!("line {line}: {e}")))?;
+        let g = |c: usize| rec.get(c).unwrap_or("");
+        let p = Pose2::new(
+            parse_f64(path, line, "x", g(cx))?,
+            parse_f64(path, line, "y", g(cy))?,
+            parse_f64(path, line, "yaw", g(cyaw))?,
+        );
+        if !(p.x.is_finite() && p.y.is_finite() && p.yaw.is_finite()) {
+            return Err(Error::bad_input(
+                path,
+                format!("line {line}: non-finite pose"),
+            ));
+        }
+        let f = match cf {
+            Some(c) => Some(g(c).parse::<usize>().map_err(|_| {
+                Error::bad_input(path, format!("line {line}: frame is not an integer"))
+            })?),
+            None => None,
+        };
+        let t = match ct {
+            Some(c) => parse_f64(path, line, "t_s", g(c))?,
+            None => f64::NAN,
+        };
+        rows.push((f, t, p));
+    }
+    if rows.is_empty() {
+        return Err(Error::bad_input(path, "no odometry line"));
+    }
+    if cf.is_some() {
+        let map: std::collections::HashMap<usize, Pose2> =
+            rows.iter().map(|(f, _, p)| (f.unwrap_or(0), *p)).collect();
+        return scans
+            .iter()
+            .map(|s| {
+                map.get(&s.frame).copied().ok_or_else(|| {
+                    Error::Mismatch(format!(
+                        "{}: no odometry for scan frame {}",
+                        path.display(),
+                        s.frame
+                    ))
+                })
+            })
+            .collect();
+    }
+    if rows.len() == scans.len() {
+        return Ok(rows.iter().map(|r| r.2).collect());
+    }
+    if ct.is_none() || rows.iter().any(|r| !r.1.is_finite()) {
+        return Err(Error::Mismatch(format!(
+            "{}: {} odometry lines for {} scans and no usable t_s column to interpolate",
+            path.display(),
+            rows.len(),
+            scans.len()
+        )));
+    }
+    rows.sort_by(|a, b| a.1.total_cmp(&b.1));
+    Ok(scans
+        .iter()
+        .map(|s| {
+            let k = rows.partition_point(|r| r.1 <= s.t_s);
+            if k == 0 {
+                rows[0].2
+            } else if k >= rows.len() {
+                rows[rows.len() - 1].2
+            } else {
+                let (t0, p0) = (rows[k - 1].1, rows[k - 1].2);
+                let (t1, p1) = (rows[k].1, rows[k].2);
+                let w = if t1 > t0 {
+                    (s.t_s - t0) / (t1 - t0)
+                } else {
+                    0.0
+                };
+                Pose2::new(
+                    p0.x + w * (p1.x - p0.x),
+                    p0.y + w * (p1.y - p0.y),
+                    p0.yaw + w * super::wrap_angle(p1.yaw - p0.yaw),
+                )
+            }
+        })
+        .collect())
+}
+
+/// Turns scans holding every beam (zero or out-of-range ranges included, as the simulator writes
+/// them) into a [`ScanLog`] of valid beams, with the same counting and warnings as the readers.
+pub fn from_raw(
+    scans: Vec<Scan>,
+    odometry: Option<Vec<Pose2>>,
+    params: &ScanParams,
+) -> Result<ScanLog> {
+    params.check()?;
+    let raw = scans
+        .into_iter()
+        .map(|s| RawScan {
+            frame: s.frame,
+            t_s: s.t_s,
+            angles: s.angles_rad,
+            ranges: s.ranges_m,
+        })
+        .collect();
+    finish(
+        Path::new("<simulated>"),
+        raw,
+        odometry,
+        params,
+        None,
+        Vec::new(),
+    )
+}
+
+/// The path a log was read from, for messages.
+pub fn describe(path: &Path, log: &ScanLog) -> String {
+    let p: PathBuf = path.to_path_buf();
+    format!(
+        "{}: {} scan(s), {} beams read, {} dropped (zero, invalid or out of range)",
+        p.display(),
+        log.scans.len(),
+        log.beams_read,
+        log.beams_dropped
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(dir: &tempfile::TempDir, name: &str, text: &str) -> PathBuf {
+        let p = dir.path().join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    #[test]
+    fn long_csv_by_header_names_and_drops() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(
+            &d,
+            "s.csv",
+            "beam,range_m,frame,angle_rad,t_s\n0,1.0,0,0.0,0.0\n1,0,0,0.1,0.0\n0,2.0,1,0.0,0.1\n1,99,1,0.1,0.1\n2,nan,1,0.2,0.1\n",
+        );
+        let log = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap();
+        assert_eq!(log.scans.len(), 2);
+        assert_eq!(log.beams_read, 5);
+        assert_eq!(log.beams_dropped, 3);
+        assert_eq!(log.scans[1].ranges_m, vec![2.0]);
+        assert!((log.scans[1].t_s - 0.1).abs() < 1e-12);
+        // Spaces around names and values (a spreadsheet's export) read the same.
+        let q = write(
+            &d,
+            "spaced.csv",
+            " beam , range_m,frame , angle_rad,t_s \n0, 1.0 ,0,0.0 ,0.0\n1,0,0,0.1,0.0\n 0 ,2.0, 1 ,0.0, 0.1\n1,99,1,0.1,0.1\n2,nan,1,0.2,0.1\n",
+        );
+        let spaced = read_scans(&q, ScanFormat::Auto, &ScanParams::default()).unwrap();
+        assert_eq!(spaced.scans.len(), 2);
+        assert_eq!(spaced.beams_dropped, 3);
+        for (a, b) in spaced.scans.iter().zip(&log.scans) {
+            assert_eq!(a.ranges_m, b.ranges_m);
+            assert_eq!(a.angles_rad, b.angles_rad);
+            assert_eq!(a.t_s, b.t_s);
+        }
+    }
+
+    #[test]
+    fn wide_csv_with_and_without_header() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(
+            &d,
+            "w.csv",
+            "t_s,angle_min,angle_increment,r0,r1,r2\n0.0,-1.0,1.0,1,2,3\n0.1,-1.0,1.0,1,,3,4\n",
+        );
+        let log = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap();
+        assert_eq!(log.scans.len(), 2);
+        assert_eq!(log.scans[0].angles_rad, vec![-1.0, 0.0, 1.0]);
+        assert_eq!(log.scans[1].ranges_m, vec![1.0, 3.0, 4.0]);
+        assert!(log.warnings.iter().any(|w| w.contains("beam count")));
+        let p = write(&d, "w2.csv", "0.0,-1.0,0.5,1,2,3\n");
+        let log = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap();
+        assert_eq!(log.scans[0].ranges_m.len(), 3);
+    }
+
+    #[test]
+    fn bad_inputs_are_errors_not_panics() {
+        let d = tempfile::tempdir().unwrap();
+        let p = write(&d, "e.csv", "");
+        assert!(read_scans(&p, ScanFormat::Auto, &ScanParams::default()).is_err());
+        let p = write(&d, "z.csv", "frame,angle_rad,range_m\n0,0,0\n0,1,0\n");
+        let e = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap_err();
+        assert!(
+            e.to_string().contains("every range") && e.to_string().contains("z.csv"),
+            "{e}"
+        );
+        let p = write(&d, "r.csv", "frame,angle_rad,range_m\n0,0,0.01\n0,1,0\n");
+        let e = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap_err();
+        assert!(e.to_string().contains("no valid return"), "{e}");
+        let p = write(&d, "deg.csv", "frame,angle_rad,range_m\n0,-90,1\n0,90,2\n");
+        let e = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap_err();
+        assert!(
+            e.to_string().contains("angle_unit") && e.to_string().contains("deg.csv"),
+            "{e}"
+        );
+        let deg = ScanParams {
+            angle_unit: AngleUnit::Deg,
+            clockwise: true,
+            angle_offset_rad: 0.1,
+            ..Default::default()
+        };
+        let log = read_scans(&p, ScanFormat::Auto, &deg).unwrap();
+        let a = &log.scans[0].angles_rad;
+        assert!(
+            (a[0] - (std::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12,
+            "{a:?}"
+        );
+        assert!(
+            (a[1] - (-std::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12,
+            "{a:?}"
+        );
+        // Upside down and clockwise cancel.
+        let both = ScanParams {
+            angle_unit: AngleUnit::Deg,
+            clockwise: true,
+            upside_down: true,
+            ..Default::default()
+        };
+        let log = read_scans(&p, ScanFormat::Auto, &both).unwrap();
+        assert!((log.scans[0].angles_rad[0] + std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        let p = write(&d, "x.csv", "frame,angle_rad,range_m\n0,abc,1\n");
+        assert!(read_scans(&p, ScanFormat::Auto, &ScanParams::default()).is_err());
+        let p = write(&d, "n.csv", "frame,angle\n0,1\n");
+        assert!(read_scans(&p, ScanFormat::Long, &ScanParams::default()).is_err());
+        let p = write(&d, "b.dat", "1 2 3\n");
+        assert!(read_scans(&p, ScanFormat::Auto, &ScanParams::default()).is_err());
+    }
+}

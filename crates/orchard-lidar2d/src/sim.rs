@@ -1,0 +1,677 @@
+//! A seeded simulator of the paper's scene and two harder ones, with truth trees and poses.
+//!
+//! World frame: the paper's (x across the rows, y along them, metres); the robot drives +y. Scenes
+//! ([`Scene`]):
+//! - `paper`: the 14 trees of the paper's Tables 3–4 (centres as listed, radius = outline length
+//!   / 2π), one more row behind each side, the robot from y = −2 to 23 m.
+//! - `long`: 100 m of two rows, 3 m apart along the row (±0.15 m), random radii in
+//!   [0.42, 0.80] m, one missing tree (left) and one forked, two-lobed crown (right).
+//! - `hard`: nearly touching, strongly lobed crowns (gaps of 0.05–0.25 m), posts in the row line,
+//!   a standing worker at the left row and a walking one along the right row, a fruit bin in a
+//!   gap, twice the noise, 5 % dropouts and tilt bumps that put ground hits into the scan.
+//!
+//! Crowns are star-shaped polygons `r(θ) = r0·(1 + Σ_k a_k cos(kθ + φ_k))`, k = 2..5 (no k = 1
+//! term, so the nominal centre stays the centre), porous: a beam passes through a crown with a
+//! small probability (leaf gap) and otherwise stops a random depth (exponential, 6 cm mean)
+//! inside the outline. The robot drives at a speed drawn in [`SimParams::speed_mps`], with a
+//! slow heading wobble, lateral wander and per-scan vibration (pose jitter); beams are ray-cast
+//! at 360°/2000 with range noise (Gaussian, clipped at ±3 cm in the paper and long scenes). The
+//! sensor's own mount returns 0.05 m at the back (below the minimum range: the "zero points").
+//! Odometry is the true motion with a scale error and yaw noise.
+
+use super::scan::Scan;
+use super::trees::Side;
+use super::{mix_seed, wrap_angle, Pose2};
+use orchard_core::{Error, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+/// The simulated scenes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scene {
+    /// The paper's 14 trees.
+    Paper,
+    /// 100 m of rows with a missing and a forked tree.
+    Long,
+    /// Touching lobed crowns, posts, workers, a bin, noise, dropouts, tilt bumps.
+    Hard,
+}
+
+impl std::str::FromStr for Scene {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "paper" => Ok(Scene::Paper),
+            "long" => Ok(Scene::Long),
+            "hard" => Ok(Scene::Hard),
+            _ => Err(Error::param(
+                "scene",
+                format!("`{s}`: expected paper, long or hard"),
+            )),
+        }
+    }
+}
+
+impl std::fmt::Display for Scene {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Scene::Paper => "paper",
+            Scene::Long => "long",
+            Scene::Hard => "hard",
+        })
+    }
+}
+
+/// Simulator parameters (the hard scene doubles the noise and adds dropouts and bumps).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimParams {
+    /// Driving speed range, m/s (one speed per run, ±10 % fluctuation).
+    pub speed_mps: [f64; 2],
+    /// Beams per 360° scan.
+    pub beams: usize,
+    /// Scan rate, Hz.
+    pub rate_hz: f64,
+    /// Sensor range, metres.
+    pub max_range_m: f64,
+    /// Range noise standard deviation, metres.
+    pub noise_sigma_m: f64,
+    /// Range noise clip, metres (the paper's ±30 mm).
+    pub noise_max_m: f64,
+    /// Heading wobble amplitude, radians.
+    pub wobble_rad: f64,
+    /// Per-scan vibration (yaw jitter), radians.
+    pub vibration_rad: f64,
+    /// Per-scan vibration (position jitter), metres.
+    pub vibration_m: f64,
+    /// Probability that a beam passes through a crown (leaf gap).
+    pub leaf_gap: f64,
+    /// Odometry scale error, standard deviation (fraction).
+    pub odometry_scale_sigma: f64,
+    /// Odometry yaw noise per scan, radians.
+    pub odometry_yaw_sigma_rad: f64,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        SimParams {
+            speed_mps: [0.3, 1.0],
+            beams: 2000,
+            rate_hz: 10.0,
+            max_range_m: 30.0,
+            noise_sigma_m: 0.01,
+            noise_max_m: 0.03,
+            wobble_rad: 0.035,
+            vibration_rad: 0.003,
+            vibration_m: 0.005,
+            leaf_gap: 0.05,
+            odometry_scale_sigma: 0.02,
+            odometry_yaw_sigma_rad: 0.002,
+        }
+    }
+}
+
+impl SimParams {
+    /// Checks the parameters.
+    pub fn check(&self) -> Result<()> {
+        super::range("lidar2d.sim.speed_mps", self.speed_mps)?;
+        super::positive("lidar2d.sim.speed_mps", self.speed_mps[0])?;
+        if self.beams < 8 {
+            return Err(Error::param("lidar2d.sim.beams", "must be at least 8"));
+        }
+        super::positive("lidar2d.sim.rate_hz", self.rate_hz)?;
+        super::positive("lidar2d.sim.max_range_m", self.max_range_m)?;
+        if !(0.0..1.0).contains(&self.leaf_gap) {
+            return Err(Error::param("lidar2d.sim.leaf_gap", "must be in [0, 1)"));
+        }
+        Ok(())
+    }
+}
+
+/// A true tree (world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthTree {
+    /// Side of the lane.
+    pub side: Side,
+    /// Centre x, metres.
+    pub x: f64,
+    /// Centre y, metres.
+    pub y: f64,
+    /// Nominal crown radius, metres.
+    pub radius_m: f64,
+}
+
+/// One simulated run.
+#[derive(Debug, Clone)]
+pub struct SimRun {
+    /// The scene.
+    pub scene: Scene,
+    /// Scans with every beam (0 = no return).
+    pub scans: Vec<Scan>,
+    /// True sensor poses, world frame.
+    pub truth_poses: Vec<Pose2>,
+    /// Odometry poses (own frame, starting at identity).
+    pub odometry: Vec<Pose2>,
+    /// The trees of the two nearest rows, world frame.
+    pub truth_trees: Vec<TruthTree>,
+}
+
+impl SimRun {
+    /// Truth poses and trees in the frame of the first scan (the frame of every output).
+    pub fn truth_in_first_frame(&self) -> (Vec<Pose2>, Vec<TruthTree>) {
+        let inv = self.truth_poses[0].inverse();
+        let poses = self.truth_poses.iter().map(|p| inv.compose(p)).collect();
+        let trees = self
+            .truth_trees
+            .iter()
+            .map(|t| {
+                let [x, y] = inv.apply([t.x, t.y]);
+                TruthTree { x, y, ..*t }
+            })
+            .collect();
+        (poses, trees)
+    }
+
+    /// Turns the sensor against the robot: every beam angle grows by `turn_rad` (so +π/2 gives a
+    /// sensor with +x to the robot's right and +y forward); poses and odometry follow (they are
+    /// the sensor's), the trees stay where they are.
+    pub fn turn_sensor(&mut self, turn_rad: f64) {
+        if turn_rad == 0.0 {
+            return;
+        }
+        for s in &mut self.scans {
+            for a in &mut s.angles_rad {
+                *a = wrap_angle(*a + turn_rad);
+            }
+        }
+        let mount = Pose2::new(0.0, 0.0, -turn_rad);
+        for p in &mut self.truth_poses {
+            *p = p.compose(&mount);
+        }
+        let conv = super::convention::SensorConvention {
+            degrees: false,
+            mirror: false,
+            offset_rad: turn_rad,
+        };
+        for p in &mut self.odometry {
+            *p = conv.pose(*p);
+        }
+    }
+
+    /// Distance driven, metres.
+    pub fn distance_m(&self) -> f64 {
+        self.truth_poses
+            .windows(2)
+            .map(|w| w[0].distance(&w[1]))
+            .sum()
+    }
+}
+
+/// An obstacle outline (world frame).
+struct Obstacle {
+    verts: Vec<[f64; 2]>,
+    centre: [f64; 2],
+    rmax: f64,
+    porous: bool,
+}
+
+fn polygon(centre: [f64; 2], r0: f64, harm: &[(f64, f64, f64)], n: usize) -> Obstacle {
+    let verts: Vec<[f64; 2]> = (0..n)
+        .map(|i| {
+            let th = i as f64 * TAU / n as f64;
+            let f: f64 = 1.0
+                + harm
+                    .iter()
+                    .map(|(k, a, ph)| a * (k * th + ph).cos())
+                    .sum::<f64>();
+            let r = r0 * f.max(0.3);
+            [centre[0] + r * th.cos(), centre[1] + r * th.sin()]
+        })
+        .collect();
+    let rmax = verts
+        .iter()
+        .map(|v| (v[0] - centre[0]).hypot(v[1] - centre[1]))
+        .fold(0.0, f64::max);
+    Obstacle {
+        verts,
+        centre,
+        rmax,
+        porous: true,
+    }
+}
+
+fn solid_circle(centre: [f64; 2], r: f64) -> Obstacle {
+    let mut o = polygon(centre, r, &[], 16);
+    o.porous = false;
+    o
+}
+
+fn solid_box(centre: [f64; 2], hx: f64, hy: f64) -> Obstacle {
+    let verts = vec![
+        [centre[0] - hx, centre[1] - hy],
+        [centre[0] + hx, centre[1] - hy],
+        [centre[0] + hx, centre[1] + hy],
+        [centre[0] - hx, centre[1] + hy],
+    ];
+    Obstacle {
+        verts,
+        centre,
+        rmax: hx.hypot(hy),
+        porous: false,
+    }
+}
+
+fn harmonics(rng: &mut ChaCha8Rng, max_amp: f64) -> Vec<(f64, f64, f64)> {
+    (2..=5)
+        .map(|k| {
+            (
+                k as f64,
+                rng.gen_range(0.0..max_amp),
+                rng.gen_range(0.0..TAU),
+            )
+        })
+        .collect()
+}
+
+/// The paper's trees: (x, y) centres and outline lengths, left then right.
+const PAPER_LEFT: [(f64, f64, f64); 7] = [
+    (-2.34, 0.95, 3.83),
+    (-2.27, 4.08, 5.03),
+    (-2.23, 7.59, 4.08),
+    (-2.63, 10.57, 2.82),
+    (-2.71, 14.23, 2.67),
+    (-2.11, 17.84, 2.98),
+    (-2.55, 20.29, 3.92),
+];
+const PAPER_RIGHT: [(f64, f64, f64); 7] = [
+    (1.86, 1.61, 2.83),
+    (1.94, 4.51, 4.40),
+    (1.37, 7.18, 4.24),
+    (1.28, 11.16, 2.98),
+    (1.88, 15.32, 3.61),
+    (1.76, 18.05, 3.30),
+    (2.21, 20.68, 4.46),
+];
+
+/// A moving worker: start position, velocity (m/s), radius.
+struct Walker {
+    start: [f64; 2],
+    vel: [f64; 2],
+    r: f64,
+}
+
+struct World {
+    statics: Vec<Obstacle>,
+    walkers: Vec<Walker>,
+    truth: Vec<TruthTree>,
+    lane_x: f64,
+    y0: f64,
+    y1: f64,
+    noise_scale: f64,
+    dropout: f64,
+    bumps: bool,
+}
+
+fn behind_row(rng: &mut ChaCha8Rng, x: f64, y0: f64, y1: f64, out: &mut Vec<Obstacle>) {
+    let mut y = y0;
+    while y < y1 {
+        let r = rng.gen_range(0.45..0.8);
+        let h = harmonics(rng, 0.06);
+        out.push(polygon([x + rng.gen_range(-0.2..0.2), y], r, &h, 48));
+        y += 3.0 + rng.gen_range(-0.2..0.2);
+    }
+}
+
+fn build(scene: Scene, rng: &mut ChaCha8Rng) -> World {
+    let mut statics = Vec::new();
+    let mut truth = Vec::new();
+    let mut walkers = Vec::new();
+    match scene {
+        Scene::Paper => {
+            for (list, side) in [(&PAPER_LEFT, Side::Left), (&PAPER_RIGHT, Side::Right)] {
+                for &(x, y, len) in list.iter() {
+                    let r = len / TAU;
+                    let h = harmonics(rng, 0.06);
+                    statics.push(polygon([x, y], r, &h, 64));
+                    truth.push(TruthTree {
+                        side,
+                        x,
+                        y,
+                        radius_m: r,
+                    });
+                }
+            }
+            behind_row(rng, -6.4, 0.5, 22.0, &mut statics);
+            behind_row(rng, 5.9, 1.0, 22.0, &mut statics);
+            World {
+                statics,
+                walkers,
+                truth,
+                lane_x: -0.3,
+                y0: -2.0,
+                y1: 23.0,
+                noise_scale: 1.0,
+                dropout: 0.01,
+                bumps: false,
+            }
+        }
+        Scene::Long => {
+            let n = 34;
+            let missing = rng.gen_range(3..n - 3);
+            let forked = rng.gen_range(3..n - 3);
+            for (side, x) in [(Side::Left, -2.0), (Side::Right, 2.0)] {
+                for i in 0..n {
+                    let y = 1.0 + i as f64 * 3.0 + rng.gen_range(-0.15..0.15);
+                    let x = x + rng.gen_range(-0.1..0.1);
+                    if side == Side::Left && i == missing {
+                        continue;
+                    }
+                    if side == Side::Right && i == forked {
+                        // Two leaders: a two-lobed crown along the row.
+                        let r = 0.68;
+                        let o = polygon([x, y], r, &[(2.0, 0.22, 0.0), (4.0, 0.04, 0.3)], 64);
+                        statics.push(o);
+                        truth.push(TruthTree {
+                            side,
+                            x,
+                            y,
+                            radius_m: r,
+                        });
+                        continue;
+                    }
+                    let r = rng.gen_range(0.42..0.80);
+                    let h = harmonics(rng, 0.06);
+                    statics.push(polygon([x, y], r, &h, 64));
+                    truth.push(TruthTree {
+                        side,
+                        x,
+                        y,
+                        radius_m: r,
+                    });
+                }
+            }
+            behind_row(rng, -6.0, 0.5, 102.0, &mut statics);
+            behind_row(rng, 6.0, 1.0, 102.0, &mut statics);
+            World {
+                statics,
+                walkers,
+                truth,
+                lane_x: 0.0,
+                y0: -2.0,
+                y1: 102.0,
+                noise_scale: 1.0,
+                dropout: 0.01,
+                bumps: false,
+            }
+        }
+        Scene::Hard => {
+            for (side, x) in [(Side::Left, -2.1), (Side::Right, 2.1)] {
+                let mut y = 1.0;
+                let mut prev_r = 0.0;
+                let mut i = 0;
+                let bin_at = 4;
+                while y < 22.0 {
+                    let r = rng.gen_range(0.55..0.80);
+                    if i > 0 {
+                        y += prev_r + r + rng.gen_range(0.05..0.25);
+                    }
+                    if y >= 22.0 {
+                        break;
+                    }
+                    if side == Side::Right && i == bin_at {
+                        // A gap with a fruit bin (1.2 x 1.0 m) in it.
+                        statics.push(solid_box([x, y], 0.5, 0.6));
+                        prev_r = 0.6;
+                        i += 1;
+                        continue;
+                    }
+                    let h = harmonics(rng, 0.14);
+                    statics.push(polygon([x + rng.gen_range(-0.1..0.1), y], r, &h, 64));
+                    truth.push(TruthTree {
+                        side,
+                        x,
+                        y,
+                        radius_m: r,
+                    });
+                    // Posts in the row line, at the lane edge of every third gap.
+                    if i % 3 == 1 {
+                        let px = x + if side == Side::Left { 0.7 } else { -0.7 };
+                        statics.push(solid_circle([px, y + r + 0.1], 0.05));
+                    }
+                    prev_r = r;
+                    i += 1;
+                }
+                let _ = prev_r;
+            }
+            // A standing worker at the left row, a walking one along the right row (against us).
+            statics.push(solid_circle([-1.2, 9.5], 0.22));
+            walkers.push(Walker {
+                start: [1.1, 22.0],
+                vel: [0.0, -1.0],
+                r: 0.22,
+            });
+            behind_row(rng, -6.1, 0.5, 22.0, &mut statics);
+            behind_row(rng, 6.1, 1.0, 22.0, &mut statics);
+            World {
+                statics,
+                walkers,
+                truth,
+                lane_x: 0.0,
+                y0: -2.0,
+                y1: 23.0,
+                noise_scale: 1.7,
+                dropout: 0.05,
+                bumps: true,
+            }
+        }
+    }
+}
+
+/// Simulates one run of `scene` with `seed`.
+pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
+    params.check()?;
+    let scene_id = match scene {
+        Scene::Paper => 1,
+        Scene::Long => 2,
+        Scene::Hard => 3,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, scene_id));
+    let world = build(scene, &mut rng);
+    let speed = rng.gen_range(params.speed_mps[0]..=params.speed_mps[1]);
+    let dt = 1.0 / params.rate_hz;
+    let wob_period = rng.gen_range(4.0..9.0);
+    let wob_phase = rng.gen_range(0.0..TAU);
+    let wander_period = rng.gen_range(8.0..15.0);
+    let wander_phase = rng.gen_range(0.0..TAU);
+    let speed_period = rng.gen_range(5.0..10.0);
+    let odo_scale = 1.0 + params.odometry_scale_sigma * gauss(&mut rng);
+    let odo_bias = params.odometry_yaw_sigma_rad * 0.2 * gauss(&mut rng);
+    let mut poses = Vec::new();
+    let mut scans = Vec::new();
+    let mut odometry = Vec::new();
+    let mut y = world.y0;
+    let mut t = 0.0;
+    let mut odo = Pose2::identity();
+    let mut prev_true: Option<Pose2> = None;
+    let mut bump_until = -1.0;
+    let mut bump_pitch = 0.0;
+    let mut next_bump = rng.gen_range(1.0..4.0);
+    let inc = TAU / params.beams as f64;
+    let noise_sigma = params.noise_sigma_m * world.noise_scale;
+    let noise_max = params.noise_max_m * world.noise_scale;
+    while y <= world.y1 {
+        let wander = 0.1 * (TAU * t / wander_period + wander_phase).sin();
+        let yaw = FRAC_PI_2
+            + params.wobble_rad * (TAU * t / wob_period + wob_phase).sin()
+            + params.vibration_rad * gauss(&mut rng);
+        let pose = Pose2::new(
+            world.lane_x + wander + params.vibration_m * gauss(&mut rng),
+            y + params.vibration_m * gauss(&mut rng),
+            wrap_angle(yaw),
+        );
+        if let Some(p) = prev_true {
+            let d = p.between(&pose);
+            let noisy = Pose2::new(
+                d.x * odo_scale,
+                d.y * odo_scale,
+                d.yaw + odo_bias + params.odometry_yaw_sigma_rad * gauss(&mut rng),
+            );
+            odo = odo.compose(&noisy);
+        }
+        odometry.push(odo);
+        prev_true = Some(pose);
+        if world.bumps && t >= next_bump {
+            bump_until = t + 0.2;
+            bump_pitch = rng.gen_range(2.0f64..5.0).to_radians();
+            next_bump = t + rng.gen_range(2.0..5.0);
+        }
+        let pitch = if t < bump_until { bump_pitch } else { 0.0 };
+        let mut ranges = vec![f64::INFINITY; params.beams];
+        let cast = |o: &Obstacle, ranges: &mut Vec<f64>, rng: &mut ChaCha8Rng| {
+            let (dx, dy) = (o.centre[0] - pose.x, o.centre[1] - pose.y);
+            let d = dx.hypot(dy);
+            if d <= o.rmax + 0.05 || d - o.rmax > params.max_range_m {
+                return;
+            }
+            let phi = wrap_angle(dy.atan2(dx) - pose.yaw);
+            let alpha = (o.rmax / d).asin();
+            let k0 = ((phi - alpha + PI) / inc).floor() as i64;
+            let k1 = ((phi + alpha + PI) / inc).ceil() as i64;
+            for kk in k0..=k1 {
+                let k = kk.rem_euclid(params.beams as i64) as usize;
+                let a = -PI + k as f64 * inc + pose.yaw;
+                if let Some(tt) = ray_polygon([pose.x, pose.y], [a.cos(), a.sin()], &o.verts) {
+                    let tt = if o.porous {
+                        if rng.gen::<f64>() < params.leaf_gap {
+                            continue;
+                        }
+                        let depth = -0.06 * (1.0 - rng.gen::<f64>()).ln();
+                        tt + depth.min(0.4 * o.rmax)
+                    } else {
+                        tt
+                    };
+                    if tt < ranges[k] {
+                        ranges[k] = tt;
+                    }
+                }
+            }
+        };
+        for o in &world.statics {
+            cast(o, &mut ranges, &mut rng);
+        }
+        for w in &world.walkers {
+            let c = [w.start[0] + w.vel[0] * t, w.start[1] + w.vel[1] * t];
+            let o = solid_circle(c, w.r);
+            cast(&o, &mut ranges, &mut rng);
+        }
+        let mut angles = Vec::with_capacity(params.beams);
+        for (k, r) in ranges.iter_mut().enumerate() {
+            let a = -PI + k as f64 * inc;
+            angles.push(a);
+            if pitch > 0.0 && a.cos() > 0.05 {
+                let rg = 0.65 / (pitch.sin() * a.cos());
+                if rg < *r {
+                    *r = rg;
+                }
+            }
+            if a.abs() > 170f64.to_radians() {
+                *r = 0.05; // the mount behind the sensor
+                continue;
+            }
+            if !r.is_finite() || *r > params.max_range_m || rng.gen::<f64>() < world.dropout {
+                *r = 0.0;
+                continue;
+            }
+            *r += (noise_sigma * gauss(&mut rng)).clamp(-noise_max, noise_max);
+        }
+        scans.push(Scan {
+            frame: scans.len(),
+            t_s: t,
+            angles_rad: angles,
+            ranges_m: ranges,
+        });
+        poses.push(pose);
+        let v = speed * (1.0 + 0.1 * (TAU * t / speed_period).sin());
+        y += v * dt;
+        t += dt;
+    }
+    Ok(SimRun {
+        scene,
+        scans,
+        truth_poses: poses,
+        odometry,
+        truth_trees: world.truth,
+    })
+}
+
+/// Distance along the ray `o + t·d` to the nearest polygon edge, if any.
+fn ray_polygon(o: [f64; 2], d: [f64; 2], verts: &[[f64; 2]]) -> Option<f64> {
+    let mut best = f64::INFINITY;
+    let n = verts.len();
+    for i in 0..n {
+        let a = verts[i];
+        let b = verts[(i + 1) % n];
+        let e = [b[0] - a[0], b[1] - a[1]];
+        let den = d[0] * e[1] - d[1] * e[0];
+        if den.abs() < 1e-12 {
+            continue;
+        }
+        let w = [a[0] - o[0], a[1] - o[1]];
+        let t = (w[0] * e[1] - w[1] * e[0]) / den;
+        let u = (w[0] * d[1] - w[1] * d[0]) / den;
+        if t > 0.0 && (0.0..=1.0).contains(&u) && t < best {
+            best = t;
+        }
+    }
+    best.is_finite().then_some(best)
+}
+
+fn gauss(rng: &mut ChaCha8Rng) -> f64 {
+    // Box–Muller.
+    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+    let u2: f64 = rng.gen();
+    (-2.0 * u1.ln()).sqrt() * (TAU * u2).cos()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ray_hits_a_square() {
+        let sq = solid_box([5.0, 0.0], 1.0, 1.0);
+        let t = ray_polygon([0.0, 0.0], [1.0, 0.0], &sq.verts).unwrap();
+        assert!((t - 4.0).abs() < 1e-12);
+        assert!(ray_polygon([0.0, 0.0], [-1.0, 0.0], &sq.verts).is_none());
+    }
+
+    #[test]
+    fn paper_scene_is_seeded_and_sees_its_trees() {
+        let p = SimParams::default();
+        let a = simulate(Scene::Paper, 3, &p).unwrap();
+        let b = simulate(Scene::Paper, 3, &p).unwrap();
+        assert_eq!(a.scans.len(), b.scans.len());
+        assert_eq!(a.scans[10].ranges_m, b.scans[10].ranges_m);
+        assert_eq!(a.truth_trees.len(), 14);
+        assert_eq!(a.scans[0].ranges_m.len(), 2000);
+        let d = a.distance_m();
+        assert!((24.0..27.0).contains(&d), "{d}");
+        // Some beams hit something within a few metres, in every scan.
+        assert!(a.scans.iter().all(|s| s
+            .ranges_m
+            .iter()
+            .filter(|r| **r > 0.5 && **r < 4.0)
+            .count()
+            > 50));
+        let (tp, tt) = a.truth_in_first_frame();
+        assert!(tp[0].x.abs() < 1e-12 && tp[0].yaw.abs() < 1e-12);
+        // In the first frame the rows run along +x; left trees have y > 0.
+        assert!(tt.iter().all(|t| (t.side == Side::Left) == (t.y > 0.0)));
+        let long = simulate(Scene::Long, 1, &p).unwrap();
+        assert_eq!(long.truth_trees.len(), 67);
+        let hard = simulate(Scene::Hard, 1, &p).unwrap();
+        assert!(hard.truth_trees.len() >= 20);
+    }
+}

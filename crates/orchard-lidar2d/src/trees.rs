@@ -1,0 +1,1006 @@
+//! Tree positions from the registered map: LAPO-DBSCAN (Wang et al. 2022, §2.4.2), with plain
+//! DBSCAN and LAPO alone as the paper's baselines.
+//!
+//! # Our reading of the paper's steps 1–15
+//! The map points are split by side (left/right of the driven path) and, along the path, into
+//! windows of [`TreeParams::window_m`] (the paper's scene, 21 m, is one window), each extended by
+//! [`TreeParams::window_overlap_m`] so that a tree on a window edge is seen whole; a tree belongs
+//! to the window whose core holds its centre. In each window:
+//! 1. LAPO ([`super::lapo`]) searches `groups` groups of `centres` cluster centres minimising the
+//!    within-cluster distance (Eq. 8); all `groups × centres` centres are candidates.
+//! 2. Candidates closer than [`TreeParams::merge_distance_m`] (a tree diameter) are merged to
+//!    their midpoint, closest pair first.
+//! 3. Every point is assigned to its nearest candidate.
+//! 4. A candidate with fewer than `min_pts` points within `eps` is dropped (the Eps/MinPts test;
+//!    paper: 0.58 m, 3).
+//! 5. DBSCAN (eps, min_pts; the shared [`orchard_spatial::cluster::dbscan`]) runs on the points of each
+//!    remaining candidate; every cluster's mean becomes a centre (so a crown that no candidate
+//!    covered still gets one, and chained crowns stay split where two candidates hold them).
+//! 6. Steps 2–5 repeat until the centres stop moving (1 cm) or after [`TreeParams::max_rounds`].
+//! 7. The dynamic test: a circle is fitted to each cluster (algebraic fit, then a robust
+//!    geometric refinement); the cluster is a tree when the radius lies in `Dyn_rad`
+//!    (paper [0.42, 0.80] m, widened by [`TreeParams::dyn_rad_tolerance_m`] for the estimation
+//!    error of a one-sided view) and its point count in `Dyn_pts` (paper [3, 333]).
+//!
+//! 8. (Our addition, [`TreeParams::split_depth`].) A cluster too big for a tree (above Dyn_pts
+//!    or Dyn_rad) is cut in two at the best two-means cut along its long axis and the parts are
+//!    tested again: crowns that touch along the row, which neither DBSCAN nor a merged centre
+//!    separates, come apart here.
+//!
+//! 9. (Our addition, [`TreeParams::valley_depth_m`].) Before the test, a cluster is also cut
+//!    where its lane-facing outline recedes between two bulges, which is how touching crowns
+//!    look from the lane. A tree's fitted centre must also lie behind the surface the lane sees
+//!    (lane-side clutter joined to a crown's edge fits circles centred in front of it).
+//!
+//! 10. (Our addition, [`TreeParams::overlap_merge`].) Two trees whose centres lie within the
+//!     larger one's radius are one object cut in two (a lobed crown cut at a lobe, a bin's flat
+//!     face cut in halves): their points are joined and tested again; if the union fails, the
+//!     part with more points stays and the other is dropped. Real crowns cannot overlap so.
+//!
+//! 11. (Our addition, [`TreeParams::arc_chain`], on by default; replaces step 9.) In a row of
+//!     nearly touching, strongly lobed crowns LAPO-DBSCAN's clusters do not follow the crowns:
+//!     points go to the nearest centre, and centres (cluster means) sit on the lane-facing
+//!     surface, so the cuts between clusters fall anywhere, and many clusters hold half of one
+//!     crown and half of the next (diagnosis on the hard scene, seeds 42–49, with the true poses:
+//!     the same 84 % found as with the registered poses, so the loss was in detection, not in the
+//!     map). So the clusters of each side window are grouped into runs that touch along the path
+//!     (arc-length ranges less than `eps` apart), and each run is re-cut by dynamic programming
+//!     into the cheapest chain of pieces along the path (cuts on 0.1 m bins): a piece is a crown
+//!     (algebraic circle fit, from prefix sums, with its radius in Dyn_rad, its cells in Dyn_pts,
+//!     its centre behind its points and within the piece along the path, and a length in
+//!     [`TreeParams::arc_length_m`]; cost: the sum of squared radial residuals plus
+//!     [`TreeParams::arc_tree_cost_m2`]) or clutter ([`TreeParams::arc_clutter_cost_m2`] per
+//!     cell). The crown pieces then go through steps 7, 8 and 10 as before. A run that is one
+//!     isolated tree (the paper and 100 m scenes) comes out as one piece.
+//!
+//! 12. (Our addition, [`TreeParams::solid_thickness_m`].) A crown is porous: the map cells of
+//!     its outline spread over the depth the beams reach into the leaves (median local
+//!     thickness, the RMS distance of the cells within 0.25 m to their principal line, 5.6–7 cm
+//!     in the simulated crowns). A solid object (the fruit bin's face, a post, a person) leaves
+//!     a thin outline (1.5–3.5 cm): clusters thinner than the threshold are not trees. This was
+//!     the most common false detection in the hard scene once step 11 was in.
+//!
+//! Steps 8–12 apply to LAPO-DBSCAN only; the baselines run as the paper ran them.
+//!
+//! Interpretation choices: the paper's cluster *means* are used while iterating (as it does), but
+//! a tree's reported centre and radius come from the circle fit, because a 2D LiDAR only sees the
+//! lane side of a crown and the mean of those points lies ~0.6·r too close to the lane. Point
+//! counts are cells of [`TreeParams::cell_m`] (the map is regridded to them before detection,
+//! which also bounds DBSCAN's neighbourhood sizes).
+
+pub use super::tree_params::{TreeMethod, TreeParams};
+
+use super::lapo;
+use super::path_frame::{mean, PathFrame};
+use super::Pose2;
+use orchard_core::Result;
+use orchard_spatial::cluster::dbscan::{dbscan_cells, DbscanParams};
+use orchard_spatial::index::KdIndex;
+use rand::SeedableRng;
+use rayon::prelude::*;
+
+/// Which side of the path a tree stands on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Side {
+    /// Left of the direction of travel.
+    Left,
+    /// Right of the direction of travel.
+    Right,
+}
+
+impl Side {
+    /// "left" or "right".
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Side::Left => "left",
+            Side::Right => "right",
+        }
+    }
+}
+
+/// One detected tree.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Tree {
+    /// 1-based id, in order along the path per side (left first).
+    pub id: usize,
+    /// Side of the path.
+    pub side: Side,
+    /// Centre x, metres (first scan's frame).
+    pub x: f64,
+    /// Centre y, metres.
+    pub y: f64,
+    /// Fitted crown radius, metres.
+    pub radius_m: f64,
+    /// Map points in the tree's cluster.
+    pub points: usize,
+}
+
+/// Detected trees and how many clusters the dynamic test rejected.
+#[derive(Debug, Clone, Default)]
+pub struct TreeResult {
+    /// The trees.
+    pub trees: Vec<Tree>,
+    /// Clusters that failed Dyn_rad / Dyn_pts.
+    pub rejected: usize,
+    /// The direction of travel the trees were found along (left/right are relative to it).
+    pub travel: Option<super::direction::Travel>,
+    /// Things a user should know (a run too short to give a direction).
+    pub warnings: Vec<String>,
+}
+
+/// A fitted circle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Circle {
+    /// Centre, metres.
+    pub centre: [f64; 2],
+    /// Radius, metres.
+    pub radius: f64,
+    /// RMS of the radial residuals, metres.
+    pub rms: f64,
+}
+
+/// Least-squares circle: the algebraic (Kåsa) fit, refined by a robust (Huber-weighted, 5 cm)
+/// geometric Gauss–Newton. `None` for fewer than 3 points or degenerate (collinear) input.
+pub fn fit_circle(pts: &[[f64; 2]]) -> Option<Circle> {
+    let n = pts.len();
+    if n < 3 {
+        return None;
+    }
+    let nf = n as f64;
+    let (mx, my) = (
+        pts.iter().map(|p| p[0]).sum::<f64>() / nf,
+        pts.iter().map(|p| p[1]).sum::<f64>() / nf,
+    );
+    let mut a = nalgebra::Matrix3::<f64>::zeros();
+    let mut b = nalgebra::Vector3::<f64>::zeros();
+    for p in pts {
+        let (x, y) = (p[0] - mx, p[1] - my);
+        let z = x * x + y * y;
+        let row = nalgebra::Vector3::new(x, y, 1.0);
+        a += row * row.transpose();
+        b -= row * z;
+    }
+    let sol = a.lu().solve(&b)?;
+    let (cx, cy) = (-sol[0] / 2.0, -sol[1] / 2.0);
+    let r2 = cx * cx + cy * cy - sol[2];
+    if !(r2.is_finite() && r2 > 0.0) {
+        return None;
+    }
+    let (mut cx, mut cy, mut r) = (cx, cy, r2.sqrt());
+    let k = 0.05;
+    for _ in 0..15 {
+        let mut jtj = nalgebra::Matrix3::<f64>::zeros();
+        let mut jtr = nalgebra::Vector3::<f64>::zeros();
+        for p in pts {
+            let (dx, dy) = (p[0] - mx - cx, p[1] - my - cy);
+            let d = dx.hypot(dy);
+            if d < 1e-12 {
+                continue;
+            }
+            let res = d - r;
+            let w = if res.abs() <= k { 1.0 } else { k / res.abs() };
+            let j = nalgebra::Vector3::new(-dx / d, -dy / d, -1.0);
+            jtj += w * j * j.transpose();
+            jtr += w * j * res;
+        }
+        let Some(step) = jtj.lu().solve(&(-jtr)) else {
+            break;
+        };
+        cx += step[0];
+        cy += step[1];
+        r += step[2];
+        if step.norm() < 1e-7 {
+            break;
+        }
+    }
+    if !(cx.is_finite() && cy.is_finite() && r.is_finite() && r > 0.0) {
+        return None;
+    }
+    let rms = (pts
+        .iter()
+        .map(|p| ((p[0] - mx - cx).hypot(p[1] - my - cy) - r).powi(2))
+        .sum::<f64>()
+        / nf)
+        .sqrt();
+    Some(Circle {
+        centre: [cx + mx, cy + my],
+        radius: r,
+        rms,
+    })
+}
+
+/// Re-expresses poses, map points and trees (first scan's frame) in the row frame of `travel`
+/// along `path`; returns the transform applied (first scan's frame → row frame), for row lines.
+pub fn into_row_frame(
+    travel: &super::direction::Travel,
+    poses: &mut [Pose2],
+    map: &mut [[f64; 2]],
+    trees: &mut [Tree],
+) -> Pose2 {
+    let to_row = travel.row_frame(poses).inverse();
+    for p in poses.iter_mut() {
+        *p = to_row.compose(p);
+    }
+    for p in map.iter_mut() {
+        *p = to_row.apply(*p);
+    }
+    for t in trees.iter_mut() {
+        [t.x, t.y] = to_row.apply([t.x, t.y]);
+    }
+    to_row
+}
+
+/// Detects trees in `map` (metres, first scan's frame) along `path` (the registered poses; a
+/// single identity pose when unknown). Seeded: same input and seed, same trees.
+///
+/// Left and right are relative to the direction of travel, which comes from the path
+/// ([`super::direction::Travel`]); a path shorter than [`super::direction::MIN_TRAVEL_M`] falls
+/// back on the map's dominant line, oriented towards the first pose's x axis, with a warning.
+/// Detection runs in the row frame (x along travel, origin at the first pose), so the trees do
+/// not depend on how the sensor was mounted; they are reported in the first scan's frame.
+pub fn detect(
+    map: &[[f64; 2]],
+    path: &[Pose2],
+    params: &TreeParams,
+    seed: u64,
+) -> Result<TreeResult> {
+    detect_with_axis(map, path, params, seed, None)
+}
+
+/// [`detect`], with the rows' axis in the first scan's frame (radians, no sign; e.g. from the
+/// scans, [`super::preprocess::Bands::axis_rad`]) to fall back on when the run is too short to
+/// give a direction; `None` uses the map's dominant line.
+pub fn detect_with_axis(
+    map: &[[f64; 2]],
+    path: &[Pose2],
+    params: &TreeParams,
+    seed: u64,
+    axis_hint: Option<f64>,
+) -> Result<TreeResult> {
+    params.check()?;
+    let path: Vec<Pose2> = if path.is_empty() {
+        vec![Pose2::identity()]
+    } else {
+        path.to_vec()
+    };
+    let mut warnings = Vec::new();
+    let mut travel = super::direction::Travel::from_path(&path, path[0].yaw);
+    if !travel.from_path {
+        let axis = axis_hint.or_else(|| super::direction::row_axis_of_points(map));
+        if let Some(axis) = axis {
+            travel.heading_rad = super::direction::orient(axis, path[0].yaw);
+        }
+        warnings.push(format!(
+            "the run drove {:.2} m (less than {} m): too short to give the direction of travel; {}, and left/right assume the sensor's x axis points forward (set lidar2d.scan.angle_offset_rad so that it does)",
+            travel.distance_m,
+            super::direction::MIN_TRAVEL_M,
+            match axis {
+                Some(_) => format!(
+                    "the scans' dominant line ({:.1}° from the x axis) is taken as the row",
+                    travel.heading_rad.to_degrees()
+                ),
+                None => "the map has no dominant line either, so the x axis is taken as the row".to_string(),
+            }
+        ));
+    }
+    let row = travel.row_frame(&path);
+    let to_row = row.inverse();
+    let map_row: Vec<[f64; 2]> = map.iter().map(|p| to_row.apply(*p)).collect();
+    let path_row: Vec<Pose2> = path.iter().map(|p| to_row.compose(p)).collect();
+    let mut result = detect_in_row_frame(&map_row, &path_row, params, seed)?;
+    for t in &mut result.trees {
+        [t.x, t.y] = row.apply([t.x, t.y]);
+    }
+    result.travel = Some(travel);
+    result.warnings = warnings;
+    Ok(result)
+}
+
+/// [`detect`] on a map and path already in the row frame (the path runs along +x).
+fn detect_in_row_frame(
+    map: &[[f64; 2]],
+    path: &[Pose2],
+    params: &TreeParams,
+    seed: u64,
+) -> Result<TreeResult> {
+    let mut grid = super::register::VoxelMap::new(params.cell_m);
+    grid.add(map.iter().copied());
+    let (map, _) = grid.points(None);
+    let map = map.as_slice();
+    let frame = PathFrame::new(path, 0.0);
+    let mut result = TreeResult::default();
+    for side in [Side::Left, Side::Right] {
+        let mut pts = Vec::new();
+        let mut s_of = Vec::new();
+        for p in map {
+            let (s, lat) = frame.project(*p);
+            let on_side = match side {
+                Side::Left => lat > 0.0,
+                Side::Right => lat < 0.0,
+            };
+            if on_side && lat.abs() <= params.max_lateral_m {
+                pts.push(*p);
+                s_of.push(s);
+            }
+        }
+        if pts.is_empty() {
+            continue;
+        }
+        let s_min = s_of.iter().cloned().fold(f64::INFINITY, f64::min);
+        let s_max = s_of.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let n_win = (((s_max - s_min) / params.window_m).floor() as usize) + 1;
+        // Windows are independent (each with its own seed), so they run in parallel; their
+        // results are gathered in window order, whatever the thread count.
+        let per_window: Vec<(Vec<(f64, Tree)>, usize)> = (0..n_win)
+            .into_par_iter()
+            .map(|w| {
+                let mut side_trees: Vec<(f64, Tree)> = Vec::new();
+                let mut rejected = 0usize;
+                let core0 = s_min + w as f64 * params.window_m;
+                let core1 = core0 + params.window_m;
+                let (e0, e1) = (
+                    core0 - params.window_overlap_m,
+                    core1 + params.window_overlap_m,
+                );
+                let win: Vec<[f64; 2]> = pts
+                    .iter()
+                    .zip(&s_of)
+                    .filter(|(_, s)| **s >= e0 && **s < e1)
+                    .map(|(p, _)| *p)
+                    .collect();
+                if win.len() < params.min_pts {
+                    return (side_trees, rejected);
+                }
+                // The stream depends on the window, not on the side, so that a mirrored scene
+                // (left and right swapped) searches the same way.
+                let mut rng =
+                    rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(seed, w as u64));
+                let clusters = match params.method {
+                    TreeMethod::LapoDbscan => lapo_dbscan(&win, params, &mut rng),
+                    TreeMethod::Dbscan => plain_dbscan(&win, params),
+                    TreeMethod::Lapo => lapo_only(&win, params, &mut rng),
+                };
+                let mut parts = Vec::new();
+                let cluster_pts: Vec<Vec<[f64; 2]>> = clusters
+                    .iter()
+                    .map(|members| members.iter().map(|&i| win[i]).collect())
+                    .collect();
+                if params.method != TreeMethod::LapoDbscan {
+                    // The baselines stay as the paper ran them.
+                    parts = cluster_pts;
+                } else if params.arc_chain {
+                    for piece in super::arc_chain::runs(cluster_pts, &frame, params) {
+                        split_oversized(piece, params, params.split_depth, &mut parts);
+                    }
+                } else {
+                    for cpts in cluster_pts {
+                        for piece in split_at_valleys(cpts, &frame, params) {
+                            split_oversized(piece, params, params.split_depth, &mut parts);
+                        }
+                    }
+                }
+                let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
+                    .into_iter()
+                    .map(|cpts| {
+                        let fit = dynamic_test(&cpts, params)
+                            .filter(|c| behind_surface(c, &cpts, &frame));
+                        let fit = if params.method == TreeMethod::LapoDbscan {
+                            fit.filter(|_| porous(&cpts, params))
+                        } else {
+                            fit
+                        };
+                        (fit, cpts)
+                    })
+                    .collect();
+                if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
+                    merge_overlapping(&mut fits, &frame, params);
+                }
+                for (fit, cpts) in fits {
+                    match fit {
+                        Some(c) => {
+                            let (s, _) = frame.project(c.centre);
+                            if s >= core0 && s < core1 {
+                                side_trees.push((
+                                    s,
+                                    Tree {
+                                        id: 0,
+                                        side,
+                                        x: c.centre[0],
+                                        y: c.centre[1],
+                                        radius_m: c.radius,
+                                        points: cpts.len(),
+                                    },
+                                ));
+                            }
+                        }
+                        None => {
+                            let m = mean(&cpts);
+                            let (s, _) = frame.project(m);
+                            if s >= core0 && s < core1 {
+                                rejected += 1;
+                            }
+                        }
+                    }
+                }
+                (side_trees, rejected)
+            })
+            .collect();
+        let mut side_trees: Vec<(f64, Tree)> = Vec::new();
+        for (trees, rejected) in per_window {
+            side_trees.extend(trees);
+            result.rejected += rejected;
+        }
+        side_trees.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for (_, t) in side_trees {
+            result.trees.push(t);
+        }
+    }
+    for (i, t) in result.trees.iter_mut().enumerate() {
+        t.id = i + 1;
+    }
+    Ok(result)
+}
+
+/// Step 10 (our addition, [`TreeParams::overlap_merge`]): two accepted trees whose centres are
+/// closer than `overlap_merge` times the larger radius are one object cut in two (a lobed crown
+/// split at a lobe, a fruit bin's face split in halves): their points are joined and tested
+/// again; when the union fails, the part with more points stays a tree and the other is dropped.
+fn merge_overlapping(
+    fits: &mut Vec<(Option<Circle>, Vec<[f64; 2]>)>,
+    frame: &PathFrame,
+    params: &TreeParams,
+) {
+    loop {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for i in 0..fits.len() {
+            let Some(a) = fits[i].0 else { continue };
+            for (j, fj) in fits.iter().enumerate().skip(i + 1) {
+                let Some(b) = fj.0 else { continue };
+                let d = (a.centre[0] - b.centre[0]).hypot(a.centre[1] - b.centre[1]);
+                if d < params.overlap_merge * a.radius.max(b.radius) && best.is_none_or(|x| d < x.0)
+                {
+                    best = Some((d, i, j));
+                }
+            }
+        }
+        let Some((_, i, j)) = best else { return };
+        let mut union = fits[i].1.clone();
+        union.extend_from_slice(&fits[j].1);
+        let fit = dynamic_test(&union, params)
+            .filter(|c| behind_surface(c, &union, frame))
+            .filter(|_| porous(&union, params));
+        if fit.is_some() {
+            fits[i] = (fit, union);
+            fits.swap_remove(j);
+        } else if fits[i].1.len() >= fits[j].1.len() {
+            fits[j].0 = None;
+        } else {
+            fits[i].0 = None;
+        }
+    }
+}
+
+/// Our addition ([`TreeParams::solid_thickness_m`]): a crown is porous, so the map cells of its
+/// outline spread over the depth the beams reach into the leaves; a solid object (a fruit bin,
+/// a post, a person) leaves a thin outline. A cluster whose median local thickness (within
+/// 0.25 m) is below the threshold is not a tree.
+fn porous(cpts: &[[f64; 2]], params: &TreeParams) -> bool {
+    params.solid_thickness_m <= 0.0 || local_thickness(cpts, 0.25) >= params.solid_thickness_m
+}
+
+/// Median over the points of the local thickness: the RMS distance of the neighbours within
+/// `radius` to their principal line (metres).
+fn local_thickness(cpts: &[[f64; 2]], radius: f64) -> f64 {
+    if cpts.len() < 3 {
+        return 0.0;
+    }
+    let idx = KdIndex::new(cpts);
+    let mut th: Vec<f64> = cpts
+        .iter()
+        .filter_map(|p| {
+            let nb = idx.within(p, radius);
+            if nb.len() < 4 {
+                return None;
+            }
+            let q: Vec<[f64; 2]> = nb.iter().map(|&i| cpts[i]).collect();
+            let [sxx, sxy, syy] = centred_moments(&q);
+            let k = q.len() as f64;
+            let (a, b, c) = (sxx / k, sxy / k, syy / k);
+            let lmin = 0.5 * (a + c) - (0.25 * (a - c).powi(2) + b * b).sqrt();
+            Some(lmin.max(0.0).sqrt())
+        })
+        .collect();
+    if th.is_empty() {
+        return 0.0;
+    }
+    th.sort_by(|a, b| a.total_cmp(b));
+    th[th.len() / 2]
+}
+
+/// Σdx², Σdx·dy, Σdy² of points about their mean (m²): the spread a principal line is found from.
+fn centred_moments(pts: &[[f64; 2]]) -> [f64; 3] {
+    let m = mean(pts);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in pts {
+        let (dx, dy) = (p[0] - m[0], p[1] - m[1]);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    [sxx, sxy, syy]
+}
+
+/// Cuts a cluster where its lane-facing outline recedes from the path between two bulges (the
+/// junction of two touching crowns): the nearest lateral offset per 0.1 m of path, smoothed,
+/// with a valley at least [`TreeParams::valley_depth_m`] deeper than the lowest bulge on each
+/// side, and at least [`TreeParams::valley_min_part_m`] of cluster on each side.
+fn split_at_valleys(
+    cpts: Vec<[f64; 2]>,
+    frame: &PathFrame,
+    params: &TreeParams,
+) -> Vec<Vec<[f64; 2]>> {
+    if params.valley_depth_m <= 0.0 || cpts.len() < 2 * params.min_pts.max(2) {
+        return vec![cpts];
+    }
+    let sl: Vec<(f64, f64)> = cpts
+        .iter()
+        .map(|p| {
+            let (s, l) = frame.project(*p);
+            (s, l.abs())
+        })
+        .collect();
+    let s0 = sl.iter().map(|v| v.0).fold(f64::INFINITY, f64::min);
+    let s1 = sl.iter().map(|v| v.0).fold(f64::NEG_INFINITY, f64::max);
+    let bin = 0.1;
+    let nb = ((s1 - s0) / bin).floor() as usize + 1;
+    if (nb as f64) * bin < 2.0 * params.valley_min_part_m {
+        return vec![cpts];
+    }
+    let mut front = vec![f64::NAN; nb];
+    for &(s, l) in &sl {
+        let k = (((s - s0) / bin) as usize).min(nb - 1);
+        if front[k].is_nan() || l < front[k] {
+            front[k] = l;
+        }
+    }
+    // Fill empty bins with the larger neighbour (a gap recedes), then smooth over 3 bins.
+    for k in 0..nb {
+        if front[k].is_nan() {
+            let l = (0..k).rev().map(|j| front[j]).find(|v| !v.is_nan());
+            let r = (k + 1..nb).map(|j| front[j]).find(|v| !v.is_nan());
+            front[k] = match (l, r) {
+                (Some(a), Some(b)) => a.max(b),
+                (Some(a), None) | (None, Some(a)) => a,
+                _ => 0.0,
+            };
+        }
+    }
+    let sm: Vec<f64> = (0..nb)
+        .map(|k| {
+            let (a, b) = (k.saturating_sub(1), (k + 1).min(nb - 1));
+            front[a..=b].iter().sum::<f64>() / (b - a + 1) as f64
+        })
+        .collect();
+    let min_bins = (params.valley_min_part_m / bin).ceil() as usize;
+    let mut best: Option<(f64, usize)> = None;
+    for k in min_bins..nb.saturating_sub(min_bins) {
+        let left = sm[..k].iter().cloned().fold(f64::INFINITY, f64::min);
+        let right = sm[k + 1..].iter().cloned().fold(f64::INFINITY, f64::min);
+        let depth = sm[k] - left.max(right);
+        if depth >= params.valley_depth_m && best.is_none_or(|b| depth > b.0) {
+            best = Some((depth, k));
+        }
+    }
+    let Some((_, k)) = best else {
+        return vec![cpts];
+    };
+    let cut = s0 + (k as f64 + 0.5) * bin;
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for (p, (s, _)) in cpts.iter().zip(&sl) {
+        if *s < cut {
+            a.push(*p);
+        } else {
+            b.push(*p);
+        }
+    }
+    let mut out = split_at_valleys(a, frame, params);
+    out.extend(split_at_valleys(b, frame, params));
+    out
+}
+
+/// Too big for a tree (more points than Dyn_pts or a fitted radius above Dyn_rad): split at the
+/// best 1D two-means cut of the projections on the cluster's long axis, recursively.
+fn split_oversized(
+    cpts: Vec<[f64; 2]>,
+    params: &TreeParams,
+    depth: usize,
+    out: &mut Vec<Vec<[f64; 2]>>,
+) {
+    let too_big = cpts.len() > params.dyn_pts[1]
+        || fit_circle(&cpts)
+            .is_none_or(|c| c.radius > params.dyn_rad_m[1] + params.dyn_rad_tolerance_m);
+    if depth == 0 || !too_big || cpts.len() < 2 * params.min_pts.max(2) {
+        out.push(cpts);
+        return;
+    }
+    let m = mean(&cpts);
+    let [sxx, sxy, syy] = centred_moments(&cpts);
+    let th = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let (c, s) = (th.cos(), th.sin());
+    let mut proj: Vec<(f64, usize)> = cpts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| ((p[0] - m[0]) * c + (p[1] - m[1]) * s, i))
+        .collect();
+    proj.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Best cut: minimal within-part sum of squares, via prefix sums.
+    let n = proj.len();
+    let mut pre = vec![(0.0, 0.0); n + 1];
+    for (i, (v, _)) in proj.iter().enumerate() {
+        pre[i + 1] = (pre[i].0 + v, pre[i].1 + v * v);
+    }
+    let sse = |a: usize, b: usize| {
+        let k = (b - a) as f64;
+        let (s1, s2) = (pre[b].0 - pre[a].0, pre[b].1 - pre[a].1);
+        s2 - s1 * s1 / k
+    };
+    let lo = params.min_pts.max(2);
+    let Some(cut) =
+        (lo..=n - lo).min_by(|&a, &b| (sse(0, a) + sse(a, n)).total_cmp(&(sse(0, b) + sse(b, n))))
+    else {
+        out.push(cpts);
+        return;
+    };
+    let left: Vec<[f64; 2]> = proj[..cut].iter().map(|(_, i)| cpts[*i]).collect();
+    let right: Vec<[f64; 2]> = proj[cut..].iter().map(|(_, i)| cpts[*i]).collect();
+    split_oversized(left, params, depth - 1, out);
+    split_oversized(right, params, depth - 1, out);
+}
+
+/// A crown's centre lies behind the surface the lane sees: its lateral offset from the path
+/// must exceed the median offset of the cluster's points by a tenth of the radius. Lane-side
+/// clutter (posts, people) joined to a crown's edge fits circles centred in front of it.
+fn behind_surface(c: &Circle, cpts: &[[f64; 2]], frame: &PathFrame) -> bool {
+    let mut lat: Vec<f64> = cpts.iter().map(|p| frame.project(*p).1.abs()).collect();
+    lat.sort_by(|a, b| a.total_cmp(b));
+    let median = lat[lat.len() / 2];
+    frame.project(c.centre).1.abs() >= median + 0.1 * c.radius
+}
+
+/// Step 7: circle fit, Dyn_rad and Dyn_pts. `Some(circle)` for a tree.
+fn dynamic_test(cpts: &[[f64; 2]], params: &TreeParams) -> Option<Circle> {
+    if cpts.len() < params.dyn_pts[0] || cpts.len() > params.dyn_pts[1] {
+        return None;
+    }
+    let c = fit_circle(cpts)?;
+    let tol = params.dyn_rad_tolerance_m;
+    if c.radius < params.dyn_rad_m[0] - tol || c.radius > params.dyn_rad_m[1] + tol {
+        return None;
+    }
+    // The fit must stay with its points (a nearly straight cluster gives a far-off centre).
+    let m = mean(cpts);
+    if (c.centre[0] - m[0]).hypot(c.centre[1] - m[1]) > c.radius + 0.1 {
+        return None;
+    }
+    Some(c)
+}
+
+/// Merges centres closer than `d` to their midpoint, closest pair first.
+fn merge_centres(mut c: Vec<[f64; 2]>, d: f64) -> Vec<[f64; 2]> {
+    loop {
+        let mut best: Option<(f64, usize, usize)> = None;
+        for i in 0..c.len() {
+            for j in i + 1..c.len() {
+                let dd = (c[i][0] - c[j][0]).hypot(c[i][1] - c[j][1]);
+                if dd < d && best.is_none_or(|b| dd < b.0) {
+                    best = Some((dd, i, j));
+                }
+            }
+        }
+        match best {
+            Some((_, i, j)) => {
+                let m = [(c[i][0] + c[j][0]) / 2.0, (c[i][1] + c[j][1]) / 2.0];
+                c[i] = m;
+                c.swap_remove(j);
+            }
+            None => return c,
+        }
+    }
+}
+
+/// Points of `pts` grouped by their nearest centre.
+fn assign(pts: &[[f64; 2]], centres: &[[f64; 2]]) -> Vec<Vec<usize>> {
+    let idx = KdIndex::new(centres);
+    let mut cells = vec![Vec::new(); centres.len()];
+    for (i, p) in pts.iter().enumerate() {
+        if let Some((c, _)) = idx.nearest(p) {
+            cells[c].push(i);
+        }
+    }
+    cells
+}
+
+/// LAPO-DBSCAN on one window: member lists of the final clusters.
+pub fn lapo_dbscan<R: rand::Rng>(
+    pts: &[[f64; 2]],
+    params: &TreeParams,
+    rng: &mut R,
+) -> Vec<Vec<usize>> {
+    let index = KdIndex::new(pts);
+    let db = DbscanParams {
+        eps: params.eps_m,
+        min_pts: params.min_pts,
+    };
+    let mut centres =
+        lapo::search_centres(pts, params.groups, params.centres, params.iterations, rng);
+    let mut members: Vec<Vec<usize>> = Vec::new();
+    for _round in 0..params.max_rounds {
+        centres = merge_centres(centres, params.merge_distance_m);
+        centres.retain(|c| index.count_within(c, params.eps_m) >= params.min_pts);
+        if centres.is_empty() {
+            members.clear();
+            break;
+        }
+        let cells = assign(pts, &centres);
+        let mut new_centres = Vec::new();
+        let mut new_members = Vec::new();
+        for cell in cells {
+            if cell.len() < params.min_pts {
+                continue;
+            }
+            let sub: Vec<[f64; 2]> = cell.iter().map(|&i| pts[i]).collect();
+            let cl = dbscan_cells(&sub, &db);
+            for m in cl.members() {
+                if m.len() < params.min_pts {
+                    continue;
+                }
+                let global: Vec<usize> = m.iter().map(|&i| cell[i]).collect();
+                let cp: Vec<[f64; 2]> = global.iter().map(|&i| pts[i]).collect();
+                new_centres.push(mean(&cp));
+                new_members.push(global);
+            }
+        }
+        let stable = new_centres.len() == centres.len()
+            && new_centres.iter().all(|c| {
+                centres
+                    .iter()
+                    .any(|o| (o[0] - c[0]).hypot(o[1] - c[1]) < 0.01)
+            });
+        centres = new_centres;
+        members = new_members;
+        if stable {
+            break;
+        }
+    }
+    // Clusters whose centres ended closer than the merge distance are one tree.
+    merge_member_sets(pts, members, params.merge_distance_m)
+}
+
+fn merge_member_sets(pts: &[[f64; 2]], mut members: Vec<Vec<usize>>, d: f64) -> Vec<Vec<usize>> {
+    loop {
+        let centres: Vec<[f64; 2]> = members
+            .iter()
+            .map(|m| mean(&m.iter().map(|&i| pts[i]).collect::<Vec<_>>()))
+            .collect();
+        let mut pair = None;
+        'outer: for i in 0..centres.len() {
+            for j in i + 1..centres.len() {
+                if (centres[i][0] - centres[j][0]).hypot(centres[i][1] - centres[j][1]) < d {
+                    pair = Some((i, j));
+                    break 'outer;
+                }
+            }
+        }
+        match pair {
+            Some((i, j)) => {
+                let mj = members.swap_remove(j);
+                members[i].extend(mj);
+                members[i].sort_unstable();
+                members[i].dedup();
+            }
+            None => return members,
+        }
+    }
+}
+
+/// Baseline: DBSCAN clusters of the window.
+pub fn plain_dbscan(pts: &[[f64; 2]], params: &TreeParams) -> Vec<Vec<usize>> {
+    dbscan_cells(
+        pts,
+        &DbscanParams {
+            eps: params.eps_m,
+            min_pts: params.min_pts,
+        },
+    )
+    .members()
+}
+
+/// Baseline: LAPO centres, merged and Eps/MinPts-tested; each keeps the points nearest to it
+/// within a merge distance.
+pub fn lapo_only<R: rand::Rng>(
+    pts: &[[f64; 2]],
+    params: &TreeParams,
+    rng: &mut R,
+) -> Vec<Vec<usize>> {
+    let index = KdIndex::new(pts);
+    let mut centres =
+        lapo::search_centres(pts, params.groups, params.centres, params.iterations, rng);
+    centres = merge_centres(centres, params.merge_distance_m);
+    centres.retain(|c| index.count_within(c, params.eps_m) >= params.min_pts);
+    if centres.is_empty() {
+        return Vec::new();
+    }
+    assign(pts, &centres)
+        .into_iter()
+        .zip(&centres)
+        .map(|(cell, c)| {
+            cell.into_iter()
+                .filter(|&i| (pts[i][0] - c[0]).hypot(pts[i][1] - c[1]) <= params.merge_distance_m)
+                .collect::<Vec<usize>>()
+        })
+        .filter(|m| m.len() >= params.min_pts)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn circle_fit_on_exact_and_half_arcs() {
+        let arc: Vec<[f64; 2]> = (0..50)
+            .map(|k| {
+                let a = -1.5 + k as f64 * 3.0 / 49.0;
+                [2.0 + 0.6 * a.cos(), -1.0 + 0.6 * a.sin()]
+            })
+            .collect();
+        let c = fit_circle(&arc).unwrap();
+        assert!((c.centre[0] - 2.0).abs() < 1e-6 && (c.centre[1] + 1.0).abs() < 1e-6);
+        assert!((c.radius - 0.6).abs() < 1e-6 && c.rms < 1e-6);
+        assert!(fit_circle(&arc[..2]).is_none());
+        let line: Vec<[f64; 2]> = (0..10).map(|k| [k as f64, 0.0]).collect();
+        assert!(fit_circle(&line).is_none_or(|c| c.radius > 100.0));
+    }
+
+    fn two_rows(seed: u64, spacing: f64, r: f64) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut pts = Vec::new();
+        let mut truth = Vec::new();
+        for t in 0..7 {
+            for side in [1.0, -1.0] {
+                let c = [1.0 + t as f64 * spacing, side * 2.0];
+                truth.push(c);
+                // lane-facing half arc, 60 cells
+                for _ in 0..60 {
+                    let a = -side * std::f64::consts::FRAC_PI_2 + rng.gen_range(-1.5..1.5);
+                    // porous: hits reach a random depth into the crown
+                    let depth = (-0.06 * (1.0 - rng.gen::<f64>()).ln()).min(0.25);
+                    let rr = r + 0.03 - depth;
+                    pts.push([c[0] + rr * a.cos(), c[1] + rr * a.sin()]);
+                }
+            }
+        }
+        (pts, truth)
+    }
+
+    #[test]
+    fn lapo_dbscan_finds_every_tree_and_baselines_run() {
+        let (pts, truth) = two_rows(3, 3.0, 0.6);
+        let path: Vec<Pose2> = (0..50)
+            .map(|k| Pose2::new(k as f64 * 0.5 - 2.0, 0.0, 0.0))
+            .collect();
+        for method in [TreeMethod::LapoDbscan, TreeMethod::Dbscan] {
+            let p = TreeParams {
+                method,
+                ..Default::default()
+            };
+            let r = detect(&pts, &path, &p, 5).unwrap();
+            assert_eq!(r.trees.len(), truth.len(), "{method}: {:?}", r.trees);
+            for t in &truth {
+                let best = r
+                    .trees
+                    .iter()
+                    .map(|d| (d.x - t[0]).hypot(d.y - t[1]))
+                    .fold(f64::INFINITY, f64::min);
+                assert!(best < 0.1, "{method}: tree {t:?} off by {best}");
+            }
+            assert!(r
+                .trees
+                .iter()
+                .all(|t| (t.side == Side::Left) == (t.y > 0.0)));
+        }
+        let p = TreeParams {
+            method: TreeMethod::Lapo,
+            ..Default::default()
+        };
+        let r = detect(&pts, &path, &p, 5).unwrap();
+        assert!(!r.trees.is_empty());
+        // same seed, same answer
+        let a = detect(&pts, &path, &TreeParams::default(), 9).unwrap();
+        let b = detect(&pts, &path, &TreeParams::default(), 9).unwrap();
+        assert_eq!(a.trees, b.trees);
+        assert!(detect(&[], &path, &TreeParams::default(), 1)
+            .unwrap()
+            .trees
+            .is_empty());
+    }
+
+    #[test]
+    fn arc_chain_cuts_touching_crowns_and_solid_faces_are_not_trees() {
+        // Crowns 1.25 m apart with radius 0.6 (5 cm gaps): one DBSCAN chain per row.
+        let (pts, truth) = two_rows(6, 1.25, 0.6);
+        let path: Vec<Pose2> = (0..30)
+            .map(|k| Pose2::new(k as f64 * 0.5 - 2.0, 0.0, 0.0))
+            .collect();
+        let found = |p: &TreeParams, pts: &[[f64; 2]]| {
+            let r = detect(pts, &path, p, 3).unwrap();
+            let hit = truth
+                .iter()
+                .filter(|t| r.trees.iter().any(|d| (d.x - t[0]).hypot(d.y - t[1]) < 0.2))
+                .count();
+            (hit, r.trees.len())
+        };
+        let on = TreeParams::default();
+        let (hit, n) = found(&on, &pts);
+        assert!(
+            hit >= truth.len() - 1 && n <= truth.len() + 1,
+            "{hit} of {}, {n} detections",
+            truth.len()
+        );
+        // A solid flat face (a fruit bin seen from the lane, 1.2 m, 1 cm noise) in the right row.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let mut with_bin = pts.clone();
+        for k in 0..40 {
+            let x = 12.0 + k as f64 * 0.03;
+            with_bin.push([x, -1.4 + rng.gen_range(-0.01..0.01)]);
+        }
+        for k in 0..20 {
+            for x in [12.0, 13.2] {
+                with_bin.push([x + rng.gen_range(-0.01..0.01), -1.4 - k as f64 * 0.05]);
+            }
+        }
+        let at_bin = |p: &TreeParams| {
+            detect(&with_bin, &path, p, 3)
+                .unwrap()
+                .trees
+                .iter()
+                .filter(|d| (d.x - 12.6).abs() < 0.4 && d.y < 0.0)
+                .count()
+        };
+        assert_eq!(at_bin(&on), 0, "the bin is a tree");
+        let (hit2, _) = found(&on, &with_bin);
+        assert!(hit2 >= truth.len() - 1);
+        assert!(local_thickness(&with_bin[pts.len()..pts.len() + 40], 0.25) < 0.02);
+    }
+
+    #[test]
+    fn chained_crowns_defeat_plain_dbscan_not_lapo_dbscan() {
+        // Crowns 1.3 m apart with radius 0.6: DBSCAN (eps 0.58) chains each row into one cluster.
+        let (pts, truth) = two_rows(4, 1.35, 0.6);
+        let path: Vec<Pose2> = (0..30)
+            .map(|k| Pose2::new(k as f64 * 0.5 - 2.0, 0.0, 0.0))
+            .collect();
+        let p = TreeParams {
+            merge_distance_m: 1.0,
+            ..Default::default()
+        };
+        let lapo = detect(&pts, &path, &p, 2).unwrap();
+        let db = detect(
+            &pts,
+            &path,
+            &TreeParams {
+                method: TreeMethod::Dbscan,
+                ..p
+            },
+            2,
+        )
+        .unwrap();
+        assert!(db.trees.len() <= 2, "dbscan found {}", db.trees.len());
+        assert!(
+            lapo.trees.len() >= truth.len() / 2,
+            "lapo-dbscan found {}",
+            lapo.trees.len()
+        );
+    }
+}

@@ -1,0 +1,328 @@
+//! Fitting and choosing the calibration models of one group of blocks.
+//!
+//! # Choice
+//! Candidates are judged by their leave-one-out RMSE, the error of predicting a block the model
+//! has not seen (the honest number). The through-origin model `harvest = b·estimate` is the
+//! simpler one and is kept unless the model with intercept `a + b·estimate` has a strictly lower
+//! LOOCV RMSE (beyond floating-point noise, see `beats`). When covariates are given, the chosen one-variable model is extended by one term
+//! per covariate (`scaled`: `c·estimate·z`, the hidden share of fruit grows with the diagnostic
+//! `z`; `additive`: `c·z`) and the extension is kept only if its LOOCV RMSE is strictly lower
+//! again. A candidate whose LOOCV is undefined (leverage 1) cannot be validated and is not
+//! chosen.
+//!
+//! When pooled estimate files share one harvest (or cover several years of the same trees), a
+//! block id occurs once per file; the cross-validation then leaves out a whole block (all its
+//! pairs) at a time, by refits, so that a block's twin from another flight cannot predict it.
+
+use super::input::Pair;
+use super::model::{GroupModels, Model, RawMetrics, Target, Term};
+use super::stats::{ols, Metrics};
+use nalgebra::DMatrix;
+use orchard_core::{Error, Result};
+
+/// How covariates enter the multiple regression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CovariateTerms {
+    /// `c·estimate·z`: the hidden share scales the estimate (default).
+    Scaled,
+    /// `c·z`: a fixed amount per unit of the diagnostic.
+    Additive,
+}
+
+impl CovariateTerms {
+    /// The name in `calibration.toml` and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            CovariateTerms::Scaled => "scaled",
+            CovariateTerms::Additive => "additive",
+        }
+    }
+}
+
+/// Per-pair results of a group's chosen model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairFit {
+    /// Fitted value of the chosen model (kg or apples).
+    pub fitted: f64,
+    /// Leave-one-out prediction, when defined.
+    pub loocv: Option<f64>,
+}
+
+/// The estimate and harvest of a pair for `target`.
+pub fn xy(p: &Pair, target: Target) -> Option<(f64, f64)> {
+    match target {
+        Target::Mass => Some((p.estimate_kg, p.harvest_kg)),
+        Target::Apples => Some((p.estimate_apples?, p.harvest_apples?)),
+    }
+}
+
+fn raw_metrics(x: &[f64], y: &[f64]) -> RawMetrics {
+    let m: Metrics = super::stats::metrics(y, x, None, 0);
+    RawMetrics {
+        rmse: m.rmse,
+        mae: m.mae,
+        bias: m.bias,
+        r2: m.r2,
+    }
+}
+
+struct Candidate {
+    model: Model,
+    fitted: Vec<f64>,
+    loocv: Option<Vec<f64>>,
+}
+
+fn fit_terms(
+    name: &str,
+    terms: &[Term],
+    pairs: &[&Pair],
+    target: Target,
+    covariates: &[String],
+    level: f64,
+) -> Result<Candidate> {
+    let n = pairs.len();
+    let p = terms.len();
+    let mut x = DMatrix::zeros(n, p);
+    let mut y = Vec::with_capacity(n);
+    for (i, pair) in pairs.iter().enumerate() {
+        let (est, obs) = xy(pair, target).ok_or_else(|| Error::Numeric("missing counts".into()))?;
+        y.push(obs);
+        let cov = |c: &str| {
+            covariates
+                .iter()
+                .position(|k| k == c)
+                .and_then(|k| pair.covariates.get(k).copied())
+        };
+        for (j, t) in terms.iter().enumerate() {
+            x[(i, j)] = t.value(est, &cov)?;
+        }
+    }
+    let f = ols(&x, &y, level).map_err(|e| {
+        let hint = if terms.iter().any(|t| t.covariate().is_some()) {
+            " (is a covariate constant, or a multiple of another term?)"
+        } else if terms.contains(&Term::Intercept) {
+            " (are all estimates equal?)"
+        } else {
+            ""
+        };
+        Error::Numeric(format!("model `{name}`: {e}{hint}"))
+    })?;
+    let mut f = f;
+    if let Some(cv) = leave_one_block_out(&x, &y, pairs, level) {
+        f.metrics = super::stats::metrics(&y, &f.fitted, cv.as_deref(), p);
+        f.loocv = cv;
+    }
+    let model = Model {
+        name: name.to_string(),
+        terms: terms.iter().map(Term::name).collect(),
+        coefficients: f.coefficients,
+        std_errors: f.std_errors,
+        ci_lower: f.ci_lower,
+        ci_upper: f.ci_upper,
+        sigma2: f.sigma2,
+        df: f.df,
+        t_quantile: f.t_quantile,
+        xtx_inv: f.xtx_inv,
+        metrics: f.metrics,
+    };
+    Ok(Candidate {
+        model,
+        fitted: f.fitted,
+        loocv: f.loocv,
+    })
+}
+
+/// When a block id occurs more than once (pooled flights over one harvest, or several years of
+/// the same trees), leaving out one *pair* would leave its twin in the fit and flatter the model; so the cross-validation then
+/// leaves out one *block* (all its pairs) at a time, by refitting. Returns `None` when every
+/// block id is unique (the ordinary LOOCV of [`ols`] applies), `Some(None)` when some refit is
+/// singular (undefined), else the predictions.
+#[allow(clippy::option_option)]
+fn leave_one_block_out(
+    x: &DMatrix<f64>,
+    y: &[f64],
+    pairs: &[&Pair],
+    level: f64,
+) -> Option<Option<Vec<f64>>> {
+    let mut ids: Vec<&str> = pairs.iter().map(|p| p.block_id.as_str()).collect();
+    ids.sort_unstable();
+    if ids.windows(2).all(|w| w[0] != w[1]) {
+        return None;
+    }
+    let mut pred = vec![0.0; y.len()];
+    for i in 0..y.len() {
+        let id = &pairs[i].block_id;
+        let keep: Vec<usize> = (0..y.len()).filter(|&k| &pairs[k].block_id != id).collect();
+        let xs = x.select_rows(&keep);
+        let ys: Vec<f64> = keep.iter().map(|&k| y[k]).collect();
+        let Ok(fit) = ols(&xs, &ys, level) else {
+            return Some(None);
+        };
+        pred[i] = (0..x.ncols())
+            .map(|j| x[(i, j)] * fit.coefficients[j])
+            .sum();
+    }
+    Some(Some(pred))
+}
+
+/// Whether `a` has a lower LOOCV RMSE than `b`, by more than rounding: the margin is
+/// `max(1e-9·b, 1e-12·scale)` with `scale` the RMS of the response, so two exact fits
+/// (both LOOCV RMSE ≈ 0) do not pick the more complex one by floating-point noise.
+fn beats(a: &Model, b: &Model, scale: f64) -> bool {
+    match (a.metrics.loocv_rmse, b.metrics.loocv_rmse) {
+        (Some(x), Some(y)) => x < y - (1e-9 * y).max(1e-12 * scale),
+        (Some(_), None) => true,
+        _ => false,
+    }
+}
+
+fn fmt_loocv(m: &Model) -> String {
+    m.metrics
+        .loocv_rmse
+        .map(|v| format!("{v:.4}"))
+        .unwrap_or_else(|| "undefined".into())
+}
+
+/// Fits the candidates of one group and chooses one. `pairs` are the group's included pairs
+/// (all with values for `target`); `covariates` the requested names, in the order of
+/// [`Pair::covariates`]. Returns the group's models, the per-pair results of the chosen model
+/// (in `pairs` order) and warnings.
+pub fn fit_group(
+    group: &str,
+    pairs: &[&Pair],
+    target: Target,
+    covariates: &[String],
+    terms_kind: CovariateTerms,
+    level: f64,
+) -> Result<(GroupModels, Vec<PairFit>, Vec<String>)> {
+    let ctx = |e: Error| {
+        Error::Numeric(format!(
+            "{} calibration, group `{group}`: {e}",
+            target.column()
+        ))
+    };
+    let mut warnings = Vec::new();
+    let (x, y): (Vec<f64>, Vec<f64>) = pairs.iter().filter_map(|p| xy(p, target)).unzip();
+    if x.len() < 3 {
+        return Err(ctx(Error::Mismatch(format!(
+            "only {} pair(s); at least 3 are needed",
+            x.len()
+        ))));
+    }
+    if x.iter().all(|&v| v == 0.0) {
+        return Err(ctx(Error::Numeric(format!(
+            "all {} estimates are zero: there is nothing to calibrate (did detection find any \
+             apples?)",
+            x.len()
+        ))));
+    }
+    let raw = raw_metrics(&x, &y);
+    let scale = (y.iter().map(|v| v * v).sum::<f64>() / y.len() as f64).sqrt();
+    let fit = |name: &str, terms: &[Term]| {
+        fit_terms(name, terms, pairs, target, covariates, level).map_err(ctx)
+    };
+    let origin = fit("origin", &[Term::Estimate])?;
+    let intercept = fit("intercept", &[Term::Intercept, Term::Estimate])?;
+    let unit = match target {
+        Target::Mass => " kg",
+        Target::Apples => " apples",
+    };
+    let (base, other) = if beats(&intercept.model, &origin.model, scale) {
+        (intercept, origin)
+    } else {
+        (origin, intercept)
+    };
+    if base.model.metrics.loocv_rmse.is_none() {
+        return Err(ctx(Error::Numeric(
+            "leave-one-out validation is undefined for both one-variable models (one block \
+             alone determines the fit)"
+                .into(),
+        )));
+    }
+    let mut decision = format!(
+        "{}: LOOCV RMSE {}{unit} vs {} {}{unit}{}",
+        base.model.name,
+        fmt_loocv(&base.model),
+        other.model.name,
+        fmt_loocv(&other.model),
+        if base.model.name == "origin" {
+            " (the simpler model is kept unless the other is better)"
+        } else {
+            ""
+        }
+    );
+    let mut chosen_is_cov = false;
+    let mut cov_candidate = None;
+    if !covariates.is_empty() {
+        let mut terms = base.model.parsed_terms()?;
+        for c in covariates {
+            terms.push(match terms_kind {
+                CovariateTerms::Scaled => Term::ScaledCovariate(c.clone()),
+                CovariateTerms::Additive => Term::Covariate(c.clone()),
+            });
+        }
+        let name = format!("{}+covariates", base.model.name);
+        if x.len() <= terms.len() {
+            warnings.push(format!(
+                "{} calibration, group `{group}`: {} pairs are too few for `{name}` ({} \
+                 coefficients); covariates not used",
+                target.column(),
+                x.len(),
+                terms.len()
+            ));
+        } else {
+            let c = fit(&name, &terms)?;
+            if beats(&c.model, &base.model, scale) {
+                decision.push_str(&format!(
+                    "; covariates ({}) lower the LOOCV RMSE to {}{unit}: kept",
+                    covariates.join(", "),
+                    fmt_loocv(&c.model)
+                ));
+                chosen_is_cov = true;
+            } else {
+                decision.push_str(&format!(
+                    "; covariates ({}) give LOOCV RMSE {}{unit}, no better: the simpler model is \
+                     kept",
+                    covariates.join(", "),
+                    fmt_loocv(&c.model)
+                ));
+            }
+            cov_candidate = Some(c);
+        }
+    }
+    let chosen = if chosen_is_cov {
+        cov_candidate.as_ref().unwrap_or(&base)
+    } else {
+        &base
+    };
+    let per_pair: Vec<PairFit> = (0..pairs.len())
+        .map(|i| PairFit {
+            fitted: chosen.fitted[i],
+            loocv: chosen.loocv.as_ref().map(|l| l[i]),
+        })
+        .collect();
+    let chosen_name = chosen.model.name.clone();
+    let mut models = vec![];
+    // Stable order in the file: origin, intercept, then the covariate model.
+    let (o, i) = if base.model.name == "origin" {
+        (base, other)
+    } else {
+        (other, base)
+    };
+    models.push(o.model);
+    models.push(i.model);
+    if let Some(c) = cov_candidate {
+        models.push(c.model);
+    }
+    Ok((
+        GroupModels {
+            group: group.to_string(),
+            chosen: chosen_name,
+            decision,
+            raw,
+            models,
+        },
+        per_pair,
+        warnings,
+    ))
+}

@@ -1,0 +1,575 @@
+//! Assigning points to tree-block polygons and keeping the red (apple-coloured) points of each.
+//!
+//! Each point is located in its block by [`orchard_core::block_index::BlockIndex`] (a grid over the
+//! blocks' extent, then crossing-number point-in-polygon); a point inside two overlapping
+//! polygons goes to the first block in file order and is counted as an overlap (reported as a
+//! warning).
+
+use crate::colour::RedFilter;
+use crate::ground::local::LowRaster;
+use crate::ground::{GroundCounts, GroundModel, PointClass};
+use crate::unseen::CanopySample;
+use geo::Area;
+use orchard_core::block_index::BlockIndex;
+use orchard_core::blocks::BlockSet;
+use orchard_core::cloud::{Bounds, CloudInfo, ColourDepth, PointChunk};
+use orchard_core::{Error, Result};
+use orchard_io::reader::{CloudReader, CloudRecords, DEFAULT_CHUNK};
+use orchard_io::records::{prefetch, PointRecords, PREFETCH_AHEAD};
+use rayon::prelude::*;
+use std::path::Path;
+use std::time::Instant;
+
+/// The points of one block that the later stages need.
+#[derive(Debug, Clone, Default)]
+pub struct BlockPoints {
+    /// Points inside the block polygon (after ground removal, when asked).
+    pub points_in_block: u64,
+    /// Area of the block polygon, m² (square units of the CRS).
+    pub area_m2: f64,
+    /// The red points, world coordinates and raw colour.
+    pub red: PointChunk,
+    /// Bounds of all points in the block.
+    pub bounds: Bounds,
+    /// A bounded sample of all the block's points, for the canopy structure of the unseen-crop
+    /// model ([`crate::unseen`]).
+    pub canopy: CanopySample,
+}
+
+/// What clipping a cloud produced.
+#[derive(Debug, Clone)]
+pub struct ClipOutput {
+    /// The cloud's header information (colour depth included).
+    pub cloud: CloudInfo,
+    /// One entry per block, in the order of the block set.
+    pub blocks: Vec<BlockPoints>,
+    /// Points read from the file.
+    pub points_read: u64,
+    /// Points dropped for NaN or infinite coordinates.
+    pub points_invalid: u64,
+    /// Ground / below-ground / above-ground counts when a ground model was applied (ground and
+    /// below-ground points are removed before clipping).
+    pub ground: Option<GroundCounts>,
+    /// Points outside every block.
+    pub points_outside: u64,
+    /// Points inside two or more overlapping blocks (each counted in the first only).
+    pub points_in_overlaps: u64,
+    /// Bounds of all valid points read.
+    pub cloud_bounds: Bounds,
+    /// The lowest point of each cell over the blocks and a margin (when the local-ground test
+    /// of [`crate::ground::local`] was asked for).
+    pub low: Option<LowRaster>,
+    /// Wall time reading and decoding, seconds (overlaps with clipping when pipelined).
+    pub seconds_total: f64,
+}
+
+impl ClipOutput {
+    /// Keeps only the blocks at `selected` (indices into [`ClipOutput::blocks`], in that
+    /// order), for runs limited to some blocks: every polygon was clipped, so each kept block
+    /// holds exactly the points a run over all blocks gives it.
+    pub fn keep_blocks(&mut self, selected: &[usize]) {
+        let mut all = std::mem::take(&mut self.blocks);
+        self.blocks = selected
+            .iter()
+            .map(|&i| std::mem::take(&mut all[i]))
+            .collect();
+    }
+}
+
+/// Checks, before reading points, that the cloud and the polygons can belong together.
+pub fn check_compatible(cloud: &CloudInfo, blocks: &BlockSet, index: &BlockIndex) -> Result<()> {
+    if let (Some(a), Some(b)) = (&cloud.crs, &blocks.crs) {
+        if a.same_as(b) == Some(false) {
+            return Err(Error::Mismatch(format!(
+                "CRS mismatch: the cloud {} is in {} but the polygons {} are in {}; reproject the polygons (e.g. in QGIS) to the cloud's CRS",
+                cloud.path.display(),
+                a.label(),
+                blocks.path.display(),
+                b.label()
+            )));
+        }
+    }
+    // No refusal on the header's bounds alone: they can be wrong while every point lies
+    // inside the blocks. `clip_cloud` refuses after the read, on the points' own bounds.
+    let _ = index;
+    Ok(())
+}
+
+fn no_overlap(cloud: &CloudInfo, blocks: &BlockSet, cb: &Bounds, pb: &Bounds) -> Error {
+    let hint = if pb.min[0].abs() <= 180.0 && pb.max[1].abs() <= 90.0 && cb.max[0].abs() > 1000.0 {
+        " The polygons look like longitude/latitude degrees (EPSG:4326) while the cloud is projected: reproject the polygons to the cloud's CRS."
+    } else {
+        ""
+    };
+    Error::Mismatch(format!(
+        "the polygons {} do not overlap the cloud {} at all: cloud x {:.2}..{:.2}, y {:.2}..{:.2}; polygons x {:.2}..{:.2}, y {:.2}..{:.2}.{hint}",
+        blocks.path.display(),
+        cloud.path.display(),
+        cb.min[0], cb.max[0], cb.min[1], cb.max[1],
+        pb.min[0], pb.max[0], pb.min[1], pb.max[1],
+    ))
+}
+
+/// Per-worker partial result for one slice of a chunk.
+#[derive(Default)]
+struct Partial {
+    in_block: Vec<u64>,
+    red: Vec<PointChunk>,
+    canopy: Vec<CanopySample>,
+    bounds: Vec<Bounds>,
+    invalid: u64,
+    ground: GroundCounts,
+    outside: u64,
+    overlaps: u64,
+    cloud_bounds: Bounds,
+    low: Option<LowRaster>,
+}
+
+/// What every point is tested against.
+#[derive(Clone, Copy)]
+struct ClipContext<'a> {
+    index: &'a BlockIndex,
+    colour: &'a RedFilter,
+    depth: ColourDepth,
+    ground: Option<&'a GroundModel>,
+    /// An empty low raster over the blocks when the local-ground test was asked for.
+    low: Option<&'a LowRaster>,
+}
+
+impl Partial {
+    fn new(blocks: usize) -> Self {
+        Partial {
+            in_block: vec![0; blocks],
+            red: vec![PointChunk::default(); blocks],
+            canopy: vec![CanopySample::default(); blocks],
+            bounds: vec![Bounds::empty(); blocks],
+            cloud_bounds: Bounds::empty(),
+            ..Default::default()
+        }
+    }
+
+    /// Invalid / ground / outside / block and red: the whole per-point decision.
+    #[inline(always)]
+    fn add(&mut self, ctx: &ClipContext, x: f64, y: f64, z: f64, c: [u16; 3]) {
+        if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+            self.invalid += 1;
+            return;
+        }
+        self.cloud_bounds.grow([x, y, z]);
+        if let Some(t) = ctx.low {
+            self.low.get_or_insert_with(|| t.clone()).add(x, y, z);
+        }
+        if let Some(g) = ctx.ground {
+            let class = g.classify(x, y, z);
+            self.ground.add(class);
+            if class != PointClass::AboveGround {
+                return;
+            }
+        }
+        let Some((k, overlap)) = ctx.index.locate(x, y) else {
+            self.outside += 1;
+            return;
+        };
+        if overlap {
+            self.overlaps += 1;
+        }
+        self.in_block[k] += 1;
+        self.bounds[k].grow([x, y, z]);
+        self.canopy[k].offer(x, y, z);
+        if ctx.colour.is_red(ctx.depth.normalise(c)) {
+            self.red[k].push(x, y, z, Some(c));
+        }
+    }
+}
+
+fn clip_slice(chunk: &PointChunk, range: std::ops::Range<usize>, ctx: &ClipContext) -> Partial {
+    let mut p = Partial::new(ctx.index.block_count());
+    for i in range {
+        p.add(ctx, chunk.x[i], chunk.y[i], chunk.z[i], chunk.rgb[i]);
+    }
+    p
+}
+
+/// Records per parallel task when reading an uncompressed LAS by position (≈ 2 MB of records).
+const RECORD_SLICE: u64 = 1 << 16;
+/// Tasks between merges and progress updates (≈ 4 M points).
+const SLICES_PER_ROUND: u64 = 64;
+
+/// Clips a file of fixed-size records (uncompressed LAS, binary PLY) in one pass: every task
+/// reads its own records by position and decodes and clips them at once, on all cores. Tasks
+/// are merged in file order, so the result is the same for any thread count.
+fn clip_records(
+    records: &impl PointRecords,
+    ctx: &ClipContext,
+    out: &mut ClipOutput,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<()> {
+    let n = records.count();
+    let rec = records.record_len();
+    let slices = n.div_ceil(RECORD_SLICE);
+    let mut s0 = 0;
+    while s0 < slices {
+        let s1 = (s0 + SLICES_PER_ROUND).min(slices);
+        let parts: Vec<Partial> = (s0..s1)
+            .into_par_iter()
+            .map_init(Vec::new, |buf, s| -> Result<Partial> {
+                let first = s * RECORD_SLICE;
+                let m = RECORD_SLICE.min(n - first) as usize;
+                records.with_slice(first, m, buf, |bytes| {
+                    let mut p = Partial::new(ctx.index.block_count());
+                    for (i, r) in bytes.chunks_exact(rec).enumerate() {
+                        prefetch(bytes, i * rec + PREFETCH_AHEAD);
+                        let [x, y, z] = records.xyz(r);
+                        p.add(ctx, x, y, z, records.rgb(r));
+                    }
+                    p
+                })
+            })
+            .collect::<Result<_>>()?;
+        merge(out, parts);
+        out.points_read = (s1 * RECORD_SLICE).min(n);
+        progress(out.points_read);
+        s0 = s1;
+    }
+    Ok(())
+}
+
+fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
+    for p in parts {
+        if let Some(l) = &p.low {
+            match out.low.as_mut() {
+                Some(m) => m.merge(l),
+                None => out.low = Some(l.clone()),
+            }
+        }
+        out.points_invalid += p.invalid;
+        if let Some(g) = out.ground.as_mut() {
+            g.ground += p.ground.ground;
+            g.below_ground += p.ground.below_ground;
+            g.above_ground += p.ground.above_ground;
+        }
+        out.points_outside += p.outside;
+        out.points_in_overlaps += p.overlaps;
+        if !p.cloud_bounds.is_empty() {
+            out.cloud_bounds.grow(p.cloud_bounds.min);
+            out.cloud_bounds.grow(p.cloud_bounds.max);
+        }
+        for (k, b) in out.blocks.iter_mut().enumerate() {
+            b.points_in_block += p.in_block[k];
+            if !p.bounds[k].is_empty() {
+                b.bounds.grow(p.bounds[k].min);
+                b.bounds.grow(p.bounds[k].max);
+            }
+            let r = &p.red[k];
+            b.red.x.extend_from_slice(&r.x);
+            b.red.y.extend_from_slice(&r.y);
+            b.red.z.extend_from_slice(&r.z);
+            b.red.rgb.extend_from_slice(&r.rgb);
+            b.canopy.merge(&p.canopy[k]);
+        }
+    }
+}
+
+/// Clips any cloud through its chunked reader. The reader stays on this thread (the LAZ decoder
+/// is not Send); clipping runs on a second thread (and the rayon pool) so decoding chunk k+1
+/// overlaps with clipping chunk k.
+fn clip_chunks(
+    cloud: &Path,
+    reader: &mut CloudReader,
+    ctx: ClipContext,
+    mut out: ClipOutput,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ClipOutput> {
+    let (tx, rx) = std::sync::mpsc::sync_channel::<PointChunk>(1);
+    let (back_tx, back_rx) = std::sync::mpsc::channel::<PointChunk>();
+    std::thread::scope(|scope| -> Result<ClipOutput> {
+        let worker = scope.spawn(move || -> Result<ClipOutput> {
+            for chunk in rx {
+                let n = chunk.len();
+                if chunk.rgb.len() != n {
+                    return Err(Error::bad_input(cloud, "colour missing on some points"));
+                }
+                const SLICE: usize = 1 << 16;
+                let parts: Vec<Partial> = (0..n.div_ceil(SLICE))
+                    .into_par_iter()
+                    .map(|s| clip_slice(&chunk, s * SLICE..((s + 1) * SLICE).min(n), &ctx))
+                    .collect();
+                merge(&mut out, parts);
+                out.points_read += n as u64;
+                progress(out.points_read);
+                let _ = back_tx.send(chunk);
+            }
+            Ok(out)
+        });
+        let mut read_err = None;
+        loop {
+            let mut chunk = back_rx.try_recv().unwrap_or_default();
+            match reader.read_chunk(DEFAULT_CHUNK, &mut chunk) {
+                Ok(0) => break,
+                Ok(_) => {
+                    if tx.send(chunk).is_err() {
+                        break; // the worker stopped with an error
+                    }
+                }
+                Err(e) => {
+                    read_err = Some(e);
+                    break;
+                }
+            }
+        }
+        drop(tx);
+        let result = worker
+            .join()
+            .map_err(|_| Error::Numeric("clipping thread panicked".into()))?;
+        match read_err {
+            Some(e) => Err(e),
+            None => result,
+        }
+    })
+}
+
+/// Reads the cloud once, in chunks, and returns per block its point count and red points.
+/// With a `ground` model, ground and below-ground points are removed before clipping. Decoding of the next chunk
+/// overlaps with clipping of the current one.
+pub fn clip_cloud(
+    cloud: &Path,
+    blocks: &BlockSet,
+    colour: &RedFilter,
+    ground: Option<&GroundModel>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ClipOutput> {
+    clip_cloud_via(cloud, blocks, colour, ground, None, progress, true)
+}
+
+/// [`clip_cloud`] that also keeps the lowest point of every `low_cell_m` cell over the blocks
+/// ([`ClipOutput::low`], for the local-ground test of [`crate::ground::local`]) when
+/// `low_cell_m` is given.
+pub fn clip_cloud_with_low(
+    cloud: &Path,
+    blocks: &BlockSet,
+    colour: &RedFilter,
+    ground: Option<&GroundModel>,
+    low_cell_m: Option<f64>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ClipOutput> {
+    clip_cloud_via(cloud, blocks, colour, ground, low_cell_m, progress, true)
+}
+
+/// [`clip_cloud`], choosing whether an uncompressed LAS is read by position (`by_position`)
+/// or through the chunk reader like every other format (the tests compare the two).
+fn clip_cloud_via(
+    cloud: &Path,
+    blocks: &BlockSet,
+    colour: &RedFilter,
+    ground: Option<&GroundModel>,
+    low_cell_m: Option<f64>,
+    progress: &(dyn Fn(u64) + Sync),
+    by_position: bool,
+) -> Result<ClipOutput> {
+    colour.check()?;
+    let start = Instant::now();
+    let mut reader = CloudReader::open(cloud)?;
+    let info = reader.info().clone();
+    let index = BlockIndex::new(blocks);
+    check_compatible(&info, blocks, &index)?;
+    if !info.has_colour {
+        return Err(Error::bad_input(
+            cloud,
+            "the cloud has no RGB colour, which the red (apple) filter needs",
+        ));
+    }
+    let depth = info.colour_depth.unwrap_or(ColourDepth::Bits16);
+    let mut out = ClipOutput {
+        cloud: info.clone(),
+        blocks: blocks
+            .blocks
+            .iter()
+            .map(|b| BlockPoints {
+                area_m2: b.geometry.unsigned_area(),
+                bounds: Bounds::empty(),
+                ..Default::default()
+            })
+            .collect(),
+        points_read: 0,
+        points_invalid: 0,
+        ground: ground.map(|_| GroundCounts::default()),
+        points_outside: 0,
+        points_in_overlaps: 0,
+        cloud_bounds: Bounds::empty(),
+        low: None,
+        seconds_total: 0.0,
+    };
+    let low: Option<LowRaster> = low_cell_m.map(|cell| {
+        let e = &index.extent;
+        let m = 3.0 * cell;
+        let z0 = if info.bounds.is_empty() {
+            0.0
+        } else {
+            info.bounds.min[2]
+        };
+        LowRaster::new(
+            [e.min[0] - m, e.min[1] - m],
+            [e.max[0] + m, e.max[1] + m],
+            cell,
+            z0,
+        )
+    });
+    let ctx = ClipContext {
+        index: &index,
+        colour,
+        depth,
+        ground,
+        low: low.as_ref(),
+    };
+    // Fixed-size records (uncompressed LAS, binary PLY): read by position on every core;
+    // anything else through the chunk reader.
+    let records = if by_position { reader.records()? } else { None };
+    let mut out = match records {
+        Some(CloudRecords::Las(r)) => {
+            clip_records(&r, &ctx, &mut out, progress)?;
+            out
+        }
+        Some(CloudRecords::Ply(r)) => {
+            clip_records(&r, &ctx, &mut out, progress)?;
+            out
+        }
+        None => clip_chunks(cloud, &mut reader, ctx, out, progress)?,
+    };
+    if out.points_read > 0
+        && out.blocks.iter().all(|b| b.points_in_block == 0)
+        && !out.cloud_bounds.overlaps_xy(&index.extent)
+        && out.points_invalid < out.points_read
+    {
+        return Err(no_overlap(&info, blocks, &out.cloud_bounds, &index.extent));
+    }
+    out.seconds_total = start.elapsed().as_secs_f64();
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use geo::{polygon, MultiPolygon};
+    use orchard_core::blocks::Block;
+
+    fn block(id: &str, mp: MultiPolygon<f64>) -> Block {
+        Block {
+            id: id.into(),
+            row: None,
+            cultivar: None,
+            geometry: mp,
+            attributes: Default::default(),
+        }
+    }
+
+    fn set(blocks: Vec<Block>) -> BlockSet {
+        BlockSet {
+            blocks,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn reading_by_position_equals_the_chunk_reader_for_any_thread_count() {
+        use orchard_io::write::{write_cloud, WriteOptions};
+        // 300 k points over two overlapping blocks and beyond, a third of them red, so the
+        // by-position path spans several tasks and rounds.
+        let mut pts = PointChunk::default();
+        let mut state = 12345u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for i in 0..300_000 {
+            let (x, y, z) = (next() * 12.0 - 1.0, next() * 6.0 - 1.0, next() * 3.0);
+            let c = if i % 3 == 0 {
+                [40_000, 8_000, 9_000]
+            } else {
+                [20_000, 40_000, 10_000]
+            };
+            pts.push(x, y, z, Some(c));
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cloud.las");
+        let opts = WriteOptions {
+            scale: [0.001; 3],
+            ..Default::default()
+        };
+        write_cloud(&path, &pts, &opts, false).unwrap();
+        // The same points as the writer's binary PLY, and as a big-endian PLY with an element
+        // before the vertices, an extra vertex property and faces after them.
+        let ply = dir.path().join("cloud.ply");
+        write_cloud(&ply, &pts, &WriteOptions::default(), false).unwrap();
+        let ply_be = dir.path().join("cloud-be.ply");
+        {
+            use std::io::Write;
+            let mut f = std::io::BufWriter::new(std::fs::File::create(&ply_be).unwrap());
+            write!(
+                f,
+                "ply\nformat binary_big_endian 1.0\nelement camera 1\nproperty float k\n\
+                 element vertex {}\nproperty double x\nproperty double y\nproperty double z\n\
+                 property float confidence\nproperty ushort red\nproperty ushort green\n\
+                 property ushort blue\nelement face 1\nproperty list uchar int vertex_indices\n\
+                 end_header\n",
+                pts.len()
+            )
+            .unwrap();
+            f.write_all(&1.5f32.to_be_bytes()).unwrap();
+            for i in 0..pts.len() {
+                for v in [pts.x[i], pts.y[i], pts.z[i]] {
+                    f.write_all(&v.to_be_bytes()).unwrap();
+                }
+                f.write_all(&0.25f32.to_be_bytes()).unwrap();
+                for c in pts.rgb[i] {
+                    f.write_all(&c.to_be_bytes()).unwrap();
+                }
+            }
+            f.write_all(&[3]).unwrap();
+            for v in [0i32, 1, 2] {
+                f.write_all(&v.to_be_bytes()).unwrap();
+            }
+        }
+        let a = polygon![(x: 0.0, y: 0.0), (x: 6.0, y: 0.0), (x: 6.0, y: 4.0), (x: 0.0, y: 4.0)];
+        let b = polygon![(x: 5.0, y: 1.0), (x: 10.0, y: 0.5), (x: 9.0, y: 4.5), (x: 5.5, y: 3.0)];
+        let bs = set(vec![
+            block("A", MultiPolygon(vec![a])),
+            block("B", MultiPolygon(vec![b])),
+        ]);
+        let filter = RedFilter::default();
+        for path in [&path, &ply, &ply_be] {
+            let run = |threads: usize, by_position: bool| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap()
+                    .install(|| {
+                        clip_cloud_via(path, &bs, &filter, None, None, &|_| {}, by_position)
+                    })
+                    .unwrap()
+            };
+            let reader = CloudReader::open(path).unwrap();
+            assert!(reader.records().unwrap().is_some(), "{}", path.display());
+            let chunked = run(2, false);
+            assert_eq!(chunked.points_read, 300_000);
+            assert!(chunked.points_in_overlaps > 0 && chunked.points_outside > 0);
+            assert!(chunked.blocks.iter().all(|b| b.red.len() > 1000));
+            for threads in [1, 2, 3] {
+                let direct = run(threads, true);
+                assert_eq!(direct.points_read, chunked.points_read);
+                assert_eq!(direct.points_outside, chunked.points_outside);
+                assert_eq!(direct.points_in_overlaps, chunked.points_in_overlaps);
+                assert_eq!(direct.cloud_bounds, chunked.cloud_bounds);
+                for (d, c) in direct.blocks.iter().zip(&chunked.blocks) {
+                    assert_eq!(d.points_in_block, c.points_in_block);
+                    assert_eq!(d.bounds, c.bounds);
+                    assert_eq!(d.red.x, c.red.x);
+                    assert_eq!(d.red.y, c.red.y);
+                    assert_eq!(d.red.z, c.red.z);
+                    assert_eq!(d.red.rgb, c.red.rgb);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,1282 @@
+//! The four-pass apple detector of Hobart et al. (Drones 2025, 9, 60), made robust.
+//!
+//! # Method, per block (on the red points of the block)
+//! Coordinates are first centred on the middle of the block's bounding box, so every kernel works
+//! on small numbers (world UTM values have ~6e6 m northings); apple centres are shifted back to
+//! world coordinates at the end. Non-finite points are counted and dropped. Then, for each pass
+//! (default 4):
+//! 1. **DBSCAN** ([`orchard_spatial::cluster::dbscan`], eps 1.5 cm, minPts 6, border points in) of the
+//!    points not yet explained, on a grid of eps/√3 cells (`dbscan_cells`: the same labels as
+//!    the point-by-point expansion over a k-d tree, computed with far fewer distance tests).
+//! 2. **Split.** A cluster whose bounding box is longer than `split_factor` × the mean apple
+//!    diameter (2 × 2 × 4.25 cm by default) along its longest side is cut by k-means (Lloyd with
+//!    k-means++, [`orchard_spatial::cluster::kmeans`]). k is the number of apple diameters the cluster spans
+//!    along its two longest sides, multiplied: k = max(1, round(s₀/D)) · max(1, round(s₁/D)),
+//!    clamped to [2, `max_split`] and to at most one part per `min_inliers` points. Why: apples are
+//!    seen from the side of the row, so a clump is a 2D arrangement on the two long sides of its
+//!    box (a line of three is 3 × 1, a 2 × 2 clump 4); the point count would be a worse guide,
+//!    because point density varies several-fold with flight height and lighting. Errors either
+//!    way are repaired later: an over-split apple gives overlapping spheres (the overlap rule keeps
+//!    one), an under-split clump leaves the unfitted apples' points for the next pass.
+//! 3. **Sphere fit** per (sub-)cluster: RANSAC + least squares ([`orchard_spatial::fit::sphere`]), seeded by
+//!    [`stable_seed`] from the block seed, the pass and the cluster's index, so results never
+//!    depend on thread scheduling. Clusters with fewer than max(4, `min_inliers`) points are
+//!    skipped (no sphere could be kept from them).
+//! 4. **Acceptance.** A sphere is kept when its radius is in [`radius_min`, `radius_max`]
+//!    (1.8–5.8 cm), it has at least `min_inliers` inliers, and its inliers cover a cap of at least
+//!    `min_cap_angle` half-angle. The cap test is our addition: it uses the mean resultant length
+//!    R̄ of the inliers' unit directions from the centre (a cap of half-angle θ, sampled uniformly
+//!    by area, has R̄ = (1 + cos θ)/2), and rejects small patches of flat red things (leaves,
+//!    plates, labels) whose fitted sphere is ill-determined.
+//! 5. **Overlap rule.** Two spheres overlap when their intersection volume divided by the volume
+//!    of the smaller one exceeds `max_overlap` (10 %); of such a pair the one whose radius is
+//!    further from `target_radius` (4.25 cm) is deleted. Implemented greedily: the pass's
+//!    candidates are ranked by |r − target| (ties: more inliers, then cluster order), and each is
+//!    kept unless it overlaps an already kept sphere (of this or an earlier pass). Earlier passes'
+//!    apples are final, so their points are never returned.
+//! 6. The inliers of kept spheres are removed and the next pass starts. Removing points only
+//!    lowers densities, so noise stays noise, and a cluster that lost no point would come back
+//!    unchanged; the next pass therefore clusters only the remaining points of clusters that
+//!    lost inliers (clumps with apples left, second shells of doubled clouds). This differs from
+//!    re-clustering everything only in border-point ties between neighbouring clusters, and
+//!    saves most of the cost of passes 2–4. A pass that keeps nothing ends the loop early.
+//!
+//! # Doubled clouds
+//! A failed photogrammetric reconstruction can hold two copies of the surface shifted by a few
+//! centimetres (the paper's 7.5 m flight of 2020). Each apple then yields two spheres of about the
+//! same radius, offset by the same vector; the overlap rule deletes one, but the pair remains in
+//! the candidates. [`Doubling`] collects all accepted candidates (kept or deleted by overlap),
+//! forms the shift vectors of pairs with similar radii between `min_shift` and `max_shift` apart,
+//! and finds the most common shift (±, within `tolerance`). When at least `min_pairs` pairs and
+//! `warn_share` of the spheres agree on one shift, the block is flagged. Touching apples in clumps
+//! are 2r apart in all directions, so they do not agree on one vector.
+
+// Index loops over the three coordinates read better than zipped iterators here.
+#![allow(clippy::needless_range_loop)]
+
+use orchard_core::{Error, Result};
+use orchard_spatial::cluster::dbscan::{dbscan_cells, DbscanParams};
+use orchard_spatial::cluster::kmeans::{kmeans, KMeansParams};
+use orchard_spatial::fit::sphere::{fit_sphere, RansacParams};
+use orchard_spatial::index::KdIndex;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// Parameters of the doubled-cloud diagnostic.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DoublingParams {
+    /// Smallest centre distance of a sphere pair counted as a shift, metres.
+    pub min_shift: f64,
+    /// Largest centre distance of a sphere pair counted as a shift, metres.
+    pub max_shift: f64,
+    /// Two shift vectors agree when they differ by at most this, metres.
+    pub tolerance: f64,
+    /// Radii of a pair may differ by at most this fraction of the larger one.
+    pub radius_tolerance: f64,
+    /// Minimum number of agreeing pairs for a warning.
+    pub min_pairs: usize,
+    /// Minimum share of spheres (0–1) in agreeing pairs for a warning.
+    pub warn_share: f64,
+}
+
+impl Default for DoublingParams {
+    fn default() -> Self {
+        DoublingParams {
+            min_shift: 0.01,
+            max_shift: 0.15,
+            tolerance: 0.01,
+            radius_tolerance: 0.2,
+            min_pairs: 5,
+            warn_share: 0.3,
+        }
+    }
+}
+
+/// Parameters of the apple detector (`[detect]` in the config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DetectParams {
+    /// Number of cluster → fit → remove passes.
+    pub passes: u32,
+    /// Smallest radius of a kept apple, metres.
+    pub radius_min: f64,
+    /// Largest radius of a kept apple, metres.
+    pub radius_max: f64,
+    /// Mean apple radius, metres: the split size (as a diameter) and the overlap tie-breaker.
+    pub target_radius: f64,
+    /// Clusters longer than `split_factor` × 2 × `target_radius` are split by k-means.
+    pub split_factor: f64,
+    /// Most parts a cluster is split into.
+    pub max_split: usize,
+    /// Fewest RANSAC inliers of a kept sphere.
+    pub min_inliers: usize,
+    /// Smallest half-angle of the cap the inliers must cover, radians (0 disables the test).
+    pub min_cap_angle: f64,
+    /// A kept sphere's inliers must lie at least this many times further (RMS) from their best
+    /// plane than from the sphere (0 disables the test); rejects flat red leaves and plates.
+    pub min_flatness_ratio: f64,
+    /// Largest number of cluster points lying inside the sphere (nearer the centre than
+    /// r − 1.5 × ransac.threshold), as a share of its inliers (1 disables the test); rejects envelope spheres
+    /// of bunches of small fruit.
+    pub max_interior_share: f64,
+    /// Largest allowed intersection volume over the smaller sphere's volume (0–1).
+    pub max_overlap: f64,
+    /// RANSAC candidate window: hypotheses with radius outside
+    /// [radius_min / hypothesis_slack, radius_max × hypothesis_slack] are not scored.
+    pub hypothesis_slack: f64,
+    /// DBSCAN clustering.
+    pub dbscan: DbscanParams,
+    /// RANSAC sphere fit.
+    pub ransac: RansacParams,
+    /// k-means split.
+    pub kmeans: KMeansParams,
+    /// Doubled-cloud diagnostic.
+    pub doubling: DoublingParams,
+}
+
+impl Default for DetectParams {
+    fn default() -> Self {
+        DetectParams {
+            passes: 4,
+            radius_min: 0.018,
+            radius_max: 0.058,
+            target_radius: 0.0425,
+            split_factor: 2.0,
+            max_split: 16,
+            min_inliers: 15,
+            min_cap_angle: 0.5,
+            min_flatness_ratio: 1.3,
+            max_interior_share: 0.05,
+            max_overlap: 0.10,
+            hypothesis_slack: 1.25,
+            // Wider than the paper's eps 1.5 cm / minPts 6 / 8 mm: chosen on our harder synth
+            // (sparser, noisier, smeared caps), where they raise F1 (>= 25 % seen) from 0.76 to
+            // 0.83 and leave the default synth unchanged (BENCHMARKS.md, issue 15).
+            dbscan: DbscanParams {
+                eps: 0.018,
+                min_pts: 5,
+            },
+            ransac: RansacParams {
+                threshold: 0.012,
+                ..RansacParams::default()
+            },
+            kmeans: KMeansParams::default(),
+            doubling: DoublingParams::default(),
+        }
+    }
+}
+
+fn positive(name: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::param(
+            name,
+            format!("must be a positive number, got {v}"),
+        ))
+    }
+}
+
+impl DetectParams {
+    /// Checks every parameter before any work starts; errors name the config key.
+    pub fn check(&self) -> Result<()> {
+        if self.passes == 0 {
+            return Err(Error::param("detect.passes", "must be at least 1"));
+        }
+        positive("detect.radius_min", self.radius_min)?;
+        positive("detect.radius_max", self.radius_max)?;
+        if self.radius_min >= self.radius_max {
+            return Err(Error::param(
+                "detect.radius_min",
+                format!(
+                    "must be below detect.radius_max ({} >= {})",
+                    self.radius_min, self.radius_max
+                ),
+            ));
+        }
+        positive("detect.target_radius", self.target_radius)?;
+        positive("detect.split_factor", self.split_factor)?;
+        if self.max_split < 2 {
+            return Err(Error::param("detect.max_split", "must be at least 2"));
+        }
+        if !(self.min_cap_angle.is_finite()
+            && (0.0..std::f64::consts::PI).contains(&self.min_cap_angle))
+        {
+            return Err(Error::param(
+                "detect.min_cap_angle",
+                format!("must be in [0, pi) radians, got {}", self.min_cap_angle),
+            ));
+        }
+        if !(self.min_flatness_ratio.is_finite() && self.min_flatness_ratio >= 0.0) {
+            return Err(Error::param(
+                "detect.min_flatness_ratio",
+                format!("must be >= 0, got {}", self.min_flatness_ratio),
+            ));
+        }
+        if !(self.max_interior_share.is_finite() && self.max_interior_share >= 0.0) {
+            return Err(Error::param(
+                "detect.max_interior_share",
+                format!("must be >= 0, got {}", self.max_interior_share),
+            ));
+        }
+        if !(self.max_overlap.is_finite() && (0.0..=1.0).contains(&self.max_overlap)) {
+            return Err(Error::param(
+                "detect.max_overlap",
+                format!("must be in [0, 1], got {}", self.max_overlap),
+            ));
+        }
+        if !(self.hypothesis_slack.is_finite() && self.hypothesis_slack >= 1.0) {
+            return Err(Error::param(
+                "detect.hypothesis_slack",
+                format!("must be >= 1, got {}", self.hypothesis_slack),
+            ));
+        }
+        self.dbscan.check().map_err(|e| match e {
+            Error::InvalidParam { name, message } => {
+                Error::param(format!("detect.dbscan.{name}"), message)
+            }
+            other => other,
+        })?;
+        self.ransac.check()?;
+        self.kmeans.check().map_err(|e| match e {
+            Error::InvalidParam { name, message } => {
+                Error::param(format!("detect.{name}"), message)
+            }
+            other => other,
+        })?;
+        let d = &self.doubling;
+        positive("detect.doubling.min_shift", d.min_shift)?;
+        positive("detect.doubling.max_shift", d.max_shift)?;
+        positive("detect.doubling.tolerance", d.tolerance)?;
+        if d.min_shift >= d.max_shift {
+            return Err(Error::param(
+                "detect.doubling.min_shift",
+                "must be below detect.doubling.max_shift",
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.radius_tolerance) {
+            return Err(Error::param(
+                "detect.doubling.radius_tolerance",
+                "must be in [0, 1]",
+            ));
+        }
+        if !(0.0..=1.0).contains(&d.warn_share) {
+            return Err(Error::param(
+                "detect.doubling.warn_share",
+                "must be in [0, 1]",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One detected apple.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Apple {
+    /// Sphere centre, world coordinates (the cloud's, metres).
+    pub centre: [f64; 3],
+    /// Sphere radius, metres.
+    pub radius: f64,
+    /// Pass (1-based) that found it.
+    pub pass: u32,
+    /// Number of RANSAC inliers after refinement.
+    pub inliers: usize,
+    /// RMS radial residual of the inliers, metres.
+    pub rms: f64,
+}
+
+/// Why candidate spheres were not kept, counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Rejections {
+    /// Clusters too small to hold a kept sphere (fewer than max(4, min_inliers) points).
+    pub small_cluster: usize,
+    /// No sphere could be fitted (degenerate points).
+    pub no_fit: usize,
+    /// Radius outside the window.
+    pub radius: usize,
+    /// Too few inliers.
+    pub inliers: usize,
+    /// Inliers cover too small a cap.
+    pub cap: usize,
+    /// Inliers are about as well explained by a plane (flat red things).
+    pub flat: usize,
+    /// Too many points inside the sphere (bunches of small fruit).
+    pub interior: usize,
+    /// Deleted by the overlap rule.
+    pub overlap: usize,
+}
+
+impl Rejections {
+    fn add(&mut self, o: &Rejections) {
+        self.small_cluster += o.small_cluster;
+        self.no_fit += o.no_fit;
+        self.radius += o.radius;
+        self.inliers += o.inliers;
+        self.cap += o.cap;
+        self.flat += o.flat;
+        self.interior += o.interior;
+        self.overlap += o.overlap;
+    }
+}
+
+/// What one pass did.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PassStats {
+    /// Pass number, 1-based.
+    pub pass: u32,
+    /// Points clustered in this pass (not yet explained).
+    pub points: usize,
+    /// DBSCAN clusters.
+    pub clusters: usize,
+    /// Clusters split by k-means.
+    pub split_clusters: usize,
+    /// Sphere fits attempted (clusters and parts).
+    pub fits: usize,
+    /// Apples kept.
+    pub kept: usize,
+    /// Points explained (removed) by the kept apples.
+    pub explained_points: usize,
+    /// Rejected candidates, by reason.
+    pub rejected: Rejections,
+}
+
+impl PassStats {
+    /// Adds another block's counts for the same pass (the pass number is kept).
+    pub fn add(&mut self, o: &PassStats) {
+        self.points += o.points;
+        self.clusters += o.clusters;
+        self.split_clusters += o.split_clusters;
+        self.fits += o.fits;
+        self.kept += o.kept;
+        self.explained_points += o.explained_points;
+        self.rejected.add(&o.rejected);
+    }
+}
+
+/// Result of the doubled-cloud diagnostic.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Doubling {
+    /// Spheres examined (kept and deleted by the overlap rule).
+    pub spheres: usize,
+    /// Sphere pairs agreeing on the most common shift.
+    pub pairs: usize,
+    /// Share of kept apples involved in those pairs (0–1).
+    pub paired_share: f64,
+    /// The most common shift vector, metres (zero when there is none).
+    pub shift: [f64; 3],
+    /// True when the block looks like a doubled (superimposed, shifted) cloud.
+    pub suspected: bool,
+}
+
+/// Everything the detector found in one block.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BlockDetection {
+    /// Kept apples, in the order found.
+    pub apples: Vec<Apple>,
+    /// Points given.
+    pub input_points: usize,
+    /// Non-finite points dropped.
+    pub invalid_points: usize,
+    /// Points explained by kept apples (inliers removed).
+    pub explained_points: usize,
+    /// Per-pass counts.
+    pub passes: Vec<PassStats>,
+    /// Rejections summed over passes.
+    pub rejected: Rejections,
+    /// Doubled-cloud diagnostic.
+    pub doubling: Doubling,
+}
+
+impl BlockDetection {
+    /// Share of valid points explained by kept apples (0 when there are none).
+    pub fn explained_share(&self) -> f64 {
+        let valid = self.input_points - self.invalid_points;
+        if valid == 0 {
+            0.0
+        } else {
+            self.explained_points as f64 / valid as f64
+        }
+    }
+}
+
+const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
+const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
+
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// A seed for one random task from the run seed, a key (e.g. a block id or a stage name) and a
+/// number (e.g. a cluster index). FNV-1a over the key's bytes, mixed with splitmix64: written out
+/// by hand so it is the same on every platform and Rust version (std's hashers are not).
+pub fn stable_seed(run_seed: u64, key: &str, id: u64) -> u64 {
+    let mut h = FNV_OFFSET;
+    for b in key.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(FNV_PRIME);
+    }
+    splitmix64(splitmix64(run_seed ^ h) ^ id)
+}
+
+/// Intersection volume of two spheres over the volume of the smaller one (0–1).
+pub fn overlap_fraction(c1: &[f64; 3], r1: f64, c2: &[f64; 3], r2: f64) -> f64 {
+    let d = ((c1[0] - c2[0]).powi(2) + (c1[1] - c2[1]).powi(2) + (c1[2] - c2[2]).powi(2)).sqrt();
+    let rs = r1.min(r2);
+    if rs.is_nan() || rs <= 0.0 || d >= r1 + r2 {
+        return 0.0;
+    }
+    if d <= (r1 - r2).abs() {
+        return 1.0;
+    }
+    // Lens volume of two intersecting spheres.
+    let v = std::f64::consts::PI
+        * (r1 + r2 - d).powi(2)
+        * (d * d + 2.0 * d * (r1 + r2) - 3.0 * (r1 - r2).powi(2))
+        / (12.0 * d);
+    (v / crate::yields::sphere_volume(rs)).clamp(0.0, 1.0)
+}
+
+/// A uniform grid over kept sphere centres, for overlap queries in O(1) per sphere.
+struct CentreGrid {
+    cell: f64,
+    cells: HashMap<[i64; 3], Vec<usize>>,
+}
+
+impl CentreGrid {
+    fn new(cell: f64) -> Self {
+        CentreGrid {
+            cell,
+            cells: HashMap::new(),
+        }
+    }
+    fn key(&self, c: &[f64; 3]) -> [i64; 3] {
+        [
+            (c[0] / self.cell).floor() as i64,
+            (c[1] / self.cell).floor() as i64,
+            (c[2] / self.cell).floor() as i64,
+        ]
+    }
+    fn insert(&mut self, c: &[f64; 3], id: usize) {
+        let k = self.key(c);
+        self.cells.entry(k).or_default().push(id);
+    }
+    /// Ids in the 27 cells around `c` (all spheres that could touch one at `c`).
+    fn near(&self, c: &[f64; 3], mut f: impl FnMut(usize) -> bool) -> bool {
+        let k = self.key(c);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    if let Some(v) = self.cells.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+                        for &id in v {
+                            if f(id) {
+                                return true;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
+struct Candidate {
+    centre: [f64; 3],
+    radius: f64,
+    inliers: Vec<usize>, // indices into the pass's point list
+    rms: f64,
+    order: usize,
+    /// A second shell of about the same radius found among the points inside (doubled clouds).
+    twin: Option<([f64; 3], f64)>,
+}
+
+/// What [`fit_part`] needs from the detector's set-up.
+struct FitContext<'a> {
+    params: &'a DetectParams,
+    window: (f64, f64),
+    max_resultant: f64,
+    min_points: usize,
+}
+
+/// Fits one (sub-)cluster `pm` (indices into `active`) and pushes an accepted candidate, or
+/// counts why there is none. Returns the radius of a sphere rejected for its radius.
+fn fit_part(
+    ctx: &FitContext,
+    active: &[[f64; 3]],
+    pm: &[usize],
+    fit_seed: u64,
+    buf: &mut Vec<[f64; 3]>,
+    st: &mut PassStats,
+    cands: &mut Vec<Candidate>,
+) -> Option<f64> {
+    let params = ctx.params;
+    if pm.len() < ctx.min_points {
+        st.rejected.small_cluster += 1;
+        return None;
+    }
+    st.fits += 1;
+    buf.clear();
+    buf.extend(pm.iter().map(|&i| active[i]));
+    let Some(s) = fit_sphere(buf, &params.ransac, Some(ctx.window), fit_seed) else {
+        st.rejected.no_fit += 1;
+        return None;
+    };
+    if s.radius < params.radius_min || s.radius > params.radius_max {
+        st.rejected.radius += 1;
+        return Some(s.radius);
+    }
+    if s.inliers.len() < params.min_inliers {
+        st.rejected.inliers += 1;
+        return None;
+    }
+    if ctx.max_resultant.is_finite() {
+        let mut sum = [0.0; 3];
+        for &i in &s.inliers {
+            let p = &buf[i];
+            let d = [p[0] - s.centre[0], p[1] - s.centre[1], p[2] - s.centre[2]];
+            let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if l > 0.0 {
+                for k in 0..3 {
+                    sum[k] += d[k] / l;
+                }
+            }
+        }
+        let rbar =
+            (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt() / s.inliers.len() as f64;
+        if rbar > ctx.max_resultant {
+            st.rejected.cap += 1;
+            return None;
+        }
+    }
+    let mut twin = None;
+    if params.max_interior_share < 1.0 {
+        // Seen from outside, an apple has (almost) no points inside its sphere; the envelope
+        // sphere of a bunch of small fruit (crabapples) has their sides inside it.
+        let inner = s.radius - 1.5 * params.ransac.threshold;
+        let inner_sq = inner * inner;
+        let interior = if inner > 0.0 {
+            buf.iter()
+                .filter(|p| {
+                    let d = [p[0] - s.centre[0], p[1] - s.centre[1], p[2] - s.centre[2]];
+                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < inner_sq
+                })
+                .count()
+        } else {
+            0
+        };
+        if interior as f64 > params.max_interior_share * s.inliers.len() as f64 {
+            // A doubled cloud also puts points inside the sphere: those of the shifted second
+            // shell. If the points off this sphere form a sphere of about the same radius at a
+            // doubling-like offset, keep the first shell and report the pair to the diagnostic.
+            twin = find_twin(ctx, buf, &s, fit_seed);
+            if twin.is_none() {
+                st.rejected.interior += 1;
+                return None;
+            }
+        }
+    }
+    if params.min_flatness_ratio > 0.0 {
+        // A plane through the inliers (smallest principal axis) must fit clearly worse than
+        // the sphere: red leaves, plates and tags are flat.
+        let n = s.inliers.len() as f64;
+        let mut mean = [0.0; 3];
+        for &i in &s.inliers {
+            for k in 0..3 {
+                mean[k] += buf[i][k] / n;
+            }
+        }
+        let mut cov = nalgebra::Matrix3::<f64>::zeros();
+        for &i in &s.inliers {
+            let d = nalgebra::Vector3::new(
+                buf[i][0] - mean[0],
+                buf[i][1] - mean[1],
+                buf[i][2] - mean[2],
+            );
+            cov += d * d.transpose();
+        }
+        cov /= n;
+        let eig = nalgebra::SymmetricEigen::new(cov);
+        let plane_rms = eig.eigenvalues.min().max(0.0).sqrt();
+        if plane_rms < params.min_flatness_ratio * s.rms {
+            st.rejected.flat += 1;
+            return None;
+        }
+    }
+    let order = cands.len();
+    cands.push(Candidate {
+        centre: s.centre,
+        radius: s.radius,
+        inliers: s.inliers.iter().map(|&i| pm[i]).collect(),
+        rms: s.rms,
+        order,
+        twin,
+    });
+    None
+}
+
+/// The second shell of a doubled cloud behind a sphere `s` fitted to `buf`: a sphere fitted to
+/// the points that are not inliers of `s`, with about the same radius and centred between
+/// `doubling.min_shift` and `doubling.max_shift` away.
+fn find_twin(
+    ctx: &FitContext,
+    buf: &[[f64; 3]],
+    s: &orchard_spatial::fit::sphere::Sphere,
+    seed: u64,
+) -> Option<([f64; 3], f64)> {
+    let d = &ctx.params.doubling;
+    let mut is_inlier = vec![false; buf.len()];
+    for &i in &s.inliers {
+        is_inlier[i] = true;
+    }
+    let rest: Vec<[f64; 3]> = buf
+        .iter()
+        .zip(&is_inlier)
+        .filter(|(_, &inl)| !inl)
+        .map(|(p, _)| *p)
+        .collect();
+    if rest.len() < ctx.min_points {
+        return None;
+    }
+    let t = fit_sphere(&rest, &ctx.params.ransac, Some(ctx.window), seed ^ 0x5eed)?;
+    let dist = ((t.centre[0] - s.centre[0]).powi(2)
+        + (t.centre[1] - s.centre[1]).powi(2)
+        + (t.centre[2] - s.centre[2]).powi(2))
+    .sqrt();
+    let similar = (t.radius - s.radius).abs() <= d.radius_tolerance * t.radius.max(s.radius);
+    (similar
+        && t.inliers.len() >= ctx.params.min_inliers
+        && dist >= d.min_shift
+        && dist <= d.max_shift)
+        .then_some((t.centre, t.radius))
+}
+
+/// Runs the detector on one block's red points (world coordinates, metres) with a block seed
+/// (derive it with [`stable_seed`] from the run seed and the block id).
+pub fn detect_block(
+    points: &[[f64; 3]],
+    params: &DetectParams,
+    seed: u64,
+) -> Result<BlockDetection> {
+    params.check()?;
+    let mut out = BlockDetection {
+        input_points: points.len(),
+        ..Default::default()
+    };
+    // Centre on the bounding-box middle of the finite points.
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for p in points {
+        if p.iter().all(|x| x.is_finite()) {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        } else {
+            out.invalid_points += 1;
+        }
+    }
+    if out.invalid_points == points.len() {
+        return Ok(out);
+    }
+    let origin: [f64; 3] = std::array::from_fn(|k| 0.5 * (lo[k] + hi[k]));
+    let mut active: Vec<[f64; 3]> = points
+        .iter()
+        .filter(|p| p.iter().all(|x| x.is_finite()))
+        .map(|p| [p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]])
+        .collect();
+
+    let diameter = 2.0 * params.target_radius;
+    let split_len = params.split_factor * diameter;
+    let min_points = params.min_inliers.max(4);
+    let window = (
+        params.radius_min / params.hypothesis_slack,
+        params.radius_max * params.hypothesis_slack,
+    );
+    // (1 + cos θ)/2: the largest mean resultant length a cap of half-angle θ may have.
+    let max_resultant = if params.min_cap_angle > 0.0 {
+        0.5 * (1.0 + params.min_cap_angle.cos())
+    } else {
+        f64::INFINITY
+    };
+    let mut kept_local: Vec<Apple> = Vec::new();
+    let mut grid = CentreGrid::new(2.0 * params.radius_max);
+    let mut accepted: Vec<DoublingSphere> = Vec::new(); // for the doubling diagnostic
+    let mut buf: Vec<[f64; 3]> = Vec::new();
+    let mut removed: Vec<bool> = Vec::new();
+
+    for pass in 1..=params.passes {
+        let mut st = PassStats {
+            pass,
+            points: active.len(),
+            ..Default::default()
+        };
+        if active.len() < min_points {
+            out.passes.push(st);
+            break;
+        }
+        let clustering = dbscan_cells(&active, &params.dbscan);
+        st.clusters = clustering.n_clusters as usize;
+        let members = clustering.members();
+        let mut cands: Vec<Candidate> = Vec::new();
+        let mut part_members: Vec<Vec<usize>> = Vec::new();
+        for (cid, m) in members.iter().enumerate() {
+            if m.len() < min_points {
+                st.rejected.small_cluster += 1;
+                continue;
+            }
+            // Bounding box sides, longest first.
+            let mut blo = [f64::INFINITY; 3];
+            let mut bhi = [f64::NEG_INFINITY; 3];
+            for &i in m {
+                for k in 0..3 {
+                    blo[k] = blo[k].min(active[i][k]);
+                    bhi[k] = bhi[k].max(active[i][k]);
+                }
+            }
+            let mut sides: [f64; 3] = std::array::from_fn(|k| bhi[k] - blo[k]);
+            sides.sort_by(|a, b| b.total_cmp(a));
+            part_members.clear();
+            if sides[0] > split_len {
+                let along = |s: f64| ((s / diameter).round() as usize).max(1);
+                let k = (along(sides[0]) * along(sides[1]))
+                    .clamp(2, params.max_split)
+                    .min(m.len() / min_points);
+                if k >= 2 {
+                    st.split_clusters += 1;
+                    buf.clear();
+                    buf.extend(m.iter().map(|&i| active[i]));
+                    let km_seed =
+                        stable_seed(seed, "detect.kmeans", ((pass as u64) << 40) | cid as u64);
+                    let km = kmeans(&buf, k, &params.kmeans, km_seed);
+                    part_members.resize(km.centres.len(), Vec::new());
+                    for (j, &l) in km.labels.iter().enumerate() {
+                        part_members[l as usize].push(m[j]);
+                    }
+                }
+            }
+            let unsplit = part_members.is_empty();
+            if unsplit {
+                part_members.push(m.clone());
+            }
+            let ctx = FitContext {
+                params,
+                window,
+                max_resultant,
+                min_points,
+            };
+            let mut too_big = false;
+            for (sub, pm) in part_members.iter().enumerate() {
+                let fit_seed = stable_seed(
+                    seed,
+                    "detect.ransac",
+                    ((pass as u64) << 40) | ((cid as u64) << 8) | (sub as u64 & 0xff),
+                );
+                let rejected = fit_part(&ctx, &active, pm, fit_seed, &mut buf, &mut st, &mut cands);
+                too_big |= rejected.is_some_and(|r| r > params.radius_max);
+            }
+            // An unsplit cluster whose sphere is too big may be two touching apples that stay
+            // under the split size: try it once in two halves.
+            if unsplit && too_big && m.len() >= 2 * min_points {
+                buf.clear();
+                buf.extend(m.iter().map(|&i| active[i]));
+                let km_seed =
+                    stable_seed(seed, "detect.kmeans2", ((pass as u64) << 40) | cid as u64);
+                let km = kmeans(&buf, 2, &params.kmeans, km_seed);
+                if km.centres.len() == 2 {
+                    st.split_clusters += 1;
+                    part_members.clear();
+                    part_members.resize(2, Vec::new());
+                    for (j, &l) in km.labels.iter().enumerate() {
+                        part_members[l as usize].push(m[j]);
+                    }
+                    for (sub, pm) in part_members.iter().enumerate() {
+                        let fit_seed = stable_seed(
+                            seed,
+                            "detect.ransac2",
+                            ((pass as u64) << 40) | ((cid as u64) << 8) | sub as u64,
+                        );
+                        fit_part(&ctx, &active, pm, fit_seed, &mut buf, &mut st, &mut cands);
+                    }
+                }
+            }
+        }
+        // Overlap rule, greedy by closeness to the target radius.
+        cands.sort_by(|a, b| {
+            let da = (a.radius - params.target_radius).abs();
+            let db = (b.radius - params.target_radius).abs();
+            da.total_cmp(&db)
+                .then(b.inliers.len().cmp(&a.inliers.len()))
+                .then(a.order.cmp(&b.order))
+        });
+        removed.clear();
+        removed.resize(active.len(), false);
+        for c in &cands {
+            let mut owner = kept_local.len();
+            let clash = grid.near(&c.centre, |id| {
+                let k = &kept_local[id];
+                let hit =
+                    overlap_fraction(&c.centre, c.radius, &k.centre, k.radius) > params.max_overlap;
+                if hit {
+                    owner = id;
+                }
+                hit
+            });
+            accepted.push(DoublingSphere {
+                centre: c.centre,
+                radius: c.radius,
+                owner,
+            });
+            if let Some((centre, radius)) = c.twin {
+                accepted.push(DoublingSphere {
+                    centre,
+                    radius,
+                    owner,
+                });
+            }
+            if clash {
+                st.rejected.overlap += 1;
+                continue;
+            }
+            grid.insert(&c.centre, kept_local.len());
+            kept_local.push(Apple {
+                centre: c.centre,
+                radius: c.radius,
+                pass,
+                inliers: c.inliers.len(),
+                rms: c.rms,
+            });
+            st.kept += 1;
+            for &i in &c.inliers {
+                if !removed[i] {
+                    removed[i] = true;
+                    st.explained_points += 1;
+                }
+            }
+        }
+        out.explained_points += st.explained_points;
+        out.rejected.add(&st.rejected);
+        let kept = st.kept;
+        out.passes.push(st);
+        if kept == 0 {
+            break;
+        }
+        // Only clusters that lost points can change: noise stays noise when points are removed
+        // (densities only drop), and an untouched cluster would be clustered and fitted again
+        // to the same effect. So the next pass sees the remaining points of touched clusters.
+        let mut touched = vec![false; clustering.n_clusters as usize];
+        for (i, l) in clustering.labels.iter().enumerate() {
+            if let (true, Some(c)) = (removed[i], l) {
+                touched[*c as usize] = true;
+            }
+        }
+        let mut j = 0;
+        active.retain(|_| {
+            let keep = !removed[j] && clustering.labels[j].is_some_and(|c| touched[c as usize]);
+            j += 1;
+            keep
+        });
+    }
+    out.doubling = doubling(&accepted, kept_local.len(), &params.doubling);
+    out.apples = kept_local
+        .into_iter()
+        .map(|mut a| {
+            for k in 0..3 {
+                a.centre[k] += origin[k];
+            }
+            a
+        })
+        .collect();
+    Ok(out)
+}
+
+/// An accepted candidate sphere for the doubled-cloud diagnostic.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DoublingSphere {
+    /// Centre, metres (any common frame).
+    pub centre: [f64; 3],
+    /// Radius, metres.
+    pub radius: f64,
+    /// The kept apple it stands for: itself when kept, else the kept apple that deleted it.
+    pub owner: usize,
+}
+
+/// The doubled-cloud diagnostic over accepted spheres; `kept` is the number of kept apples.
+///
+/// Agreement is counted in distinct owners (kept apples), not in pairs, so one apple fitted
+/// several times (with its remnants deleted by the overlap rule) cannot fake a common shift.
+pub fn doubling(spheres: &[DoublingSphere], kept: usize, p: &DoublingParams) -> Doubling {
+    let mut res = Doubling {
+        spheres: spheres.len(),
+        ..Default::default()
+    };
+    if spheres.len() < 2 || kept == 0 {
+        return res;
+    }
+    let centres: Vec<[f64; 3]> = spheres.iter().map(|s| s.centre).collect();
+    let index = KdIndex::new(&centres);
+    let mut shifts: Vec<[f64; 3]> = Vec::new();
+    let mut owners: Vec<[usize; 2]> = Vec::new();
+    let mut near = Vec::new();
+    for (i, a) in spheres.iter().enumerate() {
+        near.clear();
+        index.for_each_within(&a.centre, p.max_shift, |j, d_sq| {
+            if j > i && d_sq >= p.min_shift * p.min_shift {
+                near.push(j);
+            }
+        });
+        near.sort_unstable();
+        for &j in &near {
+            let b = &spheres[j];
+            if (a.radius - b.radius).abs() <= p.radius_tolerance * a.radius.max(b.radius) {
+                shifts.push([
+                    b.centre[0] - a.centre[0],
+                    b.centre[1] - a.centre[1],
+                    b.centre[2] - a.centre[2],
+                ]);
+                owners.push([a.owner, b.owner]);
+            }
+        }
+    }
+    if shifts.is_empty() {
+        return res;
+    }
+    // For each shift, the distinct owners of the pairs whose shift (or its negation) agrees.
+    let np = shifts.len();
+    let mut both = shifts.clone();
+    both.extend(shifts.iter().map(|s| [-s[0], -s[1], -s[2]]));
+    let sindex = KdIndex::new(&both);
+    let mut best = (0usize, 0usize, 0usize); // (owners, pairs, shift index)
+    let mut who: Vec<usize> = Vec::new();
+    for (i, s) in shifts.iter().enumerate() {
+        who.clear();
+        let mut pairs = 0;
+        sindex.for_each_within(s, p.tolerance, |j, _| {
+            pairs += 1;
+            who.extend_from_slice(&owners[j % np]);
+        });
+        who.sort_unstable();
+        who.dedup();
+        if who.len() > best.0 {
+            best = (who.len(), pairs, i);
+        }
+    }
+    res.pairs = best.1;
+    res.shift = shifts[best.2];
+    res.paired_share = (best.0 as f64 / kept as f64).min(1.0);
+    res.suspected = res.pairs >= p.min_pairs && res.paired_share >= p.warn_share;
+    res
+}
+
+#[cfg(any(test, feature = "testkit"))]
+pub mod scene;
+
+#[cfg(test)]
+mod known_answers;
+
+#[cfg(test)]
+mod tests {
+    use super::scene::{generate, score, SceneParams};
+    use super::*;
+
+    #[test]
+    fn stable_seed_is_fixed_and_mixes() {
+        // Fixed values: a change here changes every run's results; do it knowingly.
+        // (values from an independent FNV-1a + splitmix64 implementation)
+        assert_eq!(stable_seed(42, "R01B01", 0), 0x6e7a_8c06_7a58_d08d);
+        assert_eq!(stable_seed(7, "", 3), 0xc494_8119_d364_8b16);
+        assert_ne!(stable_seed(42, "R01B01", 0), stable_seed(42, "R01B02", 0));
+        assert_ne!(stable_seed(42, "R01B01", 0), stable_seed(42, "R01B01", 1));
+        assert_ne!(stable_seed(42, "R01B01", 0), stable_seed(43, "R01B01", 0));
+        assert_eq!(splitmix64(0), 0xe220_a839_7b1d_cdaf);
+    }
+
+    #[test]
+    fn overlap_fraction_known_values() {
+        let c = [0.0; 3];
+        assert_eq!(overlap_fraction(&c, 1.0, &[3.0, 0.0, 0.0], 1.0), 0.0);
+        assert_eq!(overlap_fraction(&c, 1.0, &[0.1, 0.0, 0.0], 0.5), 1.0);
+        // Equal spheres at d = r: lens volume 5πr³/12 over 4πr³/3 = 5/16.
+        let f = overlap_fraction(&c, 1.0, &[1.0, 0.0, 0.0], 1.0);
+        assert!((f - 5.0 / 16.0).abs() < 1e-12, "{f}");
+        // Symmetric in the two spheres.
+        let a = overlap_fraction(&c, 0.04, &[0.05, 0.01, 0.0], 0.03);
+        let b = overlap_fraction(&[0.05, 0.01, 0.0], 0.03, &c, 0.04);
+        assert!((a - b).abs() < 1e-15 && a > 0.0 && a < 1.0);
+    }
+
+    #[test]
+    fn params_are_checked() {
+        let p = DetectParams::default();
+        assert!(p.check().is_ok());
+        let bad = |q: DetectParams, key: &str| {
+            let e = q.check().unwrap_err().to_string();
+            assert!(e.contains(key), "{e} should name {key}");
+        };
+        bad(
+            DetectParams {
+                passes: 0,
+                ..p.clone()
+            },
+            "detect.passes",
+        );
+        bad(
+            DetectParams {
+                radius_min: 0.06,
+                ..p.clone()
+            },
+            "detect.radius_min",
+        );
+        bad(
+            DetectParams {
+                max_overlap: 1.5,
+                ..p.clone()
+            },
+            "detect.max_overlap",
+        );
+        bad(
+            DetectParams {
+                dbscan: DbscanParams {
+                    eps: 0.0,
+                    min_pts: 6,
+                },
+                ..p.clone()
+            },
+            "detect.dbscan.eps",
+        );
+        bad(
+            DetectParams {
+                ransac: RansacParams {
+                    threshold: -1.0,
+                    ..p.ransac
+                },
+                ..p.clone()
+            },
+            "detect.ransac.threshold",
+        );
+        bad(
+            DetectParams {
+                kmeans: KMeansParams {
+                    restarts: 0,
+                    ..p.kmeans
+                },
+                ..p.clone()
+            },
+            "detect.kmeans.restarts",
+        );
+        assert!(detect_block(&[], &DetectParams { passes: 0, ..p }, 0).is_err());
+    }
+
+    #[test]
+    fn empty_nan_and_tiny_inputs_give_zero_apples() {
+        let p = DetectParams::default();
+        let d = detect_block(&[], &p, 1).unwrap();
+        assert!(d.apples.is_empty() && d.explained_share() == 0.0);
+        let d = detect_block(&[[f64::NAN, 0.0, 0.0], [f64::INFINITY, 1.0, 1.0]], &p, 1).unwrap();
+        assert_eq!(
+            (d.input_points, d.invalid_points, d.apples.len()),
+            (2, 2, 0)
+        );
+        let d = detect_block(&[[1.0, 2.0, 3.0]; 3], &p, 1).unwrap();
+        assert!(d.apples.is_empty());
+        let d = detect_block(&[[1.0, 2.0, 3.0]; 500], &p, 1).unwrap();
+        assert!(d.apples.is_empty());
+    }
+
+    #[test]
+    fn single_clean_apple_in_utm() {
+        let sp = SceneParams {
+            clumps: 1,
+            max_clump: 1,
+            leaves: 0,
+            scatter: 0,
+            crabapples: 0,
+            plates: 0,
+            ..Default::default()
+        };
+        let s = generate(&sp, 5);
+        let d = detect_block(&s.points, &DetectParams::default(), 9).unwrap();
+        assert_eq!(d.apples.len(), 1);
+        let (a, t) = (&d.apples[0], &s.apples[0]);
+        assert!(
+            (a.radius - t.radius).abs() < 0.004,
+            "{} vs {}",
+            a.radius,
+            t.radius
+        );
+        let dist = (0..3)
+            .map(|k| (a.centre[k] - t.centre[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(dist < 0.006, "centre off by {dist}");
+    }
+
+    #[test]
+    fn decoys_alone_give_no_apples() {
+        // Crabapples, leaves, plates and scattered red noise, no apple: nothing to keep.
+        let sp = SceneParams {
+            clumps: 0,
+            leaves: 60,
+            crabapples: 30,
+            plates: 6,
+            scatter: 5000,
+            ..Default::default()
+        };
+        for seed in 0..3 {
+            let s = generate(&sp, seed);
+            let d = detect_block(&s.points, &DetectParams::default(), seed).unwrap();
+            assert!(
+                d.apples.len() <= 1,
+                "seed {seed}: {} false apples",
+                d.apples.len()
+            );
+        }
+    }
+
+    #[test]
+    fn accuracy_on_generated_scenes() {
+        let p = DetectParams::default();
+        let (mut tp, mut fp, mut fn_, mut err) = (0, 0, 0, 0.0);
+        for seed in 0..6u64 {
+            let s = generate(&SceneParams::default(), seed);
+            let d = detect_block(&s.points, &p, stable_seed(1, "scene", seed)).unwrap();
+            let sc = score(&d.apples, &s.apples);
+            tp += sc.true_positives;
+            fp += sc.false_positives;
+            fn_ += sc.false_negatives;
+            err += sc.radius_mae * sc.true_positives as f64;
+            assert!(
+                !d.doubling.suspected,
+                "seed {seed}: false doubling {:?}",
+                d.doubling
+            );
+        }
+        let precision = tp as f64 / (tp + fp) as f64;
+        let recall = tp as f64 / (tp + fn_) as f64;
+        let mae = err / tp as f64;
+        eprintln!("scenes: tp {tp} fp {fp} fn {fn_} precision {precision:.3} recall {recall:.3} radius MAE {:.2} mm", mae * 1000.0);
+        assert!(precision >= 0.9, "precision {precision}");
+        assert!(recall >= 0.85, "recall {recall}");
+        assert!(mae <= 0.003, "radius MAE {mae}");
+    }
+
+    /// Pooled scores of `params` over seeds of one scene kind.
+    fn pooled(
+        sp: &SceneParams,
+        params: &DetectParams,
+        seeds: std::ops::Range<u64>,
+    ) -> (f64, f64, f64, f64) {
+        let (mut tp, mut fp, mut fn_, mut err) = (0, 0, 0, 0.0);
+        for seed in seeds {
+            let s = generate(sp, seed);
+            let d = detect_block(&s.points, params, stable_seed(7, "scene", seed)).unwrap();
+            let sc = score(&d.apples, &s.apples);
+            tp += sc.true_positives;
+            fp += sc.false_positives;
+            fn_ += sc.false_negatives;
+            err += sc.radius_mae * sc.true_positives as f64;
+        }
+        let p = tp as f64 / (tp + fp).max(1) as f64;
+        let r = tp as f64 / (tp + fn_).max(1) as f64;
+        let f1 = if p + r > 0.0 {
+            2.0 * p * r / (p + r)
+        } else {
+            0.0
+        };
+        (p, r, f1, err / tp.max(1) as f64)
+    }
+
+    #[test]
+    fn accuracy_report_hard_scenes() {
+        // Run with --nocapture to see the table. "paper-like" switches off our additions
+        // (cap test, hypothesis window, inlier floor) to show what they buy.
+        let ours = DetectParams::default();
+        let paper = DetectParams {
+            min_cap_angle: 0.0,
+            min_flatness_ratio: 0.0,
+            max_interior_share: 1.0,
+            hypothesis_slack: 1e6,
+            min_inliers: 4,
+            ..DetectParams::default()
+        };
+        // (name, scene, worst acceptable radius MAE in metres)
+        let kinds = [
+            ("default mix", SceneParams::default(), 0.003),
+            (
+                "25% visible, 1 pt/cm2, 4 mm",
+                SceneParams {
+                    cap_angle: (1.05, 1.1),
+                    density: (1.0, 1.2),
+                    noise: (0.0035, 0.004),
+                    ..Default::default()
+                },
+                0.0045,
+            ),
+            (
+                "dense clumps of 4",
+                SceneParams {
+                    clumps: 60,
+                    max_clump: 4,
+                    ..Default::default()
+                },
+                0.003,
+            ),
+            (
+                "many decoys",
+                SceneParams {
+                    leaves: 200,
+                    crabapples: 60,
+                    plates: 12,
+                    scatter: 20000,
+                    ..Default::default()
+                },
+                0.003,
+            ),
+        ];
+        for (name, sp, max_mae) in &kinds {
+            let (p, r, f1, mae) = pooled(sp, &ours, 0..4);
+            let (pp, pr, pf1, pmae) = pooled(sp, &paper, 0..4);
+            eprintln!(
+                "{name:>28}: ours P {p:.3} R {r:.3} F1 {f1:.3} MAE {:.2} mm | paper-like P {pp:.3} R {pr:.3} F1 {pf1:.3} MAE {:.2} mm",
+                mae * 1e3,
+                pmae * 1e3
+            );
+            assert!(
+                p >= 0.9 && f1 >= 0.85 && mae <= *max_mae,
+                "{name}: P {p} F1 {f1} MAE {mae}"
+            );
+        }
+    }
+
+    #[test]
+    fn doubled_cloud_is_flagged() {
+        let sp = SceneParams {
+            doubling: Some([0.0, 0.03, 0.02]),
+            ..Default::default()
+        };
+        let s = generate(&sp, 11);
+        let d = detect_block(&s.points, &DetectParams::default(), 3).unwrap();
+        assert!(d.doubling.suspected, "{:?}", d.doubling);
+        let shift = d.doubling.shift;
+        let err = ((shift[0].abs() - 0.0).powi(2)
+            + (shift[1].abs() - 0.03).powi(2)
+            + (shift[2].abs() - 0.02).powi(2))
+        .sqrt();
+        assert!(err < 0.01, "shift {shift:?}");
+    }
+
+    #[test]
+    fn same_seed_same_result_and_seed_matters_little() {
+        let s = generate(&SceneParams::default(), 21);
+        let p = DetectParams::default();
+        let a = detect_block(&s.points, &p, 1).unwrap();
+        let b = detect_block(&s.points, &p, 1).unwrap();
+        assert_eq!(a, b);
+        let c = detect_block(&s.points, &p, 2).unwrap();
+        let diff = a.apples.len().abs_diff(c.apples.len());
+        assert!(diff <= 2, "{} vs {} apples", a.apples.len(), c.apples.len());
+    }
+}

@@ -1,0 +1,294 @@
+//! The unseen crop: an estimate of a block's whole harvest, seen and hidden, from the flight
+//! itself.
+//!
+//! The camera sees the outside of the canopy; apples deeper inside show a small cap or nothing,
+//! and how much of the crop hides differs from block to block (leafier canopy, fruit hanging
+//! deeper). The estimate follows distance sampling (Buckland et al.): every detected apple
+//! stands for 1/p of the apples at its depth, where p(d) is the block's detection function of
+//! the depth d of the apple's front below the canopy surface ([`detection`]). The detection
+//! function comes from the leaves, not from harvest data: the depths at which the camera's rays
+//! stopped in this block's canopy ([`canopy`], from a bounded sample of the block's points,
+//! [`sample`]). The whole mass is the Horvitz–Thompson sum Σ mᵢ / p(dᵢ).
+//!
+//! The 95 % interval combines the sampling error of that sum (a seeded bootstrap over the
+//! detected apples) with a model error: a relative standard deviation for what the model
+//! cannot know from one flight (fruit deeper than any ray reached, the path factor), set on
+//! synthetic orchards. The interval is log-normal (mass is positive and the error relative).
+//!
+//! A block with too few canopy points, no detected apples, a hedge too thin to have a depth, or a
+//! canopy wider than one row gets no estimate, with the reason in [`UnseenEstimate::note`].
+
+pub mod canopy;
+pub mod detection;
+pub mod sample;
+
+use crate::detect::Apple;
+use canopy::Hedge;
+use detection::DetectionFunction;
+use orchard_core::{Error, Result};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+pub use sample::CanopySample;
+
+/// Settings of the unseen-crop model (`[unseen]` in the config).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct UnseenParams {
+    /// Quantile of the canopy points' depths below the surface taken as the block's ray depth.
+    pub ray_quantile: f64,
+    /// Scale of the detection function as a multiple of the ray depth (σ = c·ℓ).
+    pub scale_factor: f64,
+    /// Shape b of the detection function p(d) = exp(−(d/σ)^b).
+    pub shape: f64,
+    /// Where the band that measures the deep fruit starts, as a share of the half-detection
+    /// depth (the band ends there).
+    pub band_start: f64,
+    /// Weight of the deep fruit: the band's mass per metre of depth, times this, times the
+    /// depth of canopy below the half-detection depth.
+    pub deep_weight: f64,
+    /// Relative standard deviation of the model error (added to the bootstrap error).
+    pub model_sd: f64,
+    /// Bootstrap replicates of the interval.
+    pub bootstrap: usize,
+    /// Size of the surface cells along the row and in height, metres.
+    pub cell_m: f64,
+    /// Quantile of a cell's across-row offsets taken as its canopy surface (0–1).
+    pub surface_quantile: f64,
+    /// Points above local ground that count as canopy, metres.
+    pub min_height_m: f64,
+    /// Fewest canopy points (in the block's sample) to model the canopy.
+    pub min_canopy_points: usize,
+    /// Narrowest hedge half-width that can be modelled, metres.
+    pub min_half_width_m: f64,
+    /// Widest hedge half-width of one row, metres.
+    pub max_half_width_m: f64,
+}
+
+impl Default for UnseenParams {
+    fn default() -> Self {
+        UnseenParams {
+            ray_quantile: 0.75,
+            scale_factor: 0.75,
+            shape: 1.0,
+            band_start: 0.5,
+            deep_weight: 0.2,
+            model_sd: 0.2,
+            bootstrap: 200,
+            cell_m: 0.2,
+            surface_quantile: 0.9,
+            min_height_m: 0.4,
+            min_canopy_points: 2000,
+            min_half_width_m: 0.12,
+            max_half_width_m: 2.0,
+        }
+    }
+}
+
+impl UnseenParams {
+    /// Checks ranges; messages name the parameter.
+    pub fn check(&self) -> Result<()> {
+        let pos = |n: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(Error::param(n, format!("must be positive, got {v}")))
+            }
+        };
+        pos("unseen.scale_factor", self.scale_factor)?;
+        pos("unseen.shape", self.shape)?;
+        pos("unseen.cell_m", self.cell_m)?;
+        pos("unseen.min_half_width_m", self.min_half_width_m)?;
+        pos("unseen.max_half_width_m", self.max_half_width_m)?;
+        for (n, v) in [
+            ("unseen.ray_quantile", self.ray_quantile),
+            ("unseen.band_start", self.band_start),
+        ] {
+            if !(0.0..1.0).contains(&v) {
+                return Err(Error::param(n, format!("must be in [0, 1), got {v}")));
+            }
+        }
+        if !(self.deep_weight.is_finite() && self.deep_weight >= 0.0) {
+            return Err(Error::param("unseen.deep_weight", "must be ≥ 0"));
+        }
+        if !(self.surface_quantile > 0.0 && self.surface_quantile <= 1.0) {
+            return Err(Error::param("unseen.surface_quantile", "must be in (0, 1]"));
+        }
+        if !(self.model_sd.is_finite() && self.model_sd >= 0.0) {
+            return Err(Error::param("unseen.model_sd", "must be ≥ 0"));
+        }
+        if !(self.min_height_m.is_finite() && self.min_height_m >= 0.0) {
+            return Err(Error::param("unseen.min_height_m", "must be ≥ 0"));
+        }
+        if self.bootstrap < 20 {
+            return Err(Error::param("unseen.bootstrap", "at least 20 replicates"));
+        }
+        Ok(())
+    }
+}
+
+/// A block's whole-crop estimate.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct UnseenEstimate {
+    /// Estimated mass of all apples, seen or not, kg (None: not modelled, see `note`).
+    pub mass_total_kg: Option<f64>,
+    /// Lower end of its 95 % interval, kg.
+    pub mass_total_lo_kg: Option<f64>,
+    /// Upper end of its 95 % interval, kg.
+    pub mass_total_hi_kg: Option<f64>,
+    /// Estimated number of apples, seen or not.
+    pub apples_total: Option<f64>,
+    /// Detected mass over estimated whole mass (0–1).
+    pub seen_share: Option<f64>,
+    /// The block's ray depth ℓ (the `ray_quantile` quantile of the depths at which the camera's
+    /// rays stopped in the canopy), metres.
+    pub ray_depth_m: Option<f64>,
+    /// Why there is no estimate (empty when there is one).
+    pub note: String,
+}
+
+impl UnseenEstimate {
+    fn none(note: &str) -> Self {
+        UnseenEstimate {
+            note: note.to_string(),
+            ..Default::default()
+        }
+    }
+}
+
+/// One detected apple as the estimate sees it: mass (kg), front depth (m), detection
+/// probability.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    mass_kg: f64,
+    depth_m: f64,
+    p: f64,
+}
+
+/// Whole mass and count of a block from its detected apples: Horvitz–Thompson above the
+/// half-detection depth `half`, plus the deep fruit (the band's HT mass per metre of depth,
+/// weighted, over the canopy depth `deep_m` below `half`).
+fn whole(items: &[Seen], half: f64, deep_m: f64, p: &UnseenParams) -> (f64, f64) {
+    let band0 = p.band_start * half;
+    let (mut mass, mut count, mut band_mass, mut band_count) = (0.0, 0.0, 0.0, 0.0);
+    for s in items {
+        if s.depth_m < half {
+            mass += s.mass_kg / s.p;
+            count += 1.0 / s.p;
+            if s.depth_m >= band0 {
+                band_mass += s.mass_kg / s.p;
+                band_count += 1.0 / s.p;
+            }
+        }
+    }
+    let width = (half - band0).max(1e-6);
+    let deep = p.deep_weight * deep_m / width;
+    (mass + deep * band_mass, count + deep * band_count)
+}
+
+/// Estimates a block's whole crop from its point sample and detected apples (`density` in
+/// kg/m³; `seed` seeds the bootstrap).
+pub fn estimate_block(
+    sample: &[[f64; 3]],
+    apples: &[Apple],
+    density_kg_m3: f64,
+    p: &UnseenParams,
+    seed: u64,
+) -> UnseenEstimate {
+    let hedge = match Hedge::from_sample(sample, p) {
+        Ok(h) => h,
+        Err(e) => return UnseenEstimate::none(e.note()),
+    };
+    if apples.is_empty() {
+        return UnseenEstimate::none("no detected apples");
+    }
+    let f = DetectionFunction::new(
+        hedge.point_depths.clone(),
+        p.ray_quantile,
+        p.scale_factor,
+        p.shape,
+    );
+    if f.scale_m <= 0.0 {
+        return UnseenEstimate::none("canopy too thin to model");
+    }
+    // apples outside every surface cell count as at the surface
+    let items: Vec<Seen> = apples
+        .iter()
+        .map(|a| {
+            let d = hedge.front_depth(a.centre, a.radius).unwrap_or(0.0);
+            Seen {
+                mass_kg: 4.0 / 3.0 * std::f64::consts::PI * a.radius.powi(3) * density_kg_m3,
+                depth_m: d,
+                p: f.p(d),
+            }
+        })
+        .collect();
+    let mean_r = apples.iter().map(|a| a.radius).sum::<f64>() / apples.len() as f64;
+    let half = f.half_depth_m();
+    let deep_m = (hedge.half_width_m - mean_r - half).max(0.0);
+    let seen: f64 = items.iter().map(|s| s.mass_kg).sum();
+    let (total, count) = whole(&items, half, deep_m, p);
+    let total = total.max(seen);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = items.len();
+    let mut resample = Vec::with_capacity(n);
+    let reps: Vec<f64> = (0..p.bootstrap)
+        .map(|_| {
+            resample.clear();
+            resample.extend((0..n).map(|_| items[rng.gen_range(0..n)]));
+            whole(&resample, half, deep_m, p).0
+        })
+        .collect();
+    let mean = reps.iter().sum::<f64>() / reps.len() as f64;
+    let var = reps.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (reps.len() - 1) as f64;
+    let cv = var.sqrt() / total;
+    let sd_log = (cv * cv + p.model_sd * p.model_sd).sqrt();
+    UnseenEstimate {
+        mass_total_kg: Some(total),
+        mass_total_lo_kg: Some((total * (-1.96 * sd_log).exp()).max(seen)),
+        mass_total_hi_kg: Some(total * (1.96 * sd_log).exp()),
+        apples_total: Some(count.max(n as f64)),
+        seen_share: Some(seen / total),
+        ray_depth_m: Some(f.ray_depth_m(p.ray_quantile)),
+        note: String::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn apple(x: f64, y: f64, z: f64) -> Apple {
+        Apple {
+            centre: [x, y, z],
+            radius: 0.04,
+            pass: 1,
+            inliers: 50,
+            rms: 0.002,
+        }
+    }
+
+    #[test]
+    fn blocks_without_canopy_or_apples_get_a_reason_not_a_number() {
+        let p = UnseenParams::default();
+        let none = estimate_block(&[], &[apple(0.0, 0.0, 1.0)], 1460.0, &p, 1);
+        assert_eq!(none.mass_total_kg, None);
+        assert_eq!(none.note, "no canopy points");
+        // a flat field of points: canopy height 0
+        let flat: Vec<[f64; 3]> = (0..10_000)
+            .map(|i| [(i % 100) as f64 * 0.05, (i / 100) as f64 * 0.05, 0.0])
+            .collect();
+        assert_eq!(
+            estimate_block(&flat, &[], 1460.0, &p, 1).note,
+            "no canopy points"
+        );
+        assert!(p.check().is_ok());
+        assert!(UnseenParams {
+            band_start: 1.0,
+            ..Default::default()
+        }
+        .check()
+        .is_err());
+    }
+}
