@@ -283,23 +283,6 @@ mod tests {
     use crate::blocks::Block;
     use geo::{polygon, MultiPolygon};
 
-    fn block(id: &str, mp: MultiPolygon<f64>) -> Block {
-        Block {
-            id: id.into(),
-            row: None,
-            cultivar: None,
-            geometry: mp,
-            attributes: Default::default(),
-        }
-    }
-
-    fn set(blocks: Vec<Block>) -> BlockSet {
-        BlockSet {
-            blocks,
-            ..Default::default()
-        }
-    }
-
     #[test]
     fn shared_edge_points_belong_to_exactly_one_block_and_holes_are_outside() {
         let left = polygon![(x: 0.0, y: 0.0), (x: 1.0, y: 0.0), (x: 1.0, y: 1.0), (x: 0.0, y: 1.0)];
@@ -313,11 +296,11 @@ mod tests {
             polygon![(x: 5.0, y: 0.0), (x: 6.0, y: 0.0), (x: 6.0, y: 1.0), (x: 5.0, y: 1.0)],
             polygon![(x: 7.0, y: 0.0), (x: 8.0, y: 0.0), (x: 8.0, y: 1.0), (x: 7.0, y: 1.0)],
         ]);
-        let bs = set(vec![
-            block("L", MultiPolygon(vec![left])),
-            block("R", MultiPolygon(vec![right])),
-            block("H", MultiPolygon(vec![with_hole])),
-            block("M", multi),
+        let bs = BlockSet::from_blocks(vec![
+            Block::new("L", MultiPolygon(vec![left])),
+            Block::new("R", MultiPolygon(vec![right])),
+            Block::new("H", MultiPolygon(vec![with_hole])),
+            Block::new("M", multi),
         ]);
         let idx = BlockIndex::new(&bs);
         assert_eq!(idx.locate(0.5, 0.5), Some((0, false)));
@@ -346,9 +329,9 @@ mod tests {
     fn overlapping_blocks_go_to_the_first_and_are_flagged() {
         let a = polygon![(x: 0.0, y: 0.0), (x: 2.0, y: 0.0), (x: 2.0, y: 2.0), (x: 0.0, y: 2.0)];
         let b = polygon![(x: 1.0, y: 1.0), (x: 3.0, y: 1.0), (x: 3.0, y: 3.0), (x: 1.0, y: 3.0)];
-        let bs = set(vec![
-            block("A", MultiPolygon(vec![a])),
-            block("B", MultiPolygon(vec![b])),
+        let bs = BlockSet::from_blocks(vec![
+            Block::new("A", MultiPolygon(vec![a])),
+            Block::new("B", MultiPolygon(vec![b])),
         ]);
         let idx = BlockIndex::new(&bs);
         assert_eq!(idx.locate(1.5, 1.5), Some((0, true)));
@@ -364,18 +347,18 @@ mod tests {
             for c in 0..14 {
                 let (x0, y0) = (c as f64 * 6.0, r as f64 * 5.0);
                 let p = polygon![(x: x0, y: y0), (x: x0 + 6.0, y: y0 + 0.5), (x: x0 + 5.5, y: y0 + 2.0), (x: x0 + 0.2, y: y0 + 1.8)];
-                blocks.push(block(&format!("R{r}B{c}"), MultiPolygon(vec![p])));
+                blocks.push(Block::new(&format!("R{r}B{c}"), MultiPolygon(vec![p])));
             }
         }
         // a block with a hole, overlapping others, to exercise mixed cells
-        blocks.push(block(
+        blocks.push(Block::new(
             "H",
             MultiPolygon(vec![polygon!(
                 exterior: [(x: 10.0, y: 3.0), (x: 30.0, y: 3.0), (x: 30.0, y: 12.0), (x: 10.0, y: 12.0)],
                 interiors: [[(x: 12.0, y: 4.0), (x: 28.0, y: 4.0), (x: 28.0, y: 11.0), (x: 12.0, y: 11.0)]],
             )]),
         ));
-        let bs = set(blocks);
+        let bs = BlockSet::from_blocks(blocks);
         let idx = BlockIndex::new(&bs);
         assert!(idx.cells.iter().any(|c| matches!(c, Cell::Inside(_))));
         for _ in 0..200_000 {

@@ -64,7 +64,28 @@ pub struct BlockSet {
     pub crs: Option<Crs>,
 }
 
+impl Block {
+    /// A block with an id and polygon(s) only (no row, cultivar or other attributes).
+    pub fn new(id: impl Into<String>, geometry: MultiPolygon<f64>) -> Self {
+        Block {
+            id: id.into(),
+            row: None,
+            cultivar: None,
+            geometry,
+            attributes: BTreeMap::new(),
+        }
+    }
+}
+
 impl BlockSet {
+    /// Blocks built in memory (no file, no CRS).
+    pub fn from_blocks(blocks: Vec<Block>) -> Self {
+        BlockSet {
+            blocks,
+            ..Default::default()
+        }
+    }
+
     /// Indices (file order) of the blocks named in `only`; every block when `only` is empty.
     /// An id not in the set is an error naming the polygon file and the ids it holds.
     pub fn select(&self, only: &[String]) -> crate::Result<Vec<usize>> {

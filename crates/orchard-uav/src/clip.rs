@@ -452,23 +452,6 @@ mod tests {
     use geo::{polygon, MultiPolygon};
     use orchard_core::blocks::Block;
 
-    fn block(id: &str, mp: MultiPolygon<f64>) -> Block {
-        Block {
-            id: id.into(),
-            row: None,
-            cultivar: None,
-            geometry: mp,
-            attributes: Default::default(),
-        }
-    }
-
-    fn set(blocks: Vec<Block>) -> BlockSet {
-        BlockSet {
-            blocks,
-            ..Default::default()
-        }
-    }
-
     #[test]
     fn reading_by_position_equals_the_chunk_reader_for_any_thread_count() {
         use orchard_io::write::{write_cloud, WriteOptions};
@@ -533,9 +516,9 @@ mod tests {
         }
         let a = polygon![(x: 0.0, y: 0.0), (x: 6.0, y: 0.0), (x: 6.0, y: 4.0), (x: 0.0, y: 4.0)];
         let b = polygon![(x: 5.0, y: 1.0), (x: 10.0, y: 0.5), (x: 9.0, y: 4.5), (x: 5.5, y: 3.0)];
-        let bs = set(vec![
-            block("A", MultiPolygon(vec![a])),
-            block("B", MultiPolygon(vec![b])),
+        let bs = BlockSet::from_blocks(vec![
+            Block::new("A", MultiPolygon(vec![a])),
+            Block::new("B", MultiPolygon(vec![b])),
         ]);
         let filter = RedFilter::default();
         for path in [&path, &ply, &ply_be] {
