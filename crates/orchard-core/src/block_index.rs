@@ -347,7 +347,7 @@ mod tests {
             for c in 0..14 {
                 let (x0, y0) = (c as f64 * 6.0, r as f64 * 5.0);
                 let p = polygon![(x: x0, y: y0), (x: x0 + 6.0, y: y0 + 0.5), (x: x0 + 5.5, y: y0 + 2.0), (x: x0 + 0.2, y: y0 + 1.8)];
-                blocks.push(Block::new(&format!("R{r}B{c}"), MultiPolygon(vec![p])));
+                blocks.push(Block::new(format!("R{r}B{c}"), MultiPolygon(vec![p])));
             }
         }
         // a block with a hole, overlapping others, to exercise mixed cells
