@@ -30,7 +30,7 @@ else
 fi
 
 # The harder flight of our synth: coarse (1.5-2.5 points/cm^2, spacing 6-8 mm), noisy (5-7 mm),
-# leafy, immature colour, low sun and wind smear (the `hard` preset, src/synth/hard.rs).
+# leafy, immature colour, low sun and wind smear (the `hard` preset, crates/orchard-synth/src/hard.rs).
 synth_sets=(
     "synth medium seed 5|--preset medium --seed 5"
     "synth medium seed 7|--preset medium --seed 7"
