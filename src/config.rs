@@ -103,6 +103,23 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/default.toml");
         let cfg = Config::from_file(&path).unwrap();
         assert_eq!(cfg, Config::default());
+        // Every key of the built-in defaults is written out in the file, so it documents them all.
+        let text = std::fs::read_to_string(&path).unwrap();
+        let file: toml::Table = text.parse().unwrap();
+        let built_in: toml::Table = Config::default().to_toml().parse().unwrap();
+        fn keys(t: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+            for (k, v) in t {
+                match v.as_table() {
+                    Some(sub) => keys(sub, &format!("{prefix}{k}."), out),
+                    None => out.push(format!("{prefix}{k}")),
+                }
+            }
+        }
+        let (mut want, mut have) = (Vec::new(), Vec::new());
+        keys(&built_in, "", &mut want);
+        keys(&file, "", &mut have);
+        let missing: Vec<_> = want.iter().filter(|k| !have.contains(k)).collect();
+        assert!(missing.is_empty(), "configs/default.toml lacks {missing:?}");
     }
 
     #[test]

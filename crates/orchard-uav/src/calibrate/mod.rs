@@ -25,11 +25,11 @@
 //! Applying a saved calibration to a block (what `orchard process --calibration` does):
 //!
 //! ```no_run
-//! use orchard::calibrate::Calibration;
-//! # fn main() -> orchard::Result<()> {
+//! use orchard_uav::calibrate::Calibration;
+//! # fn main() -> orchard_core::Result<()> {
 //! let cal = Calibration::load("calibration.toml")?;
 //! // The diagnostic columns the chosen model reads (empty for one-variable models).
-//! let needed = cal.required_covariates(orchard::calibrate::Target::Mass);
+//! let needed = cal.required_covariates(orchard_uav::calibrate::Target::Mass);
 //! let p = cal.predict_mass(Some("Gala"), 812.5, &|name| match name {
 //!     "canopy_density" => Some(1.3),
 //!     _ => None,
