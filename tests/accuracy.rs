@@ -4,9 +4,11 @@
 //! (BENCHMARKS.md, "Accuracy on orchards we did not make"), so a regression fails. The data is
 //! required when `CI=true`; elsewhere the test skips with a message when it is absent.
 
+mod common;
+
+use common::arg as s;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// Precision over apples >= 25 % seen, at least. Measured when set: precision 0.979, recall
 /// 0.950, F1 0.964, radius MAE 2.8 mm, no fallen apple.
@@ -20,37 +22,18 @@ const RADIUS_MAE_MAX_MM: f64 = 3.2;
 /// Fallen apples detected, at most.
 const FALLEN_MAX: u64 = 2;
 
+/// The foreign orchard's folder (see [`common::shared_data`]).
 fn foreign_small() -> Option<PathBuf> {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/foreign/uav/small_3001");
-    if d.join("cloud.laz").is_file() {
-        return Some(d);
-    }
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!(
-            "{} is missing and CI=true: the accuracy test needs it",
-            d.display()
-        );
-    }
-    eprintln!("skipping: {} is not present", d.display());
-    None
+    let cloud = common::shared_data("foreign/uav/small_3001/cloud.laz")?;
+    Some(cloud.parent().expect("a folder").to_path_buf())
 }
 
+/// Runs `orchard ARGS`, which must not panic: (exit ok, stdout, stderr).
 fn orchard(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(args)
-        .output()
-        .expect("run orchard");
-    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    let out = common::run(args);
+    let stderr = common::stderr(&out);
     assert!(!stderr.contains("panicked"), "panicked: {stderr}");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).to_string(),
-        stderr,
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
+    (out.status.success(), common::stdout(&out), stderr)
 }
 
 #[test]

@@ -4,21 +4,9 @@
 
 mod common;
 
+use common::{run as orchard, sample, stderr};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn orchard(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(args)
-        .output()
-        .expect("run orchard")
-}
-
-use common::sample;
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Output;
 
 /// Asserts a run ended without a panic (exit 0, 1 or 2).
 fn no_panic(o: &Output) {

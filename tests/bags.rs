@@ -3,40 +3,18 @@
 //! tests/data/bags/sim.toml, seed 42). Each bag must give the trees and poses that a CSV of the
 //! same run holding the same numbers gives; bad bags must fail (or warn) clearly, never panic.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-}
+use common::{orchard as bin, run, text, Csv};
+use std::path::{Path, PathBuf};
 
 fn bags() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/bags")
 }
 
-fn run(args: &[&std::ffi::OsStr]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-fn text(o: &Output) -> String {
-    format!(
-        "{}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    )
-}
-
-/// The numeric columns of a CSV (header skipped), one row a line.
-fn numbers(p: &Path, cols: &[usize]) -> Vec<Vec<f64>> {
-    std::fs::read_to_string(p)
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            cols.iter().map(|&c| f[c].parse().unwrap()).collect()
-        })
-        .collect()
+/// Columns `names` of the CSV file `p` as numbers, one row a line.
+fn numbers(p: &Path, names: &[&str]) -> Vec<Vec<f64>> {
+    Csv::read(p).rows_of(names)
 }
 
 /// `lidar2d run` on `scans` with extra args into `out`; panics with the output on failure.
@@ -57,8 +35,8 @@ fn lidar2d_run(scans: &Path, extra: &[&str], out: &Path) -> String {
 /// Poses (x, y, yaw) and trees (x, y, radius) of two runs agree within 1 mm (1 mrad).
 fn assert_same(a: &Path, b: &Path, what: &str) {
     let (pa, pb) = (
-        numbers(&a.join("poses.csv"), &[0, 2, 3, 4]),
-        numbers(&b.join("poses.csv"), &[0, 2, 3, 4]),
+        numbers(&a.join("poses.csv"), &["frame", "x", "y", "yaw"]),
+        numbers(&b.join("poses.csv"), &["frame", "x", "y", "yaw"]),
     );
     assert_eq!(pa.len(), pb.len(), "{what}: pose count");
     for (x, y) in pa.iter().zip(&pb) {
@@ -68,8 +46,8 @@ fn assert_same(a: &Path, b: &Path, what: &str) {
         }
     }
     let (ta, tb) = (
-        numbers(&a.join("trees.csv"), &[2, 3, 4]),
-        numbers(&b.join("trees.csv"), &[2, 3, 4]),
+        numbers(&a.join("trees.csv"), &["x", "y", "radius_m"]),
+        numbers(&b.join("trees.csv"), &["x", "y", "radius_m"]),
     );
     assert!(ta.len() >= 10, "{what}: {} trees", ta.len());
     assert_eq!(ta.len(), tb.len(), "{what}: tree count");
@@ -340,7 +318,7 @@ fn truncated_mcap_keeps_the_scans_before_the_cut() {
     // 60 % of the file: more than half the scans, fewer than all; the warning counts them.
     assert!((130..259).contains(&n), "{n} scans: {t}");
     assert!(t.contains(&format!("({n} scans)")), "{t}");
-    let poses = numbers(&dir.path().join("o/poses.csv"), &[0]);
+    let poses = numbers(&dir.path().join("o/poses.csv"), &["frame"]);
     assert_eq!(poses.len(), n);
     // info reads it too and says where it stopped.
     let o = run(&["info".as_ref(), path.as_os_str()]);

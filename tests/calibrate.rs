@@ -1,9 +1,10 @@
 //! `orchard calibrate` end to end: the real binary on small CSV files with known answers.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-const BIN: &str = env!("CARGO_BIN_EXE_orchard");
+use common::{arg, stderr, Csv};
+use std::path::{Path, PathBuf};
+use std::process::Output;
 
 const HEADER: &str = "block_id,row,cultivar,points_in_block,red_points,apples,mean_diameter_mm,\
 volume_m3,mass_kg,canopy_points,canopy_density,red_share,explained_share,d_60_65";
@@ -20,15 +21,16 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
 }
 
 fn run(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .arg("calibrate")
-        .args(args)
-        .output()
-        .expect("run orchard")
+    common::run(["calibrate"].iter().chain(args))
 }
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+/// `orchard calibrate --estimates EST... --harvest HARVEST --out OUT` with `extra` flags.
+fn calibrate(est: &[&Path], harvest: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["--estimates"];
+    args.extend(est.iter().map(|p| arg(p)));
+    args.extend(["--harvest", arg(harvest), "--out", arg(out)]);
+    args.extend_from_slice(extra);
+    run(&args)
 }
 
 /// Estimates and harvest files from (estimate, harvest) pairs, blocks B01.., row = index + 1.
@@ -46,17 +48,9 @@ fn xy_files(dir: &Path, xs: &[f64], ys: &[f64]) -> (PathBuf, PathBuf) {
 
 fn calibrate_ok(dir: &Path, est: &Path, harvest: &Path, extra: &[&str]) -> toml::Value {
     let out = dir.join("out");
-    let mut args = vec![
-        "--estimates",
-        est.to_str().unwrap(),
-        "--harvest",
-        harvest.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ];
+    let mut args = vec!["--quiet"];
     args.extend_from_slice(extra);
-    let o = run(&args);
+    let o = calibrate(&[est], harvest, &out, &args);
     assert!(o.status.success(), "calibrate failed: {}", stderr(&o));
     let text = std::fs::read_to_string(out.join("calibration.toml")).unwrap();
     toml::from_str(&text).unwrap()
@@ -89,21 +83,6 @@ fn chosen<'a>(cal: &'a toml::Value, target: &str, group: &str) -> &'a str {
 
 fn f(v: &toml::Value) -> f64 {
     v.as_float().unwrap()
-}
-
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let h = r.headers().unwrap().iter().map(String::from).collect();
-    let rows = r
-        .records()
-        .map(|x| x.unwrap().iter().map(String::from).collect())
-        .collect();
-    (h, rows)
-}
-
-fn column(h: &[String], rows: &[Vec<String>], name: &str) -> Vec<String> {
-    let i = h.iter().position(|c| c == name).expect(name);
-    rows.iter().map(|r| r[i].clone()).collect()
 }
 
 #[test]
@@ -169,19 +148,16 @@ fn hand_computed_loocv_in_pairs_csv() {
     assert!((f(&m["metrics"]["loocv_rmse"]) - 0.600_097).abs() < 1e-6);
     let mi = model(&cal, "mass", "all", "intercept");
     assert!((f(&mi["metrics"]["loocv_rmse"]) - 0.767_834).abs() < 1e-6);
-    let (hd, rows) = read_csv(&d.path().join("out/pairs.csv"));
-    let loocv: Vec<f64> = column(&hd, &rows, "loocv_kg")
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
+    let pairs = Csv::read(d.path().join("out/pairs.csv"));
+    let loocv = pairs.numbers("loocv_kg");
     for (a, b) in loocv
         .iter()
         .zip([35.0 / 29.0, 30.0 / 13.0, 27.0 / 7.0, 32.0 / 7.0])
     {
         assert!((a - b).abs() < 1e-5, "{a} vs {b}");
     }
-    let fitted = column(&hd, &rows, "fitted_kg");
-    assert!((fitted[3].parse::<f64>().unwrap() - 4.8).abs() < 1e-6);
+    let fitted = pairs.numbers("fitted_kg");
+    assert!((fitted[3] - 4.8).abs() < 1e-6);
 }
 
 /// Pooling the same estimates twice over one harvest: cross-validation leaves out a whole block
@@ -197,15 +173,7 @@ fn pooled_twins_are_left_out_together() {
     let single = calibrate_ok(d.path(), &e, &h, &[]);
     let twin = write(d.path(), "twin.csv", &std::fs::read_to_string(&e).unwrap());
     let out = d.path().join("pooled");
-    let o = run(&[
-        "--estimates",
-        e.to_str().unwrap(),
-        twin.to_str().unwrap(),
-        "--harvest",
-        h.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = calibrate(&[&e, &twin], &h, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let pooled: toml::Value =
         toml::from_str(&std::fs::read_to_string(out.join("calibration.toml")).unwrap()).unwrap();
@@ -262,36 +230,29 @@ fn round_trip_calibrate_then_apply() {
         cal.get("apples").is_some(),
         "harvest gave counts: apple models expected"
     );
-    let (ph, prows) = read_csv(&d.path().join("out/pairs.csv"));
-    let fitted: Vec<f64> = column(&ph, &prows, "fitted_kg")
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
+    let fitted = Csv::read(d.path().join("out/pairs.csv")).numbers("fitted_kg");
 
     let applied = d.path().join("applied");
+    let toml = d.path().join("out/calibration.toml");
+    let (e_arg, applied_arg) = (arg(&e), arg(&applied));
     let o = run(&[
         "--apply",
-        d.path().join("out/calibration.toml").to_str().unwrap(),
+        arg(&toml),
         "--estimates",
-        e.to_str().unwrap(),
+        e_arg,
         "--out",
-        applied.to_str().unwrap(),
+        applied_arg,
         "--quiet",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let (ah, arows) = read_csv(&applied.join("blocks_calibrated.csv"));
+    let calibrated = Csv::read(applied.join("blocks_calibrated.csv"));
+    let ah = &calibrated.header;
     assert!(
         ah.contains(&"d_60_65".to_string()),
         "columns are carried over"
     );
-    let cal_mass: Vec<f64> = column(&ah, &arows, "mass_kg_calibrated")
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
-    let lower: Vec<f64> = column(&ah, &arows, "mass_kg_calibrated_lower")
-        .iter()
-        .map(|s| s.parse().unwrap())
-        .collect();
+    let cal_mass = calibrated.numbers("mass_kg_calibrated");
+    let lower = calibrated.numbers("mass_kg_calibrated_lower");
     assert_eq!(cal_mass.len(), fitted.len());
     for i in 0..fitted.len() {
         assert!((cal_mass[i] - fitted[i]).abs() < 1e-5, "{i}");
@@ -301,12 +262,12 @@ fn round_trip_calibrate_then_apply() {
 
     // Library API, as `orchard process --calibration` uses it.
     let c = orchard::calibrate::Calibration::load(d.path().join("out/calibration.toml")).unwrap();
-    let (_, erows) = read_csv(&e);
-    for (i, r) in erows.iter().enumerate() {
-        let est: f64 = r[8].parse().unwrap();
-        let dens: f64 = r[10].parse().unwrap();
+    let estimates = Csv::read(&e);
+    for (i, r) in estimates.rows.iter().enumerate() {
+        let est = estimates.number(r, "mass_kg");
+        let dens = estimates.number(r, "canopy_density");
         let p = c
-            .predict_mass(Some(&r[2]), est, &|name| {
+            .predict_mass(Some(estimates.get(r, "cultivar")), est, &|name| {
                 (name == "canopy_density").then_some(dens)
             })
             .unwrap();
@@ -397,21 +358,19 @@ fn pooled_flights_by_year_with_labels_exclusions_and_cultivars() {
     h.push_str("R99B01,50,Gala,2023,anna\n");
     let h = write(d.path(), "harvest.csv", &h);
     let out = d.path().join("out");
-    let o = run(&[
-        "--estimates",
-        files[0].to_str().unwrap(),
-        files[1].to_str().unwrap(),
-        "--harvest",
-        h.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--exclude-row",
-        "8",
-        "--exclude-block",
-        "R01B01",
-        "--by",
-        "cultivar",
-    ]);
+    let o = calibrate(
+        &[&files[0], &files[1]],
+        &h,
+        &out,
+        &[
+            "--exclude-row",
+            "8",
+            "--exclude-block",
+            "R01B01",
+            "--by",
+            "cultivar",
+        ],
+    );
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("`picker`"), "unknown column warned: {err}");
@@ -433,14 +392,14 @@ fn pooled_flights_by_year_with_labels_exclusions_and_cultivars() {
         .map(|g| g["group"].as_str().unwrap())
         .collect();
     assert_eq!(groups, vec!["all", "Gala", "Jonaprince"]);
-    let (ph, prows) = read_csv(&out.join("pairs.csv"));
-    assert_eq!(prows.len(), 16);
-    let excl = column(&ph, &prows, "excluded");
+    let pairs = Csv::read(out.join("pairs.csv"));
+    assert_eq!(pairs.rows.len(), 16);
+    let excl = pairs.column("excluded");
     assert_eq!(excl.iter().filter(|s| !s.is_empty()).count(), 4);
     // Excluded blocks get a prediction but no LOOCV value.
-    let loocv = column(&ph, &prows, "loocv_kg");
-    let fitted = column(&ph, &prows, "fitted_kg");
-    for i in 0..prows.len() {
+    let loocv = pairs.column("loocv_kg");
+    let fitted = pairs.column("fitted_kg");
+    for i in 0..pairs.rows.len() {
         assert_eq!(loocv[i].is_empty(), !excl[i].is_empty());
         assert!(!fitted[i].is_empty());
     }
@@ -463,16 +422,7 @@ fn pooled_flights_by_year_with_labels_exclusions_and_cultivars() {
 
     // Without --force the outputs are not overwritten.
     let before = std::fs::read(out.join("calibration.toml")).unwrap();
-    let o = run(&[
-        "--estimates",
-        files[0].to_str().unwrap(),
-        "--label",
-        "2023",
-        "--harvest",
-        h.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = calibrate(&[&files[0]], &h, &out, &["--label", "2023"]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("already exists"));
     assert_eq!(std::fs::read(out.join("calibration.toml")).unwrap(), before);
@@ -488,14 +438,7 @@ fn fewer_than_three_pairs_is_an_error() {
         "block_id,mass_kg\nB01,1\nB02,2\nX9,3\n",
     );
     let out = d.path().join("out");
-    let o = run(&[
-        "--estimates",
-        e.to_str().unwrap(),
-        "--harvest",
-        h.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = calibrate(&[&e], &h, &out, &[]);
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(1));
     assert!(err.contains("only 2 block(s) pair up"), "{err}");
@@ -521,69 +464,86 @@ fn bad_inputs_leave_no_outputs() {
     };
     let good_h = "block_id,mass_kg\nA,10\nB,20\nC,30\nD,40\n";
     let good_e = est(&[("A", "8"), ("B", "15"), ("C", "24"), ("D", "31")]);
-    let cases: Vec<(&str, String, String, &str)> = vec![
+    // (case, estimates, harvest, extra flags, what the error says)
+    let cases: Vec<(&str, String, String, &[&str], &str)> = vec![
         (
             "non-numeric harvest",
             good_e.clone(),
             good_h.replace("20", "twenty"),
+            &[],
             "not a number",
         ),
         (
             "negative harvest",
             good_e.clone(),
             good_h.replace("30", "-30"),
+            &[],
             "negative",
         ),
         (
             "negative estimate",
             est(&[("A", "8"), ("B", "-1"), ("C", "2"), ("D", "3")]),
             good_h.into(),
+            &[],
             "negative",
         ),
         (
             "duplicate estimate id",
             est(&[("A", "8"), ("B", "15"), ("B", "24"), ("D", "31")]),
             good_h.into(),
+            &[],
             "appears twice",
         ),
         (
             "duplicate harvest id",
             good_e.clone(),
             good_h.replace("C,30", "B,30"),
+            &[],
             "appears twice",
         ),
         (
             "all estimates zero",
             est(&[("A", "0"), ("B", "0"), ("C", "0"), ("D", "0")]),
             good_h.into(),
+            &[],
             "all 4 estimates are zero",
         ),
         (
             "singular fit",
             est(&[("A", "5"), ("B", "5"), ("C", "5"), ("D", "5")]),
             good_h.into(),
+            &[],
             "singular",
         ),
         (
             "missing column",
             good_e.replace("mass_kg", "mass"),
             good_h.into(),
+            &[],
             "no `mass_kg` column",
         ),
+        (
+            "a covariate that is not a column",
+            good_e.clone(),
+            good_h.into(),
+            &["--covariates", "leafiness"],
+            "covariate `leafiness` is not a column",
+        ),
+        // A constant covariate makes estimate × covariate collinear with the estimate.
+        (
+            "constant covariate",
+            good_e.clone(),
+            good_h.into(),
+            &["--covariates", "canopy_density"],
+            "singular",
+        ),
     ];
-    for (what, e, h, needle) in cases {
+    for (what, e, h, extra, needle) in cases {
         let d = tempfile::tempdir().unwrap();
         let e = write(d.path(), "blocks.csv", &e);
         let h = write(d.path(), "harvest.csv", &h);
         let out = d.path().join("out");
-        let o = run(&[
-            "--estimates",
-            e.to_str().unwrap(),
-            "--harvest",
-            h.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let o = calibrate(&[&e], &h, &out, extra);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{what}: {err}");
         assert!(err.contains(needle), "{what}: {err}");
@@ -593,32 +553,4 @@ fn bad_inputs_leave_no_outputs() {
             .unwrap_or_default();
         assert!(left.is_empty(), "{what}: outputs left behind: {left:?}");
     }
-    // A covariate that is not a column.
-    let d = tempfile::tempdir().unwrap();
-    let e = write(d.path(), "blocks.csv", &good_e);
-    let h = write(d.path(), "harvest.csv", good_h);
-    let o = run(&[
-        "--estimates",
-        e.to_str().unwrap(),
-        "--harvest",
-        h.to_str().unwrap(),
-        "--out",
-        d.path().join("out").to_str().unwrap(),
-        "--covariates",
-        "leafiness",
-    ]);
-    assert!(stderr(&o).contains("covariate `leafiness` is not a column"));
-    // A constant covariate makes estimate × covariate collinear with the estimate: singular.
-    let o = run(&[
-        "--estimates",
-        e.to_str().unwrap(),
-        "--harvest",
-        h.to_str().unwrap(),
-        "--out",
-        d.path().join("out").to_str().unwrap(),
-        "--covariates",
-        "canopy_density",
-    ]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("singular"), "{}", stderr(&o));
 }

@@ -1,96 +1,43 @@
 //! `process --calibration`: synth → process → calibrate → process again with the calibration;
 //! the calibrated masses in blocks.csv equal the fitted values calibrate reported in pairs.csv.
 
-use std::collections::HashMap;
-use std::path::Path;
-use std::process::Command;
+mod common;
 
-fn orchard(args: &[&str]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(args)
-        .arg("--quiet")
-        .output()
-        .expect("run orchard");
-    assert!(
-        o.status.success(),
-        "orchard {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn column(path: &Path, key: &str, value: &str) -> HashMap<String, f64> {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let h = r.headers().unwrap().clone();
-    let k = h.iter().position(|c| c == key).unwrap();
-    let v = h
-        .iter()
-        .position(|c| c == value)
-        .unwrap_or_else(|| panic!("{}: no column {value} in {h:?}", path.display()));
-    r.records()
-        .map(|rec| {
-            let rec = rec.unwrap();
-            (rec[k].to_string(), rec[v].parse::<f64>().unwrap())
-        })
-        .collect()
-}
+use common::{run_ok, Csv};
 
 #[test]
 fn calibrated_masses_equal_the_fitted_values() {
     let dir = tempfile::tempdir().unwrap();
     let d = |s: &str| dir.path().join(s).to_str().unwrap().to_string();
-    orchard(&[
-        "synth",
-        "--preset",
-        "tiny",
-        "--blocks-per-row",
-        "4",
-        "--trees-per-block",
-        "2",
-        "--seed",
-        "3",
-        "--out",
-        &d("orch"),
-    ]);
-    orchard(&[
-        "process",
-        "--cloud",
-        &d("orch/cloud.laz"),
-        "--blocks",
-        &d("orch/blocks.shp"),
-        "--out",
-        &d("run1"),
-    ]);
-    orchard(&[
+    let (cloud, blocks) = (d("orch/cloud.laz"), d("orch/blocks.shp"));
+    let process = |out: &str, extra: &[&str]| {
+        let mut args = vec!["process", "--cloud", &cloud, "--blocks", &blocks];
+        args.extend(["--out", out]);
+        args.extend_from_slice(extra);
+        args.push("--quiet");
+        run_ok(args, &format!("process into {out}"));
+    };
+    let orch = dir.path().join("orch");
+    common::assert_success(&common::synth_tiny(&orch, 4, 2, &["--seed", "3"]), "synth");
+    process(&d("run1"), &[]);
+    run_ok(
+        [
+            "calibrate",
+            "--estimates",
+            &d("run1/blocks.csv"),
+            "--harvest",
+            &d("orch/harvest.csv"),
+            "--out",
+            &d("cal"),
+            "--quiet",
+        ],
         "calibrate",
-        "--estimates",
-        &d("run1/blocks.csv"),
-        "--harvest",
-        &d("orch/harvest.csv"),
-        "--out",
-        &d("cal"),
-    ]);
-    orchard(&[
-        "process",
-        "--cloud",
-        &d("orch/cloud.laz"),
-        "--blocks",
-        &d("orch/blocks.shp"),
-        "--out",
-        &d("run2"),
-        "--calibration",
-        &d("cal/calibration.toml"),
-    ]);
-    let fitted = column(&dir.path().join("cal/pairs.csv"), "block_id", "fitted_kg");
-    let calibrated = column(
-        &dir.path().join("run2/blocks.csv"),
-        "block_id",
-        "mass_kg_calibrated",
     );
-    let lower = column(
-        &dir.path().join("run2/blocks.csv"),
-        "block_id",
-        "mass_kg_calibrated_lower",
-    );
+    process(&d("run2"), &["--calibration", &d("cal/calibration.toml")]);
+    let fitted = Csv::read(dir.path().join("cal/pairs.csv")).by_key("block_id", "fitted_kg");
+    let run2 = Csv::read(dir.path().join("run2/blocks.csv"));
+    let calibrated = run2.by_key("block_id", "mass_kg_calibrated");
+    let lower = run2.by_key("block_id", "mass_kg_calibrated_lower");
     assert_eq!(fitted.len(), 4);
     for (id, f) in &fitted {
         let c = calibrated[id];

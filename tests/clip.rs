@@ -5,20 +5,22 @@
 
 mod common;
 
+use common::{stderr, Csv};
 use orchard::cloud::PointChunk;
 use orchard::io::write::{write_cloud, WriteOptions};
 use std::path::Path;
-use std::process::Command;
+use std::process::Output;
 
 const RED: [u16; 3] = [150 * 257, 40 * 257, 20 * 257];
 const GREEN: [u16; 3] = [40 * 257, 150 * 257, 30 * 257];
 const WHITE_RED: [u16; 3] = [250 * 257, 200 * 257, 200 * 257];
 
-fn orchard(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(args)
-        .output()
-        .expect("run orchard")
+/// `orchard clip --cloud CLOUD --blocks BLOCKS --out OUT` with `extra` flags, whatever its exit.
+fn clip(cloud: &Path, blocks: &Path, out: &Path, extra: &[&str]) -> Output {
+    let (c, b, o) = (common::arg(cloud), common::arg(blocks), common::arg(out));
+    let mut args = vec!["clip", "--cloud", c, "--blocks", b, "--out", o];
+    args.extend_from_slice(extra);
+    common::run(args)
 }
 
 /// Blocks: L = [0,10]x[0,10] with a hole [4,6]x[4,6]; R = [10,20]x[0,10] (shares x = 10 with L);
@@ -94,33 +96,21 @@ fn setup(dir: &Path) -> std::path::PathBuf {
     path
 }
 
-fn read_csv(path: &Path) -> Vec<Vec<String>> {
-    std::fs::read_to_string(path)
-        .unwrap()
-        .lines()
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect()
-}
-
 #[test]
 fn clip_gives_the_known_counts_per_block() {
     let dir = tempfile::tempdir().unwrap();
     let cloud_path = setup(dir.path());
     let out = dir.path().join("out");
-    let o = orchard(&[
-        "clip",
-        "--cloud",
-        cloud_path.to_str().unwrap(),
-        "--blocks",
-        dir.path().join("blocks.geojson").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let rows = read_csv(&out.join("blocks.csv"));
+    let o = clip(
+        &cloud_path,
+        &dir.path().join("blocks.geojson"),
+        &out,
+        &["--quiet"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = Csv::read(out.join("blocks.csv"));
     assert_eq!(
-        rows[0].join(","),
+        csv.header.join(","),
         "block_id,row,cultivar,area_m2,points_in_block,red_points,file"
     );
     let (_, inside, red) = cloud();
@@ -130,15 +120,13 @@ fn clip_gives_the_known_counts_per_block() {
         ("R", "Jonaprince", 100.0, inside[1], red[1]),
         ("M", "Gala", 8.0, inside[2], red[2]),
     ];
-    for (row, (id, cultivar, area, n, r)) in rows[1..].iter().zip(want) {
+    assert_eq!(csv.rows.len(), want.len());
+    for (row, (id, cultivar, area, n, r)) in csv.rows.iter().zip(want) {
         assert_eq!(row[0], id);
         assert_eq!(row[2], cultivar);
-        assert!(
-            (row[3].parse::<f64>().unwrap() - area).abs() < 1e-6,
-            "{row:?}"
-        );
-        assert_eq!(row[4].parse::<u64>().unwrap(), n, "{row:?}");
-        assert_eq!(row[5].parse::<u64>().unwrap(), r, "{row:?}");
+        assert!((csv.number(row, "area_m2") - area).abs() < 1e-6, "{row:?}");
+        assert_eq!(csv.value::<u64>(row, "points_in_block"), n, "{row:?}");
+        assert_eq!(csv.value::<u64>(row, "red_points"), r, "{row:?}");
     }
     // red points keep coordinates to the millimetre, colours exactly, and the CRS
     let (info, pts) = orchard::io::CloudReader::read_all(&out.join("L.las")).unwrap();
@@ -152,18 +140,14 @@ fn clip_gives_the_known_counts_per_block() {
     }
     // a second run without --force refuses and leaves the outputs as they were
     let before = std::fs::read(out.join("blocks.csv")).unwrap();
-    let o = orchard(&[
-        "clip",
-        "--cloud",
-        cloud_path.to_str().unwrap(),
-        "--blocks",
-        dir.path().join("blocks.geojson").to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let o = clip(
+        &cloud_path,
+        &dir.path().join("blocks.geojson"),
+        &out,
+        &["--quiet"],
+    );
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    assert!(stderr(&o).contains("--force"));
     assert_eq!(std::fs::read(out.join("blocks.csv")).unwrap(), before);
 }
 
@@ -172,61 +156,43 @@ fn crs_mismatch_and_disjoint_polygons_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let cloud_path = setup(dir.path());
     let wrong_crs = blocks_geojson().replace("EPSG::25833", "EPSG::32633");
-    std::fs::write(dir.path().join("b2.geojson"), wrong_crs).unwrap();
-    let o = orchard(&[
-        "clip",
-        "--cloud",
-        cloud_path.to_str().unwrap(),
-        "--blocks",
-        dir.path().join("b2.geojson").to_str().unwrap(),
-        "--out",
-        dir.path().join("o2").to_str().unwrap(),
-        "--quiet",
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
-    assert!(
-        err.contains("EPSG:25833") && err.contains("EPSG:32633"),
-        "{err}"
-    );
-    // lon/lat polygons over a UTM cloud
     let lonlat = r#"{"type":"Feature","properties":{"block_id":"X"},"geometry":{"type":"Polygon","coordinates":[[[13.0,52.0],[13.1,52.0],[13.1,52.1],[13.0,52.0]]]}}"#;
-    std::fs::write(dir.path().join("b3.geojson"), lonlat).unwrap();
-    let o = orchard(&[
-        "clip",
-        "--cloud",
-        cloud_path.to_str().unwrap(),
-        "--blocks",
-        dir.path().join("b3.geojson").to_str().unwrap(),
-        "--out",
-        dir.path().join("o3").to_str().unwrap(),
-        "--quiet",
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
-    assert!(
-        err.contains("do not overlap") && err.contains("longitude/latitude"),
-        "{err}"
-    );
-    // an explicitly named column that does not exist
-    let o = orchard(&[
-        "clip",
-        "--cloud",
-        cloud_path.to_str().unwrap(),
-        "--blocks",
-        dir.path().join("blocks.geojson").to_str().unwrap(),
-        "--out",
-        dir.path().join("o4").to_str().unwrap(),
-        "--block-id-column",
-        "BLOCK",
-        "--quiet",
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        !o.status.success() && err.contains("BLOCK") && err.contains("block_id"),
-        "{err}"
-    );
-    assert!(!dir.path().join("o4/blocks.csv").exists());
+    // (case, polygons, extra flags, what the error names)
+    let cases: [(&str, String, &[&str], &[&str]); 3] = [
+        (
+            "polygons in another CRS",
+            wrong_crs,
+            &[],
+            &["EPSG:25833", "EPSG:32633"],
+        ),
+        (
+            "lon/lat polygons over a UTM cloud",
+            lonlat.to_string(),
+            &[],
+            &["do not overlap", "longitude/latitude"],
+        ),
+        (
+            "an explicitly named column that does not exist",
+            blocks_geojson(),
+            &["--block-id-column", "BLOCK"],
+            &["BLOCK", "block_id"],
+        ),
+    ];
+    for (k, (case, polygons, extra, needles)) in cases.into_iter().enumerate() {
+        let blocks = dir.path().join(format!("b{k}.geojson"));
+        std::fs::write(&blocks, polygons).unwrap();
+        let out = dir.path().join(format!("o{k}"));
+        let mut args = extra.to_vec();
+        args.push("--quiet");
+        let o = clip(&cloud_path, &blocks, &out, &args);
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{case}: clip succeeded");
+        assert!(needles.iter().all(|n| err.contains(n)), "{case}: {err}");
+        assert!(
+            !out.join("blocks.csv").exists(),
+            "{case}: blocks.csv written"
+        );
+    }
 }
 
 #[test]
@@ -237,17 +203,13 @@ fn cloud_without_colour_is_a_clear_error() {
     let path = dir.path().join("nocolour.ply");
     std::fs::write(&path, format!("ply\nformat ascii 1.0\nelement vertex 1\nproperty double x\nproperty double y\nproperty double z\nend_header\n{} {} 30\n", E0 + 1.0, N0 + 1.0)).unwrap();
     std::fs::write(dir.path().join("blocks.geojson"), blocks_geojson()).unwrap();
-    let o = orchard(&[
-        "clip",
-        "--cloud",
-        path.to_str().unwrap(),
-        "--blocks",
-        dir.path().join("blocks.geojson").to_str().unwrap(),
-        "--out",
-        dir.path().join("o").to_str().unwrap(),
-        "--quiet",
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
+    let o = clip(
+        &path,
+        &dir.path().join("blocks.geojson"),
+        &dir.path().join("o"),
+        &["--quiet"],
+    );
+    let err = stderr(&o);
     assert!(
         !o.status.success() && err.contains("no RGB colour") && err.contains("nocolour.ply"),
         "{err}"
@@ -284,22 +246,18 @@ fn ply_with_nan_and_geopackage_polygons_clip_like_las_and_geojson() {
     let gpkg = dir.path().join("blocks.gpkg");
     make_gpkg(&gpkg);
     let out = dir.path().join("out");
-    let o = orchard(&[
-        "clip",
-        "--cloud",
-        ply.to_str().unwrap(),
-        "--blocks",
-        gpkg.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
+    let o = clip(&ply, &gpkg, &out, &[]);
+    let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("dropped 1 point(s) with NaN"), "{err}");
-    let rows = read_csv(&out.join("blocks.csv"));
-    for (k, row) in rows[1..].iter().enumerate() {
-        assert_eq!(row[4].parse::<u64>().unwrap(), inside[k], "{row:?}");
-        assert_eq!(row[5].parse::<u64>().unwrap(), red[k], "{row:?}");
+    let csv = Csv::read(out.join("blocks.csv"));
+    for (k, row) in csv.rows.iter().enumerate() {
+        assert_eq!(
+            csv.value::<u64>(row, "points_in_block"),
+            inside[k],
+            "{row:?}"
+        );
+        assert_eq!(csv.value::<u64>(row, "red_points"), red[k], "{row:?}");
     }
 }
 

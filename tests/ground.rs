@@ -9,21 +9,13 @@ use ground_terrain::{orchard, write_las, Layout, GROUND, LOW_NOISE};
 use orchard::ground::{self, CsfParams, PointClass};
 use std::path::{Path, PathBuf};
 
-use common::orchard as bin;
-
 fn shared(rel: &str) -> Option<PathBuf> {
     common::shared_data(&format!("real/{rel}"))
 }
 
+/// Runs `orchard ARGS`, which must succeed; returns its stdout and stderr.
 fn run_ok(args: &[&str]) -> String {
-    let out = bin().args(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "orchard {:?} failed: {}",
-        args,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr)
+    common::text(&common::run_ok(args, &format!("orchard {args:?}")))
 }
 
 fn classes(path: &Path) -> Vec<u8> {
@@ -251,9 +243,9 @@ fn laz_output_and_same_output_twice() {
         "--out",
         las1.to_str().unwrap(),
     ];
-    let out = bin().args(args).output().unwrap();
+    let out = common::run(args);
     assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("already exists"));
+    assert!(common::stderr(&out).contains("already exists"));
     let mut forced = args.to_vec();
     forced.push("--force");
     run_ok(&forced);
@@ -326,31 +318,6 @@ fn degenerate_clouds_warn_and_never_panic() {
         "50",
     ]);
     assert!(log.contains("larger than the cloud"), "{log}");
-    // Bad parameters are usage errors naming the key.
-    let out = bin()
-        .args([
-            "ground",
-            "--cloud",
-            p("flat.las").to_str().unwrap(),
-            "--rigidness",
-            "7",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("ground.rigidness"));
-    let out = bin()
-        .args([
-            "ground",
-            "--cloud",
-            p("flat.las").to_str().unwrap(),
-            "--resolution",
-            "0.000001",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("particles"));
     // A cloth with far more particles than points (a sparse cloud over a large area, e.g. feet
     // read as metres) is refused instead of simulated for hours.
     tiny_las(
@@ -361,24 +328,37 @@ fn degenerate_clouds_warn_and_never_panic() {
             (501_000.0, 5_801_000.0, 3.0),
         ],
     );
-    let out = bin()
-        .args(["ground", "--cloud", p("sparse.las").to_str().unwrap()])
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("particles for 3 points"), "{err}");
-    // A missing file and a file that is not LAS.
     std::fs::write(p("junk.las"), b"not a las file").unwrap();
-    for f in [p("missing.las"), p("junk.las")] {
-        let out = bin()
-            .args(["ground", "--cloud", f.to_str().unwrap()])
-            .output()
-            .unwrap();
-        assert_eq!(out.status.code(), Some(1));
-        assert!(
-            String::from_utf8_lossy(&out.stderr).contains(f.file_name().unwrap().to_str().unwrap())
-        );
+    // (case, cloud, extra flags, what the error names): each fails with exit 1.
+    let failures: [(&str, PathBuf, &[&str], &str); 5] = [
+        (
+            "a bad parameter names the key",
+            p("flat.las"),
+            &["--rigidness", "7"],
+            "ground.rigidness",
+        ),
+        (
+            "a cloth resolution far too fine",
+            p("flat.las"),
+            &["--resolution", "0.000001"],
+            "particles",
+        ),
+        (
+            "far more particles than points",
+            p("sparse.las"),
+            &[],
+            "particles for 3 points",
+        ),
+        ("a missing file", p("missing.las"), &[], "missing.las"),
+        ("a file that is not LAS", p("junk.las"), &[], "junk.las"),
+    ];
+    for (case, cloud, extra, needle) in failures {
+        let mut args = vec!["ground", "--cloud", common::arg(&cloud)];
+        args.extend_from_slice(extra);
+        let out = common::run(args);
+        assert_eq!(out.status.code(), Some(1), "{case}");
+        let err = common::stderr(&out);
+        assert!(err.contains(needle), "{case}: {err}");
     }
 }
 
@@ -408,12 +388,9 @@ fn empty_real_files_are_clear_errors() {
     let Some(f) = shared("las_broken/no-points.las") else {
         return;
     };
-    let out = bin()
-        .args(["ground", "--cloud", f.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let out = common::run(["ground", "--cloud", common::arg(&f)]);
     assert_eq!(out.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = common::stderr(&out);
     assert!(err.contains("no-points.las"), "{err}");
 }
 

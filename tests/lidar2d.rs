@@ -4,87 +4,78 @@
 mod common;
 
 use std::path::{Path, PathBuf};
+use std::process::Output;
 
-use common::orchard as bin;
+use common::{orchard as bin, stderr, Csv};
 
 fn real(rel: &str) -> Option<PathBuf> {
     common::shared_data(&format!("real/{rel}"))
 }
 
-fn csv_rows(p: &Path) -> Vec<Vec<String>> {
-    let text = std::fs::read_to_string(p).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|l| l.split(',').map(String::from).collect())
-        .collect()
+/// `orchard lidar2d register --bands off -q --scans SCANS --out OUT`, whatever its exit.
+fn register(scans: &Path, out: &Path) -> Output {
+    bin()
+        .args(["lidar2d", "register", "--bands", "off", "-q", "--scans"])
+        .arg(scans)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+/// Fails the test with the run's stderr when it did not succeed.
+fn assert_ok(o: &Output) {
+    assert!(o.status.success(), "{}", stderr(o));
+}
+
+/// A successful [`register`] of the real scan file `rel` into `TMP/out`: (TMP, the scan file,
+/// the output folder, the run); `None` when the shared data is absent.
+fn register_real(rel: &str) -> Option<(tempfile::TempDir, PathBuf, PathBuf, Output)> {
+    let scans = real(rel)?;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = register(&scans, &out);
+    assert_ok(&o);
+    Some((dir, scans, out, o))
 }
 
 #[test]
 fn lidar01_single_scan_registers_to_one_pose() {
-    let Some(scans) = real("scan2d/lidar01.csv") else {
+    let Some((_dir, scans, out, o)) = register_real("scan2d/lidar01.csv") else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out");
-    let o = bin()
-        .args(["lidar2d", "register", "--bands", "off", "-q", "--scans"])
-        .arg(&scans)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = stderr(&o);
     assert!(err.contains("single scan"), "{err}");
     // lidar01 has one beam out of angular order (0.7786 then 0.7772 rad)
     assert!(err.contains("non-monotonic"), "{err}");
-    let poses = csv_rows(&out.join("poses.csv"));
-    assert_eq!(poses.len(), 1);
-    assert_eq!(poses[0][2], "0.00000");
-    let map = csv_rows(&out.join("map.csv"));
-    assert!(
-        map.len() > 50 && map.len() <= 154,
-        "{} map points",
-        map.len()
-    );
+    let poses = Csv::read(out.join("poses.csv"));
+    assert_eq!(poses.rows.len(), 1);
+    assert_eq!(poses.column("x"), ["0.00000"]);
+    let map = Csv::read(out.join("map.csv"));
+    let n = map.rows.len();
+    assert!(n > 50 && n <= 154, "{n} map points");
     // Every map point lies within the scan's longest range.
-    for r in &map {
-        let (x, y): (f64, f64) = (r[0].parse().unwrap(), r[1].parse().unwrap());
-        assert!(x.hypot(y) < 10.0);
+    for r in &map.rows {
+        assert!(map.number(r, "x").hypot(map.number(r, "y")) < 10.0);
     }
     assert!(out.join("map.png").metadata().unwrap().len() > 1000);
     // A second run without --force refuses to overwrite.
-    let o = bin()
-        .args(["lidar2d", "register", "--bands", "off", "-q", "--scans"])
-        .arg(&scans)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = register(&scans, &out);
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"));
+    assert!(stderr(&o).contains("already exists"));
 }
 
 #[test]
 fn exp2_breezyslam_log_registers_with_odometry() {
-    let Some(scans) = real("copyleft/scan2d/exp2.dat") else {
+    let Some((_dir, _, out, _)) = register_real("copyleft/scan2d/exp2.dat") else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("exp2");
-    let o = bin()
-        .args(["lidar2d", "register", "--bands", "off", "-q", "--scans"])
-        .arg(&scans)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let poses = csv_rows(&out.join("poses.csv"));
-    assert_eq!(poses.len(), 641);
+    let poses = Csv::read(out.join("poses.csv"));
+    assert_eq!(poses.rows.len(), 641);
     let xy: Vec<(f64, f64)> = poses
+        .rows
         .iter()
-        .map(|r| (r[2].parse().unwrap(), r[3].parse().unwrap()))
+        .map(|r| (poses.number(r, "x"), poses.number(r, "y")))
         .collect();
     // The rover moves (metres, not millimetres or kilometres) and steps are plausible at 10 Hz.
     let path: f64 = xy
@@ -95,8 +86,8 @@ fn exp2_breezyslam_log_registers_with_odometry() {
     assert!(xy
         .windows(2)
         .all(|w| (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1) < 0.5));
-    let map = csv_rows(&out.join("map.csv"));
-    assert!(map.len() > 1000, "{} map points", map.len());
+    let map = Csv::read(out.join("map.csv"));
+    assert!(map.rows.len() > 1000, "{} map points", map.rows.len());
 }
 
 #[test]
@@ -111,7 +102,7 @@ fn simulated_paper_scene_end_to_end() {
         .arg(&sim)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_ok(&o);
     let o = bin()
         .args(["lidar2d", "run", "-q", "--seed", "7", "--scans"])
         .arg(sim.join("scans.csv"))
@@ -121,37 +112,38 @@ fn simulated_paper_scene_end_to_end() {
         .arg(&run)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let truth = csv_rows(&sim.join("truth_trees.csv"));
-    let found = csv_rows(&run.join("trees.csv"));
-    assert_eq!(truth.len(), 14);
-    let pt = |r: &Vec<String>| -> (f64, f64) { (r[2].parse().unwrap(), r[3].parse().unwrap()) };
+    assert_ok(&o);
+    let truth = Csv::read(sim.join("truth_trees.csv"));
+    let found = Csv::read(run.join("trees.csv"));
+    assert_eq!(truth.rows.len(), 14);
     let mut matched = 0;
-    for t in &truth {
-        let (tx, ty) = pt(t);
-        if found.iter().any(|f| {
-            let (fx, fy) = pt(f);
-            (fx - tx).hypot(fy - ty) < 0.5 && f[1] == t[1]
+    for t in &truth.rows {
+        let (tx, ty) = (truth.number(t, "x"), truth.number(t, "y"));
+        if found.rows.iter().any(|f| {
+            let (fx, fy) = (found.number(f, "x"), found.number(f, "y"));
+            (fx - tx).hypot(fy - ty) < 0.5 && found.get(f, "side") == truth.get(t, "side")
         }) {
             matched += 1;
         }
     }
-    assert!(matched >= 13, "{matched} of 14 trees found: {found:?}");
-    assert!(found.len() <= 15, "{} detections", found.len());
-    let rows = csv_rows(&run.join("rows.csv"));
-    let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
-    assert_eq!(names, ["left", "right", "centre"]);
+    let n_found = found.rows.len();
+    assert!(
+        matched >= 13,
+        "{matched} of 14 trees found: {:?}",
+        found.rows
+    );
+    assert!(n_found <= 15, "{n_found} detections");
+    let rows = Csv::read(run.join("rows.csv"));
+    assert_eq!(rows.column("line"), ["left", "right", "centre"]);
     // The rows run along +x of the first scan: headings near zero.
-    for r in &rows {
-        let h: f64 = r[1].parse().unwrap();
-        assert!(h.abs() < 0.1, "{r:?}");
+    for r in &rows.rows {
+        assert!(rows.number(r, "heading_rad").abs() < 0.1, "{r:?}");
     }
     // The registered end pose is close to the truth.
-    let tp = csv_rows(&sim.join("truth_poses.csv"));
-    let ep = csv_rows(&run.join("poses.csv"));
-    let (a, b) = (tp.last().unwrap(), ep.last().unwrap());
-    let d = (a[2].parse::<f64>().unwrap() - b[2].parse::<f64>().unwrap())
-        .hypot(a[3].parse::<f64>().unwrap() - b[3].parse::<f64>().unwrap());
+    let tp = Csv::read(sim.join("truth_poses.csv"));
+    let ep = Csv::read(run.join("poses.csv"));
+    let (a, b) = (tp.rows.last().unwrap(), ep.rows.last().unwrap());
+    let d = (tp.number(a, "x") - ep.number(b, "x")).hypot(tp.number(a, "y") - ep.number(b, "y"));
     assert!(d < 0.25, "end pose off by {d} m");
     // `trees` on the written map gives the same trees as `run`.
     let t2 = dir.path().join("trees");
@@ -164,8 +156,8 @@ fn simulated_paper_scene_end_to_end() {
         .arg(&t2)
         .output()
         .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(csv_rows(&t2.join("trees.csv")).len(), found.len());
+    assert_ok(&o);
+    assert_eq!(Csv::read(t2.join("trees.csv")).rows.len(), n_found);
 }
 
 #[test]
@@ -214,7 +206,7 @@ fn bad_scan_files_fail_cleanly() {
             .output()
             .unwrap();
         assert_eq!(o.status.code(), Some(1), "{name}");
-        let err = String::from_utf8_lossy(&o.stderr);
+        let err = stderr(&o);
         assert!(err.contains(want) && err.contains(name), "{name}: {err}");
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
@@ -318,52 +310,38 @@ fn tilt_bump_ground_lines_stay_out_of_the_alignment_map() {
     );
 }
 
-/// A folder of `../shared/data/foreign/`: must exist under CI, may be skipped elsewhere.
+/// A folder of `../shared/data/foreign/` (see [`common::shared_data`]).
 fn foreign(rel: &str) -> Option<PathBuf> {
-    let p = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/foreign/"
-    ))
-    .join(rel);
-    if p.exists() {
-        return Some(p);
-    }
-    assert!(
-        std::env::var("CI").as_deref() != Ok("true"),
-        "{} is missing (CI=true: the shared data must be there)",
-        p.display()
-    );
-    eprintln!("skipping: {} is not here", p.display());
-    None
+    common::shared_data(&format!("foreign/{rel}"))
 }
 
-/// (found, false, mean centre error) of detections against truth rows (x at 2, y at 3, side at 1).
-fn match_trees(det: &[Vec<String>], truth: &[Vec<String>]) -> (usize, usize, f64, usize) {
-    let mut used = vec![false; det.len()];
+/// (found, false, mean centre error, wrong sides) of detected trees against the truth's (both
+/// with columns `x`, `y`, `side`).
+fn match_trees(det: &Csv, truth: &Csv) -> (usize, usize, f64, usize) {
+    let mut used = vec![false; det.rows.len()];
     let (mut found, mut err, mut wrong_side) = (0, 0.0, 0);
-    for t in truth {
-        let (tx, ty): (f64, f64) = (t[2].parse().unwrap(), t[3].parse().unwrap());
+    for t in &truth.rows {
+        let (tx, ty) = (truth.number(t, "x"), truth.number(t, "y"));
         let best = det
+            .rows
             .iter()
             .enumerate()
             .filter(|(i, _)| !used[*i])
-            .map(|(i, d)| {
-                let (x, y): (f64, f64) = (d[2].parse().unwrap(), d[3].parse().unwrap());
-                (i, (x - tx).hypot(y - ty))
-            })
+            .map(|(i, d)| (i, (det.number(d, "x") - tx).hypot(det.number(d, "y") - ty)))
             .min_by(|a, b| a.1.total_cmp(&b.1));
         if let Some((i, e)) = best.filter(|b| b.1 < 0.5) {
             used[i] = true;
             found += 1;
             err += e;
-            if !det[i][1].starts_with(&t[1].to_lowercase()) {
+            let side = truth.get(t, "side").to_lowercase();
+            if !det.get(&det.rows[i], "side").starts_with(&side) {
                 wrong_side += 1;
             }
         }
     }
     (
         found,
-        det.len() - found,
+        det.rows.len() - found,
         err / found.max(1) as f64,
         wrong_side,
     )
@@ -375,7 +353,7 @@ fn paper_3101_sensor_with_x_to_the_right_finds_its_trees() {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
-    let truth = csv_rows(&dir.join("trees_truth.csv"));
+    let truth = Csv::read(dir.join("trees_truth.csv"));
     for frame in ["first-scan", "row"] {
         let out = tmp.path().join(frame);
         let st = bin()
@@ -387,12 +365,8 @@ fn paper_3101_sensor_with_x_to_the_right_finds_its_trees() {
             .arg(&out)
             .output()
             .unwrap();
-        assert!(
-            st.status.success(),
-            "{}",
-            String::from_utf8_lossy(&st.stderr)
-        );
-        let det = csv_rows(&out.join("trees.csv"));
+        assert_ok(&st);
+        let det = Csv::read(out.join("trees.csv"));
         if frame == "first-scan" {
             // Measured: 14 of 14, 0 false, mean centre error 0.06–0.07 m, every side right.
             let (found, falses, err, wrong_side) = match_trees(&det, &truth);
@@ -403,10 +377,13 @@ fn paper_3101_sensor_with_x_to_the_right_finds_its_trees() {
             );
         } else {
             // Row frame: x along the alley, left trees at y > 0, right ones at y < 0.
-            assert!(det.len() >= 13);
-            for d in &det {
-                let y: f64 = d[3].parse().unwrap();
-                assert_eq!(d[1] == "left", y > 0.0, "{d:?}");
+            assert!(det.rows.len() >= 13);
+            for d in &det.rows {
+                assert_eq!(
+                    det.get(d, "side") == "left",
+                    det.number(d, "y") > 0.0,
+                    "{d:?}"
+                );
             }
         }
     }
@@ -454,7 +431,7 @@ fn angles_in_degrees_and_all_zero_ranges_are_clear_errors() {
             .arg(tmp.path().join("out"))
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&st.stderr);
+        let err = stderr(&st);
         assert!(!st.status.success(), "{err}");
         assert!(
             err.contains(words) && err.contains(file.file_name().unwrap().to_str().unwrap()),

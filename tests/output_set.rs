@@ -7,9 +7,12 @@
 
 mod common;
 
+use common::{orchard, sample, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Command, Output, Stdio};
 
+/// The outputs of `process` that two runs with the same seed write byte for byte (all but the
+/// manifest, which holds timings).
 const DETERMINISTIC: [&str; 6] = [
     "blocks.csv",
     "apples.csv",
@@ -19,34 +22,35 @@ const DETERMINISTIC: [&str; 6] = [
     "yield_map.svg",
 ];
 
+/// The binary under test, as a program name for `strace`.
 fn bin() -> &'static str {
     env!("CARGO_BIN_EXE_orchard")
 }
 
-use common::sample;
-
-/// The arguments of a `process` run of the sample into `out` with `seed`.
-fn process_args(out: &Path, seed: u64) -> Vec<String> {
-    vec![
+/// The arguments of a `process` run of the sample's cloud over `blocks` into `out`, then `extra`.
+fn sample_process_args(blocks: &str, out: &Path, extra: &[&str]) -> Vec<String> {
+    let mut args: Vec<String> = vec![
         "process".into(),
         "--cloud".into(),
         sample("cloud.laz"),
         "--blocks".into(),
-        sample("blocks.geojson"),
+        blocks.into(),
         "--out".into(),
         out.to_string_lossy().into_owned(),
-        "--seed".into(),
-        seed.to_string(),
-        "--force".into(),
-        "--quiet".into(),
-    ]
+    ];
+    args.extend(extra.iter().map(|a| a.to_string()));
+    args
 }
 
-fn run(out: &Path, seed: u64) -> std::process::Output {
-    Command::new(bin())
-        .args(process_args(out, seed))
-        .output()
-        .expect("run orchard")
+/// The arguments of a `process` run of the sample into `out` with `seed`.
+fn process_args(out: &Path, seed: u64) -> Vec<String> {
+    let seed = seed.to_string();
+    let extra = ["--seed", &seed, "--force", "--quiet"];
+    sample_process_args(&sample("blocks.geojson"), out, &extra)
+}
+
+fn run(out: &Path, seed: u64) -> Output {
+    common::run(process_args(out, seed))
 }
 
 /// The bytes of the deterministic outputs of a folder (`None` for a missing file).
@@ -107,7 +111,7 @@ fn fixture() -> Fixture {
     for seed in [1, 2] {
         let dir = root.path().join(format!("set{seed}"));
         let o = run(&dir, seed);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "{}", stderr(&o));
         sets.push((seed, snapshot(&dir)));
     }
     assert_ne!(
@@ -158,7 +162,7 @@ fn run_with_fault(out: &Path, seed: u64, inject: &str) -> Option<i32> {
         .args(process_args(out, seed))
         .output()
         .expect("run strace");
-    let stderr = String::from_utf8_lossy(&o.stderr);
+    let stderr = stderr(&o);
     assert!(
         !stderr.contains("panicked"),
         "{inject}: the run panicked: {stderr}"
@@ -174,7 +178,7 @@ fn killed_run_leaves_the_old_or_the_new_output_set() {
     // kill -9 at wall-clock moments spread over a run (about 2 s on the sample)
     for delay_ms in [5u64, 150, 400, 700, 1000, 1300, 1600, 2000] {
         let next = 3 - current;
-        let mut child = Command::new(bin())
+        let mut child = orchard()
             .args(process_args(&f.out, next))
             .stdout(Stdio::null())
             .stderr(Stdio::null())
@@ -245,19 +249,8 @@ fn disk_full_at_any_write_leaves_the_old_output_set_and_an_error() {
 fn refused_run_leaves_nothing_behind() {
     let root = tempfile::tempdir().unwrap();
     let out = root.path().join("a/b/out");
-    let o = Command::new(bin())
-        .args([
-            "process",
-            "--cloud",
-            &sample("cloud.laz"),
-            "--blocks",
-            &sample("no-such-blocks.geojson"),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
+    let no_blocks = sample("no-such-blocks.geojson");
+    let o = common::run(sample_process_args(&no_blocks, &out, &["--quiet"]));
     assert_eq!(o.status.code(), Some(1));
     let left: Vec<_> = std::fs::read_dir(root.path()).unwrap().collect();
     assert!(left.is_empty(), "a refused run left {left:?}");
@@ -269,23 +262,11 @@ fn outputs_never_replace_an_input_even_with_force() {
     let blocks = root.path().join("blocks.geojson");
     std::fs::copy(sample("blocks.geojson"), &blocks).unwrap();
     let before = std::fs::read(&blocks).unwrap();
-    let o = Command::new(bin())
-        .args([
-            "process",
-            "--cloud",
-            &sample("cloud.laz"),
-            "--blocks",
-            blocks.to_str().unwrap(),
-            "--out",
-            root.path().to_str().unwrap(),
-            "--force",
-            "--quiet",
-        ])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("replace an input"), "{stderr}");
+    let args = sample_process_args(common::arg(&blocks), root.path(), &["--force", "--quiet"]);
+    let o = common::run(args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("replace an input"), "{err}");
     assert_eq!(std::fs::read(&blocks).unwrap(), before);
     assert!(!root.path().join("blocks.csv").exists());
 }
@@ -298,7 +279,7 @@ fn files_beside_the_outputs_survive_the_swap() {
     std::fs::write(out.join("notes/field.txt"), "rain on day 2").unwrap();
     std::fs::write(out.join("blocks.csv"), "stale").unwrap();
     let o = run(&out, 1);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(
         std::fs::read_to_string(out.join("notes/field.txt")).unwrap(),
         "rain on day 2"

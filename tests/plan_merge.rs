@@ -4,66 +4,65 @@
 
 mod common;
 
+use common::{arg as s, assert_same_files, assert_success, planned_parts};
+use common::{run as orchard, run_ok, stderr, Csv};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn orchard(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(args)
-        .output()
-        .expect("run orchard")
-}
-
+/// The committed sample's cloud and polygons.
 fn sample() -> (PathBuf, PathBuf) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/sample");
-    (root.join("cloud.laz"), root.join("blocks.geojson"))
+    let p = |name: &str| PathBuf::from(common::sample(name));
+    (p("cloud.laz"), p("blocks.geojson"))
 }
 
-fn ok(o: &std::process::Output, what: &str) {
-    assert!(
-        o.status.success(),
-        "{what} failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+/// `orchard -q process` of the sample limited to blocks `ids`, into `out`, then `extra` flags.
+fn process_only(ids: &str, out: &Path, extra: &[&str]) -> std::process::Output {
+    let (cloud, blocks) = sample();
+    let mut args = vec![
+        "-q",
+        "process",
+        "--cloud",
+        s(&cloud),
+        "--blocks",
+        s(&blocks),
+    ];
+    args.extend(["--only-blocks", ids, "--out", s(out)]);
+    args.extend_from_slice(extra);
+    orchard(args)
 }
 
 #[test]
 fn planned_tasks_merge_into_the_one_machine_run() {
     let tmp = tempfile::tempdir().unwrap();
     let (whole, plan) = common::sample_whole_run_and_plan(tmp.path(), &[]);
-    let (cloud, blocks) = sample();
     // tasks.csv: the promised columns, every block in one task, a command per task.
-    let mut rdr = csv::Reader::from_path(plan.join("tasks.csv")).unwrap();
+    let tasks = Csv::read(plan.join("tasks.csv"));
     assert_eq!(
-        rdr.headers().unwrap().iter().collect::<Vec<_>>(),
-        vec!["task", "flight", "block_ids", "points_estimate", "command"]
+        tasks.header,
+        ["task", "flight", "block_ids", "points_estimate", "command"]
     );
-    let rows: Vec<csv::StringRecord> = rdr.records().map(|r| r.unwrap()).collect();
+    let rows = &tasks.rows;
     assert_eq!(rows.len(), 2);
     let mut ids: Vec<String> = rows
         .iter()
         .flat_map(|r| r[2].split(',').map(String::from).collect::<Vec<_>>())
         .collect();
     ids.sort();
-    let whole_csv = std::fs::read_to_string(whole.join("blocks.csv")).unwrap();
+    let whole_csv = Csv::read(whole.join("blocks.csv"));
     let mut want: Vec<String> = whole_csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').next().unwrap().to_string())
+        .column("block_id")
+        .into_iter()
+        .map(String::from)
         .collect();
     want.sort();
     assert_eq!(ids, want);
-    for r in &rows {
+    for r in rows {
         assert!(r[3].parse::<u64>().unwrap() > 0);
         assert!(r[4].contains(" process ") && r[4].contains("--only-blocks"));
     }
     let sbatch = std::fs::read_to_string(plan.join("process.sbatch")).unwrap();
     assert!(sbatch.contains("#SBATCH --array=1-2"));
-    for r in &rows {
+    for r in rows {
         assert!(
             sbatch.contains(&r[4]),
             "the sbatch script runs task {}",
@@ -82,34 +81,22 @@ fn planned_tasks_merge_into_the_one_machine_run() {
         .arg(&list)
         .output()
         .unwrap();
-    ok(&o, "the task loop");
+    assert_success(&o, "the task loop");
 
-    let parts: Vec<PathBuf> = {
-        let mut v: Vec<PathBuf> = std::fs::read_dir(plan.join("parts"))
-            .unwrap()
-            .map(|e| e.unwrap().path())
-            .collect();
-        v.sort();
-        v
-    };
+    let parts = planned_parts(&plan);
     assert_eq!(parts.len(), 2);
     let merged = plan.join("merged");
     let mut args = vec!["-q", "merge", "--out", s(&merged), "--parts"];
     // Given in reverse: the merge follows the polygon file's order, not the parts'.
     args.extend(parts.iter().rev().map(|p| s(p)));
-    ok(&orchard(&args), "merge");
-    for f in [
+    run_ok(&args, "merge");
+    let same = [
         "blocks.csv",
         "apples.csv",
         "blocks.geojson",
         "apples.geojson",
-    ] {
-        assert_eq!(
-            std::fs::read(merged.join(f)).unwrap(),
-            std::fs::read(whole.join(f)).unwrap(),
-            "{f} differs from the one-machine run"
-        );
-    }
+    ];
+    assert_same_files(&merged, &whole, &same, "the merge");
     for f in ["yield_map.png", "yield_map.svg", "manifest.json"] {
         assert!(merged.join(f).exists(), "{f} missing");
     }
@@ -129,7 +116,7 @@ fn planned_tasks_merge_into_the_one_machine_run() {
         let mut a = vec!["-q", "merge", "--out", s(&out), "--parts"];
         a.extend_from_slice(args);
         let o = orchard(&a);
-        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        let err = stderr(&o);
         assert!(!o.status.success(), "merge of {args:?} was not refused");
         assert!(err.contains(needle), "{err}");
         assert!(
@@ -155,23 +142,8 @@ fn planned_tasks_merge_into_the_one_machine_run() {
         .map(|r| r[2].to_string())
         .unwrap();
     let other = tmp.path().join("other-seed");
-    ok(
-        &orchard(&[
-            "-q",
-            "--seed",
-            "99",
-            "process",
-            "--cloud",
-            s(&cloud),
-            "--blocks",
-            s(&blocks),
-            "--only-blocks",
-            &ids0,
-            "--out",
-            s(&other),
-        ]),
-        "process with another seed",
-    );
+    let o = process_only(&ids0, &other, &["--seed", "99"]);
+    assert_success(&o, "process with another seed");
     refused(&[s(&other), s(&parts[1])], "another config");
     // An existing merged folder is kept without --force.
     let o = orchard(&[
@@ -191,57 +163,26 @@ fn only_blocks_is_refused_for_unknown_ids_and_clip_writes_just_those_blocks() {
     let (cloud, blocks) = sample();
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("p");
-    let o = orchard(&[
-        "-q",
-        "process",
-        "--cloud",
-        s(&cloud),
-        "--blocks",
-        s(&blocks),
-        "--only-blocks",
-        "no-such-block",
-        "--out",
-        s(&out),
-    ]);
+    let o = process_only("no-such-block", &out, &[]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("no-such-block"));
+    assert!(stderr(&o).contains("no-such-block"));
 
     // clip: all blocks, then one; the one's row and file equal the whole run's.
+    let clip = |out: &Path, extra: &[&str], what: &str| {
+        let mut args = vec!["-q", "clip", "--cloud", s(&cloud), "--blocks", s(&blocks)];
+        args.extend_from_slice(extra);
+        args.extend(["--out", s(out)]);
+        run_ok(args, what);
+    };
     let all = tmp.path().join("clip-all");
-    ok(
-        &orchard(&[
-            "-q",
-            "clip",
-            "--cloud",
-            s(&cloud),
-            "--blocks",
-            s(&blocks),
-            "--out",
-            s(&all),
-        ]),
-        "clip",
-    );
+    clip(&all, &[], "clip");
     let text = std::fs::read_to_string(all.join("blocks.csv")).unwrap();
     let rows: Vec<&str> = text.lines().collect();
     assert!(rows.len() >= 3, "the sample has two blocks");
     let last = rows[rows.len() - 1];
     let id = last.split(',').next().unwrap();
     let one = tmp.path().join("clip-one");
-    ok(
-        &orchard(&[
-            "-q",
-            "clip",
-            "--cloud",
-            s(&cloud),
-            "--blocks",
-            s(&blocks),
-            "--only-blocks",
-            id,
-            "--out",
-            s(&one),
-        ]),
-        "clip --only-blocks",
-    );
+    clip(&one, &["--only-blocks", id], "clip --only-blocks");
     let one_text = std::fs::read_to_string(one.join("blocks.csv")).unwrap();
     assert_eq!(one_text, format!("{}\n{last}\n", rows[0]));
     let files: Vec<String> = std::fs::read_dir(&one)
@@ -261,8 +202,8 @@ fn ground_only_blocks_writes_those_points_with_their_whole_run_classes() {
     let (cloud, blocks) = sample();
     let tmp = tempfile::tempdir().unwrap();
     let all = tmp.path().join("all.las");
-    ok(
-        &orchard(&["-q", "ground", "--cloud", s(&cloud), "--out", s(&all)]),
+    run_ok(
+        ["-q", "ground", "--cloud", s(&cloud), "--out", s(&all)],
         "ground",
     );
     let (set, _) =
@@ -271,8 +212,8 @@ fn ground_only_blocks_writes_those_points_with_their_whole_run_classes() {
     let k = set.blocks.len() - 1;
     let id = set.blocks[k].id.clone();
     let one = tmp.path().join("one.las");
-    ok(
-        &orchard(&[
+    run_ok(
+        [
             "-q",
             "ground",
             "--cloud",
@@ -283,7 +224,7 @@ fn ground_only_blocks_writes_those_points_with_their_whole_run_classes() {
             &id,
             "--out",
             s(&one),
-        ]),
+        ],
         "ground --only-blocks",
     );
     let index = orchard::block_index::BlockIndex::new(&set);

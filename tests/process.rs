@@ -9,17 +9,13 @@ use orchard::detect::Apple;
 use orchard::io::write::{write_cloud, WriteOptions};
 use rand::{Rng, SeedableRng};
 use std::path::Path;
-use std::process::Command;
+
+mod common;
+
+use common::{run as orchard, stderr, Csv};
 
 const E0: f64 = 512000.0;
 const N0: f64 = 5805000.0;
-
-fn orchard(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(args)
-        .output()
-        .expect("run orchard")
-}
 
 /// Blocks A = [0,10]x[-1,1], B = [12,22]x[-1,1] (local metres, offset by E0, N0), C empty.
 fn blocks_geojson(cultivar_b: &str) -> String {
@@ -83,17 +79,17 @@ fn make_orchard(dir: &Path) -> Vec<TruthApple> {
 }
 
 fn read_apples(path: &Path) -> Vec<Apple> {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    r.records()
-        .map(|rec| {
-            let rec = rec.unwrap();
-            let f = |i: usize| rec[i].parse::<f64>().unwrap();
+    let csv = Csv::read(path);
+    csv.rows
+        .iter()
+        .map(|r| {
+            let f = |name: &str| csv.number(r, name);
             Apple {
-                centre: [f(2), f(3), f(4)],
-                radius: f(5),
-                pass: rec[6].parse().unwrap(),
-                inliers: rec[7].parse().unwrap(),
-                rms: f(8),
+                centre: [f("x"), f("y"), f("z")],
+                radius: f("radius_m"),
+                pass: csv.value(r, "pass"),
+                inliers: csv.value(r, "inliers"),
+                rms: f("rms_m"),
             }
         })
         .collect()
@@ -125,38 +121,33 @@ fn process_end_to_end() {
             "--quiet",
         ];
         a.extend_from_slice(extra);
-        orchard(&a)
+        orchard(a)
     };
     let o = run(&out1, &["--threads", "1"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{}", stderr(&o));
     for f in orchard::process::write::OUTPUTS {
         assert!(out1.join(f).exists(), "{f} missing");
     }
 
     // blocks.csv: exact leading columns, diagnostics, size classes; C is a row of zeros.
-    let text = std::fs::read_to_string(out1.join("blocks.csv")).unwrap();
-    let header = text.lines().next().unwrap();
+    let blocks_csv = Csv::read(out1.join("blocks.csv"));
+    let header = blocks_csv.header.join(",");
     assert!(header.starts_with(
         "block_id,row,cultivar,points_in_block,red_points,apples,mean_diameter_mm,volume_m3,mass_kg,canopy_points,canopy_density,red_share,explained_share,dia_lt35mm,dia_35_40mm"
     ), "{header}");
-    let mut rdr = csv::Reader::from_reader(text.as_bytes());
-    let rows: Vec<csv::StringRecord> = rdr.records().map(|r| r.unwrap()).collect();
+    let rows = &blocks_csv.rows;
     assert_eq!(rows.len(), 3);
     assert_eq!(&rows[2][0], "C");
     assert_eq!(&rows[2][3], "0");
     assert_eq!(&rows[2][5], "0");
     assert_eq!(rows[2][8].parse::<f64>().unwrap(), 0.0);
     // the whole-crop columns follow; an empty block gets no number but a reason
-    let cols: Vec<&str> = header.split(',').collect();
-    let at = |name: &str| cols.iter().position(|c| *c == name).unwrap();
+    let at = |name: &str| blocks_csv.col(name);
     assert!(at("mass_total_kg") > at("explained_share"));
     assert_eq!(&rows[2][at("mass_total_kg")], "");
     assert_eq!(&rows[2][at("mass_total_note")], "no canopy points");
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        stderr.contains("block C: no whole-crop estimate"),
-        "{stderr}"
-    );
+    let err = stderr(&o);
+    assert!(err.contains("block C: no whole-crop estimate"), "{err}");
 
     // Apples agree with the truth; block masses are the sum of their apples.
     let apples = read_apples(&out1.join("apples.csv"));
@@ -216,7 +207,7 @@ fn process_end_to_end() {
     // Same results with 2 threads: identical files (the manifest holds timings, so not it).
     let out2 = dir.join("out2");
     let o = run(&out2, &["--threads", "2"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{}", stderr(&o));
     for f in orchard::process::write::OUTPUTS {
         if f != "manifest.json" {
             assert_eq!(
@@ -231,17 +222,17 @@ fn process_end_to_end() {
     let before = std::fs::read(out1.join("blocks.csv")).unwrap();
     let o = run(&out1, &[]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    assert!(stderr(&o).contains("--force"));
     assert_eq!(std::fs::read(out1.join("blocks.csv")).unwrap(), before);
     let o = run(&out1, &["--force"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{}", stderr(&o));
 
     // An unknown cultivar is an error naming the known ones, before any output is written...
     std::fs::write(&blocks, blocks_geojson("Fuji")).unwrap();
     let out3 = dir.join("out3");
     let o = run(&out3, &[]);
     assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = stderr(&o);
     assert!(
         err.contains("Fuji") && err.contains("Gala") && err.contains("Jonaprince"),
         "{err}"
@@ -251,7 +242,7 @@ fn process_end_to_end() {
     let cfg = dir.join("cfg.toml");
     std::fs::write(&cfg, "[yields]\ndefault_density = 1400.0\n").unwrap();
     let o = run(&out3, &["--config", cfg.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{}", stderr(&o));
 }
 
 #[test]
@@ -272,6 +263,6 @@ fn bad_parameters_fail_before_work() {
         cfg.to_str().unwrap(),
     ]);
     assert!(!o.status.success());
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = stderr(&o);
     assert!(err.contains("eps"), "{err}");
 }

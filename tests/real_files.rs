@@ -8,7 +8,6 @@ mod common;
 
 use serde_json::Value;
 use std::path::PathBuf;
-use std::process::Command;
 
 fn real_dir() -> Option<PathBuf> {
     common::shared_data("real")
@@ -16,13 +15,13 @@ fn real_dir() -> Option<PathBuf> {
 
 /// Runs `orchard info --check --json FILE`; returns (exit ok, the file's JSON object, stderr).
 fn info(path: &PathBuf) -> (bool, Value, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(["info", "--check", "--json"])
-        .arg(path)
-        .output()
-        .expect("run orchard");
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
-    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    let out = common::run([
+        "info".as_ref(),
+        "--check".as_ref(),
+        "--json".as_ref(),
+        path.as_os_str(),
+    ]);
+    let (stdout, stderr) = (common::stdout(&out), common::stderr(&out));
     assert!(
         !stderr.contains("panicked"),
         "{}: panicked: {stderr}",

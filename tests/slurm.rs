@@ -7,28 +7,8 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use common::{arg as s, assert_same_files, assert_success, planned_parts, run_ok};
 use std::process::Command;
-
-fn orchard(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(args)
-        .output()
-        .expect("run orchard")
-}
-
-fn ok(o: &std::process::Output, what: &str) {
-    assert!(
-        o.status.success(),
-        "{what} failed: {}{}",
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 #[test]
 fn the_plan_runs_as_a_slurm_job_array_and_merges_into_the_one_machine_run() {
@@ -47,22 +27,17 @@ fn the_plan_runs_as_a_slurm_job_array_and_merges_into_the_one_machine_run() {
         .arg(plan.join("process.sbatch"))
         .output()
         .expect("sbatch is not installed or not on PATH");
-    ok(&o, "sbatch --wait");
-    let mut parts: Vec<PathBuf> = std::fs::read_dir(plan.join("parts"))
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .collect();
-    parts.sort();
+    assert_success(&o, "sbatch --wait");
+    let parts = planned_parts(&plan);
     assert_eq!(parts.len(), 2, "one part per array task");
     let merged = plan.join("merged");
     let mut args = vec!["-q", "merge", "--out", s(&merged), "--parts"];
     args.extend(parts.iter().map(|p| s(p)));
-    ok(&orchard(&args), "merge");
-    for f in ["blocks.csv", "apples.csv"] {
-        assert_eq!(
-            std::fs::read(merged.join(f)).unwrap(),
-            std::fs::read(whole.join(f)).unwrap(),
-            "{f}: the Slurm run differs from the one-machine run"
-        );
-    }
+    run_ok(&args, "merge");
+    assert_same_files(
+        &merged,
+        &whole,
+        &["blocks.csv", "apples.csv"],
+        "the Slurm run",
+    );
 }

@@ -3,28 +3,13 @@
 //! `process`, thread count does not change `sweep.csv`, best.toml is a config `process` takes,
 //! and bad grids, values and references fail before any work with clear messages.
 
+mod common;
+
+use common::{arg as s, run as orchard, run_ok, stderr, Csv};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::sync::OnceLock;
-
-fn orchard(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(args)
-        .output()
-        .expect("run orchard")
-}
-
-fn ok(args: &[&str]) -> Output {
-    let o = orchard(args);
-    assert!(
-        o.status.success(),
-        "orchard {:?} failed:\n{}",
-        args,
-        String::from_utf8_lossy(&o.stderr)
-    );
-    o
-}
 
 /// The synthetic orchard, made once for all tests of this file.
 fn data() -> &'static Path {
@@ -32,57 +17,29 @@ fn data() -> &'static Path {
     DIR.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap().keep();
         let out = dir.join("orchard");
-        ok(&[
-            "synth",
-            "--preset",
-            "tiny",
-            "--blocks-per-row",
-            "2",
-            "--trees-per-block",
-            "2",
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ]);
+        common::assert_success(&common::synth_tiny(&out, 2, 2, &[]), "synth");
         out
     })
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
-fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
-    let mut r = csv::Reader::from_path(path).unwrap();
-    let h = r.headers().unwrap().iter().map(String::from).collect();
-    let rows = r
-        .records()
-        .map(|x| x.unwrap().iter().map(String::from).collect())
-        .collect();
-    (h, rows)
-}
-
 /// (apples, mass_kg) per block from a `process` blocks.csv.
 fn process_blocks(dir: &Path) -> HashMap<String, (u64, f64)> {
-    let (h, rows) = read_csv(&dir.join("blocks.csv"));
-    let c = |n: &str| h.iter().position(|x| x == n).unwrap();
-    let (id, a, m) = (c("block_id"), c("apples"), c("mass_kg"));
-    rows.iter()
+    let csv = Csv::read(dir.join("blocks.csv"));
+    csv.rows
+        .iter()
         .map(|r| {
-            (
-                r[id].clone(),
-                (r[a].parse().unwrap(), r[m].parse().unwrap()),
-            )
+            let apples = csv.value(r, "apples");
+            let id = csv.get(r, "block_id").to_string();
+            (id, (apples, csv.number(r, "mass_kg")))
         })
         .collect()
 }
 
 /// (apples, mass_kg) of `block` in row `row` of a sweep.csv.
-fn sweep_block(h: &[String], row: &[String], block: &str) -> (u64, f64) {
-    let c = |n: String| h.iter().position(|x| *x == n).unwrap();
+fn sweep_block(csv: &Csv, row: &[String], block: &str) -> (u64, f64) {
     (
-        row[c(format!("{block}_apples"))].parse().unwrap(),
-        row[c(format!("{block}_mass_kg"))].parse().unwrap(),
+        csv.value(row, &format!("{block}_apples")),
+        csv.number(row, &format!("{block}_mass_kg")),
     )
 }
 
@@ -109,8 +66,7 @@ fn run_process(tmp: &Path, name: &str, config: Option<&Path>) -> HashMap<String,
         args.push("--config".into());
         args.push(s(c).into());
     }
-    let a: Vec<&str> = args.iter().map(|x| x.as_str()).collect();
-    ok(&a);
+    run_ok(&args, "process");
     process_blocks(&out)
 }
 
@@ -135,9 +91,7 @@ fn sweep_args<'a>(grid: &'a Path, out: &'a Path, extra: &[&'a str]) -> Vec<Strin
 }
 
 fn run_sweep(grid: &Path, out: &Path, extra: &[&str]) -> Output {
-    let v = sweep_args(grid, out, extra);
-    let a: Vec<&str> = v.iter().map(|x| x.as_str()).collect();
-    orchard(&a)
+    orchard(sweep_args(grid, out, extra))
 }
 
 #[test]
@@ -152,11 +106,12 @@ fn rows_equal_process_runs_and_best_toml_is_a_config() {
     let out = tmp.path().join("sw");
     let truth = data().to_path_buf();
     let o = run_sweep(&grid, &out, &["--truth", s(&truth)]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(o.status.success(), "{}", stderr(&o));
     for f in ["sweep.csv", "best.toml", "sweep.png", "sweep.svg"] {
         assert!(out.join(f).is_file(), "missing {f}");
     }
-    let (h, rows) = read_csv(&out.join("sweep.csv"));
+    let sweep = Csv::read(out.join("sweep.csv"));
+    let (h, rows) = (&sweep.header, &sweep.rows);
     assert_eq!(rows.len(), 4);
     assert_eq!(h[1], "detect.dbscan.eps");
     assert_eq!(h[2], "detect.dbscan.min_pts");
@@ -187,7 +142,7 @@ fn rows_equal_process_runs_and_best_toml_is_a_config() {
         assert_eq!(p.len(), 2);
         let mut total = 0;
         for (id, (apples, mass)) in &p {
-            let (sa, sm) = sweep_block(&h, &rows[k], id);
+            let (sa, sm) = sweep_block(&sweep, &rows[k], id);
             assert_eq!(sa, *apples, "setting {k}, block {id}: apples");
             assert!(
                 (sm - mass).abs() < 1e-9,
@@ -195,22 +150,21 @@ fn rows_equal_process_runs_and_best_toml_is_a_config() {
             );
             total += apples;
         }
-        let c = h.iter().position(|x| x == "total_apples").unwrap();
-        assert_eq!(rows[k][c].parse::<u64>().unwrap(), total);
+        assert_eq!(sweep.value::<u64>(&rows[k], "total_apples"), total);
     }
     // The settings differ (otherwise the comparison above could not fail on a mix-up).
-    let c = h.iter().position(|x| x == "total_apples").unwrap();
-    let totals: std::collections::BTreeSet<&str> = rows.iter().map(|r| r[c].as_str()).collect();
+    let totals: std::collections::BTreeSet<&str> =
+        sweep.column("total_apples").into_iter().collect();
     assert!(totals.len() > 1, "all settings gave the same count");
     // Truth scores present and in range.
-    let f1 = h.iter().position(|x| x == "f1_visible25").unwrap();
-    for r in &rows {
-        let v: f64 = r[f1].parse().unwrap();
+    for v in sweep.numbers("f1_visible25") {
         assert!((0.0..=1.0).contains(&v));
     }
     // best.toml: a config file process accepts, holding the best row's values.
-    let best_col = h.iter().position(|x| x == "best").unwrap();
-    let best: Vec<&Vec<String>> = rows.iter().filter(|r| r[best_col] == "1").collect();
+    let best: Vec<&Vec<String>> = rows
+        .iter()
+        .filter(|r| sweep.get(r, "best") == "1")
+        .collect();
     assert_eq!(best.len(), 1);
     let obj = h.iter().position(|x| x.starts_with("objective_")).unwrap();
     assert_eq!(h[obj], "objective_f1-visible25");
@@ -228,13 +182,9 @@ fn rows_equal_process_runs_and_best_toml_is_a_config() {
     // Refuses to overwrite without --force, overwrites with it.
     let again = run_sweep(&grid, &out, &["--truth", s(&truth)]);
     assert!(!again.status.success());
-    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    assert!(stderr(&again).contains("--force"));
     let forced = run_sweep(&grid, &out, &["--truth", s(&truth), "--force"]);
-    assert!(
-        forced.status.success(),
-        "{}",
-        String::from_utf8_lossy(&forced.stderr)
-    );
+    assert!(forced.status.success(), "{}", stderr(&forced));
 }
 
 #[test]
@@ -256,19 +206,16 @@ fn one_setting_grid_equals_process_and_reference_errors_are_computed() {
     std::fs::write(&refp, text).unwrap();
     let out = tmp.path().join("sw");
     let o = run_sweep(&grid, &out, &["--reference", s(&refp)]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (h, rows) = read_csv(&out.join("sweep.csv"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sweep = Csv::read(out.join("sweep.csv"));
+    let rows = &sweep.rows;
     assert_eq!(rows.len(), 1);
     for (id, (a, m)) in &p {
-        let (sa, sm) = sweep_block(&h, &rows[0], id);
+        let (sa, sm) = sweep_block(&sweep, &rows[0], id);
         assert_eq!(sa, *a, "block {id}");
         assert!((sm - m).abs() < 1e-9, "block {id}");
     }
-    let get = |n: &str| -> f64 {
-        rows[0][h.iter().position(|x| x == n).unwrap()]
-            .parse()
-            .unwrap()
-    };
+    let get = |n: &str| sweep.number(&rows[0], n);
     // estimates − reference: −10 and −20 apples, +2 kg each
     assert_eq!(get("apples_diff"), -30.0);
     assert!((get("apples_mae") - 15.0).abs() < 1e-9);
@@ -277,10 +224,7 @@ fn one_setting_grid_equals_process_and_reference_errors_are_computed() {
     assert!((get("mass_mae_kg") - 2.0).abs() < 0.01);
     assert!((get("objective_apples-mae") - 15.0).abs() < 1e-9);
     // two blocks: no R²
-    assert_eq!(
-        rows[0][h.iter().position(|x| x == "apples_r2").unwrap()],
-        ""
-    );
+    assert_eq!(sweep.get(&rows[0], "apples_r2"), "");
 
     // --only-blocks limits the blocks and the comparison.
     let out2 = tmp.path().join("sw2");
@@ -289,15 +233,15 @@ fn one_setting_grid_equals_process_and_reference_errors_are_computed() {
         &out2,
         &["--reference", s(&refp), "--only-blocks", ids[1]],
     );
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (h2, rows2) = read_csv(&out2.join("sweep.csv"));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sweep2 = Csv::read(out2.join("sweep.csv"));
+    let h2 = &sweep2.header;
     assert!(h2.iter().any(|x| *x == format!("{}_apples", ids[1])));
     assert!(!h2.iter().any(|x| *x == format!("{}_apples", ids[0])));
-    let c = h2.iter().position(|x| x == "apples_diff").unwrap();
-    assert_eq!(rows2[0][c].parse::<f64>().unwrap(), -20.0);
+    assert_eq!(sweep2.number(&sweep2.rows[0], "apples_diff"), -20.0);
     assert_eq!(
-        sweep_block(&h2, &rows2[0], ids[1]),
-        sweep_block(&h, &rows[0], ids[1])
+        sweep_block(&sweep2, &sweep2.rows[0], ids[1]),
+        sweep_block(&sweep, &rows[0], ids[1])
     );
 }
 
@@ -315,7 +259,7 @@ fn thread_count_does_not_change_the_sweep() {
     for t in ["1", "2"] {
         let out = tmp.path().join(format!("t{t}"));
         let o = run_sweep(&grid, &out, &["--truth", s(&truth), "--threads", t]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "{}", stderr(&o));
         csvs.push(std::fs::read_to_string(out.join("sweep.csv")).unwrap());
         csvs.push(std::fs::read_to_string(out.join("best.toml")).unwrap());
     }
@@ -354,7 +298,7 @@ fn unknown_names_and_bad_values_fail_before_work() {
         std::fs::write(&grid, grid_text).unwrap();
         let out = tmp.path().join(format!("o{k}"));
         let o = run_sweep(&grid, &out, &["--truth", s(&truth)]);
-        let err = String::from_utf8_lossy(&o.stderr);
+        let err = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{grid_text}: {err}");
         for n in *needles {
             assert!(err.contains(n), "{grid_text}: `{n}` not in {err}");
@@ -366,30 +310,33 @@ fn unknown_names_and_bad_values_fail_before_work() {
     std::fs::write(&grid, "eps = [0.015]\n").unwrap();
     let refp = tmp.path().join("ref.csv");
     std::fs::write(&refp, "block_id,apples\nR1-B01,100\nNOPE-7,5\n").unwrap();
-    let o = run_sweep(&grid, &tmp.path().join("r"), &["--reference", s(&refp)]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(
-        err.contains("NOPE-7") && err.contains("not in the polygons"),
-        "{err}"
-    );
-    let o = run_sweep(
-        &grid,
-        &tmp.path().join("r2"),
-        &["--truth", s(&truth), "--only-blocks", "R1-B01,XX"],
-    );
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("XX") && err.contains("R1-B02"), "{err}");
-    // An objective the reference cannot give.
-    let o = run_sweep(
-        &grid,
-        &tmp.path().join("r3"),
-        &["--truth", s(&truth), "--objective", "mass-r2"],
-    );
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    assert!(err.contains("at least 3 blocks"), "{err}");
+    // (case, output folder, flags, what the error names); each fails with exit 1.
+    let cases: [(&str, &str, &[&str], &[&str]); 3] = [
+        (
+            "reference blocks not in the polygons",
+            "r",
+            &["--reference", s(&refp)],
+            &["NOPE-7", "not in the polygons"],
+        ),
+        (
+            "unknown --only-blocks",
+            "r2",
+            &["--truth", s(&truth), "--only-blocks", "R1-B01,XX"],
+            &["XX", "R1-B02"],
+        ),
+        (
+            "an objective the reference cannot give",
+            "r3",
+            &["--truth", s(&truth), "--objective", "mass-r2"],
+            &["at least 3 blocks"],
+        ),
+    ];
+    for (case, dir, flags, needles) in cases {
+        let o = run_sweep(&grid, &tmp.path().join(dir), flags);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{case}: {err}");
+        assert!(needles.iter().all(|n| err.contains(n)), "{case}: {err}");
+    }
     // No reference at all is a usage error.
     let o = run_sweep(&grid, &tmp.path().join("r4"), &[]);
     assert_ne!(o.status.code(), Some(0));
@@ -419,24 +366,24 @@ fn colour_settings_get_their_own_read_and_equal_process() {
     std::fs::write(&grid, "\"colour.saturation_min\" = [0.25, 0.6]\n").unwrap();
     let out = tmp.path().join("sw");
     let truth = data().to_path_buf();
-    let v = sweep_args(&grid, &out, &["--truth", s(&truth)]);
-    let mut a: Vec<&str> = v.iter().map(|x| x.as_str()).collect();
-    a.retain(|x| *x != "--quiet");
-    let o = orchard(&a);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let err = String::from_utf8_lossy(&o.stderr);
+    let mut a = sweep_args(&grid, &out, &["--truth", s(&truth)]);
+    a.retain(|x| x != "--quiet");
+    let o = orchard(a);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
     assert!(err.contains("2 read(s) of the cloud"), "{err}");
-    let (h, rows) = read_csv(&out.join("sweep.csv"));
+    let sweep = Csv::read(out.join("sweep.csv"));
+    let rows = &sweep.rows;
     let cfg = tmp.path().join("c.toml");
     std::fs::write(&cfg, "[colour]\nsaturation_min = 0.6\n").unwrap();
     let p = run_process(tmp.path(), "p", Some(&cfg));
-    let red = h.iter().position(|x| x == "total_apples").unwrap();
     assert_ne!(
-        rows[0][red], rows[1][red],
+        sweep.get(&rows[0], "total_apples"),
+        sweep.get(&rows[1], "total_apples"),
         "the colour threshold changed nothing"
     );
     for (id, (apples, mass)) in &p {
-        let (sa, sm) = sweep_block(&h, &rows[1], id);
+        let (sa, sm) = sweep_block(&sweep, &rows[1], id);
         assert_eq!(sa, *apples, "block {id}");
         assert!((sm - mass).abs() < 1e-9, "block {id}");
     }

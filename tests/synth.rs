@@ -7,33 +7,15 @@ use orchard::synth::labels::{self, APPLE_BASE, SHIFTED_BIT};
 use std::collections::HashMap;
 use std::path::Path;
 
-use common::orchard;
+use common::{arg, orchard, stderr};
 
 /// A small scene: 2 blocks of 3 trees.
 fn synth(dir: &Path, extra: &[&str]) -> std::process::Output {
-    let mut c = orchard();
-    c.args([
-        "--quiet",
-        "synth",
-        "--preset",
-        "tiny",
-        "--blocks-per-row",
-        "2",
-        "--trees-per-block",
-        "3",
-        "--out",
-    ])
-    .arg(dir)
-    .args(extra);
-    c.output().unwrap()
+    common::synth_tiny(dir, 2, 3, extra)
 }
 
 fn ok(out: &std::process::Output) {
-    assert!(
-        out.status.success(),
-        "stderr: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "stderr: {}", stderr(out));
 }
 
 fn read_cloud(path: &Path) -> Vec<[f64; 3]> {
@@ -55,22 +37,7 @@ fn same_seed_same_bytes_whatever_the_threads_and_other_seed_differs() {
     let b = base.path().join("b");
     let c = base.path().join("c");
     ok(&synth(&a, &["--threads", "1"]));
-    let mut cmd = orchard();
-    cmd.args([
-        "--quiet",
-        "--threads",
-        "2",
-        "synth",
-        "--preset",
-        "tiny",
-        "--blocks-per-row",
-        "2",
-        "--trees-per-block",
-        "3",
-        "--out",
-    ])
-    .arg(&b);
-    ok(&cmd.output().unwrap());
+    ok(&synth(&b, &["--threads", "2"]));
     ok(&synth(&c, &["--seed", "7"]));
     for name in orchard::synth::output::output_names(orchard::io::write::CloudFileKind::Laz) {
         let x = std::fs::read(a.join(&name)).unwrap();
@@ -352,16 +319,16 @@ fn bad_input_gives_clear_errors() {
         .output()
         .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown preset"));
+    assert!(stderr(&out).contains("unknown preset"));
     let out = synth(&d, &["--apple-density=-1,2"]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("apple_density"));
+    assert!(stderr(&out).contains("apple_density"));
     let out = synth(&d, &["--blocks-per-row", "0"]);
     assert!(!out.status.success());
     ok(&synth(&d, &[]));
     let out = synth(&d, &[]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("already exists"));
+    assert!(stderr(&out).contains("already exists"));
     ok(&synth(&d, &["--force"]));
     // a truth folder with a broken CSV
     let bad = dir.path().join("bad");
@@ -378,29 +345,21 @@ fn bad_input_gives_clear_errors() {
     .unwrap();
     let apples = dir.path().join("apples.csv");
     std::fs::write(&apples, "apple_id,block_id,x,y,z,radius_m\n").unwrap();
-    let out = orchard()
-        .args(["evaluate", "--truth"])
-        .arg(&bad)
-        .arg("--apples")
-        .arg(&apples)
-        .output()
-        .unwrap();
+    let evaluate = |truth: &Path| {
+        let args = ["evaluate", "--truth", arg(truth), "--apples", arg(&apples)];
+        common::run(args)
+    };
+    let out = evaluate(&bad);
     assert!(!out.status.success());
-    let msg = String::from_utf8_lossy(&out.stderr);
+    let msg = stderr(&out);
     assert!(
         msg.contains("missing column") && msg.contains("radius_m"),
         "{msg}"
     );
     std::fs::write(&apples, "apple_id,x,y,z\n").unwrap();
-    let out = orchard()
-        .args(["evaluate", "--truth"])
-        .arg(&d)
-        .arg("--apples")
-        .arg(&apples)
-        .output()
-        .unwrap();
+    let out = evaluate(&d);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("block_id"));
+    assert!(stderr(&out).contains("block_id"));
 }
 
 #[test]
@@ -424,5 +383,5 @@ fn preview_writes_a_png_side_view_and_leaves_no_temporary_file() {
     let bad = dir.path().join("bad");
     let r = synth(&bad, &["--preview", "--preview-block", "9"]);
     assert!(!r.status.success());
-    assert!(String::from_utf8_lossy(&r.stderr).contains("--preview-block 9"));
+    assert!(stderr(&r).contains("--preview-block 9"));
 }
