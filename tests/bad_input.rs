@@ -98,7 +98,7 @@ fn ground_on_infinite_coordinates_is_an_error_not_a_panic() {
     for (name, pts) in [("all_inf.ply", all_inf), ("one_inf.ply", one_inf)] {
         let p = dir.path().join(name);
         binary_ply(&p, &pts);
-        let o = orchard(&["ground", "--cloud", p.to_str().unwrap()]);
+        let o = orchard(["ground", "--cloud", p.to_str().unwrap()]);
         no_panic(&o);
         let e = stderr(&o);
         assert!(
@@ -130,7 +130,7 @@ fn clip_writes_one_file_per_block_even_when_ids_share_a_file_name() {
     for (r, f) in rows[1..].iter().zip(&files) {
         assert!(out.join(f).exists(), "{f}");
         let red: u64 = r[5].parse().unwrap();
-        let info = orchard(&["info", "--json", out.join(f).to_str().unwrap()]);
+        let info = orchard(["info", "--json", out.join(f).to_str().unwrap()]);
         assert!(info.status.success());
         let s = String::from_utf8_lossy(&info.stdout);
         assert!(
@@ -143,7 +143,7 @@ fn clip_writes_one_file_per_block_even_when_ids_share_a_file_name() {
 
 #[test]
 fn thread_count_beyond_the_cap_is_capped_with_a_warning() {
-    let o = orchard(&["--threads", "100000", "config"]);
+    let o = orchard(["--threads", "100000", "config"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("--threads 100000 is more than"),
@@ -172,7 +172,7 @@ fn small_las(path: &Path, n: usize, format: orchard::io::write::LasPointFormat) 
 
 /// `orchard COMMAND --cloud CLOUD --blocks BLOCKS --out OUT --quiet`.
 fn run_on(command: &str, cloud: &str, blocks: &str, out: &Path) -> Output {
-    orchard(&[
+    orchard([
         command,
         "--cloud",
         cloud,
@@ -317,7 +317,7 @@ fn info_patched(las: &Path, patch: impl FnOnce(&mut Vec<u8>)) -> (Option<i32>, S
     patch(&mut b);
     let p = las.with_extension("patched.las");
     std::fs::write(&p, b).unwrap();
-    let o = orchard(&["info", p.to_str().unwrap()]);
+    let o = orchard(["info", p.to_str().unwrap()]);
     no_panic(&o);
     (o.status.code(), stderr(&o))
 }
@@ -349,7 +349,7 @@ fn las_header_numbers_that_would_give_wrong_points_are_errors() {
     );
     // the unpatched files read
     for p in [&las12, &las14] {
-        let o = orchard(&["info", p.to_str().unwrap()]);
+        let o = orchard(["info", p.to_str().unwrap()]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
 }

@@ -174,7 +174,7 @@ fn info_lists_topics_counts_rates_and_beams() {
         ("paper_db3", "sqlite3"),
         ("paper.bag", "ros1"),
     ] {
-        let o = run(&["info".as_ref(), bags().join(bag).as_os_str()]);
+        let o = run(["info".as_ref(), bags().join(bag).as_os_str()]);
         let t = text(&o);
         assert!(o.status.success(), "{bag}: {t}");
         assert!(
@@ -196,7 +196,7 @@ fn info_lists_topics_counts_rates_and_beams() {
             "{bag}: {t}"
         );
     }
-    let o = run(&[
+    let o = run([
         "info".as_ref(),
         "--json".as_ref(),
         bags().join("paper-zstd.mcap").as_os_str(),
@@ -272,7 +272,7 @@ fn bad_bags_are_clear_errors() {
         &[],
         &["not a ROS 2 bag", "no `topics`, `messages` table", "fruit"],
     );
-    let o = run(&[
+    let o = run([
         "info".as_ref(),
         bags().join("bad/not-a-bag.db3").as_os_str(),
     ]);
@@ -321,7 +321,7 @@ fn truncated_mcap_keeps_the_scans_before_the_cut() {
     let poses = numbers(&dir.path().join("o/poses.csv"), &["frame"]);
     assert_eq!(poses.len(), n);
     // info reads it too and says where it stopped.
-    let o = run(&["info".as_ref(), path.as_os_str()]);
+    let o = run(["info".as_ref(), path.as_os_str()]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(
         text(&o).contains("message(s) read before that"),

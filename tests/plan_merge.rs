@@ -89,7 +89,7 @@ fn planned_tasks_merge_into_the_one_machine_run() {
     let mut args = vec!["-q", "merge", "--out", s(&merged), "--parts"];
     // Given in reverse: the merge follows the polygon file's order, not the parts'.
     args.extend(parts.iter().rev().map(|p| s(p)));
-    run_ok(&args, "merge");
+    run_ok(args, "merge");
     let same = [
         "blocks.csv",
         "apples.csv",
@@ -115,7 +115,7 @@ fn planned_tasks_merge_into_the_one_machine_run() {
         let out = tmp.path().join("refused");
         let mut a = vec!["-q", "merge", "--out", s(&out), "--parts"];
         a.extend_from_slice(args);
-        let o = orchard(&a);
+        let o = orchard(a);
         let err = stderr(&o);
         assert!(!o.status.success(), "merge of {args:?} was not refused");
         assert!(err.contains(needle), "{err}");
@@ -146,7 +146,7 @@ fn planned_tasks_merge_into_the_one_machine_run() {
     assert_success(&o, "process with another seed");
     refused(&[s(&other), s(&parts[1])], "another config");
     // An existing merged folder is kept without --force.
-    let o = orchard(&[
+    let o = orchard([
         "-q",
         "merge",
         "--out",

@@ -251,7 +251,7 @@ fn bad_parameters_fail_before_work() {
     let cfg = tmp.path().join("bad.toml");
     std::fs::write(&cfg, "[detect.dbscan]\neps = 0.0\n").unwrap();
     std::fs::write(tmp.path().join("blocks.geojson"), blocks_geojson("Gala")).unwrap();
-    let o = orchard(&[
+    let o = orchard([
         "process",
         "--cloud",
         tmp.path().join("missing.las").to_str().unwrap(),

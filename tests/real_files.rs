@@ -7,14 +7,14 @@
 mod common;
 
 use serde_json::Value;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 fn real_dir() -> Option<PathBuf> {
     common::shared_data("real")
 }
 
 /// Runs `orchard info --check --json FILE`; returns (exit ok, the file's JSON object, stderr).
-fn info(path: &PathBuf) -> (bool, Value, String) {
+fn info(path: &Path) -> (bool, Value, String) {
     let out = common::run([
         "info".as_ref(),
         "--check".as_ref(),

@@ -33,7 +33,7 @@ fn the_plan_runs_as_a_slurm_job_array_and_merges_into_the_one_machine_run() {
     let merged = plan.join("merged");
     let mut args = vec!["-q", "merge", "--out", s(&merged), "--parts"];
     args.extend(parts.iter().map(|p| s(p)));
-    run_ok(&args, "merge");
+    run_ok(args, "merge");
     assert_same_files(
         &merged,
         &whole,

@@ -66,7 +66,7 @@ fn run_process(tmp: &Path, name: &str, config: Option<&Path>) -> HashMap<String,
         args.push("--config".into());
         args.push(s(c).into());
     }
-    run_ok(&args, "process");
+    run_ok(args, "process");
     process_blocks(&out)
 }
 

@@ -112,7 +112,7 @@ pub fn sample_whole_run_and_plan(tmp: &Path, plan_args: &[&str]) -> (PathBuf, Pa
     let plan = tmp.join("plan");
     let (w, p) = (whole.to_string_lossy(), plan.to_string_lossy());
     run_ok(
-        &[
+        [
             "-q", "process", "--cloud", &cloud, "--blocks", &blocks, "--out", &w,
         ],
         "process",
@@ -122,7 +122,7 @@ pub fn sample_whole_run_and_plan(tmp: &Path, plan_args: &[&str]) -> (PathBuf, Pa
     ];
     args.extend_from_slice(plan_args);
     args.extend(["--out", &p]);
-    run_ok(&args, "plan");
+    run_ok(args, "plan");
     (whole, plan)
 }
 
