@@ -6,24 +6,17 @@ use super::{progress, Common};
 use anyhow::Context;
 use orchard::blocks::BlockSet;
 use orchard::clip::{clip_cloud, ClipOutput};
-use orchard::io::output_set::OutputSet;
 use orchard::io::polygons::read_blocks;
 use orchard::io::write::{write_cloud, WriteOptions};
 use rayon::prelude::*;
-use std::path::PathBuf;
 
 /// Arguments of `orchard clip`.
 #[derive(Debug, clap::Args)]
+#[command(mut_args(super::help_of("cloud", "The flight's dense cloud (LAS/LAZ/COPC/PLY)")))]
 pub struct Args {
-    /// The flight's dense cloud (LAS/LAZ/COPC/PLY).
-    #[arg(long, value_name = "FILE")]
-    pub cloud: PathBuf,
-    /// Block polygons (.shp, .geojson, .gpkg).
-    #[arg(long, value_name = "FILE")]
-    pub blocks: PathBuf,
-    /// Output folder.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    /// The flight's cloud and polygons, and the output folder.
+    #[command(flatten)]
+    pub flight: super::FlightArgs,
     /// Format of the per-block red-point files (default: laz for LAZ input, else las).
     #[arg(long, value_parser = ["las", "laz"])]
     pub format: Option<String>,
@@ -113,7 +106,7 @@ pub fn report_clip_warnings(blocks: &BlockSet, out: &ClipOutput) {
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut cfg = common.load_config()?;
     args.columns.apply(&mut cfg.blocks);
-    let (all_blocks, warnings) = read_blocks(&args.blocks, &cfg.blocks)?;
+    let (all_blocks, warnings) = read_blocks(&args.flight.blocks, &cfg.blocks)?;
     for w in &warnings {
         eprintln!("warning: {w}");
     }
@@ -121,14 +114,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let blocks = all_blocks.subset(&selected);
     let ext = match args.format.as_deref() {
         Some(f) => f.to_string(),
-        None => match args.cloud.extension().and_then(|e| e.to_str()) {
+        None => match args.flight.cloud.extension().and_then(|e| e.to_str()) {
             Some(e) if e.eq_ignore_ascii_case("laz") => "laz".into(),
             _ => "las".into(),
         },
     };
-    let mut out_set = OutputSet::begin(&args.out, common.force)?;
-    let inputs = orchard::process::input_files(&args.cloud, &args.blocks);
-    out_set.protect(&inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>());
+    let mut out_set = args.flight.begin_outputs(common.force, &[])?;
     let stems = unique_file_stems(blocks.blocks.iter().map(|b| b.id.as_str()));
     let renamed: Vec<String> = blocks
         .blocks
@@ -150,9 +141,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     out_set.check(&all)?;
     let out_dir = out_set.dir();
 
-    let header = orchard::io::CloudReader::point_count(&args.cloud)?;
+    let header = orchard::io::CloudReader::point_count(&args.flight.cloud)?;
     let bar = progress::bar(header, "clip", common.quiet);
-    let mut clipped = clip_cloud(&args.cloud, &all_blocks, &cfg.colour, None, &|n| {
+    let mut clipped = clip_cloud(&args.flight.cloud, &all_blocks, &cfg.colour, None, &|n| {
         bar.set_position(n)
     })?;
     bar.finish_and_clear();
@@ -216,7 +207,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             inside,
             blocks.blocks.len(),
             red,
-            args.out.display()
+            args.flight.out.display()
         );
     }
     Ok(())

@@ -138,23 +138,15 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut params = cfg.lidar2d.clone();
     let seed = cfg.run.seed;
     match &args.command {
-        Lidar2dCommand::Register(a) => {
+        Lidar2dCommand::Register(a) | Lidar2dCommand::Run(a) => {
             apply_overrides(
                 &mut params,
                 a.mode.as_deref(),
                 a.bands.as_deref(),
                 a.method.as_deref(),
             )?;
-            register_cmd(a, &params, common, seed, false)
-        }
-        Lidar2dCommand::Run(a) => {
-            apply_overrides(
-                &mut params,
-                a.mode.as_deref(),
-                a.bands.as_deref(),
-                a.method.as_deref(),
-            )?;
-            register_cmd(a, &params, common, seed, true)
+            let find_trees = matches!(args.command, Lidar2dCommand::Run(_));
+            register_cmd(a, &params, common, seed, find_trees)
         }
         Lidar2dCommand::Trees(a) => {
             apply_overrides(&mut params, None, None, a.method.as_deref())?;

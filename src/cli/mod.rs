@@ -115,6 +115,65 @@ impl BlockColumnArgs {
     }
 }
 
+/// The inputs and output folder of a run over one flight: `--cloud`, `--blocks`, `--out` (clip,
+/// process and sweep take them; a command words a flag's help for itself with [`help_of`]).
+#[derive(Debug, Clone, clap::Args)]
+pub struct FlightArgs {
+    /// The flight's dense cloud (LAS/LAZ/COPC/PLY) with RGB.
+    #[arg(long, value_name = "FILE")]
+    pub cloud: PathBuf,
+    /// Block polygons (.shp, .geojson, .gpkg).
+    #[arg(long, value_name = "FILE")]
+    pub blocks: PathBuf,
+    /// Output folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+}
+
+impl FlightArgs {
+    /// Begins the run's output set in `--out`, with the input files (and `more`) protected
+    /// from being replaced by an output.
+    pub fn begin_outputs(
+        &self,
+        force: bool,
+        more: &[PathBuf],
+    ) -> anyhow::Result<orchard::io::output_set::OutputSet> {
+        let mut out_set = orchard::io::output_set::OutputSet::begin(&self.out, force)?;
+        let mut inputs = orchard::process::input_files(&self.cloud, &self.blocks);
+        inputs.extend_from_slice(more);
+        out_set.protect(&inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>());
+        Ok(out_set)
+    }
+}
+
+/// For `#[command(mut_args(help_of(ID, HELP)))]` on a command's arguments: gives the argument
+/// `id` (one of a flattened struct's) the help text `help`, leaving it where it is in the usage
+/// line (`mut_arg` would move it to the end).
+pub fn help_of(id: &'static str, help: &'static str) -> impl FnMut(clap::Arg) -> clap::Arg {
+    move |a| {
+        if a.get_id() == id {
+            a.help(help)
+        } else {
+            a
+        }
+    }
+}
+
+/// Swaps a run's staged outputs in, then prints the run's `warnings` with the swap's own, if
+/// any, added at the end.
+pub fn commit_outputs(
+    out_set: orchard::io::output_set::OutputSet,
+    warnings: &mut Vec<String>,
+) -> anyhow::Result<()> {
+    if let Some(w) = out_set.commit()? {
+        warnings.push(w);
+    }
+    for w in warnings.iter() {
+        eprintln!("warning: {w}");
+    }
+    Ok(())
+}
+
 /// Block ids from a comma-separated `--only-blocks` list: trimmed, empty ones dropped.
 pub fn clean_ids(ids: &[String]) -> Vec<String> {
     ids.iter()

@@ -4,7 +4,6 @@
 
 use super::{progress, Common};
 use anyhow::Context;
-use orchard::io::output_set::OutputSet;
 use orchard::process::part::{Part, PART_FILE};
 use orchard::process::{self, write::OUTPUTS, ProcessOptions};
 use std::path::PathBuf;
@@ -12,16 +11,14 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Arguments of `orchard process`.
 #[derive(Debug, clap::Args)]
+#[command(mut_args(super::help_of(
+    "blocks",
+    "Block polygons (.shp, .geojson, .gpkg) with block id, row and cultivar columns"
+)))]
 pub struct Args {
-    /// The flight's dense cloud (LAS/LAZ/COPC/PLY) with RGB.
-    #[arg(long, value_name = "FILE")]
-    pub cloud: PathBuf,
-    /// Block polygons (.shp, .geojson, .gpkg) with block id, row and cultivar columns.
-    #[arg(long, value_name = "FILE")]
-    pub blocks: PathBuf,
-    /// Output folder.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
+    /// The flight's cloud and polygons, and the output folder.
+    #[command(flatten)]
+    pub flight: super::FlightArgs,
     /// Ground handling: `local` (default: red points less than `[local_ground] min_height_m`
     /// above the lowest points of a coarse raster are dropped, in the same read of the cloud:
     /// fallen apples and plates), `csf` (cloth simulation filter, config section `[ground]`;
@@ -65,10 +62,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     };
     let only = super::clean_ids(&args.only_blocks);
     // One output set: staged beside --out, swapped in at the end (nothing left on failure).
-    let mut out_set = OutputSet::begin(&args.out, common.force)?;
-    let mut protected = process::input_files(&args.cloud, &args.blocks);
-    protected.extend(args.calibration.clone());
-    out_set.protect(&protected.iter().map(PathBuf::as_path).collect::<Vec<_>>());
+    let calibration_file: Vec<PathBuf> = args.calibration.iter().cloned().collect();
+    let mut out_set = args.flight.begin_outputs(common.force, &calibration_file)?;
     out_set.check(&OUTPUTS)?;
     if !only.is_empty() {
         out_set.check(&[PART_FILE])?;
@@ -76,7 +71,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let out_dir = out_set.dir();
 
     // Fingerprints run alongside the pipeline (the files are in the page cache after the read).
-    let files = process::input_files(&args.cloud, &args.blocks);
+    let files = process::input_files(&args.flight.cloud, &args.flight.blocks);
     let mode = process::ChecksumMode::parse(&args.checksum)?;
     let hasher = std::thread::spawn(move || {
         let t = std::time::Instant::now();
@@ -87,7 +82,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         (r, t.elapsed().as_secs_f64())
     });
 
-    let header = orchard::io::CloudReader::point_count(&args.cloud)?;
+    let header = orchard::io::CloudReader::point_count(&args.flight.cloud)?;
     let bar = progress::bar(header, "clip", common.quiet);
     let blocks_bar = progress::bar(0, "detect", common.quiet);
     let done = AtomicU64::new(0);
@@ -97,8 +92,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         only_blocks: only.clone(),
     };
     let mut processed = process::process(
-        &args.cloud,
-        &args.blocks,
+        &args.flight.cloud,
+        &args.flight.blocks,
         &cfg,
         &opts,
         &progress::Bars::new(common.quiet),
@@ -109,7 +104,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             blocks_bar.set_position(k);
         },
     )
-    .with_context(|| format!("processing {}", args.cloud.display()))?;
+    .with_context(|| format!("processing {}", args.flight.cloud.display()))?;
     bar.finish_and_clear();
     blocks_bar.finish_and_clear();
 
@@ -129,11 +124,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         notes.insert("only_blocks".into(), serde_json::json!(ids));
     }
     process::write::write_outputs_with_notes(out_dir, &mut processed, &cfg, &inputs, notes)
-        .with_context(|| format!("writing outputs to {}", args.out.display()))?;
+        .with_context(|| format!("writing outputs to {}", args.flight.out.display()))?;
     if !only.is_empty() {
         Part::of(&processed, &cfg, &inputs)
             .write(out_dir)
-            .with_context(|| format!("writing the part record to {}", args.out.display()))?;
+            .with_context(|| format!("writing the part record to {}", args.flight.out.display()))?;
     }
     if let Some(cal) = &calibration {
         // blocks.csv was just written by this run: rewrite it (atomically) with the columns added
@@ -148,12 +143,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
     }
 
-    if let Some(w) = out_set.commit()? {
-        processed.warnings.push(w);
-    }
-    for w in &processed.warnings {
-        eprintln!("warning: {w}");
-    }
+    super::commit_outputs(out_set, &mut processed.warnings)?;
     if !common.quiet {
         print_table(&processed)?;
         let t = &processed.timings;
@@ -161,7 +151,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             "time: blocks {:.2} s, ground {:.2} s, read+clip {:.2} s, detect {:.2} s (sum over blocks {:.2} s), write {:.2} s; total {:.2} s",
             t.read_blocks, t.ground, t.clip, t.detect, t.detect_block_sum, t.write, t.total
         );
-        eprintln!("outputs in {}", args.out.display());
+        eprintln!("outputs in {}", args.flight.out.display());
     }
     Ok(())
 }

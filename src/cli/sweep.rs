@@ -4,7 +4,6 @@
 
 use super::{progress, Common};
 use anyhow::Context;
-use orchard::io::output_set::OutputSet;
 use orchard::sweep::{self, write::OUTPUTS, Grid, Objective, Reference, SweepOptions};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -12,18 +11,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 /// Arguments of `orchard sweep`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The flight's dense cloud (LAS/LAZ/COPC/PLY) with RGB.
-    #[arg(long, value_name = "FILE")]
-    pub cloud: PathBuf,
-    /// Block polygons (.shp, .geojson, .gpkg).
-    #[arg(long, value_name = "FILE")]
-    pub blocks: PathBuf,
+    /// The flight's cloud and polygons, and the output folder.
+    #[command(flatten)]
+    pub flight: super::FlightArgs,
     /// The grid: config parameters with lists of values, e.g. configs/sweep-paper.toml.
     #[arg(long, value_name = "FILE")]
     pub grid: PathBuf,
-    /// Output folder.
-    #[arg(long, value_name = "DIR")]
-    pub out: PathBuf,
     /// Reference per block: CSV with block_id and apples and/or mass_kg.
     #[arg(long, value_name = "CSV", group = "objective_source")]
     pub reference: Option<PathBuf>,
@@ -72,10 +65,15 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         only_blocks: only,
         objective,
     };
-    let plan = sweep::plan(&args.cloud, &args.blocks, &grid, &cfg, reference, opts)?;
-    let mut out_set = OutputSet::begin(&args.out, common.force)?;
-    let inputs = orchard::process::input_files(&args.cloud, &args.blocks);
-    out_set.protect(&inputs.iter().map(PathBuf::as_path).collect::<Vec<_>>());
+    let plan = sweep::plan(
+        &args.flight.cloud,
+        &args.flight.blocks,
+        &grid,
+        &cfg,
+        reference,
+        opts,
+    )?;
+    let mut out_set = args.flight.begin_outputs(common.force, &[])?;
     out_set.check(&OUTPUTS)?;
     let out_dir = out_set.dir();
     let n_blocks = plan.block_sets[0].selected.len() as u64;
@@ -88,7 +86,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         );
     }
 
-    let header = orchard::io::CloudReader::point_count(&args.cloud)?;
+    let header = orchard::io::CloudReader::point_count(&args.flight.cloud)?;
     let read_bar = progress::bar(header, "read", common.quiet);
     let bar = progress::bar(
         n_settings as u64 * n_blocks,
@@ -111,17 +109,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             ground: &progress::Bars::new(common.quiet),
         },
     )
-    .with_context(|| format!("sweeping {}", args.cloud.display()))?;
+    .with_context(|| format!("sweeping {}", args.flight.cloud.display()))?;
     read_bar.finish_and_clear();
     bar.finish_and_clear();
     sweep::write::write_outputs(out_dir, &mut swept)
-        .with_context(|| format!("writing outputs to {}", args.out.display()))?;
-    if let Some(w) = out_set.commit()? {
-        swept.warnings.push(w);
-    }
-    for w in &swept.warnings {
-        eprintln!("warning: {w}");
-    }
+        .with_context(|| format!("writing outputs to {}", args.flight.out.display()))?;
+    super::commit_outputs(out_set, &mut swept.warnings)?;
     if !common.quiet {
         print_table(&swept)?;
         let t = &swept.timings;
@@ -129,7 +122,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             "time: ground {:.2} s, read+clip {:.2} s ({} read(s)), detect {:.2} s, write {:.2} s; total {:.2} s",
             t.ground, t.clip, swept.reads, t.detect, t.write, t.total + t.write
         );
-        eprintln!("outputs in {}", args.out.display());
+        eprintln!("outputs in {}", args.flight.out.display());
     }
     Ok(())
 }
