@@ -18,6 +18,17 @@ fn run_ok(args: &[&str]) -> String {
     common::text(&common::run_ok(args, &format!("orchard {args:?}")))
 }
 
+/// `orchard ground --cloud CLOUD [--out OUT]` with `extra` flags, which must succeed; returns
+/// its stdout and stderr.
+fn ground_ok(cloud: &Path, out: Option<&Path>, extra: &[&str]) -> String {
+    let mut args = vec!["ground", "--cloud", common::arg(cloud)];
+    if let Some(o) = out {
+        args.extend(["--out", common::arg(o)]);
+    }
+    args.extend_from_slice(extra);
+    run_ok(&args)
+}
+
 fn classes(path: &Path) -> Vec<u8> {
     let mut r = las::Reader::from_path(path).unwrap();
     r.read_all().unwrap().classification().collect()
@@ -39,16 +50,11 @@ fn synthetic_orchard_agrees_with_truth_and_keeps_every_other_field() {
         let output = dir.path().join(format!("ground{seed}.las"));
         let stats = dir.path().join(format!("stats{seed}.json"));
         write_las(&cloud, &input, extended);
-        run_ok(&[
-            "--quiet",
-            "ground",
-            "--cloud",
-            input.to_str().unwrap(),
-            "--out",
-            output.to_str().unwrap(),
-            "--stats",
-            stats.to_str().unwrap(),
-        ]);
+        ground_ok(
+            &input,
+            Some(&output),
+            &["--quiet", "--stats", common::arg(&stats)],
+        );
         let got = classes(&output);
         assert_eq!(got.len(), cloud.len());
         let n = cloud.len() as f64;
@@ -170,16 +176,7 @@ fn laz_output_and_same_output_twice() {
     let las1 = dir.path().join("g1.las");
     let las2 = dir.path().join("g2.las");
     for (out, threads) in [(&laz, "1"), (&las1, "1"), (&las2, "2")] {
-        run_ok(&[
-            "--quiet",
-            "--threads",
-            threads,
-            "ground",
-            "--cloud",
-            input.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        ground_ok(&input, Some(out), &["--quiet", "--threads", threads]);
     }
     assert_eq!(classes(&laz), classes(&las1));
     assert_eq!(std::fs::read(&las1).unwrap(), std::fs::read(&las2).unwrap());
@@ -200,20 +197,8 @@ fn laz_output_and_same_output_twice() {
         (&input_laz, None, "2"),
     ] {
         let st = dir.path().join(format!("stats-{}.json", stats.len()));
-        let mut args = vec![
-            "--quiet",
-            "--threads",
-            threads,
-            "ground",
-            "--cloud",
-            cloud.to_str().unwrap(),
-            "--stats",
-            st.to_str().unwrap(),
-        ];
-        if let Some(o) = out {
-            args.extend(["--out", o.to_str().unwrap()]);
-        }
-        run_ok(&args);
+        let extra = ["--quiet", "--threads", threads, "--stats", common::arg(&st)];
+        ground_ok(cloud, out.map(|o| o.as_path()), &extra);
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&st).unwrap()).unwrap();
         stats.push((v["counts"].clone(), v["cloth"].clone()));
@@ -280,13 +265,7 @@ fn degenerate_clouds_warn_and_never_panic() {
     let p = |n: &str| dir.path().join(n);
     // A single point: ground, with a warning.
     tiny_las(&p("one.las"), &[(500_010.0, 5_800_010.0, 50.0)]);
-    let log = run_ok(&[
-        "ground",
-        "--cloud",
-        p("one.las").to_str().unwrap(),
-        "--out",
-        p("one_g.las").to_str().unwrap(),
-    ]);
+    let log = ground_ok(&p("one.las"), Some(&p("one_g.las")), &[]);
     assert!(log.contains("single point"), "{log}");
     assert_eq!(classes(&p("one_g.las")), vec![2]);
     // A flat cloud: all ground, with a warning.
@@ -300,23 +279,11 @@ fn degenerate_clouds_warn_and_never_panic() {
         })
         .collect();
     tiny_las(&p("flat.las"), &flat);
-    let log = run_ok(&[
-        "ground",
-        "--cloud",
-        p("flat.las").to_str().unwrap(),
-        "--out",
-        p("flat_g.las").to_str().unwrap(),
-    ]);
+    let log = ground_ok(&p("flat.las"), Some(&p("flat_g.las")), &[]);
     assert!(log.contains("flat"), "{log}");
     assert!(classes(&p("flat_g.las")).iter().all(|&c| c == 2));
     // A cloth resolution larger than the cloud.
-    let log = run_ok(&[
-        "ground",
-        "--cloud",
-        p("flat.las").to_str().unwrap(),
-        "--resolution",
-        "50",
-    ]);
+    let log = ground_ok(&p("flat.las"), None, &["--resolution", "50"]);
     assert!(log.contains("larger than the cloud"), "{log}");
     // A cloth with far more particles than points (a sparse cloud over a large area, e.g. feet
     // read as metres) is refused instead of simulated for hours.
@@ -409,16 +376,7 @@ fn autzen_las_laz_and_format_7_give_the_same_labels() {
     let mut labels = Vec::new();
     for (i, f) in [las, laz, las7].iter().enumerate() {
         let out = dir.path().join(format!("g{i}.las"));
-        run_ok(&[
-            "--quiet",
-            "ground",
-            "--cloud",
-            f.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--unit-m",
-            "0.3048",
-        ]);
+        ground_ok(f, Some(&out), &["--quiet", "--unit-m", "0.3048"]);
         labels.push(classes(&out));
     }
     assert_eq!(labels[0].len(), 110_000);
@@ -452,16 +410,8 @@ fn project_synthetic_orchard_meets_the_truth_goal_with_the_refinement() {
     let mut agreement = Vec::new();
     for refine in ["0", "0.2"] {
         let out = dir.path().join(format!("g{refine}.las"));
-        run_ok(&[
-            "--quiet",
-            "ground",
-            "--cloud",
-            synth.join("cloud.las").to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--refine-threshold",
-            refine,
-        ]);
+        let extra = ["--quiet", "--refine-threshold", refine];
+        ground_ok(&synth.join("cloud.las"), Some(&out), &extra);
         let got = classes(&out);
         assert_eq!(got.len(), truth.len());
         let agree = got
@@ -522,16 +472,7 @@ fn ply_clouds_binary_and_ascii_are_filtered_like_their_las() {
     for (i, input) in [&las, &ply, &ascii].into_iter().enumerate() {
         let st = dir.path().join(format!("s{i}.json"));
         let out = dir.path().join(format!("g{i}.las"));
-        run_ok(&[
-            "--quiet",
-            "ground",
-            "--cloud",
-            input.to_str().unwrap(),
-            "--stats",
-            st.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        ground_ok(input, Some(&out), &["--quiet", "--stats", common::arg(&st)]);
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&st).unwrap()).unwrap();
         let ground = v["counts"]["ground"].as_u64().unwrap();
