@@ -132,7 +132,7 @@ fn clip_writes_one_file_per_block_even_when_ids_share_a_file_name() {
         let red: u64 = r[5].parse().unwrap();
         let info = orchard(["info", "--json", out.join(f).to_str().unwrap()]);
         assert!(info.status.success());
-        let s = String::from_utf8_lossy(&info.stdout);
+        let s = common::stdout(&info);
         assert!(
             s.contains(&format!("{red}")),
             "block {} file {f}: {s}",

@@ -225,7 +225,7 @@ fn output_into_a_closed_pipe_is_a_clean_exit() {
         .unwrap();
     drop(child.stdout.take());
     let o = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
+    let err = stderr(&o);
     assert!(o.status.success(), "status {:?}, stderr: {err}", o.status);
     assert!(!err.contains("panicked"), "{err}");
     assert!(dir.path().join("sim/scans.csv").exists());
@@ -392,7 +392,7 @@ fn paper_3101_sensor_with_x_to_the_right_finds_its_trees() {
         .arg(dir.join("scans.csv"))
         .output()
         .unwrap();
-    let text = String::from_utf8_lossy(&info.stdout);
+    let text = common::stdout(&info);
     assert!(
         info.status.success() && text.contains("[2000,2000]"),
         "{text}"

@@ -258,7 +258,7 @@ fn evaluate_perfect_and_shifted_detections() {
         .output()
         .unwrap();
     ok(&out);
-    assert!(String::from_utf8_lossy(&out.stdout).contains("precision"));
+    assert!(common::stdout(&out).contains("precision"));
     // blocks.csv as the block estimate source
     let bpath = dir.path().join("blocks.csv");
     let mut s = String::from("block_id,row,cultivar,apples,mass_kg\n");
