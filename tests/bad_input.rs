@@ -4,21 +4,9 @@
 
 mod common;
 
+use common::{run as orchard, sample, stderr};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn orchard(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_orchard"))
-        .args(args)
-        .output()
-        .expect("run orchard")
-}
-
-use common::sample;
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Output;
 
 /// Asserts a run ended without a panic (exit 0, 1 or 2).
 fn no_panic(o: &Output) {
@@ -110,7 +98,7 @@ fn ground_on_infinite_coordinates_is_an_error_not_a_panic() {
     for (name, pts) in [("all_inf.ply", all_inf), ("one_inf.ply", one_inf)] {
         let p = dir.path().join(name);
         binary_ply(&p, &pts);
-        let o = orchard(&["ground", "--cloud", p.to_str().unwrap()]);
+        let o = orchard(["ground", "--cloud", p.to_str().unwrap()]);
         no_panic(&o);
         let e = stderr(&o);
         assert!(
@@ -142,9 +130,9 @@ fn clip_writes_one_file_per_block_even_when_ids_share_a_file_name() {
     for (r, f) in rows[1..].iter().zip(&files) {
         assert!(out.join(f).exists(), "{f}");
         let red: u64 = r[5].parse().unwrap();
-        let info = orchard(&["info", "--json", out.join(f).to_str().unwrap()]);
+        let info = orchard(["info", "--json", out.join(f).to_str().unwrap()]);
         assert!(info.status.success());
-        let s = String::from_utf8_lossy(&info.stdout);
+        let s = common::stdout(&info);
         assert!(
             s.contains(&format!("{red}")),
             "block {} file {f}: {s}",
@@ -155,7 +143,7 @@ fn clip_writes_one_file_per_block_even_when_ids_share_a_file_name() {
 
 #[test]
 fn thread_count_beyond_the_cap_is_capped_with_a_warning() {
-    let o = orchard(&["--threads", "100000", "config"]);
+    let o = orchard(["--threads", "100000", "config"]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("--threads 100000 is more than"),
@@ -184,7 +172,7 @@ fn small_las(path: &Path, n: usize, format: orchard::io::write::LasPointFormat) 
 
 /// `orchard COMMAND --cloud CLOUD --blocks BLOCKS --out OUT --quiet`.
 fn run_on(command: &str, cloud: &str, blocks: &str, out: &Path) -> Output {
-    orchard(&[
+    orchard([
         command,
         "--cloud",
         cloud,
@@ -329,7 +317,7 @@ fn info_patched(las: &Path, patch: impl FnOnce(&mut Vec<u8>)) -> (Option<i32>, S
     patch(&mut b);
     let p = las.with_extension("patched.las");
     std::fs::write(&p, b).unwrap();
-    let o = orchard(&["info", p.to_str().unwrap()]);
+    let o = orchard(["info", p.to_str().unwrap()]);
     no_panic(&o);
     (o.status.code(), stderr(&o))
 }
@@ -361,7 +349,7 @@ fn las_header_numbers_that_would_give_wrong_points_are_errors() {
     );
     // the unpatched files read
     for p in [&las12, &las14] {
-        let o = orchard(&["info", p.to_str().unwrap()]);
+        let o = orchard(["info", p.to_str().unwrap()]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
 }
