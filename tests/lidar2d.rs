@@ -261,9 +261,9 @@ fn a_hard_long_run_keeps_its_trees_and_each_registration_addition_lowers_its_dri
 
 #[test]
 fn worst_paper_runs_hold_the_drift_goal_with_the_outer_alignment() {
-    // Paper seeds 114 and 47 drift about 0.5 % of the distance when ICP aligns only the two row
-    // bands (a heading error taken on in the first metres); aligning every return outside the
-    // lane must keep them within the 0.2 % goal, and the bands-only registration must not.
+    // Paper seeds 114 and 47 are the paper scene's hardest runs for registration (a heading error
+    // is easily taken on in the first metres); aligning every return outside the lane must keep
+    // them within the 0.2 % goal and drift less than aligning only the two row bands.
     use orchard::lidar2d::{eval, sim::Scene, Lidar2dParams};
     let p = Lidar2dParams::default();
     let mut bands_only = p.clone();
@@ -277,9 +277,9 @@ fn worst_paper_runs_hold_the_drift_goal_with_the_outer_alignment() {
         assert!(s.detection.false_rate() <= 0.01, "{:?}", s.detection);
         let o = eval::run_once(Scene::Paper, seed, &bands_only).unwrap();
         let old_drift = o.end_drift_m / o.distance_m;
-        // Since registration runs in a frame turned onto the rows' axis (issue 17) the bands-only
-        // mode drifts less on these seeds too (seed 114: 0.088 % against 0.056 %), so only the
-        // order is kept.
+        // Registration runs in a frame turned onto the rows' axis, where the bands-only mode
+        // holds these seeds well too (seed 114: 0.088 % against 0.056 %): only the order is
+        // checked.
         assert!(
             old_drift > drift,
             "seed {seed}: bands only {:.3} %, outer {:.3} %",
