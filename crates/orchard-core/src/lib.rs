@@ -2,7 +2,8 @@
 //!
 //! Errors ([`Error`], [`Result`]), coordinate reference systems ([`crs`]), tree blocks and their
 //! polygon index ([`blocks`], [`block_index`]), point chunks as structure of arrays ([`cloud`]),
-//! and the [`progress`] trait through which long work reports without drawing anything.
+//! the [`progress`] trait through which long work reports without drawing anything, and the seeds
+//! and random draws of every seeded stage ([`random`]).
 
 pub mod block_index;
 pub mod blocks;
@@ -10,5 +11,6 @@ pub mod cloud;
 pub mod crs;
 pub mod error;
 pub mod progress;
+pub mod random;
 
 pub use error::{Error, Result};

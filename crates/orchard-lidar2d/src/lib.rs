@@ -156,12 +156,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 
 /// Mixes a run seed with a stable id (splitmix64), so every window, run or side gets its own
 /// random stream whatever the thread schedule.
-pub fn mix_seed(seed: u64, id: u64) -> u64 {
-    let mut z = seed ^ id.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+pub use orchard_core::random::mix_seed;
 
 /// Fails with a parameter error unless `v` is finite and > 0.
 pub(crate) fn positive(name: &str, v: f64) -> Result<()> {
@@ -205,7 +200,6 @@ mod tests {
         let d = a.between(&ab);
         assert!((d.x - b.x).abs() < 1e-12 && (d.y - b.y).abs() < 1e-12);
         assert!((wrap_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
-        assert_ne!(mix_seed(1, 2), mix_seed(1, 3));
     }
 }
 

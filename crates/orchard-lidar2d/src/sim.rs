@@ -22,6 +22,7 @@
 use super::scan::Scan;
 use super::trees::Side;
 use super::{mix_seed, wrap_angle, Pose2};
+use orchard_core::random::standard_normal as gauss;
 use orchard_core::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -626,13 +627,6 @@ fn ray_polygon(o: [f64; 2], d: [f64; 2], verts: &[[f64; 2]]) -> Option<f64> {
         }
     }
     best.is_finite().then_some(best)
-}
-
-fn gauss(rng: &mut ChaCha8Rng) -> f64 {
-    // Box–Muller.
-    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
-    let u2: f64 = rng.gen();
-    (-2.0 * u1.ln()).sqrt() * (TAU * u2).cos()
 }
 
 #[cfg(test)]

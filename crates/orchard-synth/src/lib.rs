@@ -370,20 +370,7 @@ impl SynthParams {
     }
 }
 
-/// Mixes a run seed with stable ids into a seed for one random stream (splitmix64 finaliser).
-pub fn mix_seed(seed: u64, ids: &[u64]) -> u64 {
-    let mut h = seed ^ 0x9E37_79B9_7F4A_7C15;
-    for &id in ids {
-        h = splitmix(h ^ splitmix(id.wrapping_add(0xD1B5_4A32_D192_ED03)));
-    }
-    h
-}
-
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+/// Mixes a run seed with stable ids into a seed for one random stream (splitmix64).
+pub use orchard_core::random::mix_seed_ids as mix_seed;
 
 pub use output::{generate, write_orchard, HarvestRow, Orchard, TruthApple};

@@ -7,6 +7,7 @@ use super::mix_seed;
 use super::noise::{fast_floor, noise2, noise3};
 use super::occlusion::{fruit_depth, occlusion_traits, OcclusionTraits};
 use super::scene::{hsv_to_rgb16, view_directions, Scene, TileSpec};
+use orchard_core::random::standard_normal_floored as gauss;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -187,13 +188,6 @@ impl FruitGrid {
         let cell = (idx[0] * self.n[1] + idx[1]) * self.n[2] + idx[2];
         &self.items[self.start[cell] as usize..self.start[cell + 1] as usize]
     }
-}
-
-/// Standard normal by Box–Muller.
-fn gauss(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = rng.gen::<f64>().max(1e-300);
-    let u2: f64 = rng.gen();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
 /// Standard normal truncated at ±4.

@@ -400,27 +400,7 @@ impl BlockDetection {
     }
 }
 
-const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
-const FNV_PRIME: u64 = 0x0000_0100_0000_01b3;
-
-fn splitmix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
-/// A seed for one random task from the run seed, a key (e.g. a block id or a stage name) and a
-/// number (e.g. a cluster index). FNV-1a over the key's bytes, mixed with splitmix64: written out
-/// by hand so it is the same on every platform and Rust version (std's hashers are not).
-pub fn stable_seed(run_seed: u64, key: &str, id: u64) -> u64 {
-    let mut h = FNV_OFFSET;
-    for b in key.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(FNV_PRIME);
-    }
-    splitmix64(splitmix64(run_seed ^ h) ^ id)
-}
+pub use orchard_core::random::stable_seed;
 
 /// Intersection volume of two spheres over the volume of the smaller one (0–1).
 pub fn overlap_fraction(c1: &[f64; 3], r1: f64, c2: &[f64; 3], r2: f64) -> f64 {
@@ -981,18 +961,6 @@ mod known_answers;
 mod tests {
     use super::scene::{generate, score, SceneParams};
     use super::*;
-
-    #[test]
-    fn stable_seed_is_fixed_and_mixes() {
-        // Fixed values: a change here changes every run's results; do it knowingly.
-        // (values from an independent FNV-1a + splitmix64 implementation)
-        assert_eq!(stable_seed(42, "R01B01", 0), 0x6e7a_8c06_7a58_d08d);
-        assert_eq!(stable_seed(7, "", 3), 0xc494_8119_d364_8b16);
-        assert_ne!(stable_seed(42, "R01B01", 0), stable_seed(42, "R01B02", 0));
-        assert_ne!(stable_seed(42, "R01B01", 0), stable_seed(42, "R01B01", 1));
-        assert_ne!(stable_seed(42, "R01B01", 0), stable_seed(43, "R01B01", 0));
-        assert_eq!(splitmix64(0), 0xe220_a839_7b1d_cdaf);
-    }
 
     #[test]
     fn overlap_fraction_known_values() {

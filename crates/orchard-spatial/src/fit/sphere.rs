@@ -404,16 +404,11 @@ pub fn fit_sphere(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use rand_distr_free::normal;
+    use orchard_core::random::standard_normal;
 
-    /// Box–Muller normal samples without an extra dependency.
-    mod rand_distr_free {
-        use rand::Rng;
-        pub fn normal(rng: &mut impl Rng, sd: f64) -> f64 {
-            let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
-            let u2: f64 = rng.gen();
-            sd * (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-        }
+    /// A normal draw of standard deviation `sd`.
+    fn normal(rng: &mut ChaCha8Rng, sd: f64) -> f64 {
+        sd * standard_normal(rng)
     }
 
     /// Points on the cap of a sphere whose axis is `axis` (unit), half-angle `half_angle` (rad),

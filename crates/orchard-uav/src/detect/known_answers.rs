@@ -2,16 +2,11 @@
 //! did not make hold where the evidence is weak.
 
 use super::{detect_block, DetectParams};
+use orchard_core::random::standard_normal as gauss;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 const C: [f64; 3] = [363_000.0, 5_815_000.0, 37.0];
-
-fn gauss(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
-    let u2: f64 = rng.gen();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
 
 /// `n` points on the part of a sphere (centre `c`, radius `r`) whose normal has a cosine of at
 /// least `min_cos` with `axis` (unit), with Gaussian noise `sd`.

@@ -5,6 +5,7 @@
 //! can be tested in isolation with an exact truth.
 
 use super::Apple;
+use orchard_core::random::standard_normal as normal;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -72,12 +73,6 @@ pub struct Scene {
     pub points: Vec<[f64; 3]>,
     /// The true apples.
     pub apples: Vec<TruthApple>,
-}
-
-fn normal(rng: &mut ChaCha8Rng) -> f64 {
-    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
-    let u2: f64 = rng.gen();
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
 }
 
 fn unit(rng: &mut ChaCha8Rng) -> [f64; 3] {

@@ -8,6 +8,8 @@
 //! how the work was split, and merging partial samples in file order gives the same points in the
 //! same order for any thread count. Memory is bounded by `cap` points per block.
 
+use orchard_core::random::splitmix64;
+
 /// Points kept per block at most (≈ 6 MB per block).
 pub const DEFAULT_CAP: usize = 250_000;
 
@@ -29,17 +31,10 @@ impl Default for CanopySample {
     }
 }
 
-fn mix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// Hash of a point's coordinates (bit patterns; the same point always gets the same hash).
 #[inline]
 fn point_hash(x: f64, y: f64, z: f64) -> u64 {
-    mix(mix(mix(x.to_bits()) ^ y.to_bits()) ^ z.to_bits())
+    splitmix64(splitmix64(splitmix64(x.to_bits()) ^ y.to_bits()) ^ z.to_bits())
 }
 
 impl CanopySample {
