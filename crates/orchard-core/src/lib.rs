@@ -2,11 +2,12 @@
 //!
 //! Errors ([`Error`], [`Result`]), coordinate reference systems ([`crs`]), tree blocks and their
 //! polygon index ([`blocks`], [`block_index`]), point chunks as structure of arrays ([`cloud`]),
-//! the [`progress`] trait through which long work reports without drawing anything, and the seeds
-//! and random draws of every seeded stage ([`random`]).
+//! the [`progress`] trait through which long work reports without drawing anything, the seeds
+//! and random draws of every seeded stage ([`random`]) and the parameter checks ([`check`]).
 
 pub mod block_index;
 pub mod blocks;
+pub mod check;
 pub mod cloud;
 pub mod crs;
 pub mod error;

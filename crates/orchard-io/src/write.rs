@@ -22,7 +22,7 @@
 use crate::atomic::AtomicFile;
 use orchard_core::cloud::PointChunk;
 use orchard_core::crs::{wkt_for_epsg, Crs};
-use orchard_core::{Error, Result};
+use orchard_core::{check, Error, Result};
 use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -106,9 +106,7 @@ impl WriteOptions {
 
     fn check(&self) -> Result<()> {
         for s in self.scale {
-            if !(s.is_finite() && s > 0.0) {
-                return Err(Error::param("scale", format!("must be positive, got {s}")));
-            }
+            check::positive("scale", s)?;
         }
         if let Some(o) = self.offset {
             if o.iter().any(|v| !v.is_finite()) {

@@ -26,7 +26,8 @@
 //! counter-clockwise from the sensor's forward x axis) and range `r` is the point
 //! `(r cos a, r sin a)` in its scan's frame; yaw is in radians, counter-clockwise.
 
-use orchard_core::{Error, Result};
+use orchard_core::check::{positive, range};
+use orchard_core::Result;
 use serde::{Deserialize, Serialize};
 
 mod arc_chain;
@@ -157,30 +158,6 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// Mixes a run seed with a stable id (splitmix64), so every window, run or side gets its own
 /// random stream whatever the thread schedule.
 pub use orchard_core::random::mix_seed;
-
-/// Fails with a parameter error unless `v` is finite and > 0.
-pub(crate) fn positive(name: &str, v: f64) -> Result<()> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::param(
-            name,
-            format!("must be a finite number > 0, got {v}"),
-        ))
-    }
-}
-
-/// Fails with a parameter error unless `lo <= hi` and both are finite.
-pub(crate) fn range(name: &str, r: [f64; 2]) -> Result<()> {
-    if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
-        Ok(())
-    } else {
-        Err(Error::param(
-            name,
-            format!("must be [low, high] with low <= high, got {r:?}"),
-        ))
-    }
-}
 
 #[cfg(test)]
 mod tests {

@@ -46,7 +46,7 @@ pub mod preview;
 pub mod scene;
 pub mod tile;
 
-use orchard_core::{Error, Result};
+use orchard_core::{check, Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// A named scene size.
@@ -246,20 +246,7 @@ impl SynthParams {
     /// Checks ranges; every message names the parameter.
     pub fn check(&self) -> Result<()> {
         self.flight.check()?;
-        let pos = |name: &str, v: f64| -> Result<()> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(name, format!("must be positive, got {v}")))
-            }
-        };
-        let nonneg = |name: &str, v: f64| -> Result<()> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(name, format!("must be ≥ 0, got {v}")))
-            }
-        };
+        let (pos, nonneg) = (check::positive, check::non_negative);
         let range = |name: &str, r: [f64; 2], positive: bool| -> Result<()> {
             if !(r[0].is_finite() && r[1].is_finite())
                 || r[0] > r[1]

@@ -12,7 +12,7 @@
 use super::mix_seed;
 use super::scene::TileSpec;
 use super::SynthParams;
-use orchard_core::{Error, Result};
+use orchard_core::{check, Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -56,10 +56,7 @@ impl OcclusionSpread {
         ordered("occlusion.leafiness_per_m", self.leafiness_per_m, 200.0)?;
         ordered("occlusion.outer_share", self.outer_share, 1.0)?;
         ordered("occlusion.outer_depth_m", self.outer_depth_m, 0.5)?;
-        if self.outer_depth_m[0] <= 0.0 {
-            return Err(Error::param("occlusion.outer_depth_m", "must be positive"));
-        }
-        Ok(())
+        check::positive("occlusion.outer_depth_m", self.outer_depth_m[0])
     }
 }
 

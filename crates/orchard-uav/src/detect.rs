@@ -54,6 +54,7 @@
 // Index loops over the three coordinates read better than zipped iterators here.
 #![allow(clippy::needless_range_loop)]
 
+use orchard_core::check::positive;
 use orchard_core::{Error, Result};
 use orchard_spatial::cluster::dbscan::{dbscan_cells, DbscanParams};
 use orchard_spatial::cluster::kmeans::{kmeans, KMeansParams};
@@ -164,17 +165,6 @@ impl Default for DetectParams {
             kmeans: KMeansParams::default(),
             doubling: DoublingParams::default(),
         }
-    }
-}
-
-fn positive(name: &str, v: f64) -> Result<()> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::param(
-            name,
-            format!("must be a positive number, got {v}"),
-        ))
     }
 }
 

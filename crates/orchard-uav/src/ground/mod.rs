@@ -49,7 +49,7 @@ pub mod raster;
 pub mod stream;
 pub mod subset;
 
-use orchard_core::{Error, Result};
+use orchard_core::{check, Error, Result};
 use raster::{ClothGrid, Raster, RasterMode};
 use serde::{Deserialize, Serialize};
 
@@ -117,16 +117,7 @@ impl Default for CsfParams {
 impl CsfParams {
     /// Checks every parameter; errors name the config key.
     pub fn check(&self) -> Result<()> {
-        let positive = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(
-                    format!("ground.{name}"),
-                    format!("must be a positive number, got {v}"),
-                ))
-            }
-        };
+        let positive = |name: &str, v: f64| check::positive(&format!("ground.{name}"), v);
         positive("resolution_m", self.resolution_m)?;
         positive("time_step", self.time_step)?;
         positive("class_threshold_m", self.class_threshold_m)?;

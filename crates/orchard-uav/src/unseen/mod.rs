@@ -25,7 +25,7 @@ pub mod sample;
 use crate::detect::Apple;
 use canopy::Hedge;
 use detection::DetectionFunction;
-use orchard_core::{Error, Result};
+use orchard_core::{check, Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -89,13 +89,7 @@ impl Default for UnseenParams {
 impl UnseenParams {
     /// Checks ranges; messages name the parameter.
     pub fn check(&self) -> Result<()> {
-        let pos = |n: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(n, format!("must be positive, got {v}")))
-            }
-        };
+        let pos = check::positive;
         pos("unseen.scale_factor", self.scale_factor)?;
         pos("unseen.shape", self.shape)?;
         pos("unseen.cell_m", self.cell_m)?;
