@@ -5,6 +5,7 @@
 
 use super::path_frame::{mean, PathFrame};
 use super::tree_params::TreeParams;
+use orchard_spatial::fit::circle::{kasa_solve, Kasa};
 
 /// Prefix sums of the Kåsa circle-fit moments over points sorted along the path.
 struct Moments {
@@ -42,13 +43,11 @@ impl Moments {
         }
         let a3 = nalgebra::Matrix3::new(sxx, sxy, sx, sxy, syy, sy, sx, sy, n);
         let b3 = nalgebra::Vector3::new(-sxz, -syz, -sz);
-        let sol = a3.lu().solve(&b3)?;
-        let (d, e, f) = (sol[0], sol[1], sol[2]);
-        let (cx, cy) = (-d / 2.0, -e / 2.0);
-        let r2 = cx * cx + cy * cy - f;
-        if !(r2.is_finite() && r2 > 0.0) {
-            return None;
-        }
+        let Kasa {
+            def: [d, e, f],
+            centre: [cx, cy],
+            r2,
+        } = kasa_solve(&a3, &b3)?;
         let sse = szz
             + 2.0 * (d * sxz + e * syz + f * sz)
             + d * d * sxx

@@ -128,86 +128,7 @@ pub struct TreeResult {
     pub warnings: Vec<String>,
 }
 
-/// A fitted circle.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Circle {
-    /// Centre, metres.
-    pub centre: [f64; 2],
-    /// Radius, metres.
-    pub radius: f64,
-    /// RMS of the radial residuals, metres.
-    pub rms: f64,
-}
-
-/// Least-squares circle: the algebraic (Kåsa) fit, refined by a robust (Huber-weighted, 5 cm)
-/// geometric Gauss–Newton. `None` for fewer than 3 points or degenerate (collinear) input.
-pub fn fit_circle(pts: &[[f64; 2]]) -> Option<Circle> {
-    let n = pts.len();
-    if n < 3 {
-        return None;
-    }
-    let nf = n as f64;
-    let (mx, my) = (
-        pts.iter().map(|p| p[0]).sum::<f64>() / nf,
-        pts.iter().map(|p| p[1]).sum::<f64>() / nf,
-    );
-    let mut a = nalgebra::Matrix3::<f64>::zeros();
-    let mut b = nalgebra::Vector3::<f64>::zeros();
-    for p in pts {
-        let (x, y) = (p[0] - mx, p[1] - my);
-        let z = x * x + y * y;
-        let row = nalgebra::Vector3::new(x, y, 1.0);
-        a += row * row.transpose();
-        b -= row * z;
-    }
-    let sol = a.lu().solve(&b)?;
-    let (cx, cy) = (-sol[0] / 2.0, -sol[1] / 2.0);
-    let r2 = cx * cx + cy * cy - sol[2];
-    if !(r2.is_finite() && r2 > 0.0) {
-        return None;
-    }
-    let (mut cx, mut cy, mut r) = (cx, cy, r2.sqrt());
-    let k = 0.05;
-    for _ in 0..15 {
-        let mut jtj = nalgebra::Matrix3::<f64>::zeros();
-        let mut jtr = nalgebra::Vector3::<f64>::zeros();
-        for p in pts {
-            let (dx, dy) = (p[0] - mx - cx, p[1] - my - cy);
-            let d = dx.hypot(dy);
-            if d < 1e-12 {
-                continue;
-            }
-            let res = d - r;
-            let w = if res.abs() <= k { 1.0 } else { k / res.abs() };
-            let j = nalgebra::Vector3::new(-dx / d, -dy / d, -1.0);
-            jtj += w * j * j.transpose();
-            jtr += w * j * res;
-        }
-        let Some(step) = jtj.lu().solve(&(-jtr)) else {
-            break;
-        };
-        cx += step[0];
-        cy += step[1];
-        r += step[2];
-        if step.norm() < 1e-7 {
-            break;
-        }
-    }
-    if !(cx.is_finite() && cy.is_finite() && r.is_finite() && r > 0.0) {
-        return None;
-    }
-    let rms = (pts
-        .iter()
-        .map(|p| ((p[0] - mx - cx).hypot(p[1] - my - cy) - r).powi(2))
-        .sum::<f64>()
-        / nf)
-        .sqrt();
-    Some(Circle {
-        centre: [cx + mx, cy + my],
-        radius: r,
-        rms,
-    })
-}
+pub use orchard_spatial::fit::circle::{fit_circle, Circle};
 
 /// Re-expresses poses, map points and trees (first scan's frame) in the row frame of `travel`
 /// along `path`; returns the transform applied (first scan's frame → row frame), for row lines.
@@ -846,22 +767,6 @@ pub fn lapo_only<R: rand::Rng>(
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
-
-    #[test]
-    fn circle_fit_on_exact_and_half_arcs() {
-        let arc: Vec<[f64; 2]> = (0..50)
-            .map(|k| {
-                let a = -1.5 + k as f64 * 3.0 / 49.0;
-                [2.0 + 0.6 * a.cos(), -1.0 + 0.6 * a.sin()]
-            })
-            .collect();
-        let c = fit_circle(&arc).unwrap();
-        assert!((c.centre[0] - 2.0).abs() < 1e-6 && (c.centre[1] + 1.0).abs() < 1e-6);
-        assert!((c.radius - 0.6).abs() < 1e-6 && c.rms < 1e-6);
-        assert!(fit_circle(&arc[..2]).is_none());
-        let line: Vec<[f64; 2]> = (0..10).map(|k| [k as f64, 0.0]).collect();
-        assert!(fit_circle(&line).is_none_or(|c| c.radius > 100.0));
-    }
 
     fn two_rows(seed: u64, spacing: f64, r: f64) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
