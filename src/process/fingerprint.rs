@@ -13,6 +13,7 @@
 //! inputs match under the mode used (`merge` compares it between parts).
 
 use orchard_core::{Error, Result};
+use orchard_io::checksum::sha256_file;
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
@@ -98,10 +99,6 @@ impl InputFile {
     }
 }
 
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
 /// BLAKE3 of the first and last `QUICK_SAMPLE` bytes (each byte once when they overlap).
 fn ends_hash(f: &mut std::fs::File, len: u64, path: &Path) -> Result<String> {
     let io = |e| Error::io(path, e);
@@ -119,21 +116,6 @@ fn ends_hash(f: &mut std::fs::File, len: u64, path: &Path) -> Result<String> {
         h.update(&tail);
     }
     Ok(h.finalize().to_hex().to_string())
-}
-
-fn sha256_file(path: &Path) -> Result<String> {
-    use sha2::{Digest, Sha256};
-    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut h = Sha256::new();
-    let mut buf = vec![0u8; 1 << 20];
-    loop {
-        let n = f.read(&mut buf).map_err(|e| Error::io(path, e))?;
-        if n == 0 {
-            break;
-        }
-        h.update(&buf[..n]);
-    }
-    Ok(hex(&h.finalize()))
 }
 
 /// Describes one input file under `mode` (see the module docs for what each mode reads).

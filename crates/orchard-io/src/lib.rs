@@ -1,6 +1,8 @@
-//! Reading and writing files: clouds (LAS/LAZ/PLY), block polygons, CRS, atomic outputs.
+//! Reading and writing files: clouds (LAS/LAZ/PLY), block polygons, CRS, atomic outputs, whole-file
+//! checksums.
 
 pub mod atomic;
+pub mod checksum;
 pub mod las;
 mod os;
 pub mod output_set;

@@ -52,7 +52,7 @@ use input::{EstimateSource, Pair};
 use model::{GroupModels, InputRecord, Provenance, Settings, TargetModels};
 use orchard_core::{Error, Result};
 use orchard_io::atomic::OutputDir;
-use sha2::{Digest, Sha256};
+use orchard_io::checksum::sha256_file;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -146,12 +146,6 @@ pub const OUTPUT_FILES: [&str; 4] = [
 
 /// Extra plot files written when there are apple-count models.
 pub const APPLE_PLOT_FILES: [&str; 2] = ["calibration_apples.png", "calibration_apples.svg"];
-
-fn sha256_file(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let digest = Sha256::digest(&bytes);
-    Ok(digest.iter().map(|b| format!("{b:02x}")).collect())
-}
 
 /// Current UTC time as `YYYY-MM-DDTHH:MM:SSZ` (civil date from days since 1970, H. Hinnant's
 /// algorithm), without a date-time dependency.
