@@ -93,6 +93,7 @@ impl<const K: usize> KdIndex<K> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::neighbours::dist_sq;
     use rand::{Rng, SeedableRng};
 
     fn random_points<const K: usize>(n: usize, seed: u64) -> Vec<[f64; K]> {
@@ -100,10 +101,6 @@ mod tests {
         (0..n)
             .map(|_| std::array::from_fn(|_| rng.gen_range(0.0..1.0)))
             .collect()
-    }
-
-    fn dist_sq<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
-        a.iter().zip(b).map(|(p, q)| (p - q) * (p - q)).sum()
     }
 
     #[test]

@@ -283,9 +283,9 @@ fn slot_of(key: u64, mask: usize) -> usize {
     (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 32) as usize & mask
 }
 
-/// Squared distance, summed over the axes in order (as the k-d tree does).
+/// Squared distance (units² of the input), summed over the axes in order (as the k-d tree does).
 #[inline(always)]
-pub(crate) fn dist_sq<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
+pub fn dist_sq<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
     let mut d = 0.0;
     for k in 0..K {
         d += (a[k] - b[k]) * (a[k] - b[k]);

@@ -8,6 +8,7 @@ use super::noise::{fast_floor, noise2, noise3};
 use super::occlusion::{fruit_depth, occlusion_traits, OcclusionTraits};
 use super::scene::{hsv_to_rgb16, view_directions, Scene, TileSpec};
 use orchard_core::random::standard_normal_floored as gauss;
+use orchard_spatial::neighbours::dist_sq;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
@@ -216,10 +217,6 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-fn dist_sq(a: [f64; 3], b: [f64; 3]) -> f64 {
-    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
-}
-
 struct Ctx<'a> {
     sc: &'a Scene,
     spec: TileSpec,
@@ -285,7 +282,7 @@ impl Ctx<'_> {
             }
             for &fi in grid.query(x) {
                 let f = &fruits[fi as usize];
-                if fi as usize != me && dist_sq(x, f.c) < f.r * f.r {
+                if fi as usize != me && dist_sq(&x, &f.c) < f.r * f.r {
                     return false;
                 }
             }
@@ -437,7 +434,7 @@ pub fn generate_tile(sc: &Scene, spec: &TileSpec) -> TileResult {
                         for &fi in list {
                             let f = &fruits[fi];
                             let m = f.r + r + 0.0005;
-                            if dist_sq(f.c, c) < m * m {
+                            if dist_sq(&f.c, &c) < m * m {
                                 return false;
                             }
                         }
@@ -744,7 +741,7 @@ pub fn generate_tile(sc: &Scene, spec: &TileSpec) -> TileResult {
                 let mut bleed: Option<(f64, [f64; 3])> = None;
                 for &fi in grid.query(x) {
                     let f = &fruits[fi as usize];
-                    let dd = dist_sq(x, f.c).sqrt();
+                    let dd = dist_sq(&x, &f.c).sqrt();
                     if dd < f.r {
                         return; // a fruit is the first thing seen here
                     }

@@ -15,6 +15,7 @@
 //! fewer than `k` distinct positions exist, fewer centres are returned (never an empty cluster,
 //! never NaN).
 
+use crate::neighbours::dist_sq;
 use orchard_core::{Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -63,15 +64,6 @@ pub struct KMeans<const K: usize> {
     pub inertia: f64,
     /// Lloyd iterations of the kept restart.
     pub iterations: usize,
-}
-
-fn dist_sq<const K: usize>(a: &[f64; K], b: &[f64; K]) -> f64 {
-    let mut s = 0.0;
-    for k in 0..K {
-        let d = a[k] - b[k];
-        s += d * d;
-    }
-    s
 }
 
 /// Clusters `points` into at most `k` groups; deterministic for a given `seed`.
