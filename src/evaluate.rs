@@ -24,7 +24,7 @@
 //! counts are the detections per block_id and masses Σ 4/3·π·r³ × the cultivar's density as the
 //! truth implies it (mean of mass / volume over the cultivar's true apples).
 
-use orchard_core::{Error, Result};
+use orchard_core::Result;
 use orchard_spatial::index::KdIndex;
 use orchard_synth::{HarvestRow, TruthApple};
 use serde::Serialize;
@@ -35,7 +35,7 @@ mod breakdown;
 mod truth;
 
 pub use breakdown::{ClassRecall, FalsePositives};
-use truth::{num, Table};
+use truth::{num, radius, Table};
 pub use truth::{AppleExtra, Distractor, NonYieldApple};
 
 /// An orchard's truth: its yield apples, per-block harvest, and what else some truths hold.
@@ -470,20 +470,14 @@ pub fn read_detected(path: &Path) -> Result<Vec<DetectedApple>> {
     for (k, r) in t.rows.iter().enumerate() {
         let line = k + 2;
         let n = |j: usize| num(path, r, ix[j], cols[j], line);
-        let radius = n(5)?;
-        if radius <= 0.0 {
-            return Err(Error::bad_input(
-                path,
-                format!("line {line}: radius_m must be positive"),
-            ));
-        }
+        let radius_m = radius(path, r, ix[5], line)?;
         out.push(DetectedApple {
             apple_id: r.get(ix[0]).unwrap_or("").to_string(),
             block_id: r.get(ix[1]).unwrap_or("").to_string(),
             x: n(2)?,
             y: n(3)?,
             z: n(4)?,
-            radius_m: radius,
+            radius_m,
         });
     }
     Ok(out)

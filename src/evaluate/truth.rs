@@ -129,6 +129,19 @@ pub(super) fn num(
     Ok(v)
 }
 
+/// An apple's radius from field `i` of `rec` (column `radius_m`): a finite number > 0, metres
+/// (an error naming file and line otherwise).
+pub(super) fn radius(path: &Path, rec: &csv::StringRecord, i: usize, line: usize) -> Result<f64> {
+    let v = num(path, rec, i, "radius_m", line)?;
+    if v <= 0.0 {
+        return Err(Error::bad_input(
+            path,
+            format!("line {line}: radius_m must be positive"),
+        ));
+    }
+    Ok(v)
+}
+
 /// Optional column `name` of `t`, read as a number per row.
 fn opt_num(
     path: &Path,
@@ -163,13 +176,7 @@ fn read_apples(path: &Path, yields: &YieldParams) -> Result<ApplesRead> {
         let line = k + 2;
         let n = |j: usize| num(path, r, ix[j], req[j], line);
         let text = |c: Option<usize>| c.and_then(|i| r.get(i)).unwrap_or("").to_string();
-        let radius_m = n(4)?;
-        if radius_m <= 0.0 {
-            return Err(Error::bad_input(
-                path,
-                format!("line {line}: radius_m must be positive"),
-            ));
-        }
+        let radius_m = radius(path, r, ix[4], line)?;
         let cultivar = text(c_cult);
         let kind = text(c_kind);
         let is_yield = c_kind.is_none() || kind.eq_ignore_ascii_case("block");
