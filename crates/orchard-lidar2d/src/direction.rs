@@ -16,6 +16,7 @@
 //!   motion − pose yaw), i.e. where the scans' x axis points relative to the direction of travel
 //!   (0 for an x-forward sensor, −π/2 for one whose x looks to the right).
 
+use super::path_frame::principal_angle;
 use super::{wrap_angle, Pose2};
 use std::f64::consts::PI;
 
@@ -175,19 +176,7 @@ impl Travel {
             .filter(|(_, &si)| si <= ALLEY_M)
             .map(|(p, _)| *p)
             .collect();
-        let n = alley.len() as f64;
-        let m = [
-            alley.iter().map(|p| p[0]).sum::<f64>() / n,
-            alley.iter().map(|p| p[1]).sum::<f64>() / n,
-        ];
-        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-        for p in &alley {
-            let (dx, dy) = (p[0] - m[0], p[1] - m[1]);
-            sxx += dx * dx;
-            sxy += dx * dy;
-            syy += dy * dy;
-        }
-        let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        let theta = principal_angle(&alley);
         let last = alley[alley.len() - 1];
         let net = [last[0] - alley[0][0], last[1] - alley[0][1]];
         let along = net[0] * theta.cos() + net[1] * theta.sin();

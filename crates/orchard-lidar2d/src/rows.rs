@@ -8,6 +8,7 @@
 //! sensor from a line (positive when the sensor is to the line's left), `heading_rad` the line's
 //! direction in the first scan's frame.
 
+use super::path_frame::{mean, principal_angle};
 use super::trees::{Side, Tree};
 
 /// One fitted line.
@@ -55,18 +56,8 @@ fn fit_line(
         return None;
     }
     let n = pts.len() as f64;
-    let m = [
-        pts.iter().map(|p| p[0]).sum::<f64>() / n,
-        pts.iter().map(|p| p[1]).sum::<f64>() / n,
-    ];
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in pts {
-        let (dx, dy) = (p[0] - m[0], p[1] - m[1]);
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
-    }
-    let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let m = mean(pts);
+    let theta = principal_angle(pts);
     let mut d = [theta.cos(), theta.sin()];
     if d[0] * travel[0] + d[1] * travel[1] < 0.0 {
         d = [-d[0], -d[1]];

@@ -71,7 +71,7 @@
 pub use super::tree_params::{TreeMethod, TreeParams};
 
 use super::lapo;
-use super::path_frame::{mean, PathFrame};
+use super::path_frame::{centred_moments, mean, principal_angle, PathFrame};
 use super::Pose2;
 use orchard_core::Result;
 use orchard_spatial::cluster::dbscan::{dbscan_cells, DbscanParams};
@@ -438,19 +438,6 @@ fn local_thickness(cpts: &[[f64; 2]], radius: f64) -> f64 {
     th[th.len() / 2]
 }
 
-/// Σdx², Σdx·dy, Σdy² of points about their mean (m²): the spread a principal line is found from.
-fn centred_moments(pts: &[[f64; 2]]) -> [f64; 3] {
-    let m = mean(pts);
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in pts {
-        let (dx, dy) = (p[0] - m[0], p[1] - m[1]);
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
-    }
-    [sxx, sxy, syy]
-}
-
 /// Cuts a cluster where its lane-facing outline recedes from the path between two bulges (the
 /// junction of two touching crowns): the nearest lateral offset per 0.1 m of path, smoothed,
 /// with a valley at least [`TreeParams::valley_depth_m`] deeper than the lowest bulge on each
@@ -545,8 +532,7 @@ fn split_oversized(
         return;
     }
     let m = mean(&cpts);
-    let [sxx, sxy, syy] = centred_moments(&cpts);
-    let th = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    let th = principal_angle(&cpts);
     let (c, s) = (th.cos(), th.sin());
     let mut proj: Vec<(f64, usize)> = cpts
         .iter()
