@@ -35,7 +35,7 @@ mod breakdown;
 mod truth;
 
 pub use breakdown::{ClassRecall, FalsePositives};
-use truth::{num, radius, Table};
+use truth::Table;
 pub use truth::{AppleExtra, Distractor, NonYieldApple};
 
 /// An orchard's truth: its yield apples, per-block harvest, and what else some truths hold.
@@ -464,40 +464,28 @@ fn no_match_warning(truth: &Truth, detected: &[DetectedApple], tp: usize) -> Opt
 /// as pass, inliers, rms_m are ignored).
 pub fn read_detected(path: &Path) -> Result<Vec<DetectedApple>> {
     let cols = ["apple_id", "block_id", "x", "y", "z", "radius_m"];
-    let t = Table::read(path, &cols)?;
-    let ix = t.columns(&cols);
-    let mut out = Vec::with_capacity(t.rows.len());
-    for (k, r) in t.rows.iter().enumerate() {
-        let line = k + 2;
-        let n = |j: usize| num(path, r, ix[j], cols[j], line);
-        let radius_m = radius(path, r, ix[5], line)?;
-        out.push(DetectedApple {
-            apple_id: r.get(ix[0]).unwrap_or("").to_string(),
-            block_id: r.get(ix[1]).unwrap_or("").to_string(),
-            x: n(2)?,
-            y: n(3)?,
-            z: n(4)?,
+    Table::map_rows(path, &cols, |r| {
+        let radius_m = r.radius(5)?;
+        Ok(DetectedApple {
+            apple_id: r.text(0),
+            block_id: r.text(1),
+            x: r.num(2)?,
+            y: r.num(3)?,
+            z: r.num(4)?,
             radius_m,
-        });
-    }
-    Ok(out)
+        })
+    })
 }
 
 /// Reads a detector's `blocks.csv` (needs block_id,apples,mass_kg).
 pub fn read_block_estimates(path: &Path) -> Result<Vec<BlockEstimate>> {
-    let cols = ["block_id", "apples", "mass_kg"];
-    let t = Table::read(path, &cols)?;
-    let ix = t.columns(&cols);
-    let mut out = Vec::with_capacity(t.rows.len());
-    for (k, r) in t.rows.iter().enumerate() {
-        let line = k + 2;
-        out.push(BlockEstimate {
-            block_id: r.get(ix[0]).unwrap_or("").to_string(),
-            apples: num(path, r, ix[1], cols[1], line)?,
-            mass_kg: num(path, r, ix[2], cols[2], line)?,
-        });
-    }
-    Ok(out)
+    Table::map_rows(path, &["block_id", "apples", "mass_kg"], |r| {
+        Ok(BlockEstimate {
+            block_id: r.text(0),
+            apples: r.num(1)?,
+            mass_kg: r.num(2)?,
+        })
+    })
 }
 
 /// The evaluation as a text table for the terminal.

@@ -103,6 +103,62 @@ impl Table {
     pub fn columns(&self, names: &[&str]) -> Vec<usize> {
         names.iter().map(|c| self.col(c).unwrap_or(0)).collect()
     }
+
+    /// Reads the CSV `path`, which must have the columns `required`, and maps every data row
+    /// with `f` (in file order; the first error stops the reading).
+    pub fn map_rows<T>(
+        path: &Path,
+        required: &[&str],
+        mut f: impl FnMut(&Row) -> Result<T>,
+    ) -> Result<Vec<T>> {
+        let t = Table::read(path, required)?;
+        let ix = t.columns(required);
+        let mut out = Vec::with_capacity(t.rows.len());
+        for (k, rec) in t.rows.iter().enumerate() {
+            out.push(f(&Row {
+                path,
+                table: &t,
+                rec,
+                ix: &ix,
+                required,
+                line: k + 2,
+            })?);
+        }
+        Ok(out)
+    }
+}
+
+/// One data row of a [`Table`], read by the position of its column in the required list.
+pub(super) struct Row<'a> {
+    path: &'a Path,
+    table: &'a Table,
+    rec: &'a csv::StringRecord,
+    ix: &'a [usize],
+    required: &'a [&'a str],
+    /// Line in the file (the header is line 1).
+    pub line: usize,
+}
+
+impl Row<'_> {
+    /// Required column `j` as a finite number.
+    pub fn num(&self, j: usize) -> Result<f64> {
+        num(self.path, self.rec, self.ix[j], self.required[j], self.line)
+    }
+
+    /// Required column `j` as text (trimmed).
+    pub fn text(&self, j: usize) -> String {
+        self.rec.get(self.ix[j]).unwrap_or("").to_string()
+    }
+
+    /// Required column `j`, an apple's radius: a finite number > 0, metres.
+    pub fn radius(&self, j: usize) -> Result<f64> {
+        radius(self.path, self.rec, self.ix[j], self.line)
+    }
+
+    /// Optional column `name` as a number, `None` when the table has no such column.
+    pub fn opt_num(&self, name: &str) -> Result<Option<f64>> {
+        opt_num(self.path, self.table, self.rec, name, self.line)
+    }
 }
 
 /// A finite number from field `i` of `rec` (an error naming file, line and column otherwise).
@@ -131,7 +187,7 @@ pub(super) fn num(
 
 /// An apple's radius from field `i` of `rec` (column `radius_m`): a finite number > 0, metres
 /// (an error naming file and line otherwise).
-pub(super) fn radius(path: &Path, rec: &csv::StringRecord, i: usize, line: usize) -> Result<f64> {
+fn radius(path: &Path, rec: &csv::StringRecord, i: usize, line: usize) -> Result<f64> {
     let v = num(path, rec, i, "radius_m", line)?;
     if v <= 0.0 {
         return Err(Error::bad_input(
@@ -241,40 +297,28 @@ fn read_harvest(path: &Path) -> Result<Vec<HarvestRow>> {
         "apples_visible25",
         "mass_visible25_kg",
     ];
-    let t = Table::read(path, &cols)?;
-    let ix = t.columns(&cols);
-    let mut harvest = Vec::with_capacity(t.rows.len());
-    for (k, r) in t.rows.iter().enumerate() {
-        let n = |j: usize| num(path, r, ix[j], cols[j], k + 2);
-        harvest.push(HarvestRow {
-            block_id: r.get(ix[0]).unwrap_or("").to_string(),
-            cultivar: r.get(ix[1]).unwrap_or("").to_string(),
-            apples: n(2)? as u64,
-            mass_kg: n(3)?,
-            apples_visible25: n(4)? as u64,
-            mass_visible25_kg: n(5)?,
-        });
-    }
-    Ok(harvest)
+    Table::map_rows(path, &cols, |r| {
+        Ok(HarvestRow {
+            block_id: r.text(0),
+            cultivar: r.text(1),
+            apples: r.num(2)? as u64,
+            mass_kg: r.num(3)?,
+            apples_visible25: r.num(4)? as u64,
+            mass_visible25_kg: r.num(5)?,
+        })
+    })
 }
 
 fn read_distractors(path: &Path) -> Result<Vec<Distractor>> {
-    let cols = ["kind", "x", "y", "z"];
-    let t = Table::read(path, &cols)?;
-    let ix = t.columns(&cols);
-    let mut out = Vec::with_capacity(t.rows.len());
-    for (k, r) in t.rows.iter().enumerate() {
-        let line = k + 2;
-        let n = |j: usize| num(path, r, ix[j], cols[j], line);
-        out.push(Distractor {
-            kind: r.get(ix[0]).unwrap_or("").to_string(),
-            x: n(1)?,
-            y: n(2)?,
-            z: n(3)?,
-            size_m: opt_num(path, &t, r, "size_m", line)?.unwrap_or(0.02),
-        });
-    }
-    Ok(out)
+    Table::map_rows(path, &["kind", "x", "y", "z"], |r| {
+        Ok(Distractor {
+            kind: r.text(0),
+            x: r.num(1)?,
+            y: r.num(2)?,
+            z: r.num(3)?,
+            size_m: r.opt_num("size_m")?.unwrap_or(0.02),
+        })
+    })
 }
 
 impl Truth {
