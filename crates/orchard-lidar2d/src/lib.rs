@@ -26,7 +26,8 @@
 //! counter-clockwise from the sensor's forward x axis) and range `r` is the point
 //! `(r cos a, r sin a)` in its scan's frame; yaw is in radians, counter-clockwise.
 
-use orchard_core::{Error, Result};
+use orchard_core::check::{positive, range};
+use orchard_core::Result;
 use serde::{Deserialize, Serialize};
 
 mod arc_chain;
@@ -156,36 +157,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 
 /// Mixes a run seed with a stable id (splitmix64), so every window, run or side gets its own
 /// random stream whatever the thread schedule.
-pub fn mix_seed(seed: u64, id: u64) -> u64 {
-    let mut z = seed ^ id.wrapping_mul(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// Fails with a parameter error unless `v` is finite and > 0.
-pub(crate) fn positive(name: &str, v: f64) -> Result<()> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::param(
-            name,
-            format!("must be a finite number > 0, got {v}"),
-        ))
-    }
-}
-
-/// Fails with a parameter error unless `lo <= hi` and both are finite.
-pub(crate) fn range(name: &str, r: [f64; 2]) -> Result<()> {
-    if r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] {
-        Ok(())
-    } else {
-        Err(Error::param(
-            name,
-            format!("must be [low, high] with low <= high, got {r:?}"),
-        ))
-    }
-}
+pub use orchard_core::random::mix_seed;
 
 #[cfg(test)]
 mod tests {
@@ -205,7 +177,6 @@ mod tests {
         let d = a.between(&ab);
         assert!((d.x - b.x).abs() < 1e-12 && (d.y - b.y).abs() < 1e-12);
         assert!((wrap_angle(3.0 * std::f64::consts::PI) - std::f64::consts::PI).abs() < 1e-12);
-        assert_ne!(mix_seed(1, 2), mix_seed(1, 3));
     }
 }
 

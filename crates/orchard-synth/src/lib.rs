@@ -46,7 +46,7 @@ pub mod preview;
 pub mod scene;
 pub mod tile;
 
-use orchard_core::{Error, Result};
+use orchard_core::{check, Error, Result};
 use serde::{Deserialize, Serialize};
 
 /// A named scene size.
@@ -246,20 +246,7 @@ impl SynthParams {
     /// Checks ranges; every message names the parameter.
     pub fn check(&self) -> Result<()> {
         self.flight.check()?;
-        let pos = |name: &str, v: f64| -> Result<()> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(name, format!("must be positive, got {v}")))
-            }
-        };
-        let nonneg = |name: &str, v: f64| -> Result<()> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(Error::param(name, format!("must be ≥ 0, got {v}")))
-            }
-        };
+        let (pos, nonneg) = (check::positive, check::non_negative);
         let range = |name: &str, r: [f64; 2], positive: bool| -> Result<()> {
             if !(r[0].is_finite() && r[1].is_finite())
                 || r[0] > r[1]
@@ -370,20 +357,7 @@ impl SynthParams {
     }
 }
 
-/// Mixes a run seed with stable ids into a seed for one random stream (splitmix64 finaliser).
-pub fn mix_seed(seed: u64, ids: &[u64]) -> u64 {
-    let mut h = seed ^ 0x9E37_79B9_7F4A_7C15;
-    for &id in ids {
-        h = splitmix(h ^ splitmix(id.wrapping_add(0xD1B5_4A32_D192_ED03)));
-    }
-    h
-}
-
-fn splitmix(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
+/// Mixes a run seed with stable ids into a seed for one random stream (splitmix64).
+pub use orchard_core::random::mix_seed_ids as mix_seed;
 
 pub use output::{generate, write_orchard, HarvestRow, Orchard, TruthApple};
