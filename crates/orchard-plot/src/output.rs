@@ -1,0 +1,207 @@
+//! Figure output: a [`Figure`] drawn as SVG text, as PNG bytes, or into PNG and SVG files
+//! through the atomic writer (a temporary file renamed into place, no overwrite without
+//! `force`). A panic inside plotters (it asserts on degenerate ranges) becomes an error.
+
+use orchard_core::{Error, Result};
+use orchard_io::atomic::{AtomicFile, OutputDir};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// The error of a figure `what` that cannot be drawn (`e` says why).
+pub fn draw_error(what: &str, e: impl std::fmt::Display) -> Error {
+    Error::Numeric(format!("cannot draw the {what}: {e}"))
+}
+
+/// A figure that can be drawn on any plotters backend.
+pub trait Figure {
+    /// What the figure is, for error messages ("yield map").
+    fn name(&self) -> String;
+
+    /// Width and height in pixels.
+    fn size(&self) -> (u32, u32);
+
+    /// Draws the whole figure on `root` (which covers [`Figure::size`]); the caller presents it.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// A figure rendered in memory, both ways.
+#[derive(Debug, Clone)]
+pub struct Rendered {
+    /// PNG bytes.
+    pub png: Vec<u8>,
+    /// SVG text.
+    pub svg: String,
+}
+
+/// Draws `fig` on `root` and presents it; a panic inside plotters becomes an error.
+fn draw_contained<F: Figure, DB: DrawingBackend>(
+    fig: &F,
+    root: DrawingArea<DB, Shift>,
+) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let _quiet = orchard_io::QuietPanics::new();
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        fig.draw(&root)?;
+        root.present().map_err(|e| draw_error(&fig.name(), e))
+    }))
+    .unwrap_or_else(|_| {
+        Err(draw_error(
+            &fig.name(),
+            "the plotting library failed on these data",
+        ))
+    })
+}
+
+/// The figure as SVG text, drawn in memory: an error here means it cannot be drawn.
+pub fn svg(fig: &impl Figure) -> Result<String> {
+    let mut svg = String::new();
+    draw_contained(
+        fig,
+        SVGBackend::with_string(&mut svg, fig.size()).into_drawing_area(),
+    )?;
+    Ok(svg)
+}
+
+/// Draws the figure as PNG into `path`, whose name must end in `.png` (plotters' bitmap
+/// encoder picks the format from it).
+fn png_into(fig: &impl Figure, path: &Path) -> Result<()> {
+    draw_contained(
+        fig,
+        BitMapBackend::new(path, fig.size()).into_drawing_area(),
+    )
+}
+
+/// The figure as PNG bytes, drawn through a temporary file.
+pub fn png_bytes(fig: &impl Figure) -> Result<Vec<u8>> {
+    let tmp = tempfile::Builder::new()
+        .prefix(".orchard-plot-")
+        .suffix(".png")
+        .tempfile()
+        .map_err(|e| Error::io(std::env::temp_dir(), e))?;
+    png_into(fig, tmp.path())?;
+    std::fs::read(tmp.path()).map_err(|e| Error::io(tmp.path(), e))
+}
+
+/// The figure as PNG bytes and SVG text, so that files can be written only once every figure
+/// of a run is drawn.
+pub fn render(fig: &impl Figure) -> Result<Rendered> {
+    let svg = svg(fig)?;
+    let png = png_bytes(fig)?;
+    Ok(Rendered { png, svg })
+}
+
+impl Rendered {
+    /// Writes the PNG and the SVG as `png` and `svg` into `dir`, each atomically.
+    pub fn write(&self, dir: &OutputDir, png: &str, svg: &str) -> Result<()> {
+        dir.write_with(png, |w| w.write_all(&self.png))?;
+        dir.write_with(svg, |w| w.write_all(self.svg.as_bytes()))
+    }
+}
+
+/// Draws the figure as a PNG file at `target` (a `.png` name), atomically; refuses to
+/// overwrite an existing file without `force`.
+pub fn write_png(fig: &impl Figure, target: &Path, force: bool) -> Result<()> {
+    let png = AtomicFile::create(target, force)?;
+    png_into(fig, png.temp_path())?;
+    png.commit()
+}
+
+/// Writes `png_name` (drawn into the file) and `svg_name` holding `svg`, the figure's SVG
+/// text from [`svg`], into `dir`, each atomically; errors here are drawing or write errors.
+pub fn write_png_with_svg(
+    dir: &OutputDir,
+    png_name: &str,
+    svg_name: &str,
+    fig: &impl Figure,
+    svg: &str,
+) -> Result<()> {
+    let png = dir.file(png_name)?;
+    png_into(fig, png.temp_path())?;
+    png.commit()?;
+    dir.write_with(svg_name, |w| w.write_all(svg.as_bytes()))
+}
+
+/// Writes the figure as `png_name` and `svg_name` into `dir`, each atomically. The SVG is
+/// drawn first, in memory, so a figure that cannot be drawn leaves neither file.
+pub fn write_png_svg(
+    dir: &OutputDir,
+    png_name: &str,
+    svg_name: &str,
+    fig: &impl Figure,
+) -> Result<()> {
+    let svg = svg(fig)?;
+    write_png_with_svg(dir, png_name, svg_name, fig, &svg)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A grey square on white; `panic` makes it fail inside drawing as plotters would.
+    struct Square {
+        panic: bool,
+    }
+
+    impl Figure for Square {
+        fn name(&self) -> String {
+            "square".into()
+        }
+        fn size(&self) -> (u32, u32) {
+            (40, 30)
+        }
+        fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+        where
+            DB::ErrorType: 'static,
+        {
+            let err = |e| draw_error("square", e);
+            root.fill(&WHITE).map_err(err)?;
+            assert!(!self.panic, "degenerate range");
+            root.draw(&Rectangle::new(
+                [(5, 5), (20, 20)],
+                RGBColor(128, 128, 128).filled(),
+            ))
+            .map_err(err)
+        }
+    }
+
+    #[test]
+    fn png_and_svg_are_written_atomically_and_match_the_in_memory_rendering() {
+        let d = tempfile::tempdir().unwrap();
+        let dir = OutputDir::create(d.path(), false).unwrap();
+        let fig = Square { panic: false };
+        write_png_svg(&dir, "sq.png", "sq.svg", &fig).unwrap();
+        let r = render(&fig).unwrap();
+        assert!(r.png.starts_with(b"\x89PNG\r\n\x1a\n"));
+        assert_eq!(std::fs::read(d.path().join("sq.png")).unwrap(), r.png);
+        assert_eq!(
+            std::fs::read_to_string(d.path().join("sq.svg")).unwrap(),
+            r.svg
+        );
+        assert!(r.svg.contains("#808080"), "{}", r.svg);
+        // no overwrite without force, and no temporary file left behind
+        assert!(matches!(
+            write_png(&fig, &d.path().join("sq.png"), false),
+            Err(Error::OutputExists { .. })
+        ));
+        let mut names: Vec<String> = std::fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["sq.png", "sq.svg"]);
+    }
+
+    #[test]
+    fn a_panic_while_drawing_is_an_error_and_writes_nothing() {
+        let d = tempfile::tempdir().unwrap();
+        let dir = OutputDir::create(d.path(), false).unwrap();
+        let e = write_png_svg(&dir, "sq.png", "sq.svg", &Square { panic: true }).unwrap_err();
+        assert!(e.to_string().contains("square"), "{e}");
+        assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
+    }
+}
