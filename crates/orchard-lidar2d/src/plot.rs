@@ -5,9 +5,17 @@
 use super::rows::RowLine;
 use super::trees::Tree;
 use super::Pose2;
-use orchard_core::{Error, Result};
+use orchard_core::Result;
+use orchard_plot::{draw_error, Axes, Extent, Figure, FONT};
+use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
+
+/// Width of the map image, pixels (its height follows the map's aspect ratio).
+const WIDTH: u32 = 1600;
+
+/// Margin around the map's points and trajectory, metres.
+const PAD_M: f64 = 1.0;
 
 /// Draws the map PNG to `path` (written atomically, refusing to overwrite without `force`).
 pub fn draw_map(
@@ -19,92 +27,117 @@ pub fn draw_map(
     rows: &[RowLine],
     title: &str,
 ) -> Result<()> {
-    let png = orchard_io::atomic::AtomicFile::create(path, force)?;
-    draw(png.temp_path(), map, poses, trees, rows, title)
-        .map_err(|e| Error::Numeric(format!("{}: cannot draw the map: {e}", path.display())))?;
-    png.commit()?;
-    Ok(())
+    let extent =
+        Extent::of(map.iter().copied().chain(poses.iter().map(|p| [p.x, p.y]))).unwrap_or(Extent {
+            lo: [-1.0, -1.0],
+            hi: [1.0, 1.0],
+        });
+    let fig = MapFigure {
+        path,
+        map,
+        poses,
+        trees,
+        rows,
+        title,
+        extent,
+    };
+    orchard_plot::write_png(&fig, path, force)
 }
 
-fn draw(
-    path: &Path,
-    map: &[[f64; 2]],
-    poses: &[Pose2],
-    trees: &[Tree],
-    rows: &[RowLine],
-    title: &str,
-) -> std::result::Result<(), Box<dyn std::error::Error>> {
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for p in map.iter().copied().chain(poses.iter().map(|p| [p.x, p.y])) {
-        x0 = x0.min(p[0]);
-        x1 = x1.max(p[0]);
-        y0 = y0.min(p[1]);
-        y1 = y1.max(p[1]);
+/// The map figure of one run.
+struct MapFigure<'a> {
+    path: &'a Path,
+    map: &'a [[f64; 2]],
+    poses: &'a [Pose2],
+    trees: &'a [Tree],
+    rows: &'a [RowLine],
+    title: &'a str,
+    /// The points' and poses' bounding box, unpadded.
+    extent: Extent,
+}
+
+impl MapFigure<'_> {
+    fn err(&self, e: impl std::fmt::Display) -> orchard_core::Error {
+        draw_error(&self.name(), e)
     }
-    if !x0.is_finite() {
-        (x0, x1, y0, y1) = (-1.0, 1.0, -1.0, 1.0);
+}
+
+impl Figure for MapFigure<'_> {
+    fn name(&self) -> String {
+        format!("map {}", self.path.display())
     }
-    let pad = 1.0;
-    let (w, h) = ((x1 - x0) + 2.0 * pad, (y1 - y0) + 2.0 * pad);
-    let px_w = 1600u32;
-    let px_h = ((px_w as f64 * h / w).round() as u32).clamp(300, 1600) + 60;
-    let root = BitMapBackend::new(path, (px_w, px_h)).into_drawing_area();
-    root.fill(&WHITE)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(10)
-        .x_label_area_size(35)
-        .y_label_area_size(45)
-        .build_cartesian_2d((x0 - pad)..(x1 + pad), (y0 - pad)..(y1 + pad))?;
-    chart
-        .configure_mesh()
-        .x_desc("x (m)")
-        .y_desc("y (m)")
-        .light_line_style(WHITE.mix(0.0))
-        .draw()?;
-    chart.draw_series(
-        map.iter()
-            .map(|p| Circle::new((p[0], p[1]), 1, RGBColor(120, 120, 120).filled())),
-    )?;
-    chart.draw_series(LineSeries::new(
-        poses.iter().map(|p| (p.x, p.y)),
-        BLUE.stroke_width(2),
-    ))?;
-    for r in rows {
-        let style = if r.name == "centre" {
-            RED.stroke_width(2)
-        } else {
-            RGBColor(255, 140, 0).stroke_width(2)
-        };
-        chart.draw_series(LineSeries::new(
-            vec![(r.start[0], r.start[1]), (r.end[0], r.end[1])],
-            style,
-        ))?;
+
+    fn size(&self) -> (u32, u32) {
+        let e = &self.extent;
+        let (w, h) = (e.width() + 2.0 * PAD_M, e.height() + 2.0 * PAD_M);
+        let height = ((WIDTH as f64 * h / w).round() as u32).clamp(300, 1600) + 60;
+        (WIDTH, height)
     }
-    for t in trees {
-        let ring: Vec<(f64, f64)> = (0..=48)
-            .map(|k| {
-                let a = k as f64 * std::f64::consts::TAU / 48.0;
-                (t.x + t.radius_m * a.cos(), t.y + t.radius_m * a.sin())
-            })
-            .collect();
-        chart.draw_series(LineSeries::new(ring, GREEN.stroke_width(2)))?;
-        chart.draw_series(std::iter::once(Cross::new(
-            (t.x, t.y),
-            4,
-            GREEN.stroke_width(2),
-        )))?;
-        chart.draw_series(std::iter::once(Text::new(
-            format!("{}", t.id),
-            (t.x + 0.1, t.y + t.radius_m + 0.1),
-            ("sans-serif", 14),
-        )))?;
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let err = |e| self.err(e);
+        root.fill(&WHITE).map_err(err)?;
+        let e = self.extent.padded(PAD_M);
+        let mut chart = Axes::new(self.title, 22, "x (m)", "y (m)")
+            .margin(10)
+            .label_areas(35, 45)
+            .light_lines(WHITE.mix(0.0))
+            .build(root, e.x(), e.y())
+            .map_err(err)?;
+        chart
+            .draw_series(
+                self.map
+                    .iter()
+                    .map(|p| Circle::new((p[0], p[1]), 1, RGBColor(120, 120, 120).filled())),
+            )
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                self.poses.iter().map(|p| (p.x, p.y)),
+                BLUE.stroke_width(2),
+            ))
+            .map_err(err)?;
+        for r in self.rows {
+            let style = if r.name == "centre" {
+                RED.stroke_width(2)
+            } else {
+                RGBColor(255, 140, 0).stroke_width(2)
+            };
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(r.start[0], r.start[1]), (r.end[0], r.end[1])],
+                    style,
+                ))
+                .map_err(err)?;
+        }
+        for t in self.trees {
+            let ring: Vec<(f64, f64)> = (0..=48)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::TAU / 48.0;
+                    (t.x + t.radius_m * a.cos(), t.y + t.radius_m * a.sin())
+                })
+                .collect();
+            chart
+                .draw_series(LineSeries::new(ring, GREEN.stroke_width(2)))
+                .map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Cross::new(
+                    (t.x, t.y),
+                    4,
+                    GREEN.stroke_width(2),
+                )))
+                .map_err(err)?;
+            chart
+                .draw_series(std::iter::once(Text::new(
+                    format!("{}", t.id),
+                    (t.x + 0.1, t.y + t.radius_m + 0.1),
+                    (FONT, 14),
+                )))
+                .map_err(err)?;
+        }
+        Ok(())
     }
-    root.present()?;
-    Ok(())
 }
