@@ -75,10 +75,7 @@ impl<'a> YieldMap<'a> {
     }
 
     /// The block polygons filled by mass, holes white, outlines black.
-    fn draw_blocks<DB: DrawingBackend>(&self, chart: &mut Chart<DB>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
+    fn draw_blocks<DB: DrawingBackend>(&self, chart: &mut Chart<DB>) -> Result<()> {
         let outline = |pts| PathElement::new(pts, BLACK.stroke_width(1));
         for r in &self.p.results {
             let fill = Ramp::YELLOW_RED.at(r.yields.mass_kg / self.scale());
@@ -105,10 +102,7 @@ impl<'a> YieldMap<'a> {
     }
 
     /// The detected apples as dots, then each block's label at its centroid.
-    fn draw_apples_and_labels<DB: DrawingBackend>(&self, chart: &mut Chart<DB>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
+    fn draw_apples_and_labels<DB: DrawingBackend>(&self, chart: &mut Chart<DB>) -> Result<()> {
         for r in &self.p.results {
             chart
                 .draw_series(
@@ -140,10 +134,7 @@ impl<'a> YieldMap<'a> {
     }
 
     /// The colour bar in kg per block with five ticks, and the apple dot's key below it.
-    fn draw_legend<DB: DrawingBackend>(&self, legend: &DrawingArea<DB, Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
+    fn draw_legend<DB: DrawingBackend>(&self, legend: &DrawingArea<DB, Shift>) -> Result<()> {
         let (_, lh) = legend.dim_in_pixel();
         let bar = ColourBar {
             x: 30,
@@ -192,10 +183,7 @@ impl<'a> YieldMap<'a> {
 }
 
 /// The north arrow (grid north), top right of the map area.
-fn draw_north_arrow<DB: DrawingBackend>(map: &DrawingArea<DB, Shift>) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
+fn draw_north_arrow<DB: DrawingBackend>(map: &DrawingArea<DB, Shift>) -> Result<()> {
     let (mw, _) = map.dim_in_pixel();
     let (ax, ay) = (mw as i32 - 60, 90);
     map.draw(&Polygon::new(
@@ -226,12 +214,8 @@ impl Figure for YieldMap<'_> {
         SIZE
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        root.fill(&WHITE).map_err(err)?;
-        let (map, legend) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let (map, legend) = orchard_plot::legend::beside(root, LEGEND_WIDTH);
         let e = self.extent()?;
         let apples: usize = self.p.results.iter().map(|r| r.yields.apples).sum();
         let total: f64 = self.p.results.iter().map(|r| r.yields.mass_kg).sum();

@@ -117,10 +117,7 @@ impl<'a> Heatmap<'a> {
         &self,
         map: &DrawingArea<DB, Shift>,
         chart: &Chart<DB>,
-    ) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
+    ) -> Result<()> {
         let params = &self.s.plan.grid.params;
         let xlabels: Vec<String> = params
             .first()
@@ -154,10 +151,7 @@ impl<'a> Heatmap<'a> {
 
     /// The cells, each filled by its value and labelled with it and its apple count, then the
     /// chosen cell's outline.
-    fn draw_cells<DB: DrawingBackend>(&self, chart: &mut Chart<DB>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
+    fn draw_cells<DB: DrawingBackend>(&self, chart: &mut Chart<DB>) -> Result<()> {
         let corners = |c: &Cell| {
             [
                 (c.x as f64, c.y as f64),
@@ -214,10 +208,7 @@ impl<'a> Heatmap<'a> {
     }
 
     /// The colour bar (best at the top, the extreme values beside it) and the chosen cell's key.
-    fn draw_legend<DB: DrawingBackend>(&self, legend: &DrawingArea<DB, Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
+    fn draw_legend<DB: DrawingBackend>(&self, legend: &DrawingArea<DB, Shift>) -> Result<()> {
         let o = self.s.plan.objective;
         let (_, lh) = legend.dim_in_pixel();
         let bar = ColourBar {
@@ -274,12 +265,8 @@ impl Figure for Heatmap<'_> {
         SIZE
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        root.fill(&WHITE).map_err(err)?;
-        let (map, legend) = root.split_horizontally(SIZE.0 - LEGEND_WIDTH);
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
+        let (map, legend) = orchard_plot::legend::beside(root, LEGEND_WIDTH);
         let params = &self.s.plan.grid.params;
         let mut title = format!(
             "{} vs {}",

@@ -74,12 +74,8 @@ impl Figure for MapFigure<'_> {
         (WIDTH, height)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
         let err = |e| self.err(e);
-        root.fill(&WHITE).map_err(err)?;
         let e = self.extent.padded(PAD_M);
         let mut chart = Axes::new(self.title, 22, "x (m)", "y (m)")
             .margin(10)

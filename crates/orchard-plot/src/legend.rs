@@ -4,6 +4,15 @@ use crate::ramp::Ramp;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+/// Splits `root` into the chart (left) and a legend strip `width` pixels wide (right).
+pub fn beside<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    width: u32,
+) -> (DrawingArea<DB, Shift>, DrawingArea<DB, Shift>) {
+    let (w, _) = root.dim_in_pixel();
+    root.split_horizontally(w.saturating_sub(width))
+}
+
 /// A vertical colour bar: the ramp from 0 at the bottom to 1 at the top in [`ColourBar::STEPS`]
 /// bands, framed in black. Pixel coordinates of its drawing area.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -21,10 +21,9 @@ pub trait Figure {
     /// Width and height in pixels.
     fn size(&self) -> (u32, u32);
 
-    /// Draws the whole figure on `root` (which covers [`Figure::size`]); the caller presents it.
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static;
+    /// Draws the whole figure on `root`, which covers [`Figure::size`] and is already filled
+    /// white; the caller presents it.
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>;
 }
 
 /// A figure rendered in memory, both ways.
@@ -36,16 +35,15 @@ pub struct Rendered {
     pub svg: String,
 }
 
-/// Draws `fig` on `root` and presents it; a panic inside plotters becomes an error.
+/// Fills `root` white, draws `fig` on it and presents it; a panic inside plotters becomes an
+/// error.
 fn draw_contained<F: Figure, DB: DrawingBackend>(
     fig: &F,
     root: DrawingArea<DB, Shift>,
-) -> Result<()>
-where
-    DB::ErrorType: 'static,
-{
+) -> Result<()> {
     let _quiet = orchard_io::QuietPanics::new();
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        root.fill(&WHITE).map_err(|e| draw_error(&fig.name(), e))?;
         fig.draw(&root)?;
         root.present().map_err(|e| draw_error(&fig.name(), e))
     }))
@@ -93,14 +91,6 @@ pub fn render(fig: &impl Figure) -> Result<Rendered> {
     let svg = svg(fig)?;
     let png = png_bytes(fig)?;
     Ok(Rendered { png, svg })
-}
-
-impl Rendered {
-    /// Writes the PNG and the SVG as `png` and `svg` into `dir`, each atomically.
-    pub fn write(&self, dir: &OutputDir, png: &str, svg: &str) -> Result<()> {
-        dir.write_with(png, |w| w.write_all(&self.png))?;
-        dir.write_with(svg, |w| w.write_all(self.svg.as_bytes()))
-    }
 }
 
 /// Draws the figure as a PNG file at `target` (a `.png` name), atomically; refuses to
@@ -154,18 +144,13 @@ mod tests {
         fn size(&self) -> (u32, u32) {
             (40, 30)
         }
-        fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
-        where
-            DB::ErrorType: 'static,
-        {
-            let err = |e| draw_error("square", e);
-            root.fill(&WHITE).map_err(err)?;
+        fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
             assert!(!self.panic, "degenerate range");
             root.draw(&Rectangle::new(
                 [(5, 5), (20, 20)],
                 RGBColor(128, 128, 128).filled(),
             ))
-            .map_err(err)
+            .map_err(|e| draw_error("square", e))
         }
     }
 

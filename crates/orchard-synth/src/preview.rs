@@ -105,11 +105,7 @@ impl Figure for SideView<'_> {
         (1400, 1000)
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        root.fill(&WHITE).map_err(|e| self.err(e))?;
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
         for (k, panel) in root.split_evenly((2, 1)).iter().enumerate() {
             self.draw_panel(panel, k)?;
         }

@@ -394,11 +394,7 @@ impl Figure for CalibrationPlot<'_> {
         SIZE
     }
 
-    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
-    where
-        DB::ErrorType: 'static,
-    {
-        root.fill(&WHITE).map_err(plot_err)?;
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()> {
         let what = match self.target {
             Target::Mass => "Block mass",
             Target::Apples => "Apples per block",
