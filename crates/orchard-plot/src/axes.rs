@@ -97,7 +97,8 @@ impl Extent {
 }
 
 /// The frame of a chart: caption, margin and label areas, then the axes drawn on it. Sizes in
-/// pixels; what is not set keeps plotters' default.
+/// pixels; the margin and label areas are 0 unless set, fonts and grid lines keep plotters'
+/// defaults unless set.
 pub struct Axes<'a> {
     caption: &'a str,
     caption_size: u32,
