@@ -212,11 +212,78 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
         .iter()
         .map(|c| c.trim().to_ascii_lowercase())
         .collect();
+    let inputs = read_inputs(params, &covariates, warnings)?;
+    let pairs = &inputs.pairs;
+    let used: Vec<&Pair> = pairs.iter().filter(|p| p.excluded.is_none()).collect();
+    check_enough_pairs(&used, &inputs)?;
+    let group_names = model_groups(params, &used, warnings)?;
+    let targets = fit_targets(&inputs.harvest, &used, warnings);
+    let (mut target_models, loocv) =
+        fit_models(params, pairs, &covariates, &group_names, &targets, warnings)?;
+
+    let excluded_pairs = pairs
+        .iter()
+        .filter(|p| p.excluded.is_some())
+        .map(|p| format!("{}:{}", p.label, p.block_id))
+        .collect();
+    let calibration = Calibration {
+        format: model::FORMAT_VERSION,
+        provenance: Provenance {
+            tool: format!("orchard {}", env!("CARGO_PKG_VERSION")),
+            created_utc: utc_now(),
+            inputs: inputs.records,
+        },
+        settings: Settings {
+            level: params.level,
+            by: if params.by_cultivar {
+                "cultivar"
+            } else {
+                "none"
+            }
+            .into(),
+            covariates: covariates.clone(),
+            covariate_terms: params.covariate_terms.name().into(),
+            excluded_rows: params.exclude_rows.clone(),
+            excluded_blocks: params.exclude_blocks.clone(),
+            excluded_pairs,
+            pairs_used: used.len(),
+        },
+        mass: target_models
+            .remove("mass_kg")
+            .ok_or_else(|| Error::Numeric("no mass models".into()))?,
+        apples: target_models.remove("apples"),
+    };
+    let results = pair_results(&calibration, pairs, &covariates, &loocv)?;
+    Ok(Outcome {
+        calibration,
+        pairs: results,
+        warnings: Vec::new(),
+    })
+}
+
+/// The estimates and harvest read, their records for the provenance, and the joined pairs
+/// with the exclusions marked.
+struct Inputs {
+    sources: Vec<EstimateSource>,
+    records: Vec<InputRecord>,
+    harvest: input::Harvest,
+    pairs: Vec<Pair>,
+}
+
+/// LOOCV prediction per (target column, pair index in the joined pairs).
+type Loocv = BTreeMap<(&'static str, usize), Option<f64>>;
+
+/// Reads the estimates and the harvest, joins them and marks the exclusions.
+fn read_inputs(
+    params: &CalibrateParams,
+    covariates: &[String],
+    warnings: &mut Vec<String>,
+) -> Result<Inputs> {
     let sources: Vec<EstimateSource> = input::label_sources(&params.estimates, &params.labels)?;
     let mut estimates = Vec::new();
     let mut records = Vec::new();
     for s in &sources {
-        let rows = input::read_estimates(s, &covariates)?;
+        let rows = input::read_estimates(s, covariates)?;
         records.push(InputRecord {
             role: "estimates".into(),
             path: s.path.display().to_string(),
@@ -242,7 +309,18 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
         &params.exclude_rows,
         &params.exclude_blocks,
     ));
-    let used: Vec<&Pair> = pairs.iter().filter(|p| p.excluded.is_none()).collect();
+    Ok(Inputs {
+        sources,
+        records,
+        harvest,
+        pairs,
+    })
+}
+
+/// An error unless at least 3 pairs remain after the exclusions, with a hint when the harvest
+/// is keyed by flight.
+fn check_enough_pairs(used: &[&Pair], inputs: &Inputs) -> Result<()> {
+    let (harvest, sources) = (&inputs.harvest, &inputs.sources);
     if used.len() < 3 {
         let hint = match &harvest.key_column {
             Some(k) => format!(
@@ -259,13 +337,20 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
             harvest.path.display(),
         )));
     }
+    Ok(())
+}
 
-    // Groups: `all`, plus cultivars with at least 3 pairs.
+/// The model groups: `all`, plus (with `by_cultivar`) the cultivars with at least 3 pairs.
+fn model_groups(
+    params: &CalibrateParams,
+    used: &[&Pair],
+    warnings: &mut Vec<String>,
+) -> Result<Vec<String>> {
     let mut group_names = vec!["all".to_string()];
     if params.by_cultivar {
         let mut counts: BTreeMap<String, usize> = BTreeMap::new();
         let mut unnamed = 0;
-        for p in &used {
+        for p in used {
             match &p.cultivar {
                 Some(c) => *counts.entry(c.clone()).or_default() += 1,
                 None => unnamed += 1,
@@ -292,13 +377,16 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
             }
         }
     }
-    let in_group = |p: &Pair, g: &str| {
-        g == "all"
-            || p.cultivar
-                .as_deref()
-                .is_some_and(|c| c.eq_ignore_ascii_case(g))
-    };
+    Ok(group_names)
+}
 
+/// The targets modelled: mass, and the apple count when the harvest gives counts for every
+/// used block.
+fn fit_targets(
+    harvest: &input::Harvest,
+    used: &[&Pair],
+    warnings: &mut Vec<String>,
+) -> Vec<Target> {
     let mut targets = vec![Target::Mass];
     if harvest.has_apples {
         let with_counts = used.iter().filter(|p| p.harvest_apples.is_some()).count();
@@ -313,14 +401,31 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
             ));
         }
     }
+    targets
+}
 
+/// Fits every group's models for every target; returns them by target column, with the LOOCV
+/// prediction of each used pair from the model that applies to it.
+fn fit_models(
+    params: &CalibrateParams,
+    pairs: &[Pair],
+    covariates: &[String],
+    group_names: &[String],
+    targets: &[Target],
+    warnings: &mut Vec<String>,
+) -> Result<(BTreeMap<&'static str, TargetModels>, Loocv)> {
+    let in_group = |p: &Pair, g: &str| {
+        g == "all"
+            || p.cultivar
+                .as_deref()
+                .is_some_and(|c| c.eq_ignore_ascii_case(g))
+    };
     let mut target_models: BTreeMap<&str, TargetModels> = BTreeMap::new();
-    // LOOCV per (target, pair index in `pairs`).
-    let mut loocv: BTreeMap<(&str, usize), Option<f64>> = BTreeMap::new();
-    for &target in &targets {
+    let mut loocv: Loocv = BTreeMap::new();
+    for &target in targets {
         let mut groups: Vec<GroupModels> = Vec::new();
         let mut pooled_loocv: BTreeMap<usize, Option<f64>> = BTreeMap::new();
-        for g in &group_names {
+        for g in group_names {
             let idx: Vec<usize> = (0..pairs.len())
                 .filter(|&i| pairs[i].excluded.is_none() && in_group(&pairs[i], g))
                 .collect();
@@ -329,7 +434,7 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
                 g,
                 &members,
                 target,
-                &covariates,
+                covariates,
                 params.covariate_terms,
                 params.level,
             )?;
@@ -344,33 +449,8 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
             }
             groups.push(gm);
         }
-        let by_cultivar_comparison = (groups.len() > 1).then(|| {
-            // Same blocks, two honest errors: LOOCV of the model that applies to each block
-            // (its cultivar's, else pooled) against LOOCV of the pooled model.
-            let mut se = (0.0, 0.0, 0usize);
-            for (&i, pooled) in &pooled_loocv {
-                let own = loocv.get(&(target.column(), i)).copied().flatten();
-                if let (Some(own), Some(pooled), Some((_, obs))) =
-                    (own, *pooled, fit::xy(&pairs[i], target))
-                {
-                    se.0 += (own - obs) * (own - obs);
-                    se.1 += (pooled - obs) * (pooled - obs);
-                    se.2 += 1;
-                }
-            }
-            let n = se.2.max(1) as f64;
-            let (own, pooled) = ((se.0 / n).sqrt(), (se.1 / n).sqrt());
-            format!(
-                "over the same {} blocks, LOOCV RMSE with per-cultivar models {own:.4} vs pooled \
-                 model {pooled:.4}: {}",
-                se.2,
-                if own < pooled {
-                    "per-cultivar models predict better"
-                } else {
-                    "per-cultivar models do not predict better than the pooled one"
-                }
-            )
-        });
+        let by_cultivar_comparison =
+            (groups.len() > 1).then(|| compare_with_pooled(pairs, target, &loocv, &pooled_loocv));
         target_models.insert(
             target.column(),
             TargetModels {
@@ -380,42 +460,50 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
             },
         );
     }
+    Ok((target_models, loocv))
+}
 
-    let excluded_pairs = pairs
-        .iter()
-        .filter(|p| p.excluded.is_some())
-        .map(|p| format!("{}:{}", p.label, p.block_id))
-        .collect();
-    let calibration = Calibration {
-        format: model::FORMAT_VERSION,
-        provenance: Provenance {
-            tool: format!("orchard {}", env!("CARGO_PKG_VERSION")),
-            created_utc: utc_now(),
-            inputs: records,
-        },
-        settings: Settings {
-            level: params.level,
-            by: if params.by_cultivar {
-                "cultivar"
-            } else {
-                "none"
-            }
-            .into(),
-            covariates: covariates.clone(),
-            covariate_terms: params.covariate_terms.name().into(),
-            excluded_rows: params.exclude_rows.clone(),
-            excluded_blocks: params.exclude_blocks.clone(),
-            excluded_pairs,
-            pairs_used: used.len(),
-        },
-        mass: target_models
-            .remove("mass_kg")
-            .ok_or_else(|| Error::Numeric("no mass models".into()))?,
-        apples: target_models.remove("apples"),
-    };
+/// Same blocks, two honest errors: LOOCV of the model that applies to each block (its
+/// cultivar's, else pooled) against LOOCV of the pooled model, as one sentence.
+fn compare_with_pooled(
+    pairs: &[Pair],
+    target: Target,
+    loocv: &Loocv,
+    pooled_loocv: &BTreeMap<usize, Option<f64>>,
+) -> String {
+    let mut se = (0.0, 0.0, 0usize);
+    for (&i, pooled) in pooled_loocv {
+        let own = loocv.get(&(target.column(), i)).copied().flatten();
+        if let (Some(own), Some(pooled), Some((_, obs))) =
+            (own, *pooled, fit::xy(&pairs[i], target))
+        {
+            se.0 += (own - obs) * (own - obs);
+            se.1 += (pooled - obs) * (pooled - obs);
+            se.2 += 1;
+        }
+    }
+    let n = se.2.max(1) as f64;
+    let (own, pooled) = ((se.0 / n).sqrt(), (se.1 / n).sqrt());
+    format!(
+        "over the same {} blocks, LOOCV RMSE with per-cultivar models {own:.4} vs pooled \
+         model {pooled:.4}: {}",
+        se.2,
+        if own < pooled {
+            "per-cultivar models predict better"
+        } else {
+            "per-cultivar models do not predict better than the pooled one"
+        }
+    )
+}
 
-    // Per-block results: fitted values through the saved model itself, so applying the
-    // calibration reproduces them exactly.
+/// Per-block results: fitted values through the saved model itself, so applying the
+/// calibration reproduces them exactly.
+fn pair_results(
+    calibration: &Calibration,
+    pairs: &[Pair],
+    covariates: &[String],
+    loocv: &Loocv,
+) -> Result<Vec<PairResult>> {
     let mut results = Vec::with_capacity(pairs.len());
     for (i, p) in pairs.iter().enumerate() {
         let cov = |c: &str| {
@@ -445,11 +533,7 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
             apples,
         });
     }
-    Ok(Outcome {
-        calibration,
-        pairs: results,
-        warnings: Vec::new(),
-    })
+    Ok(results)
 }
 
 fn num(v: f64) -> String {
