@@ -55,10 +55,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use orchard_core::{Error, Result};
-use orchard_spatial::cluster::dbscan::{dbscan_cells, DbscanParams};
-use orchard_spatial::cluster::kmeans::{kmeans, KMeansParams};
-use orchard_spatial::fit::sphere::{fit_sphere, RansacParams};
-use orchard_spatial::index::KdIndex;
+use orchard_spatial::cluster::dbscan::DbscanParams;
+use orchard_spatial::cluster::kmeans::KMeansParams;
+use orchard_spatial::fit::sphere::RansacParams;
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
@@ -484,176 +483,6 @@ impl CentreGrid {
     }
 }
 
-struct Candidate {
-    centre: [f64; 3],
-    radius: f64,
-    inliers: Vec<usize>, // indices into the pass's point list
-    rms: f64,
-    order: usize,
-    /// A second shell of about the same radius found among the points inside (doubled clouds).
-    twin: Option<([f64; 3], f64)>,
-}
-
-/// What [`fit_part`] needs from the detector's set-up.
-struct FitContext<'a> {
-    params: &'a DetectParams,
-    window: (f64, f64),
-    max_resultant: f64,
-    min_points: usize,
-}
-
-/// Fits one (sub-)cluster `pm` (indices into `active`) and pushes an accepted candidate, or
-/// counts why there is none. Returns the radius of a sphere rejected for its radius.
-fn fit_part(
-    ctx: &FitContext,
-    active: &[[f64; 3]],
-    pm: &[usize],
-    fit_seed: u64,
-    buf: &mut Vec<[f64; 3]>,
-    st: &mut PassStats,
-    cands: &mut Vec<Candidate>,
-) -> Option<f64> {
-    let params = ctx.params;
-    if pm.len() < ctx.min_points {
-        st.rejected.small_cluster += 1;
-        return None;
-    }
-    st.fits += 1;
-    buf.clear();
-    buf.extend(pm.iter().map(|&i| active[i]));
-    let Some(s) = fit_sphere(buf, &params.ransac, Some(ctx.window), fit_seed) else {
-        st.rejected.no_fit += 1;
-        return None;
-    };
-    if s.radius < params.radius_min || s.radius > params.radius_max {
-        st.rejected.radius += 1;
-        return Some(s.radius);
-    }
-    if s.inliers.len() < params.min_inliers {
-        st.rejected.inliers += 1;
-        return None;
-    }
-    if ctx.max_resultant.is_finite() {
-        let mut sum = [0.0; 3];
-        for &i in &s.inliers {
-            let p = &buf[i];
-            let d = [p[0] - s.centre[0], p[1] - s.centre[1], p[2] - s.centre[2]];
-            let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            if l > 0.0 {
-                for k in 0..3 {
-                    sum[k] += d[k] / l;
-                }
-            }
-        }
-        let rbar =
-            (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt() / s.inliers.len() as f64;
-        if rbar > ctx.max_resultant {
-            st.rejected.cap += 1;
-            return None;
-        }
-    }
-    let mut twin = None;
-    if params.max_interior_share < 1.0 {
-        // Seen from outside, an apple has (almost) no points inside its sphere; the envelope
-        // sphere of a bunch of small fruit (crabapples) has their sides inside it.
-        let inner = s.radius - 1.5 * params.ransac.threshold;
-        let inner_sq = inner * inner;
-        let interior = if inner > 0.0 {
-            buf.iter()
-                .filter(|p| {
-                    let d = [p[0] - s.centre[0], p[1] - s.centre[1], p[2] - s.centre[2]];
-                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < inner_sq
-                })
-                .count()
-        } else {
-            0
-        };
-        if interior as f64 > params.max_interior_share * s.inliers.len() as f64 {
-            // A doubled cloud also puts points inside the sphere: those of the shifted second
-            // shell. If the points off this sphere form a sphere of about the same radius at a
-            // doubling-like offset, keep the first shell and report the pair to the diagnostic.
-            twin = find_twin(ctx, buf, &s, fit_seed);
-            if twin.is_none() {
-                st.rejected.interior += 1;
-                return None;
-            }
-        }
-    }
-    if params.min_flatness_ratio > 0.0 {
-        // A plane through the inliers (smallest principal axis) must fit clearly worse than
-        // the sphere: red leaves, plates and tags are flat.
-        let n = s.inliers.len() as f64;
-        let mut mean = [0.0; 3];
-        for &i in &s.inliers {
-            for k in 0..3 {
-                mean[k] += buf[i][k] / n;
-            }
-        }
-        let mut cov = nalgebra::Matrix3::<f64>::zeros();
-        for &i in &s.inliers {
-            let d = nalgebra::Vector3::new(
-                buf[i][0] - mean[0],
-                buf[i][1] - mean[1],
-                buf[i][2] - mean[2],
-            );
-            cov += d * d.transpose();
-        }
-        cov /= n;
-        let eig = nalgebra::SymmetricEigen::new(cov);
-        let plane_rms = eig.eigenvalues.min().max(0.0).sqrt();
-        if plane_rms < params.min_flatness_ratio * s.rms {
-            st.rejected.flat += 1;
-            return None;
-        }
-    }
-    let order = cands.len();
-    cands.push(Candidate {
-        centre: s.centre,
-        radius: s.radius,
-        inliers: s.inliers.iter().map(|&i| pm[i]).collect(),
-        rms: s.rms,
-        order,
-        twin,
-    });
-    None
-}
-
-/// The second shell of a doubled cloud behind a sphere `s` fitted to `buf`: a sphere fitted to
-/// the points that are not inliers of `s`, with about the same radius and centred between
-/// `doubling.min_shift` and `doubling.max_shift` away.
-fn find_twin(
-    ctx: &FitContext,
-    buf: &[[f64; 3]],
-    s: &orchard_spatial::fit::sphere::Sphere,
-    seed: u64,
-) -> Option<([f64; 3], f64)> {
-    let d = &ctx.params.doubling;
-    let mut is_inlier = vec![false; buf.len()];
-    for &i in &s.inliers {
-        is_inlier[i] = true;
-    }
-    let rest: Vec<[f64; 3]> = buf
-        .iter()
-        .zip(&is_inlier)
-        .filter(|(_, &inl)| !inl)
-        .map(|(p, _)| *p)
-        .collect();
-    if rest.len() < ctx.min_points {
-        return None;
-    }
-    let t = fit_sphere(&rest, &ctx.params.ransac, Some(ctx.window), seed ^ 0x5eed)?;
-    let dist = ((t.centre[0] - s.centre[0]).powi(2)
-        + (t.centre[1] - s.centre[1]).powi(2)
-        + (t.centre[2] - s.centre[2]).powi(2))
-    .sqrt();
-    let similar = (t.radius - s.radius).abs() <= d.radius_tolerance * t.radius.max(s.radius);
-    (similar
-        && t.inliers.len() >= ctx.params.min_inliers
-        && dist >= d.min_shift
-        && dist <= d.max_shift)
-        .then_some((t.centre, t.radius))
-}
-
 /// Runs the detector on one block's red points (world coordinates, metres) with a block seed
 /// (derive it with [`stable_seed`] from the run seed and the block id).
 pub fn detect_block(
@@ -666,7 +495,31 @@ pub fn detect_block(
         input_points: points.len(),
         ..Default::default()
     };
-    // Centre on the bounding-box middle of the finite points.
+    let Some((origin, active)) = centred_finite_points(points, &mut out) else {
+        return Ok(out);
+    };
+    let mut detector = Detector::new(params, seed);
+    detector.run(active, &mut out);
+    out.doubling = doubling(&detector.accepted, detector.kept.len(), &params.doubling);
+    out.apples = detector
+        .kept
+        .into_iter()
+        .map(|mut a| {
+            for k in 0..3 {
+                a.centre[k] += origin[k];
+            }
+            a
+        })
+        .collect();
+    Ok(out)
+}
+
+/// Centres the finite points on the middle of their bounding box, counting the others in
+/// `out`; returns the centre and the centred points, or `None` when no point is finite.
+fn centred_finite_points(
+    points: &[[f64; 3]],
+    out: &mut BlockDetection,
+) -> Option<([f64; 3], Vec<[f64; 3]>)> {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in points {
@@ -680,296 +533,23 @@ pub fn detect_block(
         }
     }
     if out.invalid_points == points.len() {
-        return Ok(out);
+        return None;
     }
     let origin: [f64; 3] = std::array::from_fn(|k| 0.5 * (lo[k] + hi[k]));
-    let mut active: Vec<[f64; 3]> = points
+    let active: Vec<[f64; 3]> = points
         .iter()
         .filter(|p| p.iter().all(|x| x.is_finite()))
         .map(|p| [p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]])
         .collect();
-
-    let diameter = 2.0 * params.target_radius;
-    let split_len = params.split_factor * diameter;
-    let min_points = params.min_inliers.max(4);
-    let window = (
-        params.radius_min / params.hypothesis_slack,
-        params.radius_max * params.hypothesis_slack,
-    );
-    // (1 + cos θ)/2: the largest mean resultant length a cap of half-angle θ may have.
-    let max_resultant = if params.min_cap_angle > 0.0 {
-        0.5 * (1.0 + params.min_cap_angle.cos())
-    } else {
-        f64::INFINITY
-    };
-    let mut kept_local: Vec<Apple> = Vec::new();
-    let mut grid = CentreGrid::new(2.0 * params.radius_max);
-    let mut accepted: Vec<DoublingSphere> = Vec::new(); // for the doubling diagnostic
-    let mut buf: Vec<[f64; 3]> = Vec::new();
-    let mut removed: Vec<bool> = Vec::new();
-
-    for pass in 1..=params.passes {
-        let mut st = PassStats {
-            pass,
-            points: active.len(),
-            ..Default::default()
-        };
-        if active.len() < min_points {
-            out.passes.push(st);
-            break;
-        }
-        let clustering = dbscan_cells(&active, &params.dbscan);
-        st.clusters = clustering.n_clusters as usize;
-        let members = clustering.members();
-        let mut cands: Vec<Candidate> = Vec::new();
-        let mut part_members: Vec<Vec<usize>> = Vec::new();
-        for (cid, m) in members.iter().enumerate() {
-            if m.len() < min_points {
-                st.rejected.small_cluster += 1;
-                continue;
-            }
-            // Bounding box sides, longest first.
-            let mut blo = [f64::INFINITY; 3];
-            let mut bhi = [f64::NEG_INFINITY; 3];
-            for &i in m {
-                for k in 0..3 {
-                    blo[k] = blo[k].min(active[i][k]);
-                    bhi[k] = bhi[k].max(active[i][k]);
-                }
-            }
-            let mut sides: [f64; 3] = std::array::from_fn(|k| bhi[k] - blo[k]);
-            sides.sort_by(|a, b| b.total_cmp(a));
-            part_members.clear();
-            if sides[0] > split_len {
-                let along = |s: f64| ((s / diameter).round() as usize).max(1);
-                let k = (along(sides[0]) * along(sides[1]))
-                    .clamp(2, params.max_split)
-                    .min(m.len() / min_points);
-                if k >= 2 {
-                    st.split_clusters += 1;
-                    buf.clear();
-                    buf.extend(m.iter().map(|&i| active[i]));
-                    let km_seed =
-                        stable_seed(seed, "detect.kmeans", ((pass as u64) << 40) | cid as u64);
-                    let km = kmeans(&buf, k, &params.kmeans, km_seed);
-                    part_members.resize(km.centres.len(), Vec::new());
-                    for (j, &l) in km.labels.iter().enumerate() {
-                        part_members[l as usize].push(m[j]);
-                    }
-                }
-            }
-            let unsplit = part_members.is_empty();
-            if unsplit {
-                part_members.push(m.clone());
-            }
-            let ctx = FitContext {
-                params,
-                window,
-                max_resultant,
-                min_points,
-            };
-            let mut too_big = false;
-            for (sub, pm) in part_members.iter().enumerate() {
-                let fit_seed = stable_seed(
-                    seed,
-                    "detect.ransac",
-                    ((pass as u64) << 40) | ((cid as u64) << 8) | (sub as u64 & 0xff),
-                );
-                let rejected = fit_part(&ctx, &active, pm, fit_seed, &mut buf, &mut st, &mut cands);
-                too_big |= rejected.is_some_and(|r| r > params.radius_max);
-            }
-            // An unsplit cluster whose sphere is too big may be two touching apples that stay
-            // under the split size: try it once in two halves.
-            if unsplit && too_big && m.len() >= 2 * min_points {
-                buf.clear();
-                buf.extend(m.iter().map(|&i| active[i]));
-                let km_seed =
-                    stable_seed(seed, "detect.kmeans2", ((pass as u64) << 40) | cid as u64);
-                let km = kmeans(&buf, 2, &params.kmeans, km_seed);
-                if km.centres.len() == 2 {
-                    st.split_clusters += 1;
-                    part_members.clear();
-                    part_members.resize(2, Vec::new());
-                    for (j, &l) in km.labels.iter().enumerate() {
-                        part_members[l as usize].push(m[j]);
-                    }
-                    for (sub, pm) in part_members.iter().enumerate() {
-                        let fit_seed = stable_seed(
-                            seed,
-                            "detect.ransac2",
-                            ((pass as u64) << 40) | ((cid as u64) << 8) | sub as u64,
-                        );
-                        fit_part(&ctx, &active, pm, fit_seed, &mut buf, &mut st, &mut cands);
-                    }
-                }
-            }
-        }
-        // Overlap rule, greedy by closeness to the target radius.
-        cands.sort_by(|a, b| {
-            let da = (a.radius - params.target_radius).abs();
-            let db = (b.radius - params.target_radius).abs();
-            da.total_cmp(&db)
-                .then(b.inliers.len().cmp(&a.inliers.len()))
-                .then(a.order.cmp(&b.order))
-        });
-        removed.clear();
-        removed.resize(active.len(), false);
-        for c in &cands {
-            let mut owner = kept_local.len();
-            let clash = grid.near(&c.centre, |id| {
-                let k = &kept_local[id];
-                let hit =
-                    overlap_fraction(&c.centre, c.radius, &k.centre, k.radius) > params.max_overlap;
-                if hit {
-                    owner = id;
-                }
-                hit
-            });
-            accepted.push(DoublingSphere {
-                centre: c.centre,
-                radius: c.radius,
-                owner,
-            });
-            if let Some((centre, radius)) = c.twin {
-                accepted.push(DoublingSphere {
-                    centre,
-                    radius,
-                    owner,
-                });
-            }
-            if clash {
-                st.rejected.overlap += 1;
-                continue;
-            }
-            grid.insert(&c.centre, kept_local.len());
-            kept_local.push(Apple {
-                centre: c.centre,
-                radius: c.radius,
-                pass,
-                inliers: c.inliers.len(),
-                rms: c.rms,
-            });
-            st.kept += 1;
-            for &i in &c.inliers {
-                if !removed[i] {
-                    removed[i] = true;
-                    st.explained_points += 1;
-                }
-            }
-        }
-        out.explained_points += st.explained_points;
-        out.rejected.add(&st.rejected);
-        let kept = st.kept;
-        out.passes.push(st);
-        if kept == 0 {
-            break;
-        }
-        // Only clusters that lost points can change: noise stays noise when points are removed
-        // (densities only drop), and an untouched cluster would be clustered and fitted again
-        // to the same effect. So the next pass sees the remaining points of touched clusters.
-        let mut touched = vec![false; clustering.n_clusters as usize];
-        for (i, l) in clustering.labels.iter().enumerate() {
-            if let (true, Some(c)) = (removed[i], l) {
-                touched[*c as usize] = true;
-            }
-        }
-        let mut j = 0;
-        active.retain(|_| {
-            let keep = !removed[j] && clustering.labels[j].is_some_and(|c| touched[c as usize]);
-            j += 1;
-            keep
-        });
-    }
-    out.doubling = doubling(&accepted, kept_local.len(), &params.doubling);
-    out.apples = kept_local
-        .into_iter()
-        .map(|mut a| {
-            for k in 0..3 {
-                a.centre[k] += origin[k];
-            }
-            a
-        })
-        .collect();
-    Ok(out)
+    Some((origin, active))
 }
 
-/// An accepted candidate sphere for the doubled-cloud diagnostic.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DoublingSphere {
-    /// Centre, metres (any common frame).
-    pub centre: [f64; 3],
-    /// Radius, metres.
-    pub radius: f64,
-    /// The kept apple it stands for: itself when kept, else the kept apple that deleted it.
-    pub owner: usize,
-}
+mod candidate;
+mod doubling;
+mod pass;
 
-/// The doubled-cloud diagnostic over accepted spheres; `kept` is the number of kept apples.
-///
-/// Agreement is counted in distinct owners (kept apples), not in pairs, so one apple fitted
-/// several times (with its remnants deleted by the overlap rule) cannot fake a common shift.
-pub fn doubling(spheres: &[DoublingSphere], kept: usize, p: &DoublingParams) -> Doubling {
-    let mut res = Doubling {
-        spheres: spheres.len(),
-        ..Default::default()
-    };
-    if spheres.len() < 2 || kept == 0 {
-        return res;
-    }
-    let centres: Vec<[f64; 3]> = spheres.iter().map(|s| s.centre).collect();
-    let index = KdIndex::new(&centres);
-    let mut shifts: Vec<[f64; 3]> = Vec::new();
-    let mut owners: Vec<[usize; 2]> = Vec::new();
-    let mut near = Vec::new();
-    for (i, a) in spheres.iter().enumerate() {
-        near.clear();
-        index.for_each_within(&a.centre, p.max_shift, |j, d_sq| {
-            if j > i && d_sq >= p.min_shift * p.min_shift {
-                near.push(j);
-            }
-        });
-        near.sort_unstable();
-        for &j in &near {
-            let b = &spheres[j];
-            if (a.radius - b.radius).abs() <= p.radius_tolerance * a.radius.max(b.radius) {
-                shifts.push([
-                    b.centre[0] - a.centre[0],
-                    b.centre[1] - a.centre[1],
-                    b.centre[2] - a.centre[2],
-                ]);
-                owners.push([a.owner, b.owner]);
-            }
-        }
-    }
-    if shifts.is_empty() {
-        return res;
-    }
-    // For each shift, the distinct owners of the pairs whose shift (or its negation) agrees.
-    let np = shifts.len();
-    let mut both = shifts.clone();
-    both.extend(shifts.iter().map(|s| [-s[0], -s[1], -s[2]]));
-    let sindex = KdIndex::new(&both);
-    let mut best = (0usize, 0usize, 0usize); // (owners, pairs, shift index)
-    let mut who: Vec<usize> = Vec::new();
-    for (i, s) in shifts.iter().enumerate() {
-        who.clear();
-        let mut pairs = 0;
-        sindex.for_each_within(s, p.tolerance, |j, _| {
-            pairs += 1;
-            who.extend_from_slice(&owners[j % np]);
-        });
-        who.sort_unstable();
-        who.dedup();
-        if who.len() > best.0 {
-            best = (who.len(), pairs, i);
-        }
-    }
-    res.pairs = best.1;
-    res.shift = shifts[best.2];
-    res.paired_share = (best.0 as f64 / kept as f64).min(1.0);
-    res.suspected = res.pairs >= p.min_pairs && res.paired_share >= p.warn_share;
-    res
-}
+pub use doubling::{doubling, DoublingSphere};
+use pass::Detector;
 
 #[cfg(any(test, feature = "testkit"))]
 pub mod scene;

@@ -1,0 +1,177 @@
+//! One sphere candidate per (sub-)cluster: the RANSAC fit and the acceptance tests (radius,
+//! inliers, cap angle, interior points, flatness), with the second shell of a doubled cloud
+//! found behind a sphere that has points inside it.
+
+use super::{DetectParams, PassStats};
+use orchard_spatial::fit::sphere::fit_sphere;
+
+/// A sphere that passed the acceptance tests, waiting for the overlap rule.
+pub(super) struct Candidate {
+    pub(super) centre: [f64; 3],
+    pub(super) radius: f64,
+    pub(super) inliers: Vec<usize>, // indices into the pass's point list
+    pub(super) rms: f64,
+    pub(super) order: usize,
+    /// A second shell of about the same radius found among the points inside (doubled clouds).
+    pub(super) twin: Option<([f64; 3], f64)>,
+}
+
+/// What [`fit_part`] needs from the detector's set-up.
+pub(super) struct FitContext<'a> {
+    pub(super) params: &'a DetectParams,
+    pub(super) window: (f64, f64),
+    pub(super) max_resultant: f64,
+    pub(super) min_points: usize,
+}
+
+/// Fits one (sub-)cluster `pm` (indices into `active`) and pushes an accepted candidate, or
+/// counts why there is none. Returns the radius of a sphere rejected for its radius.
+pub(super) fn fit_part(
+    ctx: &FitContext,
+    active: &[[f64; 3]],
+    pm: &[usize],
+    fit_seed: u64,
+    buf: &mut Vec<[f64; 3]>,
+    st: &mut PassStats,
+    cands: &mut Vec<Candidate>,
+) -> Option<f64> {
+    let params = ctx.params;
+    if pm.len() < ctx.min_points {
+        st.rejected.small_cluster += 1;
+        return None;
+    }
+    st.fits += 1;
+    buf.clear();
+    buf.extend(pm.iter().map(|&i| active[i]));
+    let Some(s) = fit_sphere(buf, &params.ransac, Some(ctx.window), fit_seed) else {
+        st.rejected.no_fit += 1;
+        return None;
+    };
+    if s.radius < params.radius_min || s.radius > params.radius_max {
+        st.rejected.radius += 1;
+        return Some(s.radius);
+    }
+    if s.inliers.len() < params.min_inliers {
+        st.rejected.inliers += 1;
+        return None;
+    }
+    if ctx.max_resultant.is_finite() {
+        let mut sum = [0.0; 3];
+        for &i in &s.inliers {
+            let p = &buf[i];
+            let d = [p[0] - s.centre[0], p[1] - s.centre[1], p[2] - s.centre[2]];
+            let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if l > 0.0 {
+                for k in 0..3 {
+                    sum[k] += d[k] / l;
+                }
+            }
+        }
+        let rbar =
+            (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt() / s.inliers.len() as f64;
+        if rbar > ctx.max_resultant {
+            st.rejected.cap += 1;
+            return None;
+        }
+    }
+    let mut twin = None;
+    if params.max_interior_share < 1.0 {
+        // Seen from outside, an apple has (almost) no points inside its sphere; the envelope
+        // sphere of a bunch of small fruit (crabapples) has their sides inside it.
+        let inner = s.radius - 1.5 * params.ransac.threshold;
+        let inner_sq = inner * inner;
+        let interior = if inner > 0.0 {
+            buf.iter()
+                .filter(|p| {
+                    let d = [p[0] - s.centre[0], p[1] - s.centre[1], p[2] - s.centre[2]];
+                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < inner_sq
+                })
+                .count()
+        } else {
+            0
+        };
+        if interior as f64 > params.max_interior_share * s.inliers.len() as f64 {
+            // A doubled cloud also puts points inside the sphere: those of the shifted second
+            // shell. If the points off this sphere form a sphere of about the same radius at a
+            // doubling-like offset, keep the first shell and report the pair to the diagnostic.
+            twin = find_twin(ctx, buf, &s, fit_seed);
+            if twin.is_none() {
+                st.rejected.interior += 1;
+                return None;
+            }
+        }
+    }
+    if params.min_flatness_ratio > 0.0 {
+        // A plane through the inliers (smallest principal axis) must fit clearly worse than
+        // the sphere: red leaves, plates and tags are flat.
+        let n = s.inliers.len() as f64;
+        let mut mean = [0.0; 3];
+        for &i in &s.inliers {
+            for k in 0..3 {
+                mean[k] += buf[i][k] / n;
+            }
+        }
+        let mut cov = nalgebra::Matrix3::<f64>::zeros();
+        for &i in &s.inliers {
+            let d = nalgebra::Vector3::new(
+                buf[i][0] - mean[0],
+                buf[i][1] - mean[1],
+                buf[i][2] - mean[2],
+            );
+            cov += d * d.transpose();
+        }
+        cov /= n;
+        let eig = nalgebra::SymmetricEigen::new(cov);
+        let plane_rms = eig.eigenvalues.min().max(0.0).sqrt();
+        if plane_rms < params.min_flatness_ratio * s.rms {
+            st.rejected.flat += 1;
+            return None;
+        }
+    }
+    let order = cands.len();
+    cands.push(Candidate {
+        centre: s.centre,
+        radius: s.radius,
+        inliers: s.inliers.iter().map(|&i| pm[i]).collect(),
+        rms: s.rms,
+        order,
+        twin,
+    });
+    None
+}
+
+/// The second shell of a doubled cloud behind a sphere `s` fitted to `buf`: a sphere fitted to
+/// the points that are not inliers of `s`, with about the same radius and centred between
+/// `doubling.min_shift` and `doubling.max_shift` away.
+fn find_twin(
+    ctx: &FitContext,
+    buf: &[[f64; 3]],
+    s: &orchard_spatial::fit::sphere::Sphere,
+    seed: u64,
+) -> Option<([f64; 3], f64)> {
+    let d = &ctx.params.doubling;
+    let mut is_inlier = vec![false; buf.len()];
+    for &i in &s.inliers {
+        is_inlier[i] = true;
+    }
+    let rest: Vec<[f64; 3]> = buf
+        .iter()
+        .zip(&is_inlier)
+        .filter(|(_, &inl)| !inl)
+        .map(|(p, _)| *p)
+        .collect();
+    if rest.len() < ctx.min_points {
+        return None;
+    }
+    let t = fit_sphere(&rest, &ctx.params.ransac, Some(ctx.window), seed ^ 0x5eed)?;
+    let dist = ((t.centre[0] - s.centre[0]).powi(2)
+        + (t.centre[1] - s.centre[1]).powi(2)
+        + (t.centre[2] - s.centre[2]).powi(2))
+    .sqrt();
+    let similar = (t.radius - s.radius).abs() <= d.radius_tolerance * t.radius.max(s.radius);
+    (similar
+        && t.inliers.len() >= ctx.params.min_inliers
+        && dist >= d.min_shift
+        && dist <= d.max_shift)
+        .then_some((t.centre, t.radius))
+}
