@@ -16,7 +16,7 @@ use crate::records::{PointRecords, RecordFile};
 use orchard_core::cloud::{Bounds, CloudFormat, CloudInfo, ColourDepth, PointChunk};
 use orchard_core::{Error, Result};
 use ply_rs_bw::parser::{Parser, Reader as PlyReader};
-use ply_rs_bw::ply::{DefaultElement, Encoding, PropertyType, ScalarType as PlyScalar};
+use ply_rs_bw::ply::{DefaultElement, Encoding, Header, PropertyType, ScalarType as PlyScalar};
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -203,87 +203,11 @@ impl PlySource {
             .read_header(&mut ply_reader)
             .map_err(|e| Error::bad_input(path, format!("invalid PLY header: {e}")))?;
         let mut reader = ply_reader.into_inner();
-        let elements: Vec<Element> = header
-            .elements
-            .values()
-            .map(|e| Element {
-                name: e.name.clone(),
-                count: e.count,
-                props: e
-                    .properties
-                    .values()
-                    .map(|p| {
-                        let prop = match &p.data_type {
-                            PropertyType::Scalar(t) => Prop::Scalar(t.into()),
-                            PropertyType::List(i, t) => Prop::List(i.into(), t.into()),
-                        };
-                        (p.name.clone(), prop)
-                    })
-                    .collect(),
-            })
-            .collect();
-        // "vertex" by convention; some writers call the element "point"
-        let Some(vpos) = elements
-            .iter()
-            .position(|e| e.name == "vertex")
-            .or_else(|| elements.iter().position(|e| e.name == "point"))
-        else {
-            return Err(Error::bad_input(
-                path,
-                "PLY file has no vertex (or point) element",
-            ));
-        };
+        let elements = header_elements(&header);
+        let vpos = vertex_position(path, &elements)?;
         let vertex = elements[vpos].clone();
-        let find = |names: &[&str]| -> Option<usize> {
-            names
-                .iter()
-                .find_map(|n| vertex.props.iter().position(|(pn, _)| pn == n))
-        };
-        let xyz = match (find(&["x"]), find(&["y"]), find(&["z"])) {
-            (Some(x), Some(y), Some(z)) => [x, y, z],
-            _ => {
-                return Err(Error::bad_input(
-                    path,
-                    "PLY vertex element lacks x, y or z properties",
-                ))
-            }
-        };
-        for &i in &xyz {
-            if let Prop::List(..) = vertex.props[i].1 {
-                return Err(Error::bad_input(
-                    path,
-                    "PLY x/y/z must be scalar properties",
-                ));
-            }
-        }
-        let rgb = match (
-            find(&["red", "diffuse_red", "r"]),
-            find(&["green", "diffuse_green", "g"]),
-            find(&["blue", "diffuse_blue", "b"]),
-        ) {
-            (Some(r), Some(g), Some(b)) => Some([r, g, b]),
-            _ => None,
-        };
-        let mut colour_kind = ColourKind::Byte;
-        if let Some(c) = rgb {
-            let kinds: Vec<ColourKind> = c
-                .iter()
-                .map(|&i| match vertex.props[i].1 {
-                    Prop::Scalar(Scalar::Char | Scalar::UChar) => Ok(ColourKind::Byte),
-                    Prop::Scalar(Scalar::Float | Scalar::Double) => Ok(ColourKind::Unit),
-                    Prop::Scalar(_) => Ok(ColourKind::Wide),
-                    Prop::List(..) => Err(()),
-                })
-                .collect::<std::result::Result<_, _>>()
-                .map_err(|_| Error::bad_input(path, "PLY colour must be scalar properties"))?;
-            colour_kind = if kinds.contains(&ColourKind::Unit) {
-                ColourKind::Unit
-            } else if kinds.contains(&ColourKind::Wide) {
-                ColourKind::Wide
-            } else {
-                ColourKind::Byte
-            };
-        }
+        let xyz = xyz_props(path, &vertex)?;
+        let (rgb, colour_kind) = colour_props(path, &vertex)?;
         let encoding = header.encoding;
         let mut line = String::new();
         for e in &elements[..vpos] {
@@ -295,61 +219,9 @@ impl PlySource {
             use std::io::Seek;
             reader.stream_position().ok()
         };
-        let fixed = if encoding == Encoding::Ascii {
-            None
-        } else {
-            let mut offsets = Vec::new();
-            let mut off = 0;
-            let mut ok = true;
-            for (_, p) in &vertex.props {
-                match p {
-                    Prop::Scalar(t) => {
-                        offsets.push(off);
-                        off += scalar_size(*t);
-                    }
-                    Prop::List(..) => ok = false,
-                }
-            }
-            ok.then_some((offsets, off))
-        };
-        let extra_dims = vertex
-            .props
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| !xyz.contains(i) && !rgb.is_some_and(|c| c.contains(i)))
-            .map(|(_, (n, _))| n.clone())
-            .chain(
-                elements
-                    .iter()
-                    .filter(|e| e.name != vertex.name)
-                    .map(|e| format!("element {} ({})", e.name, e.count)),
-            )
-            .collect();
-        let info = CloudInfo {
-            path: path.to_path_buf(),
-            format: CloudFormat::Ply {
-                encoding: match encoding {
-                    Encoding::Ascii => "ascii",
-                    Encoding::BinaryLittleEndian => "binary_little_endian",
-                    Encoding::BinaryBigEndian => "binary_big_endian",
-                }
-                .to_string(),
-            },
-            point_count: vertex.count as u64,
-            bounds: Bounds::empty(),
-            crs: header
-                .comments
-                .iter()
-                .chain(&header.obj_infos)
-                .find_map(|c| c.trim().strip_prefix("crs "))
-                .and_then(orchard_core::crs::Crs::from_name),
-            has_colour: rgb.is_some(),
-            colour_depth: None,
-            extra_dims,
-            scale: None,
-            offset: None,
-        };
-        let mut src = PlySource {
+        let fixed = fixed_layout(&vertex, encoding);
+        let info = ply_info(path, &header, &elements, &vertex, xyz, rgb);
+        let src = PlySource {
             path: path.to_path_buf(),
             reader,
             encoding,
@@ -365,6 +237,13 @@ impl PlySource {
             line,
             bytes: Vec::new(),
         };
+        src.with_colour_depth(chunk_size)
+    }
+
+    /// Sets the colour depth (when the type leaves it open, from the largest value of the
+    /// first chunk) and, for files not read by position, decodes that chunk as pending.
+    fn with_colour_depth(mut self, chunk_size: usize) -> Result<Self> {
+        let src = &mut self;
         // Binary vertices all present: nothing is decoded here, the colour depth (when the
         // type leaves it open) comes from the first chunk's records read by position.
         if let Some(records) = src.records()? {
@@ -376,7 +255,7 @@ impl PlySource {
                 };
                 src.info.colour_depth = Some(src.colour_kind.depth(max));
             }
-            return Ok(src);
+            return Ok(self);
         }
         let mut first = PointChunk::default();
         src.decode_next(chunk_size, &mut first)?;
@@ -390,7 +269,7 @@ impl PlySource {
             src.info.colour_depth = Some(src.colour_kind.depth(max));
         }
         src.pending = Some(first);
-        Ok(src)
+        Ok(self)
     }
 
     /// What the file says of itself (bounds are not in a PLY header: empty until computed).
@@ -609,6 +488,174 @@ fn read_exact_or(r: &mut impl Read, buf: &mut [u8]) -> std::result::Result<(), u
         }
     }
     Ok(())
+}
+
+/// The header's elements with their properties, in file order.
+fn header_elements(header: &Header) -> Vec<Element> {
+    header
+        .elements
+        .values()
+        .map(|e| Element {
+            name: e.name.clone(),
+            count: e.count,
+            props: e
+                .properties
+                .values()
+                .map(|p| {
+                    let prop = match &p.data_type {
+                        PropertyType::Scalar(t) => Prop::Scalar(t.into()),
+                        PropertyType::List(i, t) => Prop::List(i.into(), t.into()),
+                    };
+                    (p.name.clone(), prop)
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+/// Position of the vertex element: `vertex` by convention; some writers call it `point`.
+fn vertex_position(path: &Path, elements: &[Element]) -> Result<usize> {
+    elements
+        .iter()
+        .position(|e| e.name == "vertex")
+        .or_else(|| elements.iter().position(|e| e.name == "point"))
+        .ok_or_else(|| Error::bad_input(path, "PLY file has no vertex (or point) element"))
+}
+
+/// Position of the first of `names` among the vertex properties.
+fn find_prop(vertex: &Element, names: &[&str]) -> Option<usize> {
+    names
+        .iter()
+        .find_map(|n| vertex.props.iter().position(|(pn, _)| pn == n))
+}
+
+/// Positions of the x, y and z properties (which must be scalars).
+fn xyz_props(path: &Path, vertex: &Element) -> Result<[usize; 3]> {
+    let find = |names: &[&str]| find_prop(vertex, names);
+    let xyz = match (find(&["x"]), find(&["y"]), find(&["z"])) {
+        (Some(x), Some(y), Some(z)) => [x, y, z],
+        _ => {
+            return Err(Error::bad_input(
+                path,
+                "PLY vertex element lacks x, y or z properties",
+            ))
+        }
+    };
+    for &i in &xyz {
+        if let Prop::List(..) = vertex.props[i].1 {
+            return Err(Error::bad_input(
+                path,
+                "PLY x/y/z must be scalar properties",
+            ));
+        }
+    }
+    Ok(xyz)
+}
+
+/// Positions of the colour properties, when all three are there, and how their values map to
+/// 16-bit raw values (the widest kind of the three).
+fn colour_props(path: &Path, vertex: &Element) -> Result<(Option<[usize; 3]>, ColourKind)> {
+    let find = |names: &[&str]| find_prop(vertex, names);
+    let rgb = match (
+        find(&["red", "diffuse_red", "r"]),
+        find(&["green", "diffuse_green", "g"]),
+        find(&["blue", "diffuse_blue", "b"]),
+    ) {
+        (Some(r), Some(g), Some(b)) => Some([r, g, b]),
+        _ => None,
+    };
+    let mut colour_kind = ColourKind::Byte;
+    if let Some(c) = rgb {
+        let kinds: Vec<ColourKind> = c
+            .iter()
+            .map(|&i| match vertex.props[i].1 {
+                Prop::Scalar(Scalar::Char | Scalar::UChar) => Ok(ColourKind::Byte),
+                Prop::Scalar(Scalar::Float | Scalar::Double) => Ok(ColourKind::Unit),
+                Prop::Scalar(_) => Ok(ColourKind::Wide),
+                Prop::List(..) => Err(()),
+            })
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|_| Error::bad_input(path, "PLY colour must be scalar properties"))?;
+        colour_kind = if kinds.contains(&ColourKind::Unit) {
+            ColourKind::Unit
+        } else if kinds.contains(&ColourKind::Wide) {
+            ColourKind::Wide
+        } else {
+            ColourKind::Byte
+        };
+    }
+    Ok((rgb, colour_kind))
+}
+
+/// Byte offsets of each vertex property and the record size, for binary vertices without
+/// list properties (the fast path); `None` otherwise.
+fn fixed_layout(vertex: &Element, encoding: Encoding) -> Option<(Vec<usize>, usize)> {
+    if encoding == Encoding::Ascii {
+        None
+    } else {
+        let mut offsets = Vec::new();
+        let mut off = 0;
+        let mut ok = true;
+        for (_, p) in &vertex.props {
+            match p {
+                Prop::Scalar(t) => {
+                    offsets.push(off);
+                    off += scalar_size(*t);
+                }
+                Prop::List(..) => ok = false,
+            }
+        }
+        ok.then_some((offsets, off))
+    }
+}
+
+/// What the header says of the file: format, point count, CRS comment, colour, and the
+/// properties and elements that are skipped.
+fn ply_info(
+    path: &Path,
+    header: &Header,
+    elements: &[Element],
+    vertex: &Element,
+    xyz: [usize; 3],
+    rgb: Option<[usize; 3]>,
+) -> CloudInfo {
+    let extra_dims = vertex
+        .props
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !xyz.contains(i) && !rgb.is_some_and(|c| c.contains(i)))
+        .map(|(_, (n, _))| n.clone())
+        .chain(
+            elements
+                .iter()
+                .filter(|e| e.name != vertex.name)
+                .map(|e| format!("element {} ({})", e.name, e.count)),
+        )
+        .collect();
+    CloudInfo {
+        path: path.to_path_buf(),
+        format: CloudFormat::Ply {
+            encoding: match header.encoding {
+                Encoding::Ascii => "ascii",
+                Encoding::BinaryLittleEndian => "binary_little_endian",
+                Encoding::BinaryBigEndian => "binary_big_endian",
+            }
+            .to_string(),
+        },
+        point_count: vertex.count as u64,
+        bounds: Bounds::empty(),
+        crs: header
+            .comments
+            .iter()
+            .chain(&header.obj_infos)
+            .find_map(|c| c.trim().strip_prefix("crs "))
+            .and_then(orchard_core::crs::Crs::from_name),
+        has_colour: rgb.is_some(),
+        colour_depth: None,
+        extra_dims,
+        scale: None,
+        offset: None,
+    }
 }
 
 fn skip_element(
