@@ -74,8 +74,10 @@ use super::lapo;
 use super::path_frame::{mean, PathFrame};
 use super::Pose2;
 use orchard_core::Result;
-use orchard_spatial::cluster::dbscan::{dbscan_cells, DbscanParams};
 use orchard_spatial::index::KdIndex;
+
+mod clustering;
+pub use clustering::{lapo_dbscan, lapo_only, plain_dbscan};
 use rand::SeedableRng;
 use rayon::prelude::*;
 
@@ -310,19 +312,7 @@ fn detect_in_row_frame(
     let frame = PathFrame::new(path, 0.0);
     let mut result = TreeResult::default();
     for side in [Side::Left, Side::Right] {
-        let mut pts = Vec::new();
-        let mut s_of = Vec::new();
-        for p in map {
-            let (s, lat) = frame.project(*p);
-            let on_side = match side {
-                Side::Left => lat > 0.0,
-                Side::Right => lat < 0.0,
-            };
-            if on_side && lat.abs() <= params.max_lateral_m {
-                pts.push(*p);
-                s_of.push(s);
-            }
-        }
+        let (pts, s_of) = side_points(map, &frame, side, params);
         if pts.is_empty() {
             continue;
         }
@@ -331,99 +321,18 @@ fn detect_in_row_frame(
         let n_win = (((s_max - s_min) / params.window_m).floor() as usize) + 1;
         // Windows are independent (each with its own seed), so they run in parallel; their
         // results are gathered in window order, whatever the thread count.
+        let windows = SideWindows {
+            side,
+            pts,
+            s_of,
+            s_min,
+            frame: &frame,
+            params,
+            seed,
+        };
         let per_window: Vec<(Vec<(f64, Tree)>, usize)> = (0..n_win)
             .into_par_iter()
-            .map(|w| {
-                let mut side_trees: Vec<(f64, Tree)> = Vec::new();
-                let mut rejected = 0usize;
-                let core0 = s_min + w as f64 * params.window_m;
-                let core1 = core0 + params.window_m;
-                let (e0, e1) = (
-                    core0 - params.window_overlap_m,
-                    core1 + params.window_overlap_m,
-                );
-                let win: Vec<[f64; 2]> = pts
-                    .iter()
-                    .zip(&s_of)
-                    .filter(|(_, s)| **s >= e0 && **s < e1)
-                    .map(|(p, _)| *p)
-                    .collect();
-                if win.len() < params.min_pts {
-                    return (side_trees, rejected);
-                }
-                // The stream depends on the window, not on the side, so that a mirrored scene
-                // (left and right swapped) searches the same way.
-                let mut rng =
-                    rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(seed, w as u64));
-                let clusters = match params.method {
-                    TreeMethod::LapoDbscan => lapo_dbscan(&win, params, &mut rng),
-                    TreeMethod::Dbscan => plain_dbscan(&win, params),
-                    TreeMethod::Lapo => lapo_only(&win, params, &mut rng),
-                };
-                let mut parts = Vec::new();
-                let cluster_pts: Vec<Vec<[f64; 2]>> = clusters
-                    .iter()
-                    .map(|members| members.iter().map(|&i| win[i]).collect())
-                    .collect();
-                if params.method != TreeMethod::LapoDbscan {
-                    // The baselines stay as the paper ran them.
-                    parts = cluster_pts;
-                } else if params.arc_chain {
-                    for piece in super::arc_chain::runs(cluster_pts, &frame, params) {
-                        split_oversized(piece, params, params.split_depth, &mut parts);
-                    }
-                } else {
-                    for cpts in cluster_pts {
-                        for piece in split_at_valleys(cpts, &frame, params) {
-                            split_oversized(piece, params, params.split_depth, &mut parts);
-                        }
-                    }
-                }
-                let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
-                    .into_iter()
-                    .map(|cpts| {
-                        let fit = dynamic_test(&cpts, params)
-                            .filter(|c| behind_surface(c, &cpts, &frame));
-                        let fit = if params.method == TreeMethod::LapoDbscan {
-                            fit.filter(|_| porous(&cpts, params))
-                        } else {
-                            fit
-                        };
-                        (fit, cpts)
-                    })
-                    .collect();
-                if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
-                    merge_overlapping(&mut fits, &frame, params);
-                }
-                for (fit, cpts) in fits {
-                    match fit {
-                        Some(c) => {
-                            let (s, _) = frame.project(c.centre);
-                            if s >= core0 && s < core1 {
-                                side_trees.push((
-                                    s,
-                                    Tree {
-                                        id: 0,
-                                        side,
-                                        x: c.centre[0],
-                                        y: c.centre[1],
-                                        radius_m: c.radius,
-                                        points: cpts.len(),
-                                    },
-                                ));
-                            }
-                        }
-                        None => {
-                            let m = mean(&cpts);
-                            let (s, _) = frame.project(m);
-                            if s >= core0 && s < core1 {
-                                rejected += 1;
-                            }
-                        }
-                    }
-                }
-                (side_trees, rejected)
-            })
+            .map(|w| windows.detect(w))
             .collect();
         let mut side_trees: Vec<(f64, Tree)> = Vec::new();
         for (trees, rejected) in per_window {
@@ -439,6 +348,161 @@ fn detect_in_row_frame(
         t.id = i + 1;
     }
     Ok(result)
+}
+
+/// The map points on `side` of the path within [`TreeParams::max_lateral_m`], with their arc
+/// length along it.
+fn side_points(
+    map: &[[f64; 2]],
+    frame: &PathFrame,
+    side: Side,
+    params: &TreeParams,
+) -> (Vec<[f64; 2]>, Vec<f64>) {
+    let mut pts = Vec::new();
+    let mut s_of = Vec::new();
+    for p in map {
+        let (s, lat) = frame.project(*p);
+        let on_side = match side {
+            Side::Left => lat > 0.0,
+            Side::Right => lat < 0.0,
+        };
+        if on_side && lat.abs() <= params.max_lateral_m {
+            pts.push(*p);
+            s_of.push(s);
+        }
+    }
+    (pts, s_of)
+}
+
+/// The points of one side of the path, with their arc length along it, cut into windows of
+/// [`TreeParams::window_m`] from `s_min`.
+struct SideWindows<'a> {
+    side: Side,
+    pts: Vec<[f64; 2]>,
+    s_of: Vec<f64>,
+    s_min: f64,
+    frame: &'a PathFrame,
+    params: &'a TreeParams,
+    seed: u64,
+}
+
+impl SideWindows<'_> {
+    /// The trees (with their arc length) whose centres lie in the core of window `w`, and the
+    /// number of rejected clusters there.
+    fn detect(&self, w: usize) -> (Vec<(f64, Tree)>, usize) {
+        let (pts, s_of, s_min) = (&self.pts, &self.s_of, self.s_min);
+        let (frame, params, seed) = (self.frame, self.params, self.seed);
+        let mut side_trees: Vec<(f64, Tree)> = Vec::new();
+        let mut rejected = 0usize;
+        let core0 = s_min + w as f64 * params.window_m;
+        let core1 = core0 + params.window_m;
+        let (e0, e1) = (
+            core0 - params.window_overlap_m,
+            core1 + params.window_overlap_m,
+        );
+        let win: Vec<[f64; 2]> = pts
+            .iter()
+            .zip(s_of)
+            .filter(|(_, s)| **s >= e0 && **s < e1)
+            .map(|(p, _)| *p)
+            .collect();
+        if win.len() < params.min_pts {
+            return (side_trees, rejected);
+        }
+        // The stream depends on the window, not on the side, so that a mirrored scene
+        // (left and right swapped) searches the same way.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(seed, w as u64));
+        let parts = window_parts(&win, frame, params, &mut rng);
+        let fits = fit_parts(parts, frame, params);
+        for (fit, cpts) in fits {
+            match fit {
+                Some(c) => {
+                    let (s, _) = frame.project(c.centre);
+                    if s >= core0 && s < core1 {
+                        side_trees.push((
+                            s,
+                            Tree {
+                                id: 0,
+                                side: self.side,
+                                x: c.centre[0],
+                                y: c.centre[1],
+                                radius_m: c.radius,
+                                points: cpts.len(),
+                            },
+                        ));
+                    }
+                }
+                None => {
+                    let m = mean(&cpts);
+                    let (s, _) = frame.project(m);
+                    if s >= core0 && s < core1 {
+                        rejected += 1;
+                    }
+                }
+            }
+        }
+        (side_trees, rejected)
+    }
+}
+
+/// The pieces of one window to test as trees: its clusters, cut (LAPO-DBSCAN only) into crown
+/// chains or at valleys and split when oversized.
+fn window_parts(
+    win: &[[f64; 2]],
+    frame: &PathFrame,
+    params: &TreeParams,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Vec<Vec<[f64; 2]>> {
+    let clusters = match params.method {
+        TreeMethod::LapoDbscan => lapo_dbscan(win, params, rng),
+        TreeMethod::Dbscan => plain_dbscan(win, params),
+        TreeMethod::Lapo => lapo_only(win, params, rng),
+    };
+    let mut parts = Vec::new();
+    let cluster_pts: Vec<Vec<[f64; 2]>> = clusters
+        .iter()
+        .map(|members| members.iter().map(|&i| win[i]).collect())
+        .collect();
+    if params.method != TreeMethod::LapoDbscan {
+        // The baselines stay as the paper ran them.
+        parts = cluster_pts;
+    } else if params.arc_chain {
+        for piece in super::arc_chain::runs(cluster_pts, frame, params) {
+            split_oversized(piece, params, params.split_depth, &mut parts);
+        }
+    } else {
+        for cpts in cluster_pts {
+            for piece in split_at_valleys(cpts, frame, params) {
+                split_oversized(piece, params, params.split_depth, &mut parts);
+            }
+        }
+    }
+    parts
+}
+
+/// Each piece with its circle when it passes the dynamic test (and, for LAPO-DBSCAN, the
+/// surface and porosity tests, then the overlap merge).
+fn fit_parts(
+    parts: Vec<Vec<[f64; 2]>>,
+    frame: &PathFrame,
+    params: &TreeParams,
+) -> Vec<(Option<Circle>, Vec<[f64; 2]>)> {
+    let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
+        .into_iter()
+        .map(|cpts| {
+            let fit = dynamic_test(&cpts, params).filter(|c| behind_surface(c, &cpts, frame));
+            let fit = if params.method == TreeMethod::LapoDbscan {
+                fit.filter(|_| porous(&cpts, params))
+            } else {
+                fit
+            };
+            (fit, cpts)
+        })
+        .collect();
+    if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
+        merge_overlapping(&mut fits, frame, params);
+    }
+    fits
 }
 
 /// Step 10 (our addition, [`TreeParams::overlap_merge`]): two accepted trees whose centres are
@@ -683,163 +747,6 @@ fn dynamic_test(cpts: &[[f64; 2]], params: &TreeParams) -> Option<Circle> {
         return None;
     }
     Some(c)
-}
-
-/// Merges centres closer than `d` to their midpoint, closest pair first.
-fn merge_centres(mut c: Vec<[f64; 2]>, d: f64) -> Vec<[f64; 2]> {
-    loop {
-        let mut best: Option<(f64, usize, usize)> = None;
-        for i in 0..c.len() {
-            for j in i + 1..c.len() {
-                let dd = (c[i][0] - c[j][0]).hypot(c[i][1] - c[j][1]);
-                if dd < d && best.is_none_or(|b| dd < b.0) {
-                    best = Some((dd, i, j));
-                }
-            }
-        }
-        match best {
-            Some((_, i, j)) => {
-                let m = [(c[i][0] + c[j][0]) / 2.0, (c[i][1] + c[j][1]) / 2.0];
-                c[i] = m;
-                c.swap_remove(j);
-            }
-            None => return c,
-        }
-    }
-}
-
-/// Points of `pts` grouped by their nearest centre.
-fn assign(pts: &[[f64; 2]], centres: &[[f64; 2]]) -> Vec<Vec<usize>> {
-    let idx = KdIndex::new(centres);
-    let mut cells = vec![Vec::new(); centres.len()];
-    for (i, p) in pts.iter().enumerate() {
-        if let Some((c, _)) = idx.nearest(p) {
-            cells[c].push(i);
-        }
-    }
-    cells
-}
-
-/// LAPO-DBSCAN on one window: member lists of the final clusters.
-pub fn lapo_dbscan<R: rand::Rng>(
-    pts: &[[f64; 2]],
-    params: &TreeParams,
-    rng: &mut R,
-) -> Vec<Vec<usize>> {
-    let index = KdIndex::new(pts);
-    let db = DbscanParams {
-        eps: params.eps_m,
-        min_pts: params.min_pts,
-    };
-    let mut centres =
-        lapo::search_centres(pts, params.groups, params.centres, params.iterations, rng);
-    let mut members: Vec<Vec<usize>> = Vec::new();
-    for _round in 0..params.max_rounds {
-        centres = merge_centres(centres, params.merge_distance_m);
-        centres.retain(|c| index.count_within(c, params.eps_m) >= params.min_pts);
-        if centres.is_empty() {
-            members.clear();
-            break;
-        }
-        let cells = assign(pts, &centres);
-        let mut new_centres = Vec::new();
-        let mut new_members = Vec::new();
-        for cell in cells {
-            if cell.len() < params.min_pts {
-                continue;
-            }
-            let sub: Vec<[f64; 2]> = cell.iter().map(|&i| pts[i]).collect();
-            let cl = dbscan_cells(&sub, &db);
-            for m in cl.members() {
-                if m.len() < params.min_pts {
-                    continue;
-                }
-                let global: Vec<usize> = m.iter().map(|&i| cell[i]).collect();
-                let cp: Vec<[f64; 2]> = global.iter().map(|&i| pts[i]).collect();
-                new_centres.push(mean(&cp));
-                new_members.push(global);
-            }
-        }
-        let stable = new_centres.len() == centres.len()
-            && new_centres.iter().all(|c| {
-                centres
-                    .iter()
-                    .any(|o| (o[0] - c[0]).hypot(o[1] - c[1]) < 0.01)
-            });
-        centres = new_centres;
-        members = new_members;
-        if stable {
-            break;
-        }
-    }
-    // Clusters whose centres ended closer than the merge distance are one tree.
-    merge_member_sets(pts, members, params.merge_distance_m)
-}
-
-fn merge_member_sets(pts: &[[f64; 2]], mut members: Vec<Vec<usize>>, d: f64) -> Vec<Vec<usize>> {
-    loop {
-        let centres: Vec<[f64; 2]> = members
-            .iter()
-            .map(|m| mean(&m.iter().map(|&i| pts[i]).collect::<Vec<_>>()))
-            .collect();
-        let mut pair = None;
-        'outer: for i in 0..centres.len() {
-            for j in i + 1..centres.len() {
-                if (centres[i][0] - centres[j][0]).hypot(centres[i][1] - centres[j][1]) < d {
-                    pair = Some((i, j));
-                    break 'outer;
-                }
-            }
-        }
-        match pair {
-            Some((i, j)) => {
-                let mj = members.swap_remove(j);
-                members[i].extend(mj);
-                members[i].sort_unstable();
-                members[i].dedup();
-            }
-            None => return members,
-        }
-    }
-}
-
-/// Baseline: DBSCAN clusters of the window.
-pub fn plain_dbscan(pts: &[[f64; 2]], params: &TreeParams) -> Vec<Vec<usize>> {
-    dbscan_cells(
-        pts,
-        &DbscanParams {
-            eps: params.eps_m,
-            min_pts: params.min_pts,
-        },
-    )
-    .members()
-}
-
-/// Baseline: LAPO centres, merged and Eps/MinPts-tested; each keeps the points nearest to it
-/// within a merge distance.
-pub fn lapo_only<R: rand::Rng>(
-    pts: &[[f64; 2]],
-    params: &TreeParams,
-    rng: &mut R,
-) -> Vec<Vec<usize>> {
-    let index = KdIndex::new(pts);
-    let mut centres =
-        lapo::search_centres(pts, params.groups, params.centres, params.iterations, rng);
-    centres = merge_centres(centres, params.merge_distance_m);
-    centres.retain(|c| index.count_within(c, params.eps_m) >= params.min_pts);
-    if centres.is_empty() {
-        return Vec::new();
-    }
-    assign(pts, &centres)
-        .into_iter()
-        .zip(&centres)
-        .map(|(cell, c)| {
-            cell.into_iter()
-                .filter(|&i| (pts[i][0] - c[0]).hypot(pts[i][1] - c[1]) <= params.merge_distance_m)
-                .collect::<Vec<usize>>()
-        })
-        .filter(|m| m.len() >= params.min_pts)
-        .collect()
 }
 
 #[cfg(test)]
