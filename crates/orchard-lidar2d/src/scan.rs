@@ -293,6 +293,8 @@ fn parse_f64(path: &Path, line: u64, what: &str, s: &str) -> Result<f64> {
         .map_err(|_| Error::bad_input(path, format!("line {line}: {what} `{s}` is not a number")))
 }
 
+/// Keeps the valid beams of every scan, converts the odometry and checks that something is
+/// left to register.
 fn finish(
     path: &Path,
     raw: Vec<RawScan>,
@@ -310,105 +312,21 @@ fn finish(
     };
     let conv = params.convention();
     if !conv.degrees {
-        let widest = raw
-            .iter()
-            .flat_map(|r| r.angles.iter())
-            .filter(|a| a.is_finite())
-            .fold(0.0f64, |m, a| m.max(a.abs()));
-        if widest > std::f64::consts::TAU + 1e-6 {
-            return Err(Error::bad_input(
-                path,
-                format!(
-                    "beam angles reach {widest:.3}, beyond ±2π: they look like degrees; set lidar2d.scan.angle_unit = \"deg\" (or convert them to radians)"
-                ),
-            ));
-        }
+        check_not_degrees(path, &raw)?;
     }
     let odometry = odometry.map(|o| convert_odometry(params, o));
     let mut log = ScanLog {
         odometry,
         ..Default::default()
     };
-    let mut zero_beams = 0usize;
+    let mut counts = BeamCounts::default();
     log.raw_beams_per_scan = [usize::MAX, 0];
-    let mut non_monotonic = 0usize;
-    let mut empty = 0usize;
-    let mut bad_angles = 0usize;
     for r in raw {
-        let mut s = Scan {
-            frame: r.frame,
-            t_s: if r.t_s.is_finite() {
-                r.t_s
-            } else {
-                r.frame as f64 * 0.1
-            },
-            ..Default::default()
-        };
-        log.beams_read += r.ranges.len();
-        log.raw_beams_per_scan[0] = log.raw_beams_per_scan[0].min(r.ranges.len());
-        log.raw_beams_per_scan[1] = log.raw_beams_per_scan[1].max(r.ranges.len());
-        // Steps against the scan's main direction, other than a wrap (a jump of about 2π),
-        // mean the beams are out of order.
-        let (mut rising, mut falling, mut up_steps, mut down_steps) =
-            (0usize, 0usize, 0usize, 0usize);
-        for w in r.angles.windows(2) {
-            let d = w[1] - w[0];
-            if d > 0.0 {
-                rising += 1;
-                if d < std::f64::consts::PI {
-                    up_steps += 1;
-                }
-            } else if d < 0.0 {
-                falling += 1;
-                if -d < std::f64::consts::PI {
-                    down_steps += 1;
-                }
-            }
-        }
-        let against = if rising >= falling {
-            down_steps
-        } else {
-            up_steps
-        };
-        if against > 0 {
-            non_monotonic += 1;
-        }
-        for (a, d) in r.angles.iter().zip(&r.ranges) {
-            if *d == 0.0 {
-                zero_beams += 1;
-            }
-            let a = &conv.beam_angle(*a);
-            if !a.is_finite() {
-                bad_angles += 1;
-                log.beams_dropped += 1;
-                continue;
-            }
-            if d.is_finite() && *d >= lo && *d <= hi {
-                s.angles_rad.push(*a);
-                s.ranges_m.push(*d);
-            } else {
-                log.beams_dropped += 1;
-            }
-        }
-        if s.ranges_m.is_empty() {
-            empty += 1;
-        }
+        let s = valid_beams(r, &conv, (lo, hi), &mut log, &mut counts);
         log.scans.push(s);
     }
-    if non_monotonic > 0 {
-        warnings.push(format!(
-            "{non_monotonic} scan(s) have non-monotonic beam angles (kept: each beam is used as its own angle says)"
-        ));
-    }
-    if bad_angles > 0 {
-        warnings.push(format!(
-            "{bad_angles} beam(s) with a non-finite angle dropped"
-        ));
-    }
-    if empty > 0 {
-        warnings.push(format!("{empty} scan(s) have no valid return"));
-    }
-    if log.beams_read > 0 && zero_beams == log.beams_read {
+    counts.warn(&mut warnings);
+    if log.beams_read > 0 && counts.zero_beams == log.beams_read {
         return Err(Error::bad_input(
             path,
             format!(
@@ -431,6 +349,130 @@ fn finish(
     }
     log.warnings = warnings;
     Ok(log)
+}
+
+/// An error when beam angles said to be radians reach beyond ±2π (they look like degrees).
+fn check_not_degrees(path: &Path, raw: &[RawScan]) -> Result<()> {
+    let widest = raw
+        .iter()
+        .flat_map(|r| r.angles.iter())
+        .filter(|a| a.is_finite())
+        .fold(0.0f64, |m, a| m.max(a.abs()));
+    if widest > std::f64::consts::TAU + 1e-6 {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "beam angles reach {widest:.3}, beyond ±2π: they look like degrees; set lidar2d.scan.angle_unit = \"deg\" (or convert them to radians)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// What the validity filter saw over all scans, for the warnings.
+#[derive(Default)]
+struct BeamCounts {
+    /// Beams of range exactly 0 (no return).
+    zero_beams: usize,
+    /// Scans whose beam angles step against their main direction.
+    non_monotonic: usize,
+    /// Scans with no valid return.
+    empty: usize,
+    /// Beams dropped for a non-finite angle.
+    bad_angles: usize,
+}
+
+impl BeamCounts {
+    /// Adds the warnings these counts call for.
+    fn warn(&self, warnings: &mut Vec<String>) {
+        let (non_monotonic, bad_angles, empty) = (self.non_monotonic, self.bad_angles, self.empty);
+        if non_monotonic > 0 {
+            warnings.push(format!(
+                "{non_monotonic} scan(s) have non-monotonic beam angles (kept: each beam is used as its own angle says)"
+            ));
+        }
+        if bad_angles > 0 {
+            warnings.push(format!(
+                "{bad_angles} beam(s) with a non-finite angle dropped"
+            ));
+        }
+        if empty > 0 {
+            warnings.push(format!("{empty} scan(s) have no valid return"));
+        }
+    }
+}
+
+/// True when the angles step against their main direction other than by a wrap (a jump of
+/// about 2π): the beams are out of order.
+fn steps_against(angles: &[f64]) -> bool {
+    let (mut rising, mut falling, mut up_steps, mut down_steps) = (0usize, 0usize, 0usize, 0usize);
+    for w in angles.windows(2) {
+        let d = w[1] - w[0];
+        if d > 0.0 {
+            rising += 1;
+            if d < std::f64::consts::PI {
+                up_steps += 1;
+            }
+        } else if d < 0.0 {
+            falling += 1;
+            if -d < std::f64::consts::PI {
+                down_steps += 1;
+            }
+        }
+    }
+    let against = if rising >= falling {
+        down_steps
+    } else {
+        up_steps
+    };
+    against > 0
+}
+
+/// The scan with its valid beams (finite angle, range in `limits`), counting the others in
+/// `log` and `counts`.
+fn valid_beams(
+    r: RawScan,
+    conv: &super::convention::SensorConvention,
+    (lo, hi): (f64, f64),
+    log: &mut ScanLog,
+    counts: &mut BeamCounts,
+) -> Scan {
+    let mut s = Scan {
+        frame: r.frame,
+        t_s: if r.t_s.is_finite() {
+            r.t_s
+        } else {
+            r.frame as f64 * 0.1
+        },
+        ..Default::default()
+    };
+    log.beams_read += r.ranges.len();
+    log.raw_beams_per_scan[0] = log.raw_beams_per_scan[0].min(r.ranges.len());
+    log.raw_beams_per_scan[1] = log.raw_beams_per_scan[1].max(r.ranges.len());
+    if steps_against(&r.angles) {
+        counts.non_monotonic += 1;
+    }
+    for (a, d) in r.angles.iter().zip(&r.ranges) {
+        if *d == 0.0 {
+            counts.zero_beams += 1;
+        }
+        let a = &conv.beam_angle(*a);
+        if !a.is_finite() {
+            counts.bad_angles += 1;
+            log.beams_dropped += 1;
+            continue;
+        }
+        if d.is_finite() && *d >= lo && *d <= hi {
+            s.angles_rad.push(*a);
+            s.ranges_m.push(*d);
+        } else {
+            log.beams_dropped += 1;
+        }
+    }
+    if s.ranges_m.is_empty() {
+        counts.empty += 1;
+    }
+    s
 }
 
 /// Reads an odometry CSV (`t_s,x,y,yaw`, optional `frame`; metres, radians) and returns one pose
