@@ -1,0 +1,287 @@
+//! Registration scan by scan: each scan's pose predicted (from odometry, calibrated as it goes,
+//! or from the last step), corrected by ICP against the local map or the previous scan, and the
+//! keyframes added to the map.
+
+use super::{
+    icp, reduce, wrap_angle, IcpParams, Pose2, RegisterMode, RegisterParams, Registration, VoxelMap,
+};
+
+/// Odometry calibration: yaw bias per scan (radians) and distance scale, each moved towards
+/// what a registered step shows at `rate` (0: off).
+struct OdometryCalibration {
+    yaw_bias: f64,
+    scale: f64,
+    rate: f64,
+}
+
+impl OdometryCalibration {
+    /// Learns from a registered step `prev` → `pose` whose odometry step was `s`.
+    fn update(&mut self, prev: Pose2, pose: Pose2, s: Pose2) {
+        if self.rate > 0.0 {
+            let m = prev.between(&pose);
+            self.yaw_bias += self.rate * (wrap_angle(m.yaw - s.yaw) - self.yaw_bias);
+            let d2 = s.x * s.x + s.y * s.y;
+            if d2 > 1e-6 {
+                let ratio = (m.x * s.x + m.y * s.y) / d2;
+                if (0.5..2.0).contains(&ratio) {
+                    self.scale += self.rate * (ratio - self.scale);
+                }
+            }
+        }
+    }
+}
+
+/// The state of one registration, scan by scan: the maps, the poses so far and the ICP target.
+pub(super) struct Registrar<'a> {
+    params: &'a RegisterParams,
+    icp_params: &'a IcpParams,
+    map_scans: Option<&'a [Vec<[f64; 2]>]>,
+    odometry: Option<&'a [Pose2]>,
+    /// Cell of the scans ICP aligns, metres.
+    align_voxel: f64,
+    /// Views a cell of the alignment map needs.
+    align_views: u32,
+    /// The output map when it differs from ICP's.
+    out_map: Option<VoxelMap>,
+    map: VoxelMap,
+    poses: Vec<Pose2>,
+    failed: Vec<usize>,
+    unconverged: Vec<usize>,
+    keyframes: usize,
+    iterations: usize,
+    last_key: Pose2,
+    /// Local map (map mode) or previous scan (frame mode), indexed.
+    target: icp::Target,
+    target_centre: [f64; 2],
+    map_dirty: bool,
+    odo: OdometryCalibration,
+}
+
+impl<'a> Registrar<'a> {
+    /// The start of a registration of `n_scans` scans: empty maps, no pose yet.
+    pub(super) fn new(
+        n_scans: usize,
+        map_scans: Option<&'a [Vec<[f64; 2]>]>,
+        odometry: Option<&'a [Pose2]>,
+        params: &'a RegisterParams,
+        icp_params: &'a IcpParams,
+    ) -> Self {
+        let align_voxel = if map_scans.is_some() {
+            params.align_voxel_m
+        } else {
+            params.scan_voxel_m
+        };
+        // The two-view alignment map goes with the split (outer) alignment only.
+        let align_views = if map_scans.is_some() {
+            params.align_min_keyframes
+        } else {
+            1
+        };
+        let rate = if params.odometry_calibration_scans > 0 {
+            1.0 / params.odometry_calibration_scans as f64
+        } else {
+            0.0
+        };
+        Registrar {
+            params,
+            icp_params,
+            map_scans,
+            odometry,
+            align_voxel,
+            align_views,
+            out_map: map_scans.map(|_| VoxelMap::new(params.voxel_m)),
+            map: VoxelMap::new(params.voxel_m),
+            poses: Vec::with_capacity(n_scans),
+            failed: Vec::new(),
+            unconverged: Vec::new(),
+            keyframes: 0,
+            iterations: 0,
+            last_key: Pose2::identity(),
+            target: icp::Target::new(Vec::new(), params.voxel_m),
+            target_centre: [f64::INFINITY; 2],
+            map_dirty: true,
+            odo: OdometryCalibration {
+                yaw_bias: 0.0,
+                scale: 1.0,
+                rate,
+            },
+        }
+    }
+
+    /// The map's own points of scan `k`, reduced only when it enters the map (a keyframe).
+    fn map_down(&self, k: usize) -> Option<Vec<[f64; 2]>> {
+        self.map_scans
+            .map(|m| reduce(&m[k], self.params.scan_voxel_m))
+    }
+
+    /// Registers scan `k` (`full`: its points in its own frame) and adds it to the map when it
+    /// is a keyframe.
+    pub(super) fn add_scan(&mut self, k: usize, full: &[[f64; 2]]) {
+        let params = self.params;
+        // One point per map cell of the scan (near beams are far denser than the map).
+        let down = reduce(full, self.align_voxel);
+        let pts = &down;
+        let sub: Vec<[f64; 2]>;
+        let icp_pts: &[[f64; 2]] =
+            if params.max_scan_points > 0 && pts.len() > params.max_scan_points {
+                let stride = pts.len() as f64 / params.max_scan_points as f64;
+                sub = (0..params.max_scan_points)
+                    .map(|i| pts[((i as f64 + 0.5) * stride) as usize])
+                    .collect();
+                &sub
+            } else {
+                pts
+            };
+        if k == 0 {
+            self.poses.push(Pose2::identity());
+            self.map.add(pts.iter().copied());
+            let md = self.map_down(k);
+            if let (Some(om), Some(md)) = (self.out_map.as_mut(), md) {
+                om.add(md.iter().copied());
+            }
+            self.keyframes += 1;
+            if params.mode == RegisterMode::Frame {
+                self.target.rebuild(down.clone(), params.voxel_m);
+            }
+            return;
+        }
+        let prev = self.poses[k - 1];
+        let odo_step = self.odometry.map(|o| o[k - 1].between(&o[k]));
+        let step = match odo_step {
+            Some(s) => Pose2::new(
+                s.x * self.odo.scale,
+                s.y * self.odo.scale,
+                s.yaw + self.odo.yaw_bias,
+            ),
+            None if k >= 2 => self.poses[k - 2].between(&prev),
+            None => Pose2::identity(),
+        };
+        let predicted = prev.compose(&step);
+        if pts.len() < params.min_points {
+            self.poses.push(predicted);
+            self.failed.push(k);
+            return;
+        }
+        let pose = self.align(k, pts, icp_pts, prev, step, predicted);
+        if let (Some(s), false) = (odo_step, self.failed.last() == Some(&k)) {
+            self.odo.update(prev, pose, s);
+        }
+        self.poses.push(pose);
+        let since = self.last_key.between(&pose);
+        let is_key = since.x.hypot(since.y) >= params.keyframe_distance_m
+            || since.yaw.abs() >= params.keyframe_angle_rad;
+        if is_key {
+            self.map.add(pts.iter().map(|p| pose.apply(*p)));
+            let md = self.map_down(k);
+            if let (Some(om), Some(md)) = (self.out_map.as_mut(), md) {
+                om.add(md.iter().map(|p| pose.apply(*p)));
+            }
+            self.last_key = pose;
+            self.keyframes += 1;
+            self.map_dirty = true;
+        }
+        if params.mode == RegisterMode::Frame {
+            self.target.rebuild(down, params.voxel_m);
+        }
+    }
+
+    /// Aligns scan `k` by ICP (the subsample `icp_pts` first when there is one, then every
+    /// point) from its prediction; returns the aligned pose, or the prediction (and marks the
+    /// scan failed) when ICP fails or corrects too much.
+    fn align(
+        &mut self,
+        k: usize,
+        pts: &[[f64; 2]],
+        icp_pts: &[[f64; 2]],
+        prev: Pose2,
+        step: Pose2,
+        predicted: Pose2,
+    ) -> Pose2 {
+        let (params, icp_params) = (self.params, self.icp_params);
+        let (init, to_world) = match params.mode {
+            RegisterMode::Map => {
+                self.refresh_local_map([predicted.x, predicted.y]);
+                (predicted, Pose2::identity())
+            }
+            // Frame mode: align in the previous scan's frame, then chain.
+            RegisterMode::Frame => (step, prev),
+        };
+        let target = &mut self.target;
+        // Coarse to fine: the subsample first, then every point from where it converged.
+        let aligned = if icp_pts.len() < pts.len() {
+            icp::align(icp_pts, target, init, icp_params).and_then(|coarse| {
+                let fine = icp::align(pts, target, coarse.pose, icp_params)?;
+                Ok(icp::IcpResult {
+                    iterations: coarse.iterations + fine.iterations,
+                    ..fine
+                })
+            })
+        } else {
+            icp::align(pts, target, init, icp_params)
+        };
+        match aligned {
+            Ok(r) => {
+                self.iterations += r.iterations;
+                if !r.converged {
+                    self.unconverged.push(k);
+                }
+                let corr = init.between(&r.pose);
+                if corr.x.hypot(corr.y) > params.max_correction_m
+                    || corr.yaw.abs() > params.max_correction_rad
+                    || (params.reject_unconverged && !r.converged)
+                {
+                    self.failed.push(k);
+                    predicted
+                } else {
+                    to_world.compose(&r.pose)
+                }
+            }
+            Err(_) => {
+                self.failed.push(k);
+                predicted
+            }
+        }
+    }
+
+    /// Rebuilds the local map around `c` when keyframes were added or the scanner moved a
+    /// quarter of its radius away from where it was built.
+    fn refresh_local_map(&mut self, c: [f64; 2]) {
+        let params = self.params;
+        let target_centre = self.target_centre;
+        let moved = (c[0] - target_centre[0]).hypot(c[1] - target_centre[1]);
+        if self.map_dirty || moved > params.local_map_radius_m * 0.25 {
+            let views = self
+                .align_views
+                .clamp(1, u32::try_from(self.keyframes).unwrap_or(u32::MAX).max(1));
+            let (p, _) = self
+                .map
+                .points_seen(Some((c, params.local_map_radius_m)), views);
+            self.target.rebuild(p, params.voxel_m);
+            self.target_centre = c;
+            self.map_dirty = false;
+        }
+    }
+
+    /// The registration: poses, and the map cells seen from enough keyframes.
+    pub(super) fn finish(self) -> Registration {
+        // A map of fewer keyframes than `min_keyframes` (a single scan) keeps what they saw.
+        let views = self
+            .params
+            .min_keyframes
+            .clamp(1, u32::try_from(self.keyframes).unwrap_or(u32::MAX).max(1));
+        let (pts, hits) = self
+            .out_map
+            .as_ref()
+            .unwrap_or(&self.map)
+            .points_seen(None, views);
+        Registration {
+            poses: self.poses,
+            map: pts,
+            hits,
+            failed_frames: self.failed,
+            unconverged_frames: self.unconverged,
+            keyframes: self.keyframes,
+            icp_iterations: self.iterations,
+        }
+    }
+}
