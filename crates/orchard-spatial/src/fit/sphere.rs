@@ -285,6 +285,39 @@ pub fn fit_sphere(
     let local: Vec<V3> = points.iter().map(|p| sub(p, &mean)).collect();
     let t = params.threshold;
     let t_sq = t * t;
+    let (best, best_inliers) = ransac_search(&local, params, radius_window, seed)?;
+    if best_inliers < 4 {
+        return None;
+    }
+    let (c, r, inliers) = refine(&local, best, best_inliers, t_sq);
+    if inliers.len() < 4 {
+        return None;
+    }
+    let rms = (geometric_cost(&local, &inliers, &c, r) / inliers.len() as f64).sqrt();
+    let centre = [c[0] + mean[0], c[1] + mean[1], c[2] + mean[2]];
+    if !(r.is_finite() && r > 0.0 && rms.is_finite() && centre.iter().all(|x| x.is_finite())) {
+        return None;
+    }
+    Some(Sphere {
+        centre,
+        radius: r,
+        inliers,
+        rms,
+    })
+}
+
+/// The RANSAC search on centred points: the sphere through four random points with the
+/// lowest truncated cost (MSAC), and its inlier count; the iteration count adapts to the best
+/// inlier share so far. `None` when no hypothesis was valid.
+fn ransac_search(
+    local: &[V3],
+    params: &RansacParams,
+    radius_window: Option<(f64, f64)>,
+    seed: u64,
+) -> Option<((V3, f64), usize)> {
+    let n = local.len();
+    let t = params.threshold;
+    let t_sq = t * t;
     let (rmin, rmax) = radius_window.unwrap_or((0.0, f64::INFINITY));
 
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -315,7 +348,7 @@ pub fn fit_sphere(
         }
         let mut cost = 0.0;
         let mut inl = 0usize;
-        for p in &local {
+        for p in local {
             let e = norm(&sub(p, &c)) - r;
             let e_sq = e * e;
             if e_sq <= t_sq {
@@ -346,34 +379,44 @@ pub fn fit_sphere(
             };
         }
     }
-    let (mut c, mut r) = best?;
-    if best_inliers < 4 {
-        return None;
-    }
-    let inliers_of = |c: &V3, r: f64, out: &mut Vec<usize>| {
-        out.clear();
-        for (i, p) in local.iter().enumerate() {
-            let e = norm(&sub(p, c)) - r;
-            if e * e <= t_sq {
-                out.push(i);
-            }
+    best.map(|b| (b, best_inliers))
+}
+
+/// Indices of the points of `local` within `sqrt(t_sq)` of the sphere (`c`, `r`), into `out`.
+fn inliers_of(local: &[V3], c: &V3, r: f64, t_sq: f64, out: &mut Vec<usize>) {
+    out.clear();
+    for (i, p) in local.iter().enumerate() {
+        let e = norm(&sub(p, c)) - r;
+        if e * e <= t_sq {
+            out.push(i);
         }
-    };
+    }
+}
+
+/// Refines the RANSAC sphere: the geometric fit started from the better of it and the
+/// algebraic sphere of its inliers, with the inliers re-taken each round until they stop
+/// changing. Returns the centre, radius and inliers.
+fn refine(
+    local: &[V3],
+    (mut c, mut r): (V3, f64),
+    best_inliers: usize,
+    t_sq: f64,
+) -> (V3, f64, Vec<usize>) {
     let mut inliers = Vec::with_capacity(best_inliers);
-    inliers_of(&c, r, &mut inliers);
+    inliers_of(local, &c, r, t_sq, &mut inliers);
     // Start the geometric fit from the better of the RANSAC and algebraic spheres.
-    if let Some((ca, ra)) = fit_algebraic(&local, &inliers) {
-        if geometric_cost(&local, &inliers, &ca, ra) < geometric_cost(&local, &inliers, &c, r) {
+    if let Some((ca, ra)) = fit_algebraic(local, &inliers) {
+        if geometric_cost(local, &inliers, &ca, ra) < geometric_cost(local, &inliers, &c, r) {
             c = ca;
             r = ra;
         }
     }
     let mut next = Vec::with_capacity(inliers.len());
     for _ in 0..REFINE_ROUNDS {
-        let Some((nc, nr)) = refine_geometric(&local, &inliers, (c, r)) else {
+        let Some((nc, nr)) = refine_geometric(local, &inliers, (c, r)) else {
             break;
         };
-        inliers_of(&nc, nr, &mut next);
+        inliers_of(local, &nc, nr, t_sq, &mut next);
         if next.len() < 4 {
             break; // keep the last sphere that had enough support
         }
@@ -385,20 +428,7 @@ pub fn fit_sphere(
             break;
         }
     }
-    if inliers.len() < 4 {
-        return None;
-    }
-    let rms = (geometric_cost(&local, &inliers, &c, r) / inliers.len() as f64).sqrt();
-    let centre = [c[0] + mean[0], c[1] + mean[1], c[2] + mean[2]];
-    if !(r.is_finite() && r > 0.0 && rms.is_finite() && centre.iter().all(|x| x.is_finite())) {
-        return None;
-    }
-    Some(Sphere {
-        centre,
-        radius: r,
-        inliers,
-        rms,
-    })
+    (c, r, inliers)
 }
 
 #[cfg(test)]
