@@ -195,22 +195,23 @@ pub fn fit_group(
     terms_kind: CovariateTerms,
     level: f64,
 ) -> Result<(GroupModels, Vec<PairFit>, Vec<String>)> {
-    let ctx = |e: Error| {
-        Error::Numeric(format!(
-            "{} calibration, group `{group}`: {e}",
-            target.column()
-        ))
+    let g = GroupSetup {
+        group,
+        pairs,
+        target,
+        covariates,
+        level,
     };
     let mut warnings = Vec::new();
     let (x, y): (Vec<f64>, Vec<f64>) = pairs.iter().filter_map(|p| xy(p, target)).unzip();
     if x.len() < 3 {
-        return Err(ctx(Error::Mismatch(format!(
+        return Err(g.err(Error::Mismatch(format!(
             "only {} pair(s); at least 3 are needed",
             x.len()
         ))));
     }
     if x.iter().all(|&v| v == 0.0) {
-        return Err(ctx(Error::Numeric(format!(
+        return Err(g.err(Error::Numeric(format!(
             "all {} estimates are zero: there is nothing to calibrate (did detection find any \
              apples?)",
             x.len()
@@ -218,22 +219,16 @@ pub fn fit_group(
     }
     let raw = raw_metrics(&x, &y);
     let scale = (y.iter().map(|v| v * v).sum::<f64>() / y.len() as f64).sqrt();
-    let fit = |name: &str, terms: &[Term]| {
-        fit_terms(name, terms, pairs, target, covariates, level).map_err(ctx)
-    };
-    let origin = fit("origin", &[Term::Estimate])?;
-    let intercept = fit("intercept", &[Term::Intercept, Term::Estimate])?;
-    let unit = match target {
-        Target::Mass => " kg",
-        Target::Apples => " apples",
-    };
+    let origin = g.fit("origin", &[Term::Estimate])?;
+    let intercept = g.fit("intercept", &[Term::Intercept, Term::Estimate])?;
+    let unit = g.unit();
     let (base, other) = if beats(&intercept.model, &origin.model, scale) {
         (intercept, origin)
     } else {
         (origin, intercept)
     };
     if base.model.metrics.loocv_rmse.is_none() {
-        return Err(ctx(Error::Numeric(
+        return Err(g.err(Error::Numeric(
             "leave-one-out validation is undefined for both one-variable models (one block \
              alone determines the fit)"
                 .into(),
@@ -251,45 +246,11 @@ pub fn fit_group(
             ""
         }
     );
-    let mut chosen_is_cov = false;
-    let mut cov_candidate = None;
-    if !covariates.is_empty() {
-        let mut terms = base.model.parsed_terms()?;
-        for c in covariates {
-            terms.push(match terms_kind {
-                CovariateTerms::Scaled => Term::ScaledCovariate(c.clone()),
-                CovariateTerms::Additive => Term::Covariate(c.clone()),
-            });
-        }
-        let name = format!("{}+covariates", base.model.name);
-        if x.len() <= terms.len() {
-            warnings.push(format!(
-                "{} calibration, group `{group}`: {} pairs are too few for `{name}` ({} \
-                 coefficients); covariates not used",
-                target.column(),
-                x.len(),
-                terms.len()
-            ));
-        } else {
-            let c = fit(&name, &terms)?;
-            if beats(&c.model, &base.model, scale) {
-                decision.push_str(&format!(
-                    "; covariates ({}) lower the LOOCV RMSE to {}{unit}: kept",
-                    covariates.join(", "),
-                    fmt_loocv(&c.model)
-                ));
-                chosen_is_cov = true;
-            } else {
-                decision.push_str(&format!(
-                    "; covariates ({}) give LOOCV RMSE {}{unit}, no better: the simpler model is \
-                     kept",
-                    covariates.join(", "),
-                    fmt_loocv(&c.model)
-                ));
-            }
-            cov_candidate = Some(c);
-        }
-    }
+    let (cov_candidate, chosen_is_cov) = if covariates.is_empty() {
+        (None, false)
+    } else {
+        covariate_candidate(&g, terms_kind, &base, scale, &mut decision, &mut warnings)?
+    };
     let chosen = if chosen_is_cov {
         cov_candidate.as_ref().unwrap_or(&base)
     } else {
@@ -325,4 +286,97 @@ pub fn fit_group(
         per_pair,
         warnings,
     ))
+}
+
+/// What every candidate model of one group shares.
+struct GroupSetup<'a> {
+    group: &'a str,
+    pairs: &'a [&'a Pair],
+    target: Target,
+    covariates: &'a [String],
+    level: f64,
+}
+
+impl GroupSetup<'_> {
+    /// `e` prefixed with the target and the group.
+    fn err(&self, e: Error) -> Error {
+        let group = self.group;
+        Error::Numeric(format!(
+            "{} calibration, group `{group}`: {e}",
+            self.target.column()
+        ))
+    }
+
+    /// Fits the candidate `name` with `terms` to the group's pairs.
+    fn fit(&self, name: &str, terms: &[Term]) -> Result<Candidate> {
+        fit_terms(
+            name,
+            terms,
+            self.pairs,
+            self.target,
+            self.covariates,
+            self.level,
+        )
+        .map_err(|e| self.err(e))
+    }
+
+    /// The target's unit as written after a number.
+    fn unit(&self) -> &'static str {
+        match self.target {
+            Target::Mass => " kg",
+            Target::Apples => " apples",
+        }
+    }
+}
+
+/// The `base` model plus the covariates, fitted when there are enough pairs (else a warning),
+/// and whether it beats `base`; the decision says which is kept.
+fn covariate_candidate(
+    g: &GroupSetup,
+    terms_kind: CovariateTerms,
+    base: &Candidate,
+    scale: f64,
+    decision: &mut String,
+    warnings: &mut Vec<String>,
+) -> Result<(Option<Candidate>, bool)> {
+    let (group, target, covariates, unit) = (g.group, g.target, g.covariates, g.unit());
+    let n_pairs = g.pairs.iter().filter_map(|p| xy(p, target)).count();
+    let mut chosen_is_cov = false;
+    let mut cov_candidate = None;
+    let mut terms = base.model.parsed_terms()?;
+    for c in covariates {
+        terms.push(match terms_kind {
+            CovariateTerms::Scaled => Term::ScaledCovariate(c.clone()),
+            CovariateTerms::Additive => Term::Covariate(c.clone()),
+        });
+    }
+    let name = format!("{}+covariates", base.model.name);
+    if n_pairs <= terms.len() {
+        warnings.push(format!(
+            "{} calibration, group `{group}`: {} pairs are too few for `{name}` ({} \
+             coefficients); covariates not used",
+            target.column(),
+            n_pairs,
+            terms.len()
+        ));
+    } else {
+        let c = g.fit(&name, &terms)?;
+        if beats(&c.model, &base.model, scale) {
+            decision.push_str(&format!(
+                "; covariates ({}) lower the LOOCV RMSE to {}{unit}: kept",
+                covariates.join(", "),
+                fmt_loocv(&c.model)
+            ));
+            chosen_is_cov = true;
+        } else {
+            decision.push_str(&format!(
+                "; covariates ({}) give LOOCV RMSE {}{unit}, no better: the simpler model is \
+                 kept",
+                covariates.join(", "),
+                fmt_loocv(&c.model)
+            ));
+        }
+        cov_candidate = Some(c);
+    }
+    Ok((cov_candidate, chosen_is_cov))
 }
