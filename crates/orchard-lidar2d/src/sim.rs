@@ -325,147 +325,165 @@ fn behind_row(rng: &mut ChaCha8Rng, x: f64, y0: f64, y1: f64, out: &mut Vec<Obst
 }
 
 fn build(scene: Scene, rng: &mut ChaCha8Rng) -> World {
+    match scene {
+        Scene::Paper => paper_world(rng),
+        Scene::Long => long_world(rng),
+        Scene::Hard => hard_world(rng),
+    }
+}
+
+/// The paper's scene (Wang et al. 2022, Fig. 7): its 21 m of two rows at the measured
+/// positions and crown sizes, with the rows behind.
+fn paper_world(rng: &mut ChaCha8Rng) -> World {
+    let mut statics = Vec::new();
+    let mut truth = Vec::new();
+    let walkers = Vec::new();
+    for (list, side) in [(&PAPER_LEFT, Side::Left), (&PAPER_RIGHT, Side::Right)] {
+        for &(x, y, len) in list.iter() {
+            let r = len / TAU;
+            let h = harmonics(rng, 0.06);
+            statics.push(polygon([x, y], r, &h, 64));
+            truth.push(TruthTree {
+                side,
+                x,
+                y,
+                radius_m: r,
+            });
+        }
+    }
+    behind_row(rng, -6.4, 0.5, 22.0, &mut statics);
+    behind_row(rng, 5.9, 1.0, 22.0, &mut statics);
+    World {
+        statics,
+        walkers,
+        truth,
+        lane_x: -0.3,
+        y0: -2.0,
+        y1: 23.0,
+        noise_scale: 1.0,
+        dropout: 0.01,
+        bumps: false,
+    }
+}
+
+/// A 100 m lane of 34 trees a side, one tree missing on the left and one forked crown on
+/// the right.
+fn long_world(rng: &mut ChaCha8Rng) -> World {
+    let mut statics = Vec::new();
+    let mut truth = Vec::new();
+    let walkers = Vec::new();
+    let n = 34;
+    let missing = rng.gen_range(3..n - 3);
+    let forked = rng.gen_range(3..n - 3);
+    for (side, x) in [(Side::Left, -2.0), (Side::Right, 2.0)] {
+        for i in 0..n {
+            let y = 1.0 + i as f64 * 3.0 + rng.gen_range(-0.15..0.15);
+            let x = x + rng.gen_range(-0.1..0.1);
+            if side == Side::Left && i == missing {
+                continue;
+            }
+            if side == Side::Right && i == forked {
+                // Two leaders: a two-lobed crown along the row.
+                let r = 0.68;
+                let o = polygon([x, y], r, &[(2.0, 0.22, 0.0), (4.0, 0.04, 0.3)], 64);
+                statics.push(o);
+                truth.push(TruthTree {
+                    side,
+                    x,
+                    y,
+                    radius_m: r,
+                });
+                continue;
+            }
+            let r = rng.gen_range(0.42..0.80);
+            let h = harmonics(rng, 0.06);
+            statics.push(polygon([x, y], r, &h, 64));
+            truth.push(TruthTree {
+                side,
+                x,
+                y,
+                radius_m: r,
+            });
+        }
+    }
+    behind_row(rng, -6.0, 0.5, 102.0, &mut statics);
+    behind_row(rng, 6.0, 1.0, 102.0, &mut statics);
+    World {
+        statics,
+        walkers,
+        truth,
+        lane_x: 0.0,
+        y0: -2.0,
+        y1: 102.0,
+        noise_scale: 1.0,
+        dropout: 0.01,
+        bumps: false,
+    }
+}
+
+/// 21 m of touching, strongly lobed crowns with a fruit bin in a gap, posts, a standing and
+/// a walking worker, noisier beams and a bumpy ride.
+fn hard_world(rng: &mut ChaCha8Rng) -> World {
     let mut statics = Vec::new();
     let mut truth = Vec::new();
     let mut walkers = Vec::new();
-    match scene {
-        Scene::Paper => {
-            for (list, side) in [(&PAPER_LEFT, Side::Left), (&PAPER_RIGHT, Side::Right)] {
-                for &(x, y, len) in list.iter() {
-                    let r = len / TAU;
-                    let h = harmonics(rng, 0.06);
-                    statics.push(polygon([x, y], r, &h, 64));
-                    truth.push(TruthTree {
-                        side,
-                        x,
-                        y,
-                        radius_m: r,
-                    });
-                }
+    for (side, x) in [(Side::Left, -2.1), (Side::Right, 2.1)] {
+        let mut y = 1.0;
+        let mut prev_r = 0.0;
+        let mut i = 0;
+        let bin_at = 4;
+        while y < 22.0 {
+            let r = rng.gen_range(0.55..0.80);
+            if i > 0 {
+                y += prev_r + r + rng.gen_range(0.05..0.25);
             }
-            behind_row(rng, -6.4, 0.5, 22.0, &mut statics);
-            behind_row(rng, 5.9, 1.0, 22.0, &mut statics);
-            World {
-                statics,
-                walkers,
-                truth,
-                lane_x: -0.3,
-                y0: -2.0,
-                y1: 23.0,
-                noise_scale: 1.0,
-                dropout: 0.01,
-                bumps: false,
+            if y >= 22.0 {
+                break;
             }
-        }
-        Scene::Long => {
-            let n = 34;
-            let missing = rng.gen_range(3..n - 3);
-            let forked = rng.gen_range(3..n - 3);
-            for (side, x) in [(Side::Left, -2.0), (Side::Right, 2.0)] {
-                for i in 0..n {
-                    let y = 1.0 + i as f64 * 3.0 + rng.gen_range(-0.15..0.15);
-                    let x = x + rng.gen_range(-0.1..0.1);
-                    if side == Side::Left && i == missing {
-                        continue;
-                    }
-                    if side == Side::Right && i == forked {
-                        // Two leaders: a two-lobed crown along the row.
-                        let r = 0.68;
-                        let o = polygon([x, y], r, &[(2.0, 0.22, 0.0), (4.0, 0.04, 0.3)], 64);
-                        statics.push(o);
-                        truth.push(TruthTree {
-                            side,
-                            x,
-                            y,
-                            radius_m: r,
-                        });
-                        continue;
-                    }
-                    let r = rng.gen_range(0.42..0.80);
-                    let h = harmonics(rng, 0.06);
-                    statics.push(polygon([x, y], r, &h, 64));
-                    truth.push(TruthTree {
-                        side,
-                        x,
-                        y,
-                        radius_m: r,
-                    });
-                }
+            if side == Side::Right && i == bin_at {
+                // A gap with a fruit bin (1.2 x 1.0 m) in it.
+                statics.push(solid_box([x, y], 0.5, 0.6));
+                prev_r = 0.6;
+                i += 1;
+                continue;
             }
-            behind_row(rng, -6.0, 0.5, 102.0, &mut statics);
-            behind_row(rng, 6.0, 1.0, 102.0, &mut statics);
-            World {
-                statics,
-                walkers,
-                truth,
-                lane_x: 0.0,
-                y0: -2.0,
-                y1: 102.0,
-                noise_scale: 1.0,
-                dropout: 0.01,
-                bumps: false,
-            }
-        }
-        Scene::Hard => {
-            for (side, x) in [(Side::Left, -2.1), (Side::Right, 2.1)] {
-                let mut y = 1.0;
-                let mut prev_r = 0.0;
-                let mut i = 0;
-                let bin_at = 4;
-                while y < 22.0 {
-                    let r = rng.gen_range(0.55..0.80);
-                    if i > 0 {
-                        y += prev_r + r + rng.gen_range(0.05..0.25);
-                    }
-                    if y >= 22.0 {
-                        break;
-                    }
-                    if side == Side::Right && i == bin_at {
-                        // A gap with a fruit bin (1.2 x 1.0 m) in it.
-                        statics.push(solid_box([x, y], 0.5, 0.6));
-                        prev_r = 0.6;
-                        i += 1;
-                        continue;
-                    }
-                    let h = harmonics(rng, 0.14);
-                    statics.push(polygon([x + rng.gen_range(-0.1..0.1), y], r, &h, 64));
-                    truth.push(TruthTree {
-                        side,
-                        x,
-                        y,
-                        radius_m: r,
-                    });
-                    // Posts in the row line, at the lane edge of every third gap.
-                    if i % 3 == 1 {
-                        let px = x + if side == Side::Left { 0.7 } else { -0.7 };
-                        statics.push(solid_circle([px, y + r + 0.1], 0.05));
-                    }
-                    prev_r = r;
-                    i += 1;
-                }
-                let _ = prev_r;
-            }
-            // A standing worker at the left row, a walking one along the right row (against us).
-            statics.push(solid_circle([-1.2, 9.5], 0.22));
-            walkers.push(Walker {
-                start: [1.1, 22.0],
-                vel: [0.0, -1.0],
-                r: 0.22,
+            let h = harmonics(rng, 0.14);
+            statics.push(polygon([x + rng.gen_range(-0.1..0.1), y], r, &h, 64));
+            truth.push(TruthTree {
+                side,
+                x,
+                y,
+                radius_m: r,
             });
-            behind_row(rng, -6.1, 0.5, 22.0, &mut statics);
-            behind_row(rng, 6.1, 1.0, 22.0, &mut statics);
-            World {
-                statics,
-                walkers,
-                truth,
-                lane_x: 0.0,
-                y0: -2.0,
-                y1: 23.0,
-                noise_scale: 1.7,
-                dropout: 0.05,
-                bumps: true,
+            // Posts in the row line, at the lane edge of every third gap.
+            if i % 3 == 1 {
+                let px = x + if side == Side::Left { 0.7 } else { -0.7 };
+                statics.push(solid_circle([px, y + r + 0.1], 0.05));
             }
+            prev_r = r;
+            i += 1;
         }
+        let _ = prev_r;
+    }
+    // A standing worker at the left row, a walking one along the right row (against us).
+    statics.push(solid_circle([-1.2, 9.5], 0.22));
+    walkers.push(Walker {
+        start: [1.1, 22.0],
+        vel: [0.0, -1.0],
+        r: 0.22,
+    });
+    behind_row(rng, -6.1, 0.5, 22.0, &mut statics);
+    behind_row(rng, 6.1, 1.0, 22.0, &mut statics);
+    World {
+        statics,
+        walkers,
+        truth,
+        lane_x: 0.0,
+        y0: -2.0,
+        y1: 23.0,
+        noise_scale: 1.7,
+        dropout: 0.05,
+        bumps: true,
     }
 }
 
@@ -501,6 +519,13 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
     let inc = TAU / params.beams as f64;
     let noise_sigma = params.noise_sigma_m * world.noise_scale;
     let noise_max = params.noise_max_m * world.noise_scale;
+    let beams = Beams {
+        params,
+        inc,
+        noise_sigma,
+        noise_max,
+        dropout: world.dropout,
+    };
     while y <= world.y1 {
         let wander = 0.1 * (TAU * t / wander_period + wander_phase).sin();
         let yaw = FRAC_PI_2
@@ -529,63 +554,15 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
         }
         let pitch = if t < bump_until { bump_pitch } else { 0.0 };
         let mut ranges = vec![f64::INFINITY; params.beams];
-        let cast = |o: &Obstacle, ranges: &mut Vec<f64>, rng: &mut ChaCha8Rng| {
-            let (dx, dy) = (o.centre[0] - pose.x, o.centre[1] - pose.y);
-            let d = dx.hypot(dy);
-            if d <= o.rmax + 0.05 || d - o.rmax > params.max_range_m {
-                return;
-            }
-            let phi = wrap_angle(dy.atan2(dx) - pose.yaw);
-            let alpha = (o.rmax / d).asin();
-            let k0 = ((phi - alpha + PI) / inc).floor() as i64;
-            let k1 = ((phi + alpha + PI) / inc).ceil() as i64;
-            for kk in k0..=k1 {
-                let k = kk.rem_euclid(params.beams as i64) as usize;
-                let a = -PI + k as f64 * inc + pose.yaw;
-                if let Some(tt) = ray_polygon([pose.x, pose.y], [a.cos(), a.sin()], &o.verts) {
-                    let tt = if o.porous {
-                        if rng.gen::<f64>() < params.leaf_gap {
-                            continue;
-                        }
-                        let depth = -0.06 * (1.0 - rng.gen::<f64>()).ln();
-                        tt + depth.min(0.4 * o.rmax)
-                    } else {
-                        tt
-                    };
-                    if tt < ranges[k] {
-                        ranges[k] = tt;
-                    }
-                }
-            }
-        };
         for o in &world.statics {
-            cast(o, &mut ranges, &mut rng);
+            beams.cast(o, pose, &mut ranges, &mut rng);
         }
         for w in &world.walkers {
             let c = [w.start[0] + w.vel[0] * t, w.start[1] + w.vel[1] * t];
             let o = solid_circle(c, w.r);
-            cast(&o, &mut ranges, &mut rng);
+            beams.cast(&o, pose, &mut ranges, &mut rng);
         }
-        let mut angles = Vec::with_capacity(params.beams);
-        for (k, r) in ranges.iter_mut().enumerate() {
-            let a = -PI + k as f64 * inc;
-            angles.push(a);
-            if pitch > 0.0 && a.cos() > 0.05 {
-                let rg = 0.65 / (pitch.sin() * a.cos());
-                if rg < *r {
-                    *r = rg;
-                }
-            }
-            if a.abs() > 170f64.to_radians() {
-                *r = 0.05; // the mount behind the sensor
-                continue;
-            }
-            if !r.is_finite() || *r > params.max_range_m || rng.gen::<f64>() < world.dropout {
-                *r = 0.0;
-                continue;
-            }
-            *r += (noise_sigma * gauss(&mut rng)).clamp(-noise_max, noise_max);
-        }
+        let angles = beams.finish(&mut ranges, pitch, &mut rng);
         scans.push(Scan {
             frame: scans.len(),
             t_s: t,
@@ -604,6 +581,81 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
         odometry,
         truth_trees: world.truth,
     })
+}
+
+/// How the scanner's beams are laid out and disturbed in one run.
+struct Beams<'a> {
+    params: &'a SimParams,
+    /// Angle between beams, radians.
+    inc: f64,
+    /// Range noise sd and bound, metres.
+    noise_sigma: f64,
+    noise_max: f64,
+    /// Share of beams that return nothing.
+    dropout: f64,
+}
+
+impl Beams<'_> {
+    /// Shortens the ranges of the beams from `pose` that hit obstacle `o` (a porous crown lets
+    /// some through and is hit somewhat inside its outline).
+    fn cast(&self, o: &Obstacle, pose: Pose2, ranges: &mut [f64], rng: &mut ChaCha8Rng) {
+        let (params, inc) = (self.params, self.inc);
+        let (dx, dy) = (o.centre[0] - pose.x, o.centre[1] - pose.y);
+        let d = dx.hypot(dy);
+        if d <= o.rmax + 0.05 || d - o.rmax > params.max_range_m {
+            return;
+        }
+        let phi = wrap_angle(dy.atan2(dx) - pose.yaw);
+        let alpha = (o.rmax / d).asin();
+        let k0 = ((phi - alpha + PI) / inc).floor() as i64;
+        let k1 = ((phi + alpha + PI) / inc).ceil() as i64;
+        for kk in k0..=k1 {
+            let k = kk.rem_euclid(params.beams as i64) as usize;
+            let a = -PI + k as f64 * inc + pose.yaw;
+            if let Some(tt) = ray_polygon([pose.x, pose.y], [a.cos(), a.sin()], &o.verts) {
+                let tt = if o.porous {
+                    if rng.gen::<f64>() < params.leaf_gap {
+                        continue;
+                    }
+                    let depth = -0.06 * (1.0 - rng.gen::<f64>()).ln();
+                    tt + depth.min(0.4 * o.rmax)
+                } else {
+                    tt
+                };
+                if tt < ranges[k] {
+                    ranges[k] = tt;
+                }
+            }
+        }
+    }
+
+    /// The beam angles of a scan; the ranges get the ground seen when the sensor pitches, the
+    /// mount behind the sensor, the dropouts (0) and the range noise.
+    fn finish(&self, ranges: &mut [f64], pitch: f64, rng: &mut ChaCha8Rng) -> Vec<f64> {
+        let (params, inc) = (self.params, self.inc);
+        let (noise_sigma, noise_max) = (self.noise_sigma, self.noise_max);
+        let mut angles = Vec::with_capacity(params.beams);
+        for (k, r) in ranges.iter_mut().enumerate() {
+            let a = -PI + k as f64 * inc;
+            angles.push(a);
+            if pitch > 0.0 && a.cos() > 0.05 {
+                let rg = 0.65 / (pitch.sin() * a.cos());
+                if rg < *r {
+                    *r = rg;
+                }
+            }
+            if a.abs() > 170f64.to_radians() {
+                *r = 0.05; // the mount behind the sensor
+                continue;
+            }
+            if !r.is_finite() || *r > params.max_range_m || rng.gen::<f64>() < self.dropout {
+                *r = 0.0;
+                continue;
+            }
+            *r += (noise_sigma * gauss(rng)).clamp(-noise_max, noise_max);
+        }
+        angles
+    }
 }
 
 /// Distance along the ray `o + t·d` to the nearest polygon edge, if any.
