@@ -158,127 +158,213 @@ pub fn dbscan_cells<const K: usize>(points: &[[f64; K]], params: &DbscanParams) 
         // point by point.
         return dbscan(points, &RadiusGrid::new(points, params.eps), params);
     }
-    let runs = &grid.runs;
-    let pts = &grid.points;
     let (nb_start, nb) = grid.neighbour_runs(2);
-    let neighbours = |r: usize| &nb[nb_start[r] as usize..nb_start[r + 1] as usize];
-    let range = |r: usize| runs[r].start as usize..runs[r].end as usize;
+    let cells = Cells {
+        grid: &grid,
+        nb_start,
+        nb,
+        eps_sq,
+        min_pts: params.min_pts,
+    };
+    let core = cells.core_points();
+    let has_core: Vec<bool> = (0..grid.runs.len())
+        .map(|r| core[cells.range(r)].contains(&true))
+        .collect();
 
-    // 1. Core points (in grid order).
-    let mut core = vec![false; pts.len()];
-    for r in 0..runs.len() {
-        let own = range(r);
-        if own.len() >= params.min_pts {
-            core[own].fill(true);
-            continue;
-        }
-        for j in own.clone() {
-            let mut count = own.len();
-            'count: for &q in neighbours(r) {
-                for i in range(q as usize) {
-                    if dist_sq(&pts[j], &pts[i]) <= eps_sq {
-                        count += 1;
-                        if count >= params.min_pts {
-                            break 'count;
+    let mut parent = cells.link_core_cells(&core, &has_core);
+    let numbering = cells.number_clusters(n, &core, &has_core, &mut parent);
+    let labels = cells.labels(&numbering, &core, &has_core);
+    Clustering {
+        labels,
+        n_clusters: numbering.n_clusters,
+    }
+}
+
+/// The cells of [`dbscan_cells`] with their neighbour lists (cells up to two away) and the
+/// parameters every pass reads.
+struct Cells<'a, const K: usize> {
+    grid: &'a RadiusGrid<K>,
+    nb_start: Vec<u32>,
+    nb: Vec<u32>,
+    eps_sq: f64,
+    min_pts: usize,
+}
+
+/// Cluster numbers of [`dbscan_cells`]: grid position of each point (`u32::MAX`: not finite),
+/// run of each grid position, cluster of each run holding core points.
+struct Numbering {
+    pos: Vec<u32>,
+    run_of: Vec<u32>,
+    cluster_of_run: Vec<u32>,
+    n_clusters: u32,
+}
+
+/// The root of `x` in the union–find forest `parent`, halving the path on the way.
+fn find(parent: &mut [u32], mut x: u32) -> u32 {
+    while parent[x as usize] != x {
+        parent[x as usize] = parent[parent[x as usize] as usize];
+        x = parent[x as usize];
+    }
+    x
+}
+
+impl<const K: usize> Cells<'_, K> {
+    /// The runs neighbouring run `r`.
+    fn neighbours(&self, r: usize) -> &[u32] {
+        &self.nb[self.nb_start[r] as usize..self.nb_start[r + 1] as usize]
+    }
+
+    /// The grid positions of run `r`'s points.
+    fn range(&self, r: usize) -> std::ops::Range<usize> {
+        let runs = &self.grid.runs;
+        runs[r].start as usize..runs[r].end as usize
+    }
+
+    /// Pass 1: the core points, in grid order.
+    fn core_points(&self) -> Vec<bool> {
+        let (runs, pts) = (&self.grid.runs, &self.grid.points);
+        let (eps_sq, min_pts) = (self.eps_sq, self.min_pts);
+        let neighbours = |r: usize| self.neighbours(r);
+        let range = |r: usize| self.range(r);
+        let mut core = vec![false; pts.len()];
+        for r in 0..runs.len() {
+            let own = range(r);
+            if own.len() >= min_pts {
+                core[own].fill(true);
+                continue;
+            }
+            for j in own.clone() {
+                let mut count = own.len();
+                'count: for &q in neighbours(r) {
+                    for i in range(q as usize) {
+                        if dist_sq(&pts[j], &pts[i]) <= eps_sq {
+                            count += 1;
+                            if count >= min_pts {
+                                break 'count;
+                            }
                         }
                     }
                 }
+                core[j] = count >= min_pts;
             }
-            core[j] = count >= params.min_pts;
         }
+        core
     }
-    let has_core: Vec<bool> = (0..runs.len())
-        .map(|r| core[range(r)].contains(&true))
-        .collect();
 
-    // 2. Connected cells of core points.
-    let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            parent[x as usize] = parent[parent[x as usize] as usize];
-            x = parent[x as usize];
-        }
-        x
-    }
-    for r in 0..runs.len() {
-        if !has_core[r] {
-            continue;
-        }
-        for &q in neighbours(r) {
-            let q = q as usize;
-            if q < r || !has_core[q] {
+    /// Pass 2: links the cells of core points that have a pair within eps; returns the
+    /// union–find forest over runs.
+    fn link_core_cells(&self, core: &[bool], has_core: &[bool]) -> Vec<u32> {
+        let (runs, pts) = (&self.grid.runs, &self.grid.points);
+        let eps_sq = self.eps_sq;
+        let neighbours = |r: usize| self.neighbours(r);
+        let range = |r: usize| self.range(r);
+        let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
+        for r in 0..runs.len() {
+            if !has_core[r] {
                 continue;
             }
-            let (a, b) = (find(&mut parent, r as u32), find(&mut parent, q as u32));
-            if a == b {
+            for &q in neighbours(r) {
+                let q = q as usize;
+                if q < r || !has_core[q] {
+                    continue;
+                }
+                let (a, b) = (find(&mut parent, r as u32), find(&mut parent, q as u32));
+                if a == b {
+                    continue;
+                }
+                let linked = range(r).filter(|&i| core[i]).any(|i| {
+                    range(q)
+                        .filter(|&j| core[j])
+                        .any(|j| dist_sq(&pts[i], &pts[j]) <= eps_sq)
+                });
+                if linked {
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+        parent
+    }
+
+    /// Pass 3: cluster numbers in order of each cluster's lowest-index core point.
+    fn number_clusters(
+        &self,
+        n: usize,
+        core: &[bool],
+        has_core: &[bool],
+        parent: &mut [u32],
+    ) -> Numbering {
+        let (runs, pts) = (&self.grid.runs, &self.grid.points);
+        let mut pos = vec![u32::MAX; n];
+        let mut run_of = vec![0u32; pts.len()];
+        for (r, run) in runs.iter().enumerate() {
+            for j in run.start as usize..run.end as usize {
+                pos[self.grid.order[j] as usize] = j as u32;
+                run_of[j] = r as u32;
+            }
+        }
+        let mut cluster_of_root = vec![u32::MAX; runs.len()];
+        let mut n_clusters = 0u32;
+        for &j in &pos {
+            if j != u32::MAX && core[j as usize] {
+                let root = find(parent, run_of[j as usize]) as usize;
+                if cluster_of_root[root] == u32::MAX {
+                    cluster_of_root[root] = n_clusters;
+                    n_clusters += 1;
+                }
+            }
+        }
+        let mut cluster_of_run = vec![u32::MAX; runs.len()];
+        for r in 0..runs.len() {
+            if has_core[r] {
+                cluster_of_run[r] = cluster_of_root[find(parent, r as u32) as usize];
+            }
+        }
+        Numbering {
+            pos,
+            run_of,
+            cluster_of_run,
+            n_clusters,
+        }
+    }
+
+    /// Pass 4: labels; a border point takes the lowest-numbered cluster with a core point
+    /// within eps.
+    fn labels(&self, numbering: &Numbering, core: &[bool], has_core: &[bool]) -> Labels {
+        let pts = &self.grid.points;
+        let eps_sq = self.eps_sq;
+        let neighbours = |r: usize| self.neighbours(r);
+        let range = |r: usize| self.range(r);
+        let (pos, run_of, cluster_of_run) =
+            (&numbering.pos, &numbering.run_of, &numbering.cluster_of_run);
+        let n = pos.len();
+        let mut labels: Labels = vec![None; n];
+        let mut candidates: Vec<(u32, u32)> = Vec::new();
+        for (i, &j) in pos.iter().enumerate() {
+            if j == u32::MAX {
+                continue; // not finite: noise
+            }
+            let j = j as usize;
+            let r = run_of[j] as usize;
+            if core[j] {
+                labels[i] = Some(cluster_of_run[r]);
                 continue;
             }
-            let linked = range(r).filter(|&i| core[i]).any(|i| {
-                range(q)
-                    .filter(|&j| core[j])
-                    .any(|j| dist_sq(&pts[i], &pts[j]) <= eps_sq)
-            });
-            if linked {
-                parent[a.max(b) as usize] = a.min(b);
+            candidates.clear();
+            for q in std::iter::once(r as u32).chain(neighbours(r).iter().copied()) {
+                if has_core[q as usize] {
+                    candidates.push((cluster_of_run[q as usize], q));
+                }
             }
+            candidates.sort_unstable();
+            labels[i] = candidates
+                .iter()
+                .find(|&&(_, q)| {
+                    range(q as usize).any(|k| core[k] && dist_sq(&pts[j], &pts[k]) <= eps_sq)
+                })
+                .map(|&(c, _)| c);
         }
+        labels
     }
-
-    // 3. Cluster numbers in order of each cluster's lowest-index core point.
-    let mut pos = vec![u32::MAX; n];
-    let mut run_of = vec![0u32; pts.len()];
-    for (r, run) in runs.iter().enumerate() {
-        for j in run.start as usize..run.end as usize {
-            pos[grid.order[j] as usize] = j as u32;
-            run_of[j] = r as u32;
-        }
-    }
-    let mut cluster_of_root = vec![u32::MAX; runs.len()];
-    let mut n_clusters = 0u32;
-    for &j in &pos {
-        if j != u32::MAX && core[j as usize] {
-            let root = find(&mut parent, run_of[j as usize]) as usize;
-            if cluster_of_root[root] == u32::MAX {
-                cluster_of_root[root] = n_clusters;
-                n_clusters += 1;
-            }
-        }
-    }
-    let mut cluster_of_run = vec![u32::MAX; runs.len()];
-    for r in 0..runs.len() {
-        if has_core[r] {
-            cluster_of_run[r] = cluster_of_root[find(&mut parent, r as u32) as usize];
-        }
-    }
-
-    // 4. Labels; a border point takes the lowest-numbered cluster with a core point within eps.
-    let mut labels: Labels = vec![None; n];
-    let mut candidates: Vec<(u32, u32)> = Vec::new();
-    for (i, &j) in pos.iter().enumerate() {
-        if j == u32::MAX {
-            continue; // not finite: noise
-        }
-        let j = j as usize;
-        let r = run_of[j] as usize;
-        if core[j] {
-            labels[i] = Some(cluster_of_run[r]);
-            continue;
-        }
-        candidates.clear();
-        for q in std::iter::once(r as u32).chain(neighbours(r).iter().copied()) {
-            if has_core[q as usize] {
-                candidates.push((cluster_of_run[q as usize], q));
-            }
-        }
-        candidates.sort_unstable();
-        labels[i] = candidates
-            .iter()
-            .find(|&&(_, q)| {
-                range(q as usize).any(|k| core[k] && dist_sq(&pts[j], &pts[k]) <= eps_sq)
-            })
-            .map(|&(c, _)| c);
-    }
-    Clustering { labels, n_clusters }
 }
 
 #[cfg(test)]
