@@ -175,12 +175,39 @@ impl Assembler {
 
     /// Turns a tile into world points + final labels, and records its truth.
     fn take(&mut self, t: &TileResult) -> (PointChunk, Vec<u32>) {
-        let sc = &self.scene;
-        let p = &sc.p;
+        let p = &self.scene.p;
         let id = block_id(&t.spec);
         let cultivar = p.cultivars[t.traits.cultivar].name.clone();
         let base = self.next_apple;
         self.next_apple += t.apples.len() as u32;
+        let n = t.points.len();
+        let (chunk, labels) = self.world_points(t, base);
+        self.count_labels(&labels);
+        self.points += n as u64;
+        let (h, with_points) = self.record_apples(t, base, &id, &cultivar);
+        let block = self.block_polygon(t, &id, &cultivar);
+        self.blocks.push(block);
+        let s = &t.spec;
+        self.block_meta.push(BlockMeta {
+            block_id: id,
+            row: s.row + 1,
+            cultivar,
+            traits: t.traits.clone(),
+            points: n as u64,
+            apples: h.apples,
+            apples_with_points: with_points,
+            apples_visible25: h.apples_visible25,
+            crabapples: t.crabapples,
+            fallen_apples: t.fallen_apples,
+        });
+        self.harvest.push(h);
+        (chunk, labels)
+    }
+
+    /// The tile's points in world coordinates, spatially ordered, with the apple labels
+    /// renumbered from `base` (the shifted-copy bit kept).
+    fn world_points(&self, t: &TileResult, base: u32) -> (PointChunk, Vec<u32>) {
+        let sc = &self.scene;
         let n = t.points.len();
         let mut chunk = PointChunk {
             x: Vec::with_capacity(n),
@@ -207,8 +234,12 @@ impl Assembler {
                 }
             })
             .collect();
-        let (chunk, labels) = spatial_order(chunk, labels, &t.points);
-        for &l in &labels {
+        spatial_order(chunk, labels, &t.points)
+    }
+
+    /// Counts the points of each class (apples together, shifted copies apart).
+    fn count_labels(&mut self, labels: &[u32]) {
+        for &l in labels {
             let key = if l & SHIFTED_BIT != 0 {
                 "shifted_copy".to_string()
             } else if l >= APPLE_BASE {
@@ -221,10 +252,21 @@ impl Assembler {
             };
             *self.counts.entry(key).or_insert(0) += 1;
         }
-        self.points += n as u64;
+    }
+
+    /// Records the tile's apples (ids from `base`) as truth; returns the block's harvest row
+    /// and how many apples have points.
+    fn record_apples(
+        &mut self,
+        t: &TileResult,
+        base: u32,
+        id: &str,
+        cultivar: &str,
+    ) -> (HarvestRow, u64) {
+        let sc = &self.scene;
         let mut h = HarvestRow {
-            block_id: id.clone(),
-            cultivar: cultivar.clone(),
+            block_id: id.to_string(),
+            cultivar: cultivar.to_string(),
             apples: 0,
             mass_kg: 0.0,
             apples_visible25: 0,
@@ -235,8 +277,8 @@ impl Assembler {
             let (e, nn) = sc.to_world(a.centre[0], a.centre[1]);
             let truth = TruthApple {
                 apple_id: base + k as u32,
-                block_id: id.clone(),
-                cultivar: cultivar.clone(),
+                block_id: id.to_string(),
+                cultivar: cultivar.to_string(),
                 x: round(e, 4),
                 y: round(nn, 4),
                 z: round(a.centre[2], 4),
@@ -258,7 +300,13 @@ impl Assembler {
         }
         h.mass_kg = round(h.mass_kg, 4);
         h.mass_visible25_kg = round(h.mass_visible25_kg, 4);
-        // polygon
+        (h, with_points)
+    }
+
+    /// The tile's block: its rectangle in world coordinates (mm rounding) and attributes.
+    fn block_polygon(&self, t: &TileResult, id: &str, cultivar: &str) -> Block {
+        let sc = &self.scene;
+        let p = &sc.p;
         let s = &t.spec;
         let corners = [
             (s.block_u[0], s.v_row - s.block_half_width),
@@ -275,34 +323,20 @@ impl Assembler {
             })
             .collect();
         let mut attributes = BTreeMap::new();
-        attributes.insert("block_id".to_string(), id.clone());
+        attributes.insert("block_id".to_string(), id.to_string());
         attributes.insert("row".to_string(), (s.row + 1).to_string());
-        attributes.insert("cultivar".to_string(), cultivar.clone());
+        attributes.insert("cultivar".to_string(), cultivar.to_string());
         attributes.insert("trees".to_string(), p.trees_per_block.to_string());
-        self.blocks.push(Block {
-            id: id.clone(),
+        Block {
+            id: id.to_string(),
             row: Some((s.row + 1).to_string()),
-            cultivar: Some(cultivar.clone()),
+            cultivar: Some(cultivar.to_string()),
             geometry: geo::MultiPolygon(vec![geo::Polygon::new(
                 geo::LineString::from(ring),
                 vec![],
             )]),
             attributes,
-        });
-        self.block_meta.push(BlockMeta {
-            block_id: id,
-            row: s.row + 1,
-            cultivar,
-            traits: t.traits.clone(),
-            points: n as u64,
-            apples: h.apples,
-            apples_with_points: with_points,
-            apples_visible25: h.apples_visible25,
-            crabapples: t.crabapples,
-            fallen_apples: t.fallen_apples,
-        });
-        self.harvest.push(h);
-        (chunk, labels)
+        }
     }
 
     fn finish(self) -> (BlockSet, Vec<TruthApple>, Vec<HarvestRow>, Meta) {
