@@ -326,7 +326,47 @@ pub fn evaluate(
         }
     });
 
-    // per-block estimates
+    let (block_rows, source) = block_evaluations(truth, detected, blocks, &pairs);
+    let mut found = vec![false; truth.apples.len()];
+    let mut matched = vec![false; detected.len()];
+    for &(d, t) in &pairs {
+        found[t] = true;
+        matched[d] = true;
+    }
+    let warnings = no_match_warning(truth, detected, tp).into_iter().collect();
+    let col = |f: &dyn Fn(&BlockEval) -> f64| block_rows.iter().map(f).collect::<Vec<f64>>();
+    let est_n = col(&|b| b.est_apples);
+    let est_m = col(&|b| b.est_mass_kg);
+    Evaluation {
+        truth_apples: truth.apples.len(),
+        detections: detected.len(),
+        all,
+        visible25,
+        radius_mae_m: mean(&abs),
+        radius_bias_m: mean(&rad_err),
+        centre_error_mean_m: mean(&centre),
+        centre_error_median_m: median,
+        estimate_source: source.to_string(),
+        count_vs_harvest: fit(&est_n, &col(&|b| b.truth_apples as f64)),
+        mass_vs_harvest: fit(&est_m, &col(&|b| b.truth_mass_kg)),
+        count_vs_visible25: fit(&est_n, &col(&|b| b.truth_visible25 as f64)),
+        mass_vs_visible25: fit(&est_m, &col(&|b| b.truth_mass_visible25_kg)),
+        blocks: block_rows,
+        recall_by_class: breakdown::recall_by_class(truth, &found),
+        false_positives_by_kind: breakdown::false_positives(truth, detected, &matched),
+        notes: truth.notes.clone(),
+        warnings,
+    }
+}
+
+/// Per-block estimates against the harvest truth, from `blocks.csv` when given, else from the
+/// detections (volume × the cultivar's mean truth density); returns the rows and the source.
+fn block_evaluations(
+    truth: &Truth,
+    detected: &[DetectedApple],
+    blocks: Option<&[BlockEstimate]>,
+    pairs: &[(usize, usize)],
+) -> (Vec<BlockEval>, &'static str) {
     let mut density: HashMap<&str, (f64, usize)> = HashMap::new();
     for a in &truth.apples {
         let v = 4.0 / 3.0 * std::f64::consts::PI * a.radius_m.powi(3);
@@ -368,7 +408,7 @@ pub fn evaluate(
         }
     };
     let mut matched_per_block: HashMap<&str, usize> = HashMap::new();
-    for &(_, t) in &pairs {
+    for &(_, t) in pairs {
         *matched_per_block
             .entry(truth.apples[t].block_id.as_str())
             .or_insert(0) += 1;
@@ -393,36 +433,7 @@ pub fn evaluate(
             }
         })
         .collect();
-    let mut found = vec![false; truth.apples.len()];
-    let mut matched = vec![false; detected.len()];
-    for &(d, t) in &pairs {
-        found[t] = true;
-        matched[d] = true;
-    }
-    let warnings = no_match_warning(truth, detected, tp).into_iter().collect();
-    let col = |f: &dyn Fn(&BlockEval) -> f64| block_rows.iter().map(f).collect::<Vec<f64>>();
-    let est_n = col(&|b| b.est_apples);
-    let est_m = col(&|b| b.est_mass_kg);
-    Evaluation {
-        truth_apples: truth.apples.len(),
-        detections: detected.len(),
-        all,
-        visible25,
-        radius_mae_m: mean(&abs),
-        radius_bias_m: mean(&rad_err),
-        centre_error_mean_m: mean(&centre),
-        centre_error_median_m: median,
-        estimate_source: source.to_string(),
-        count_vs_harvest: fit(&est_n, &col(&|b| b.truth_apples as f64)),
-        mass_vs_harvest: fit(&est_m, &col(&|b| b.truth_mass_kg)),
-        count_vs_visible25: fit(&est_n, &col(&|b| b.truth_visible25 as f64)),
-        mass_vs_visible25: fit(&est_m, &col(&|b| b.truth_mass_visible25_kg)),
-        blocks: block_rows,
-        recall_by_class: breakdown::recall_by_class(truth, &found),
-        false_positives_by_kind: breakdown::false_positives(truth, detected, &matched),
-        notes: truth.notes.clone(),
-        warnings,
-    }
+    (block_rows, source)
 }
 
 /// A warning when detections and truth exist but not one pair matches: most likely the two are
