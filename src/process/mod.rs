@@ -354,16 +354,7 @@ pub fn process(
     block_progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Processed> {
     let t0 = Instant::now();
-    cfg.detect.check()?;
-    cfg.yields.check()?;
-    cfg.colour.check()?;
-    cfg.unseen.check()?;
-    if opts.ground {
-        cfg.ground.check()?;
-    }
-    if opts.local_ground {
-        cfg.local_ground.check()?;
-    }
+    check_settings(cfg, opts)?;
     let mut timings = Timings::default();
     let (all_blocks, mut warnings) = read_blocks(blocks_path, &cfg.blocks)?;
     let selected = all_blocks.select(&opts.only_blocks)?;
@@ -418,24 +409,7 @@ pub fn process(
     };
     check_usable_points(cloud, &counts)?;
     check_metric(cloud, clipped.cloud.crs.as_ref().or(blocks.crs.as_ref()))?;
-    if counts.points_invalid > 0 {
-        warnings.push(format!(
-            "dropped {} point(s) with NaN or infinite coordinates",
-            counts.points_invalid
-        ));
-    }
-    if counts.points_in_blocks > 0 && counts.red_points == 0 {
-        warnings.push(format!(
-            "none of the {} point(s) inside the blocks is red, so every yield is 0: check the cloud's colours (`orchard info --check`; all-black colour means the file stores none)",
-            counts.points_in_blocks
-        ));
-    }
-    if counts.points_in_overlaps > 0 {
-        warnings.push(format!(
-            "{} point(s) fall in two or more overlapping block polygons; each was counted in the first block (file order) only",
-            counts.points_in_overlaps
-        ));
-    }
+    warnings.extend(clip_warnings(&counts));
 
     let t = Instant::now();
     let mut results = detect_blocks(
@@ -471,6 +445,46 @@ pub fn process(
         ground_mode: opts.ground_mode().to_string(),
         all_block_ids: all_blocks.blocks.iter().map(|b| b.id.clone()).collect(),
     })
+}
+
+/// Checks the settings the run uses (the ground filters' only when they are on).
+fn check_settings(cfg: &Config, opts: &ProcessOptions) -> Result<()> {
+    cfg.detect.check()?;
+    cfg.yields.check()?;
+    cfg.colour.check()?;
+    cfg.unseen.check()?;
+    if opts.ground {
+        cfg.ground.check()?;
+    }
+    if opts.local_ground {
+        cfg.local_ground.check()?;
+    }
+    Ok(())
+}
+
+/// The warnings the clip counts call for: invalid points, no red point in the blocks, points
+/// in overlapping blocks.
+fn clip_warnings(counts: &ClipCounts) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if counts.points_invalid > 0 {
+        warnings.push(format!(
+            "dropped {} point(s) with NaN or infinite coordinates",
+            counts.points_invalid
+        ));
+    }
+    if counts.points_in_blocks > 0 && counts.red_points == 0 {
+        warnings.push(format!(
+            "none of the {} point(s) inside the blocks is red, so every yield is 0: check the cloud's colours (`orchard info --check`; all-black colour means the file stores none)",
+            counts.points_in_blocks
+        ));
+    }
+    if counts.points_in_overlaps > 0 {
+        warnings.push(format!(
+            "{} point(s) fall in two or more overlapping block polygons; each was counted in the first block (file order) only",
+            counts.points_in_overlaps
+        ));
+    }
+    warnings
 }
 
 /// Drops the red points of `block` that lie less than `min_height_m` above the local ground of
