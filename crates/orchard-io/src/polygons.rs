@@ -48,45 +48,11 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
     if features.is_empty() {
         return Err(Error::bad_input(path, "holds no polygon features"));
     }
-    let defaults = BlockColumns::default();
-    let has = |c: &str| fields.iter().any(|f| f == c);
-    let listing = || {
-        if fields.is_empty() {
-            "the file has no attribute columns".to_string()
-        } else {
-            format!("columns present: {}", fields.join(", "))
-        }
-    };
-    let use_id = if has(&columns.block_id) {
-        true
-    } else if columns.block_id == defaults.block_id {
-        warnings.push(format!(
-            "{}: no `{}` column; blocks are numbered by feature order (1, 2, …); {}",
-            path.display(),
-            columns.block_id,
-            listing()
-        ));
-        false
-    } else {
-        return Err(Error::bad_input(
-            path,
-            format!("no block id column `{}`; {}", columns.block_id, listing()),
-        ));
-    };
-    let optional = |name: &str, default: &str| -> Result<bool> {
-        if has(name) {
-            Ok(true)
-        } else if name == default {
-            Ok(false)
-        } else {
-            Err(Error::bad_input(
-                path,
-                format!("no column `{name}`; {}", listing()),
-            ))
-        }
-    };
-    let use_row = optional(&columns.row, &defaults.row)?;
-    let use_cultivar = optional(&columns.cultivar, &defaults.cultivar)?;
+    let ColumnUse {
+        id: use_id,
+        row: use_row,
+        cultivar: use_cultivar,
+    } = column_use(path, columns, &fields, &mut warnings)?;
     let mut blocks = Vec::with_capacity(features.len());
     let mut seen: BTreeMap<String, usize> = BTreeMap::new();
     let mut no_id = Vec::new();
@@ -157,6 +123,68 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
         },
         warnings,
     ))
+}
+
+/// Which of the configured columns the file has.
+struct ColumnUse {
+    /// The block id column (else blocks are numbered by feature order).
+    id: bool,
+    /// The row column.
+    row: bool,
+    /// The cultivar column.
+    cultivar: bool,
+}
+
+/// Which configured columns `fields` holds: a missing default column is left out (the id with
+/// a warning), a missing column the user named is an error that lists the columns there are.
+fn column_use(
+    path: &Path,
+    columns: &BlockColumns,
+    fields: &[String],
+    warnings: &mut Vec<String>,
+) -> Result<ColumnUse> {
+    let defaults = BlockColumns::default();
+    let has = |c: &str| fields.iter().any(|f| f == c);
+    let listing = || {
+        if fields.is_empty() {
+            "the file has no attribute columns".to_string()
+        } else {
+            format!("columns present: {}", fields.join(", "))
+        }
+    };
+    let use_id = if has(&columns.block_id) {
+        true
+    } else if columns.block_id == defaults.block_id {
+        warnings.push(format!(
+            "{}: no `{}` column; blocks are numbered by feature order (1, 2, …); {}",
+            path.display(),
+            columns.block_id,
+            listing()
+        ));
+        false
+    } else {
+        return Err(Error::bad_input(
+            path,
+            format!("no block id column `{}`; {}", columns.block_id, listing()),
+        ));
+    };
+    let optional = |name: &str, default: &str| -> Result<bool> {
+        if has(name) {
+            Ok(true)
+        } else if name == default {
+            Ok(false)
+        } else {
+            Err(Error::bad_input(
+                path,
+                format!("no column `{name}`; {}", listing()),
+            ))
+        }
+    };
+    Ok(ColumnUse {
+        id: use_id,
+        row: optional(&columns.row, &defaults.row)?,
+        cultivar: optional(&columns.cultivar, &defaults.cultivar)?,
+    })
 }
 
 type Parsed = (Vec<RawFeature>, Vec<String>, Option<Crs>, usize);
