@@ -133,141 +133,12 @@ fn cap_points(
 /// Generates a scene along a 10 m row (x), canopy 0.5–3 m high (z), ±0.4 m deep (y).
 pub fn generate(p: &SceneParams, seed: u64) -> Scene {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut apples: Vec<TruthApple> = Vec::new();
-    let far = |a: &TruthApple, c: &[f64; 3], r: f64| {
-        let d = ((a.centre[0] - c[0]).powi(2)
-            + (a.centre[1] - c[1]).powi(2)
-            + (a.centre[2] - c[2]).powi(2))
-        .sqrt();
-        d >= a.radius + r - 1e-4
-    };
-    let mut clumps: Vec<Vec<usize>> = Vec::new();
-    for _ in 0..p.clumps {
-        let size = rng.gen_range(1..=p.max_clump.max(1));
-        let mut members = Vec::new();
-        for tries in 0..200 {
-            if members.len() == size {
-                break;
-            }
-            let r = rng.gen_range(p.radius.0..=p.radius.1);
-            let c = if members.is_empty() {
-                [
-                    rng.gen_range(0.2..9.8),
-                    rng.gen_range(-0.3..0.3),
-                    rng.gen_range(0.6..2.9),
-                ]
-            } else {
-                // touching a random member, mostly in the x–z plane
-                let a: TruthApple = apples[members[rng.gen_range(0..members.len())]];
-                let mut d = unit(&mut rng);
-                d[1] *= 0.3;
-                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                let s = (a.radius + r) / l;
-                [
-                    a.centre[0] + d[0] * s,
-                    a.centre[1] + d[1] * s,
-                    a.centre[2] + d[2] * s,
-                ]
-            };
-            if apples
-                .iter()
-                .all(|a| far(a, &c, r + if members.is_empty() { 0.03 } else { 0.0 }))
-            {
-                members.push(apples.len());
-                apples.push(TruthApple {
-                    centre: c,
-                    radius: r,
-                });
-            } else if tries > 100 && members.is_empty() {
-                break;
-            }
-        }
-        clumps.push(members);
-    }
+    let mut apples = place_apples(p, &mut rng);
     let mut pts: Vec<[f64; 3]> = Vec::new();
-    for (i, a) in apples.iter().enumerate() {
-        let sign = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
-        let half = rng.gen_range(p.cap_angle.0..=p.cap_angle.1);
-        let dens = rng.gen_range(p.density.0..=p.density.1);
-        let sd = rng.gen_range(p.noise.0..=p.noise.1);
-        let others: Vec<TruthApple> = apples
-            .iter()
-            .enumerate()
-            .filter(|(j, b)| *j != i && !far(b, &a.centre, a.radius + 0.001))
-            .map(|(_, b)| *b)
-            .collect();
-        cap_points(
-            &mut rng, a.centre, a.radius, sign, half, dens, sd, &mut pts, &others,
-        );
-    }
-    for _ in 0..p.crabapples {
-        let r = rng.gen_range(0.008..0.012);
-        let c = [
-            rng.gen_range(0.2..9.8),
-            rng.gen_range(-0.3..0.3),
-            rng.gen_range(0.6..2.9),
-        ];
-        let sign = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
-        cap_points(
-            &mut rng,
-            c,
-            r,
-            sign,
-            std::f64::consts::PI,
-            4.0,
-            0.002,
-            &mut pts,
-            &[],
-        );
-    }
-    for _ in 0..p.leaves {
-        // a flat ellipse 5 × 3 cm, random orientation, 3 points per cm²
-        let c = [
-            rng.gen_range(0.0..10.0),
-            rng.gen_range(-0.4..0.4),
-            rng.gen_range(0.5..3.0),
-        ];
-        let u = unit(&mut rng);
-        let mut v = unit(&mut rng);
-        let dot = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
-        for k in 0..3 {
-            v[k] -= dot * u[k];
-        }
-        let lv = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-9);
-        for k in 0..3 {
-            v[k] /= lv;
-        }
-        for _ in 0..35 {
-            let (a, b): (f64, f64) = (rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
-            if a * a + b * b > 1.0 {
-                continue;
-            }
-            let (a, b) = (a * 0.025, b * 0.015);
-            pts.push(std::array::from_fn(|k| {
-                c[k] + a * u[k] + b * v[k] + 0.002 * normal(&mut rng)
-            }));
-        }
-    }
-    for _ in 0..p.plates {
-        let c = [
-            rng.gen_range(0.3..9.7),
-            rng.gen_range(-0.3..0.3),
-            rng.gen_range(0.6..2.9),
-        ];
-        let rad = rng.gen_range(0.08..0.12);
-        let n = (std::f64::consts::PI * (rad * 100.0f64).powi(2) * 3.0) as usize;
-        for _ in 0..n {
-            let (a, b): (f64, f64) = (rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
-            if a * a + b * b > 1.0 {
-                continue;
-            }
-            pts.push([
-                c[0] + a * rad,
-                c[1] + 0.002 * normal(&mut rng),
-                c[2] + b * rad,
-            ]);
-        }
-    }
+    apple_caps(p, &mut rng, &apples, &mut pts);
+    crabapple_points(p, &mut rng, &mut pts);
+    leaf_points(p, &mut rng, &mut pts);
+    plate_points(p, &mut rng, &mut pts);
     for _ in 0..p.scatter {
         pts.push([
             rng.gen_range(0.0..10.0),
@@ -292,10 +163,154 @@ pub fn generate(p: &SceneParams, seed: u64) -> Scene {
             a.centre[k] += p.offset[k];
         }
     }
-    let _ = clumps;
     Scene {
         points: pts,
         apples,
+    }
+}
+
+/// True when apple `a` and a sphere of radius `r` at `c` do not overlap (0.1 mm slack).
+fn far(a: &TruthApple, c: &[f64; 3], r: f64) -> bool {
+    let d = ((a.centre[0] - c[0]).powi(2)
+        + (a.centre[1] - c[1]).powi(2)
+        + (a.centre[2] - c[2]).powi(2))
+    .sqrt();
+    d >= a.radius + r - 1e-4
+}
+
+/// Places `p.clumps` clumps of 1–`max_clump` touching apples, 3 cm clear of the other clumps.
+fn place_apples(p: &SceneParams, rng: &mut ChaCha8Rng) -> Vec<TruthApple> {
+    let mut apples: Vec<TruthApple> = Vec::new();
+    for _ in 0..p.clumps {
+        let size = rng.gen_range(1..=p.max_clump.max(1));
+        let mut members = Vec::new();
+        for tries in 0..200 {
+            if members.len() == size {
+                break;
+            }
+            let r = rng.gen_range(p.radius.0..=p.radius.1);
+            let c = if members.is_empty() {
+                [
+                    rng.gen_range(0.2..9.8),
+                    rng.gen_range(-0.3..0.3),
+                    rng.gen_range(0.6..2.9),
+                ]
+            } else {
+                // touching a random member, mostly in the x–z plane
+                let a: TruthApple = apples[members[rng.gen_range(0..members.len())]];
+                let mut d = unit(rng);
+                d[1] *= 0.3;
+                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let s = (a.radius + r) / l;
+                [
+                    a.centre[0] + d[0] * s,
+                    a.centre[1] + d[1] * s,
+                    a.centre[2] + d[2] * s,
+                ]
+            };
+            if apples
+                .iter()
+                .all(|a| far(a, &c, r + if members.is_empty() { 0.03 } else { 0.0 }))
+            {
+                members.push(apples.len());
+                apples.push(TruthApple {
+                    centre: c,
+                    radius: r,
+                });
+            } else if tries > 100 && members.is_empty() {
+                break;
+            }
+        }
+    }
+    apples
+}
+
+/// Adds the visible cap of every apple (a random side, cap angle, density and noise), hidden
+/// where it is inside a touching neighbour.
+fn apple_caps(
+    p: &SceneParams,
+    rng: &mut ChaCha8Rng,
+    apples: &[TruthApple],
+    pts: &mut Vec<[f64; 3]>,
+) {
+    for (i, a) in apples.iter().enumerate() {
+        let sign = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+        let half = rng.gen_range(p.cap_angle.0..=p.cap_angle.1);
+        let dens = rng.gen_range(p.density.0..=p.density.1);
+        let sd = rng.gen_range(p.noise.0..=p.noise.1);
+        let others: Vec<TruthApple> = apples
+            .iter()
+            .enumerate()
+            .filter(|(j, b)| *j != i && !far(b, &a.centre, a.radius + 0.001))
+            .map(|(_, b)| *b)
+            .collect();
+        cap_points(rng, a.centre, a.radius, sign, half, dens, sd, pts, &others);
+    }
+}
+
+/// Adds `p.crabapples` small whole red spheres (1.6–2.4 cm).
+fn crabapple_points(p: &SceneParams, rng: &mut ChaCha8Rng, pts: &mut Vec<[f64; 3]>) {
+    for _ in 0..p.crabapples {
+        let r = rng.gen_range(0.008..0.012);
+        let c = [
+            rng.gen_range(0.2..9.8),
+            rng.gen_range(-0.3..0.3),
+            rng.gen_range(0.6..2.9),
+        ];
+        let sign = if rng.gen_bool(0.5) { 1.0 } else { -1.0 };
+        cap_points(rng, c, r, sign, std::f64::consts::PI, 4.0, 0.002, pts, &[]);
+    }
+}
+
+/// Adds `p.leaves` red leaves: flat ellipses 5 × 3 cm, random orientation, 3 points per cm².
+fn leaf_points(p: &SceneParams, rng: &mut ChaCha8Rng, pts: &mut Vec<[f64; 3]>) {
+    for _ in 0..p.leaves {
+        // a flat ellipse 5 × 3 cm, random orientation, 3 points per cm²
+        let c = [
+            rng.gen_range(0.0..10.0),
+            rng.gen_range(-0.4..0.4),
+            rng.gen_range(0.5..3.0),
+        ];
+        let u = unit(rng);
+        let mut v = unit(rng);
+        let dot = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+        for k in 0..3 {
+            v[k] -= dot * u[k];
+        }
+        let lv = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-9);
+        for k in 0..3 {
+            v[k] /= lv;
+        }
+        for _ in 0..35 {
+            let (a, b): (f64, f64) = (rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+            if a * a + b * b > 1.0 {
+                continue;
+            }
+            let (a, b) = (a * 0.025, b * 0.015);
+            pts.push(std::array::from_fn(|k| {
+                c[k] + a * u[k] + b * v[k] + 0.002 * normal(rng)
+            }));
+        }
+    }
+}
+
+/// Adds `p.plates` flat red discs (radius 8–12 cm) facing the camera.
+fn plate_points(p: &SceneParams, rng: &mut ChaCha8Rng, pts: &mut Vec<[f64; 3]>) {
+    for _ in 0..p.plates {
+        let c = [
+            rng.gen_range(0.3..9.7),
+            rng.gen_range(-0.3..0.3),
+            rng.gen_range(0.6..2.9),
+        ];
+        let rad = rng.gen_range(0.08..0.12);
+        let n = (std::f64::consts::PI * (rad * 100.0f64).powi(2) * 3.0) as usize;
+        for _ in 0..n {
+            let (a, b): (f64, f64) = (rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+            if a * a + b * b > 1.0 {
+                continue;
+            }
+            pts.push([c[0] + a * rad, c[1] + 0.002 * normal(rng), c[2] + b * rad]);
+        }
     }
 }
 
