@@ -60,6 +60,9 @@ use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
+mod registrar;
+use registrar::Registrar;
+
 /// Registration mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -380,7 +383,21 @@ pub fn register_split(
 ) -> Result<Registration> {
     params.check()?;
     icp_params.check()?;
-    let scans = align_scans;
+    check_scan_lists(align_scans, map_scans, odometry)?;
+    let mut run = Registrar::new(align_scans.len(), map_scans, odometry, params, icp_params);
+    for (k, full) in align_scans.iter().enumerate() {
+        run.add_scan(k, full);
+    }
+    Ok(run.finish())
+}
+
+/// An error unless there are scans and the map scans and odometry poses (when given) match
+/// them one to one.
+fn check_scan_lists(
+    scans: &[Vec<[f64; 2]>],
+    map_scans: Option<&[Vec<[f64; 2]>]>,
+    odometry: Option<&[Pose2]>,
+) -> Result<()> {
     if scans.is_empty() {
         return Err(Error::Numeric("registration: no scan".into()));
     }
@@ -393,19 +410,6 @@ pub fn register_split(
             )));
         }
     }
-    let align_voxel = if map_scans.is_some() {
-        params.align_voxel_m
-    } else {
-        params.scan_voxel_m
-    };
-    // The two-view alignment map goes with the split (outer) alignment only.
-    let align_views = if map_scans.is_some() {
-        params.align_min_keyframes
-    } else {
-        1
-    };
-    // The output map when it differs from ICP's.
-    let mut out_map = map_scans.map(|_| VoxelMap::new(params.voxel_m));
     if let Some(o) = odometry {
         if o.len() != scans.len() {
             return Err(Error::Mismatch(format!(
@@ -415,162 +419,7 @@ pub fn register_split(
             )));
         }
     }
-    let mut map = VoxelMap::new(params.voxel_m);
-    let mut poses = Vec::with_capacity(scans.len());
-    let mut failed = Vec::new();
-    let mut unconverged = Vec::new();
-    let mut keyframes = 0usize;
-    let mut iterations = 0usize;
-    let mut last_key = Pose2::identity();
-    // Local map (map mode) or previous scan (frame mode), indexed.
-    let mut target = icp::Target::new(Vec::new(), params.voxel_m);
-    let mut target_centre = [f64::INFINITY; 2];
-    let mut map_dirty = true;
-    // Odometry calibration: yaw bias per scan (radians) and distance scale.
-    let mut odo_yaw_bias = 0.0;
-    let mut odo_scale = 1.0;
-    let calib_rate = if params.odometry_calibration_scans > 0 {
-        1.0 / params.odometry_calibration_scans as f64
-    } else {
-        0.0
-    };
-    for (k, full) in scans.iter().enumerate() {
-        // One point per map cell of the scan (near beams are far denser than the map).
-        let down = reduce(full, align_voxel);
-        // The map's own points of this scan, reduced only when it enters the map (a keyframe).
-        let map_down = |k: usize| map_scans.map(|m| reduce(&m[k], params.scan_voxel_m));
-        let pts = &down;
-        let sub: Vec<[f64; 2]>;
-        let icp_pts: &[[f64; 2]] =
-            if params.max_scan_points > 0 && pts.len() > params.max_scan_points {
-                let stride = pts.len() as f64 / params.max_scan_points as f64;
-                sub = (0..params.max_scan_points)
-                    .map(|i| pts[((i as f64 + 0.5) * stride) as usize])
-                    .collect();
-                &sub
-            } else {
-                pts
-            };
-        if k == 0 {
-            poses.push(Pose2::identity());
-            map.add(pts.iter().copied());
-            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down(k)) {
-                om.add(md.iter().copied());
-            }
-            keyframes += 1;
-            if params.mode == RegisterMode::Frame {
-                target.rebuild(down.clone(), params.voxel_m);
-            }
-            continue;
-        }
-        let prev = poses[k - 1];
-        let odo_step = odometry.map(|o| o[k - 1].between(&o[k]));
-        let step = match odo_step {
-            Some(s) => Pose2::new(s.x * odo_scale, s.y * odo_scale, s.yaw + odo_yaw_bias),
-            None if k >= 2 => poses[k - 2].between(&prev),
-            None => Pose2::identity(),
-        };
-        let predicted = prev.compose(&step);
-        if pts.len() < params.min_points {
-            poses.push(predicted);
-            failed.push(k);
-            continue;
-        }
-        let (init, to_world) = match params.mode {
-            RegisterMode::Map => {
-                let c = [predicted.x, predicted.y];
-                let moved = (c[0] - target_centre[0]).hypot(c[1] - target_centre[1]);
-                if map_dirty || moved > params.local_map_radius_m * 0.25 {
-                    let views =
-                        align_views.clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
-                    let (p, _) = map.points_seen(Some((c, params.local_map_radius_m)), views);
-                    target.rebuild(p, params.voxel_m);
-                    target_centre = c;
-                    map_dirty = false;
-                }
-                (predicted, Pose2::identity())
-            }
-            // Frame mode: align in the previous scan's frame, then chain.
-            RegisterMode::Frame => (step, prev),
-        };
-        // Coarse to fine: the subsample first, then every point from where it converged.
-        let aligned = if icp_pts.len() < pts.len() {
-            icp::align(icp_pts, &mut target, init, icp_params).and_then(|coarse| {
-                let fine = icp::align(pts, &mut target, coarse.pose, icp_params)?;
-                Ok(icp::IcpResult {
-                    iterations: coarse.iterations + fine.iterations,
-                    ..fine
-                })
-            })
-        } else {
-            icp::align(pts, &mut target, init, icp_params)
-        };
-        let pose = match aligned {
-            Ok(r) => {
-                iterations += r.iterations;
-                if !r.converged {
-                    unconverged.push(k);
-                }
-                let corr = init.between(&r.pose);
-                if corr.x.hypot(corr.y) > params.max_correction_m
-                    || corr.yaw.abs() > params.max_correction_rad
-                    || (params.reject_unconverged && !r.converged)
-                {
-                    failed.push(k);
-                    predicted
-                } else {
-                    to_world.compose(&r.pose)
-                }
-            }
-            Err(_) => {
-                failed.push(k);
-                predicted
-            }
-        };
-        if let (Some(s), false) = (odo_step, failed.last() == Some(&k)) {
-            if calib_rate > 0.0 {
-                let m = prev.between(&pose);
-                odo_yaw_bias += calib_rate * (wrap_angle(m.yaw - s.yaw) - odo_yaw_bias);
-                let d2 = s.x * s.x + s.y * s.y;
-                if d2 > 1e-6 {
-                    let ratio = (m.x * s.x + m.y * s.y) / d2;
-                    if (0.5..2.0).contains(&ratio) {
-                        odo_scale += calib_rate * (ratio - odo_scale);
-                    }
-                }
-            }
-        }
-        poses.push(pose);
-        let since = last_key.between(&pose);
-        let is_key = since.x.hypot(since.y) >= params.keyframe_distance_m
-            || since.yaw.abs() >= params.keyframe_angle_rad;
-        if is_key {
-            map.add(pts.iter().map(|p| pose.apply(*p)));
-            if let (Some(om), Some(md)) = (out_map.as_mut(), map_down(k)) {
-                om.add(md.iter().map(|p| pose.apply(*p)));
-            }
-            last_key = pose;
-            keyframes += 1;
-            map_dirty = true;
-        }
-        if params.mode == RegisterMode::Frame {
-            target.rebuild(down, params.voxel_m);
-        }
-    }
-    // A map of fewer keyframes than `min_keyframes` (a single scan) keeps what they saw.
-    let views = params
-        .min_keyframes
-        .clamp(1, u32::try_from(keyframes).unwrap_or(u32::MAX).max(1));
-    let (pts, hits) = out_map.as_ref().unwrap_or(&map).points_seen(None, views);
-    Ok(Registration {
-        poses,
-        map: pts,
-        hits,
-        failed_frames: failed,
-        unconverged_frames: unconverged,
-        keyframes,
-        icp_iterations: iterations,
-    })
+    Ok(())
 }
 
 /// One point per `cell`-metre cell of `pts` (the mean of its points), sorted by cell; every

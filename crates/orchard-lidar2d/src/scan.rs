@@ -29,9 +29,12 @@
 //! are dropped and counted.
 
 use super::Pose2;
+use formats::{parse_breezy, parse_long, parse_pairs, parse_wide};
 use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+mod formats;
 
 /// Which returns are valid.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -290,261 +293,8 @@ fn parse_f64(path: &Path, line: u64, what: &str, s: &str) -> Result<f64> {
         .map_err(|_| Error::bad_input(path, format!("line {line}: {what} `{s}` is not a number")))
 }
 
-fn parse_long(path: &Path, text: &str, warnings: &mut Vec<String>) -> Result<Vec<RawScan>> {
-    let mut rdr = csv_reader_trimmed(text, true, csv::Trim::None);
-    let headers = rdr
-        .headers()
-        .map_err(|e| Error::bad_input(path, format!("cannot read the header line: {e}")))?
-        .clone();
-    let find = |names: &[&str]| {
-        headers
-            .iter()
-            .position(|h| names.iter().any(|n| h.trim().eq_ignore_ascii_case(n)))
-    };
-    let angle = find(&["angle_rad", "angle"])
-        .ok_or_else(|| Error::bad_input(path, "no `angle_rad` column in the header"))?;
-    let range = find(&["range_m", "range"])
-        .ok_or_else(|| Error::bad_input(path, "no `range_m` column in the header"))?;
-    let frame_col = find(&["frame"]);
-    let t_col = find(&["t_s", "time_s", "t"]);
-    let mut out: Vec<RawScan> = Vec::new();
-    let mut key_prev: Option<String> = None;
-    let mut backwards = 0usize;
-    let mut last_frame: Option<i64> = None;
-    // One record reused for every line (no allocation per beam).
-    let mut rec = csv::StringRecord::new();
-    for i in 0.. {
-        let line = i as u64 + 2;
-        match rdr.read_record(&mut rec) {
-            Ok(true) => {}
-            Ok(false) => break,
-            Err(e) => return Err(Error::bad_input(path, format!("line {line}: {e}"))),
-        }
-        let get = |c: usize| rec.get(c).unwrap_or("").trim();
-        let a = parse_f64(path, line, "angle_rad", get(angle))?;
-        let r = parse_f64(path, line, "range_m", get(range))?;
-        let t = match t_col {
-            Some(c) => parse_f64(path, line, "t_s", get(c))?,
-            None => f64::NAN,
-        };
-        let key = match (frame_col, t_col) {
-            (Some(c), _) => get(c),
-            (None, Some(c)) => get(c),
-            (None, None) => "",
-        };
-        if key_prev.as_deref() != Some(key) {
-            let frame = match frame_col {
-                Some(_) => {
-                    let f: i64 = key.parse().map_err(|_| {
-                        Error::bad_input(
-                            path,
-                            format!("line {line}: frame `{key}` is not an integer"),
-                        )
-                    })?;
-                    if f < 0 {
-                        return Err(Error::bad_input(
-                            path,
-                            format!("line {line}: negative frame {f}"),
-                        ));
-                    }
-                    if last_frame.is_some_and(|p| f < p) {
-                        backwards += 1;
-                    }
-                    last_frame = Some(f);
-                    f as usize
-                }
-                None => out.len(),
-            };
-            out.push(RawScan {
-                frame,
-                t_s: t,
-                angles: Vec::new(),
-                ranges: Vec::new(),
-            });
-            key_prev = Some(key.to_string());
-        }
-        let s = out.last_mut().expect("pushed above");
-        s.angles.push(a);
-        s.ranges.push(r);
-    }
-    if backwards > 0 {
-        warnings.push(format!(
-            "{backwards} time(s) the frame number went backwards; scans are kept in file order"
-        ));
-    }
-    Ok(out)
-}
-
-fn parse_wide(path: &Path, text: &str, warnings: &mut Vec<String>) -> Result<Vec<RawScan>> {
-    let first = text.lines().next().unwrap_or("");
-    let has_header = first
-        .split(',')
-        .next()
-        .is_some_and(|f| f.trim().parse::<f64>().is_err());
-    let mut rdr = csv_reader(text, has_header);
-    let mut out = Vec::new();
-    let mut counts_differ = 0usize;
-    let mut first_count = None;
-    for (i, rec) in rdr.records().enumerate() {
-        let line = i as u64 + 1 + has_header as u64;
-        let rec = rec.map_err(|e| Error::bad_input(path, format!("line {line}: {e}")))?;
-        if rec.len() < 4 {
-            return Err(Error::bad_input(
-                path,
-                format!("line {line}: a wide scan line needs t_s, angle_min, angle_increment and ranges; got {} fields", rec.len()),
-            ));
-        }
-        let t = parse_f64(path, line, "t_s", &rec[0])?;
-        let a0 = parse_f64(path, line, "angle_min", &rec[1])?;
-        let da = parse_f64(path, line, "angle_increment", &rec[2])?;
-        if !(a0.is_finite() && da.is_finite()) || da == 0.0 {
-            return Err(Error::bad_input(
-                path,
-                format!(
-                    "line {line}: angle_min and angle_increment must be finite, increment non-zero"
-                ),
-            ));
-        }
-        let n = rec.len() - 3;
-        match first_count {
-            None => first_count = Some(n),
-            Some(m) if m != n => counts_differ += 1,
-            _ => {}
-        }
-        let mut ranges = Vec::with_capacity(n);
-        for f in rec.iter().skip(3) {
-            ranges.push(parse_f64(path, line, "range", f)?);
-        }
-        out.push(RawScan {
-            frame: out.len(),
-            t_s: t,
-            angles: (0..n).map(|k| a0 + k as f64 * da).collect(),
-            ranges,
-        });
-    }
-    if counts_differ > 0 {
-        warnings.push(format!(
-            "{counts_differ} scan line(s) have a beam count different from the first line's {}",
-            first_count.unwrap_or(0)
-        ));
-    }
-    Ok(out)
-}
-
-fn parse_pairs(path: &Path, text: &str) -> Result<Vec<RawScan>> {
-    let mut rdr = csv_reader(text, false);
-    let mut scan = RawScan {
-        frame: 0,
-        t_s: 0.0,
-        angles: Vec::new(),
-        ranges: Vec::new(),
-    };
-    for (i, rec) in rdr.records().enumerate() {
-        let line = i as u64 + 1;
-        let rec = rec.map_err(|e| Error::bad_input(path, format!("line {line}: {e}")))?;
-        if rec.len() < 2 {
-            return Err(Error::bad_input(
-                path,
-                format!("line {line}: expected angle_rad,range_m"),
-            ));
-        }
-        scan.angles
-            .push(parse_f64(path, line, "angle_rad", &rec[0])?);
-        scan.ranges.push(parse_f64(path, line, "range_m", &rec[1])?);
-    }
-    Ok(vec![scan])
-}
-
-/// BreezySLAM `Rover` odometry constants.
-const WHEEL_RADIUS_M: f64 = 0.077;
-const HALF_AXLE_M: f64 = 0.165;
-const TICKS_TO_DEG: f64 = 180.0 / 2000.0;
-
-fn parse_breezy(
-    path: &Path,
-    text: &str,
-    warnings: &mut Vec<String>,
-) -> Result<(Vec<RawScan>, Vec<Pose2>)> {
-    let mut out = Vec::new();
-    let mut odo = Vec::new();
-    let mut pose = Pose2::identity();
-    let mut prev_ticks: Option<(f64, f64)> = None;
-    let mut t0 = None;
-    let mut counts_differ = 0usize;
-    for (i, line) in text.lines().enumerate() {
-        let toks: Vec<&str> = line.split_whitespace().collect();
-        if toks.is_empty() {
-            continue;
-        }
-        let ln = i + 1;
-        if toks.len() < 26 {
-            return Err(Error::bad_input(
-                path,
-                format!("line {ln}: {} tokens; a BreezySLAM scan line has timestamp, odometry and ranges from token 24 on", toks.len()),
-            ));
-        }
-        let num = |k: usize, what: &str| -> Result<f64> {
-            toks[k].parse::<f64>().map_err(|_| {
-                Error::bad_input(
-                    path,
-                    format!("line {ln}: {what} `{}` is not a number", toks[k]),
-                )
-            })
-        };
-        let t_us = num(0, "timestamp")?;
-        let left = num(2, "left wheel ticks")?;
-        let right = num(3, "right wheel ticks")?;
-        let ranges_tok = &toks[24..toks.len() - 1];
-        let n = ranges_tok.len();
-        if let Some(first) = out.first().map(|s: &RawScan| s.ranges.len()) {
-            if first != n {
-                counts_differ += 1;
-            }
-        }
-        let mut ranges = Vec::with_capacity(n);
-        for (k, tok) in ranges_tok.iter().enumerate() {
-            let mm: f64 = tok.parse().map_err(|_| {
-                Error::bad_input(
-                    path,
-                    format!("line {ln}: range token {} `{tok}` is not a number", k + 24),
-                )
-            })?;
-            ranges.push(mm / 1000.0);
-        }
-        let fov = 240f64.to_radians();
-        let angles = (0..n)
-            .map(|k| -fov / 2.0 + k as f64 * fov / (n.max(2) - 1) as f64)
-            .collect();
-        let t0v = *t0.get_or_insert(t_us);
-        if let Some((pl, pr)) = prev_ticks {
-            let dl = ((left - pl) * TICKS_TO_DEG).to_radians();
-            let dr = ((right - pr) * TICKS_TO_DEG).to_radians();
-            let dxy = WHEEL_RADIUS_M * (dl + dr);
-            let dth = WHEEL_RADIUS_M / HALF_AXLE_M * (dr - dl);
-            let mid = pose.yaw + dth / 2.0;
-            pose = Pose2::new(
-                pose.x + dxy * mid.cos(),
-                pose.y + dxy * mid.sin(),
-                super::wrap_angle(pose.yaw + dth),
-            );
-        }
-        prev_ticks = Some((left, right));
-        odo.push(pose);
-        out.push(RawScan {
-            frame: out.len(),
-            t_s: (t_us - t0v) / 1e6,
-            angles,
-            ranges,
-        });
-    }
-    if counts_differ > 0 {
-        warnings.push(format!(
-            "{counts_differ} scan line(s) have a different beam count from the first"
-        ));
-    }
-    Ok((out, odo))
-}
-
+/// Keeps the valid beams of every scan, converts the odometry and checks that something is
+/// left to register.
 fn finish(
     path: &Path,
     raw: Vec<RawScan>,
@@ -562,105 +312,21 @@ fn finish(
     };
     let conv = params.convention();
     if !conv.degrees {
-        let widest = raw
-            .iter()
-            .flat_map(|r| r.angles.iter())
-            .filter(|a| a.is_finite())
-            .fold(0.0f64, |m, a| m.max(a.abs()));
-        if widest > std::f64::consts::TAU + 1e-6 {
-            return Err(Error::bad_input(
-                path,
-                format!(
-                    "beam angles reach {widest:.3}, beyond ±2π: they look like degrees; set lidar2d.scan.angle_unit = \"deg\" (or convert them to radians)"
-                ),
-            ));
-        }
+        check_not_degrees(path, &raw)?;
     }
     let odometry = odometry.map(|o| convert_odometry(params, o));
     let mut log = ScanLog {
         odometry,
         ..Default::default()
     };
-    let mut zero_beams = 0usize;
+    let mut counts = BeamCounts::default();
     log.raw_beams_per_scan = [usize::MAX, 0];
-    let mut non_monotonic = 0usize;
-    let mut empty = 0usize;
-    let mut bad_angles = 0usize;
     for r in raw {
-        let mut s = Scan {
-            frame: r.frame,
-            t_s: if r.t_s.is_finite() {
-                r.t_s
-            } else {
-                r.frame as f64 * 0.1
-            },
-            ..Default::default()
-        };
-        log.beams_read += r.ranges.len();
-        log.raw_beams_per_scan[0] = log.raw_beams_per_scan[0].min(r.ranges.len());
-        log.raw_beams_per_scan[1] = log.raw_beams_per_scan[1].max(r.ranges.len());
-        // Steps against the scan's main direction, other than a wrap (a jump of about 2π),
-        // mean the beams are out of order.
-        let (mut rising, mut falling, mut up_steps, mut down_steps) =
-            (0usize, 0usize, 0usize, 0usize);
-        for w in r.angles.windows(2) {
-            let d = w[1] - w[0];
-            if d > 0.0 {
-                rising += 1;
-                if d < std::f64::consts::PI {
-                    up_steps += 1;
-                }
-            } else if d < 0.0 {
-                falling += 1;
-                if -d < std::f64::consts::PI {
-                    down_steps += 1;
-                }
-            }
-        }
-        let against = if rising >= falling {
-            down_steps
-        } else {
-            up_steps
-        };
-        if against > 0 {
-            non_monotonic += 1;
-        }
-        for (a, d) in r.angles.iter().zip(&r.ranges) {
-            if *d == 0.0 {
-                zero_beams += 1;
-            }
-            let a = &conv.beam_angle(*a);
-            if !a.is_finite() {
-                bad_angles += 1;
-                log.beams_dropped += 1;
-                continue;
-            }
-            if d.is_finite() && *d >= lo && *d <= hi {
-                s.angles_rad.push(*a);
-                s.ranges_m.push(*d);
-            } else {
-                log.beams_dropped += 1;
-            }
-        }
-        if s.ranges_m.is_empty() {
-            empty += 1;
-        }
+        let s = valid_beams(r, &conv, (lo, hi), &mut log, &mut counts);
         log.scans.push(s);
     }
-    if non_monotonic > 0 {
-        warnings.push(format!(
-            "{non_monotonic} scan(s) have non-monotonic beam angles (kept: each beam is used as its own angle says)"
-        ));
-    }
-    if bad_angles > 0 {
-        warnings.push(format!(
-            "{bad_angles} beam(s) with a non-finite angle dropped"
-        ));
-    }
-    if empty > 0 {
-        warnings.push(format!("{empty} scan(s) have no valid return"));
-    }
-    if log.beams_read > 0 && zero_beams == log.beams_read {
+    counts.warn(&mut warnings);
+    if log.beams_read > 0 && counts.zero_beams == log.beams_read {
         return Err(Error::bad_input(
             path,
             format!(
@@ -683,6 +349,130 @@ fn finish(
     }
     log.warnings = warnings;
     Ok(log)
+}
+
+/// An error when beam angles said to be radians reach beyond ±2π (they look like degrees).
+fn check_not_degrees(path: &Path, raw: &[RawScan]) -> Result<()> {
+    let widest = raw
+        .iter()
+        .flat_map(|r| r.angles.iter())
+        .filter(|a| a.is_finite())
+        .fold(0.0f64, |m, a| m.max(a.abs()));
+    if widest > std::f64::consts::TAU + 1e-6 {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "beam angles reach {widest:.3}, beyond ±2π: they look like degrees; set lidar2d.scan.angle_unit = \"deg\" (or convert them to radians)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// What the validity filter saw over all scans, for the warnings.
+#[derive(Default)]
+struct BeamCounts {
+    /// Beams of range exactly 0 (no return).
+    zero_beams: usize,
+    /// Scans whose beam angles step against their main direction.
+    non_monotonic: usize,
+    /// Scans with no valid return.
+    empty: usize,
+    /// Beams dropped for a non-finite angle.
+    bad_angles: usize,
+}
+
+impl BeamCounts {
+    /// Adds the warnings these counts call for.
+    fn warn(&self, warnings: &mut Vec<String>) {
+        let (non_monotonic, bad_angles, empty) = (self.non_monotonic, self.bad_angles, self.empty);
+        if non_monotonic > 0 {
+            warnings.push(format!(
+                "{non_monotonic} scan(s) have non-monotonic beam angles (kept: each beam is used as its own angle says)"
+            ));
+        }
+        if bad_angles > 0 {
+            warnings.push(format!(
+                "{bad_angles} beam(s) with a non-finite angle dropped"
+            ));
+        }
+        if empty > 0 {
+            warnings.push(format!("{empty} scan(s) have no valid return"));
+        }
+    }
+}
+
+/// True when the angles step against their main direction other than by a wrap (a jump of
+/// about 2π): the beams are out of order.
+fn steps_against(angles: &[f64]) -> bool {
+    let (mut rising, mut falling, mut up_steps, mut down_steps) = (0usize, 0usize, 0usize, 0usize);
+    for w in angles.windows(2) {
+        let d = w[1] - w[0];
+        if d > 0.0 {
+            rising += 1;
+            if d < std::f64::consts::PI {
+                up_steps += 1;
+            }
+        } else if d < 0.0 {
+            falling += 1;
+            if -d < std::f64::consts::PI {
+                down_steps += 1;
+            }
+        }
+    }
+    let against = if rising >= falling {
+        down_steps
+    } else {
+        up_steps
+    };
+    against > 0
+}
+
+/// The scan with its valid beams (finite angle, range in `limits`), counting the others in
+/// `log` and `counts`.
+fn valid_beams(
+    r: RawScan,
+    conv: &super::convention::SensorConvention,
+    (lo, hi): (f64, f64),
+    log: &mut ScanLog,
+    counts: &mut BeamCounts,
+) -> Scan {
+    let mut s = Scan {
+        frame: r.frame,
+        t_s: if r.t_s.is_finite() {
+            r.t_s
+        } else {
+            r.frame as f64 * 0.1
+        },
+        ..Default::default()
+    };
+    log.beams_read += r.ranges.len();
+    log.raw_beams_per_scan[0] = log.raw_beams_per_scan[0].min(r.ranges.len());
+    log.raw_beams_per_scan[1] = log.raw_beams_per_scan[1].max(r.ranges.len());
+    if steps_against(&r.angles) {
+        counts.non_monotonic += 1;
+    }
+    for (a, d) in r.angles.iter().zip(&r.ranges) {
+        if *d == 0.0 {
+            counts.zero_beams += 1;
+        }
+        let a = &conv.beam_angle(*a);
+        if !a.is_finite() {
+            counts.bad_angles += 1;
+            log.beams_dropped += 1;
+            continue;
+        }
+        if d.is_finite() && *d >= lo && *d <= hi {
+            s.angles_rad.push(*a);
+            s.ranges_m.push(*d);
+        } else {
+            log.beams_dropped += 1;
+        }
+    }
+    if s.ranges_m.is_empty() {
+        counts.empty += 1;
+    }
+    s
 }
 
 /// Reads an odometry CSV (`t_s,x,y,yaw`, optional `frame`; metres, radians) and returns one pose
@@ -827,113 +617,4 @@ pub fn describe(path: &Path, log: &ScanLog) -> String {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn write(dir: &tempfile::TempDir, name: &str, text: &str) -> PathBuf {
-        let p = dir.path().join(name);
-        std::fs::write(&p, text).unwrap();
-        p
-    }
-
-    #[test]
-    fn long_csv_by_header_names_and_drops() {
-        let d = tempfile::tempdir().unwrap();
-        let p = write(
-            &d,
-            "s.csv",
-            "beam,range_m,frame,angle_rad,t_s\n0,1.0,0,0.0,0.0\n1,0,0,0.1,0.0\n0,2.0,1,0.0,0.1\n1,99,1,0.1,0.1\n2,nan,1,0.2,0.1\n",
-        );
-        let log = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap();
-        assert_eq!(log.scans.len(), 2);
-        assert_eq!(log.beams_read, 5);
-        assert_eq!(log.beams_dropped, 3);
-        assert_eq!(log.scans[1].ranges_m, vec![2.0]);
-        assert!((log.scans[1].t_s - 0.1).abs() < 1e-12);
-        // Spaces around names and values (a spreadsheet's export) read the same.
-        let q = write(
-            &d,
-            "spaced.csv",
-            " beam , range_m,frame , angle_rad,t_s \n0, 1.0 ,0,0.0 ,0.0\n1,0,0,0.1,0.0\n 0 ,2.0, 1 ,0.0, 0.1\n1,99,1,0.1,0.1\n2,nan,1,0.2,0.1\n",
-        );
-        let spaced = read_scans(&q, ScanFormat::Auto, &ScanParams::default()).unwrap();
-        assert_eq!(spaced.scans.len(), 2);
-        assert_eq!(spaced.beams_dropped, 3);
-        for (a, b) in spaced.scans.iter().zip(&log.scans) {
-            assert_eq!(a.ranges_m, b.ranges_m);
-            assert_eq!(a.angles_rad, b.angles_rad);
-            assert_eq!(a.t_s, b.t_s);
-        }
-    }
-
-    #[test]
-    fn wide_csv_with_and_without_header() {
-        let d = tempfile::tempdir().unwrap();
-        let p = write(
-            &d,
-            "w.csv",
-            "t_s,angle_min,angle_increment,r0,r1,r2\n0.0,-1.0,1.0,1,2,3\n0.1,-1.0,1.0,1,,3,4\n",
-        );
-        let log = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap();
-        assert_eq!(log.scans.len(), 2);
-        assert_eq!(log.scans[0].angles_rad, vec![-1.0, 0.0, 1.0]);
-        assert_eq!(log.scans[1].ranges_m, vec![1.0, 3.0, 4.0]);
-        assert!(log.warnings.iter().any(|w| w.contains("beam count")));
-        let p = write(&d, "w2.csv", "0.0,-1.0,0.5,1,2,3\n");
-        let log = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap();
-        assert_eq!(log.scans[0].ranges_m.len(), 3);
-    }
-
-    #[test]
-    fn bad_inputs_are_errors_not_panics() {
-        let d = tempfile::tempdir().unwrap();
-        let p = write(&d, "e.csv", "");
-        assert!(read_scans(&p, ScanFormat::Auto, &ScanParams::default()).is_err());
-        let p = write(&d, "z.csv", "frame,angle_rad,range_m\n0,0,0\n0,1,0\n");
-        let e = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap_err();
-        assert!(
-            e.to_string().contains("every range") && e.to_string().contains("z.csv"),
-            "{e}"
-        );
-        let p = write(&d, "r.csv", "frame,angle_rad,range_m\n0,0,0.01\n0,1,0\n");
-        let e = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap_err();
-        assert!(e.to_string().contains("no valid return"), "{e}");
-        let p = write(&d, "deg.csv", "frame,angle_rad,range_m\n0,-90,1\n0,90,2\n");
-        let e = read_scans(&p, ScanFormat::Auto, &ScanParams::default()).unwrap_err();
-        assert!(
-            e.to_string().contains("angle_unit") && e.to_string().contains("deg.csv"),
-            "{e}"
-        );
-        let deg = ScanParams {
-            angle_unit: AngleUnit::Deg,
-            clockwise: true,
-            angle_offset_rad: 0.1,
-            ..Default::default()
-        };
-        let log = read_scans(&p, ScanFormat::Auto, &deg).unwrap();
-        let a = &log.scans[0].angles_rad;
-        assert!(
-            (a[0] - (std::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12,
-            "{a:?}"
-        );
-        assert!(
-            (a[1] - (-std::f64::consts::FRAC_PI_2 + 0.1)).abs() < 1e-12,
-            "{a:?}"
-        );
-        // Upside down and clockwise cancel.
-        let both = ScanParams {
-            angle_unit: AngleUnit::Deg,
-            clockwise: true,
-            upside_down: true,
-            ..Default::default()
-        };
-        let log = read_scans(&p, ScanFormat::Auto, &both).unwrap();
-        assert!((log.scans[0].angles_rad[0] + std::f64::consts::FRAC_PI_2).abs() < 1e-12);
-        let p = write(&d, "x.csv", "frame,angle_rad,range_m\n0,abc,1\n");
-        assert!(read_scans(&p, ScanFormat::Auto, &ScanParams::default()).is_err());
-        let p = write(&d, "n.csv", "frame,angle\n0,1\n");
-        assert!(read_scans(&p, ScanFormat::Long, &ScanParams::default()).is_err());
-        let p = write(&d, "b.dat", "1 2 3\n");
-        assert!(read_scans(&p, ScanFormat::Auto, &ScanParams::default()).is_err());
-    }
-}
+mod tests;

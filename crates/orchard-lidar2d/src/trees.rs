@@ -74,8 +74,10 @@ use super::lapo;
 use super::path_frame::{centred_moments, mean, principal_angle, PathFrame};
 use super::Pose2;
 use orchard_core::Result;
-use orchard_spatial::cluster::dbscan::{dbscan_cells, DbscanParams};
 use orchard_spatial::index::KdIndex;
+
+mod clustering;
+pub use clustering::{lapo_dbscan, lapo_only, plain_dbscan};
 use rand::SeedableRng;
 use rayon::prelude::*;
 
@@ -231,19 +233,7 @@ fn detect_in_row_frame(
     let frame = PathFrame::new(path, 0.0);
     let mut result = TreeResult::default();
     for side in [Side::Left, Side::Right] {
-        let mut pts = Vec::new();
-        let mut s_of = Vec::new();
-        for p in map {
-            let (s, lat) = frame.project(*p);
-            let on_side = match side {
-                Side::Left => lat > 0.0,
-                Side::Right => lat < 0.0,
-            };
-            if on_side && lat.abs() <= params.max_lateral_m {
-                pts.push(*p);
-                s_of.push(s);
-            }
-        }
+        let (pts, s_of) = side_points(map, &frame, side, params);
         if pts.is_empty() {
             continue;
         }
@@ -252,99 +242,18 @@ fn detect_in_row_frame(
         let n_win = (((s_max - s_min) / params.window_m).floor() as usize) + 1;
         // Windows are independent (each with its own seed), so they run in parallel; their
         // results are gathered in window order, whatever the thread count.
+        let windows = SideWindows {
+            side,
+            pts,
+            s_of,
+            s_min,
+            frame: &frame,
+            params,
+            seed,
+        };
         let per_window: Vec<(Vec<(f64, Tree)>, usize)> = (0..n_win)
             .into_par_iter()
-            .map(|w| {
-                let mut side_trees: Vec<(f64, Tree)> = Vec::new();
-                let mut rejected = 0usize;
-                let core0 = s_min + w as f64 * params.window_m;
-                let core1 = core0 + params.window_m;
-                let (e0, e1) = (
-                    core0 - params.window_overlap_m,
-                    core1 + params.window_overlap_m,
-                );
-                let win: Vec<[f64; 2]> = pts
-                    .iter()
-                    .zip(&s_of)
-                    .filter(|(_, s)| **s >= e0 && **s < e1)
-                    .map(|(p, _)| *p)
-                    .collect();
-                if win.len() < params.min_pts {
-                    return (side_trees, rejected);
-                }
-                // The stream depends on the window, not on the side, so that a mirrored scene
-                // (left and right swapped) searches the same way.
-                let mut rng =
-                    rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(seed, w as u64));
-                let clusters = match params.method {
-                    TreeMethod::LapoDbscan => lapo_dbscan(&win, params, &mut rng),
-                    TreeMethod::Dbscan => plain_dbscan(&win, params),
-                    TreeMethod::Lapo => lapo_only(&win, params, &mut rng),
-                };
-                let mut parts = Vec::new();
-                let cluster_pts: Vec<Vec<[f64; 2]>> = clusters
-                    .iter()
-                    .map(|members| members.iter().map(|&i| win[i]).collect())
-                    .collect();
-                if params.method != TreeMethod::LapoDbscan {
-                    // The baselines stay as the paper ran them.
-                    parts = cluster_pts;
-                } else if params.arc_chain {
-                    for piece in super::arc_chain::runs(cluster_pts, &frame, params) {
-                        split_oversized(piece, params, params.split_depth, &mut parts);
-                    }
-                } else {
-                    for cpts in cluster_pts {
-                        for piece in split_at_valleys(cpts, &frame, params) {
-                            split_oversized(piece, params, params.split_depth, &mut parts);
-                        }
-                    }
-                }
-                let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
-                    .into_iter()
-                    .map(|cpts| {
-                        let fit = dynamic_test(&cpts, params)
-                            .filter(|c| behind_surface(c, &cpts, &frame));
-                        let fit = if params.method == TreeMethod::LapoDbscan {
-                            fit.filter(|_| porous(&cpts, params))
-                        } else {
-                            fit
-                        };
-                        (fit, cpts)
-                    })
-                    .collect();
-                if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
-                    merge_overlapping(&mut fits, &frame, params);
-                }
-                for (fit, cpts) in fits {
-                    match fit {
-                        Some(c) => {
-                            let (s, _) = frame.project(c.centre);
-                            if s >= core0 && s < core1 {
-                                side_trees.push((
-                                    s,
-                                    Tree {
-                                        id: 0,
-                                        side,
-                                        x: c.centre[0],
-                                        y: c.centre[1],
-                                        radius_m: c.radius,
-                                        points: cpts.len(),
-                                    },
-                                ));
-                            }
-                        }
-                        None => {
-                            let m = mean(&cpts);
-                            let (s, _) = frame.project(m);
-                            if s >= core0 && s < core1 {
-                                rejected += 1;
-                            }
-                        }
-                    }
-                }
-                (side_trees, rejected)
-            })
+            .map(|w| windows.detect(w))
             .collect();
         let mut side_trees: Vec<(f64, Tree)> = Vec::new();
         for (trees, rejected) in per_window {
@@ -360,6 +269,161 @@ fn detect_in_row_frame(
         t.id = i + 1;
     }
     Ok(result)
+}
+
+/// The map points on `side` of the path within [`TreeParams::max_lateral_m`], with their arc
+/// length along it.
+fn side_points(
+    map: &[[f64; 2]],
+    frame: &PathFrame,
+    side: Side,
+    params: &TreeParams,
+) -> (Vec<[f64; 2]>, Vec<f64>) {
+    let mut pts = Vec::new();
+    let mut s_of = Vec::new();
+    for p in map {
+        let (s, lat) = frame.project(*p);
+        let on_side = match side {
+            Side::Left => lat > 0.0,
+            Side::Right => lat < 0.0,
+        };
+        if on_side && lat.abs() <= params.max_lateral_m {
+            pts.push(*p);
+            s_of.push(s);
+        }
+    }
+    (pts, s_of)
+}
+
+/// The points of one side of the path, with their arc length along it, cut into windows of
+/// [`TreeParams::window_m`] from `s_min`.
+struct SideWindows<'a> {
+    side: Side,
+    pts: Vec<[f64; 2]>,
+    s_of: Vec<f64>,
+    s_min: f64,
+    frame: &'a PathFrame,
+    params: &'a TreeParams,
+    seed: u64,
+}
+
+impl SideWindows<'_> {
+    /// The trees (with their arc length) whose centres lie in the core of window `w`, and the
+    /// number of rejected clusters there.
+    fn detect(&self, w: usize) -> (Vec<(f64, Tree)>, usize) {
+        let (pts, s_of, s_min) = (&self.pts, &self.s_of, self.s_min);
+        let (frame, params, seed) = (self.frame, self.params, self.seed);
+        let mut side_trees: Vec<(f64, Tree)> = Vec::new();
+        let mut rejected = 0usize;
+        let core0 = s_min + w as f64 * params.window_m;
+        let core1 = core0 + params.window_m;
+        let (e0, e1) = (
+            core0 - params.window_overlap_m,
+            core1 + params.window_overlap_m,
+        );
+        let win: Vec<[f64; 2]> = pts
+            .iter()
+            .zip(s_of)
+            .filter(|(_, s)| **s >= e0 && **s < e1)
+            .map(|(p, _)| *p)
+            .collect();
+        if win.len() < params.min_pts {
+            return (side_trees, rejected);
+        }
+        // The stream depends on the window, not on the side, so that a mirrored scene
+        // (left and right swapped) searches the same way.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(seed, w as u64));
+        let parts = window_parts(&win, frame, params, &mut rng);
+        let fits = fit_parts(parts, frame, params);
+        for (fit, cpts) in fits {
+            match fit {
+                Some(c) => {
+                    let (s, _) = frame.project(c.centre);
+                    if s >= core0 && s < core1 {
+                        side_trees.push((
+                            s,
+                            Tree {
+                                id: 0,
+                                side: self.side,
+                                x: c.centre[0],
+                                y: c.centre[1],
+                                radius_m: c.radius,
+                                points: cpts.len(),
+                            },
+                        ));
+                    }
+                }
+                None => {
+                    let m = mean(&cpts);
+                    let (s, _) = frame.project(m);
+                    if s >= core0 && s < core1 {
+                        rejected += 1;
+                    }
+                }
+            }
+        }
+        (side_trees, rejected)
+    }
+}
+
+/// The pieces of one window to test as trees: its clusters, cut (LAPO-DBSCAN only) into crown
+/// chains or at valleys and split when oversized.
+fn window_parts(
+    win: &[[f64; 2]],
+    frame: &PathFrame,
+    params: &TreeParams,
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> Vec<Vec<[f64; 2]>> {
+    let clusters = match params.method {
+        TreeMethod::LapoDbscan => lapo_dbscan(win, params, rng),
+        TreeMethod::Dbscan => plain_dbscan(win, params),
+        TreeMethod::Lapo => lapo_only(win, params, rng),
+    };
+    let mut parts = Vec::new();
+    let cluster_pts: Vec<Vec<[f64; 2]>> = clusters
+        .iter()
+        .map(|members| members.iter().map(|&i| win[i]).collect())
+        .collect();
+    if params.method != TreeMethod::LapoDbscan {
+        // The baselines stay as the paper ran them.
+        parts = cluster_pts;
+    } else if params.arc_chain {
+        for piece in super::arc_chain::runs(cluster_pts, frame, params) {
+            split_oversized(piece, params, params.split_depth, &mut parts);
+        }
+    } else {
+        for cpts in cluster_pts {
+            for piece in split_at_valleys(cpts, frame, params) {
+                split_oversized(piece, params, params.split_depth, &mut parts);
+            }
+        }
+    }
+    parts
+}
+
+/// Each piece with its circle when it passes the dynamic test (and, for LAPO-DBSCAN, the
+/// surface and porosity tests, then the overlap merge).
+fn fit_parts(
+    parts: Vec<Vec<[f64; 2]>>,
+    frame: &PathFrame,
+    params: &TreeParams,
+) -> Vec<(Option<Circle>, Vec<[f64; 2]>)> {
+    let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
+        .into_iter()
+        .map(|cpts| {
+            let fit = dynamic_test(&cpts, params).filter(|c| behind_surface(c, &cpts, frame));
+            let fit = if params.method == TreeMethod::LapoDbscan {
+                fit.filter(|_| porous(&cpts, params))
+            } else {
+                fit
+            };
+            (fit, cpts)
+        })
+        .collect();
+    if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
+        merge_overlapping(&mut fits, frame, params);
+    }
+    fits
 }
 
 /// Step 10 (our addition, [`TreeParams::overlap_merge`]): two accepted trees whose centres are
@@ -592,306 +656,5 @@ fn dynamic_test(cpts: &[[f64; 2]], params: &TreeParams) -> Option<Circle> {
     Some(c)
 }
 
-/// Merges centres closer than `d` to their midpoint, closest pair first.
-fn merge_centres(mut c: Vec<[f64; 2]>, d: f64) -> Vec<[f64; 2]> {
-    loop {
-        let mut best: Option<(f64, usize, usize)> = None;
-        for i in 0..c.len() {
-            for j in i + 1..c.len() {
-                let dd = (c[i][0] - c[j][0]).hypot(c[i][1] - c[j][1]);
-                if dd < d && best.is_none_or(|b| dd < b.0) {
-                    best = Some((dd, i, j));
-                }
-            }
-        }
-        match best {
-            Some((_, i, j)) => {
-                let m = [(c[i][0] + c[j][0]) / 2.0, (c[i][1] + c[j][1]) / 2.0];
-                c[i] = m;
-                c.swap_remove(j);
-            }
-            None => return c,
-        }
-    }
-}
-
-/// Points of `pts` grouped by their nearest centre.
-fn assign(pts: &[[f64; 2]], centres: &[[f64; 2]]) -> Vec<Vec<usize>> {
-    let idx = KdIndex::new(centres);
-    let mut cells = vec![Vec::new(); centres.len()];
-    for (i, p) in pts.iter().enumerate() {
-        if let Some((c, _)) = idx.nearest(p) {
-            cells[c].push(i);
-        }
-    }
-    cells
-}
-
-/// LAPO-DBSCAN on one window: member lists of the final clusters.
-pub fn lapo_dbscan<R: rand::Rng>(
-    pts: &[[f64; 2]],
-    params: &TreeParams,
-    rng: &mut R,
-) -> Vec<Vec<usize>> {
-    let index = KdIndex::new(pts);
-    let db = DbscanParams {
-        eps: params.eps_m,
-        min_pts: params.min_pts,
-    };
-    let mut centres =
-        lapo::search_centres(pts, params.groups, params.centres, params.iterations, rng);
-    let mut members: Vec<Vec<usize>> = Vec::new();
-    for _round in 0..params.max_rounds {
-        centres = merge_centres(centres, params.merge_distance_m);
-        centres.retain(|c| index.count_within(c, params.eps_m) >= params.min_pts);
-        if centres.is_empty() {
-            members.clear();
-            break;
-        }
-        let cells = assign(pts, &centres);
-        let mut new_centres = Vec::new();
-        let mut new_members = Vec::new();
-        for cell in cells {
-            if cell.len() < params.min_pts {
-                continue;
-            }
-            let sub: Vec<[f64; 2]> = cell.iter().map(|&i| pts[i]).collect();
-            let cl = dbscan_cells(&sub, &db);
-            for m in cl.members() {
-                if m.len() < params.min_pts {
-                    continue;
-                }
-                let global: Vec<usize> = m.iter().map(|&i| cell[i]).collect();
-                let cp: Vec<[f64; 2]> = global.iter().map(|&i| pts[i]).collect();
-                new_centres.push(mean(&cp));
-                new_members.push(global);
-            }
-        }
-        let stable = new_centres.len() == centres.len()
-            && new_centres.iter().all(|c| {
-                centres
-                    .iter()
-                    .any(|o| (o[0] - c[0]).hypot(o[1] - c[1]) < 0.01)
-            });
-        centres = new_centres;
-        members = new_members;
-        if stable {
-            break;
-        }
-    }
-    // Clusters whose centres ended closer than the merge distance are one tree.
-    merge_member_sets(pts, members, params.merge_distance_m)
-}
-
-fn merge_member_sets(pts: &[[f64; 2]], mut members: Vec<Vec<usize>>, d: f64) -> Vec<Vec<usize>> {
-    loop {
-        let centres: Vec<[f64; 2]> = members
-            .iter()
-            .map(|m| mean(&m.iter().map(|&i| pts[i]).collect::<Vec<_>>()))
-            .collect();
-        let mut pair = None;
-        'outer: for i in 0..centres.len() {
-            for j in i + 1..centres.len() {
-                if (centres[i][0] - centres[j][0]).hypot(centres[i][1] - centres[j][1]) < d {
-                    pair = Some((i, j));
-                    break 'outer;
-                }
-            }
-        }
-        match pair {
-            Some((i, j)) => {
-                let mj = members.swap_remove(j);
-                members[i].extend(mj);
-                members[i].sort_unstable();
-                members[i].dedup();
-            }
-            None => return members,
-        }
-    }
-}
-
-/// Baseline: DBSCAN clusters of the window.
-pub fn plain_dbscan(pts: &[[f64; 2]], params: &TreeParams) -> Vec<Vec<usize>> {
-    dbscan_cells(
-        pts,
-        &DbscanParams {
-            eps: params.eps_m,
-            min_pts: params.min_pts,
-        },
-    )
-    .members()
-}
-
-/// Baseline: LAPO centres, merged and Eps/MinPts-tested; each keeps the points nearest to it
-/// within a merge distance.
-pub fn lapo_only<R: rand::Rng>(
-    pts: &[[f64; 2]],
-    params: &TreeParams,
-    rng: &mut R,
-) -> Vec<Vec<usize>> {
-    let index = KdIndex::new(pts);
-    let mut centres =
-        lapo::search_centres(pts, params.groups, params.centres, params.iterations, rng);
-    centres = merge_centres(centres, params.merge_distance_m);
-    centres.retain(|c| index.count_within(c, params.eps_m) >= params.min_pts);
-    if centres.is_empty() {
-        return Vec::new();
-    }
-    assign(pts, &centres)
-        .into_iter()
-        .zip(&centres)
-        .map(|(cell, c)| {
-            cell.into_iter()
-                .filter(|&i| (pts[i][0] - c[0]).hypot(pts[i][1] - c[1]) <= params.merge_distance_m)
-                .collect::<Vec<usize>>()
-        })
-        .filter(|m| m.len() >= params.min_pts)
-        .collect()
-}
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::{Rng, SeedableRng};
-
-    fn two_rows(seed: u64, spacing: f64, r: f64) -> (Vec<[f64; 2]>, Vec<[f64; 2]>) {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let mut pts = Vec::new();
-        let mut truth = Vec::new();
-        for t in 0..7 {
-            for side in [1.0, -1.0] {
-                let c = [1.0 + t as f64 * spacing, side * 2.0];
-                truth.push(c);
-                // lane-facing half arc, 60 cells
-                for _ in 0..60 {
-                    let a = -side * std::f64::consts::FRAC_PI_2 + rng.gen_range(-1.5..1.5);
-                    // porous: hits reach a random depth into the crown
-                    let depth = (-0.06 * (1.0 - rng.gen::<f64>()).ln()).min(0.25);
-                    let rr = r + 0.03 - depth;
-                    pts.push([c[0] + rr * a.cos(), c[1] + rr * a.sin()]);
-                }
-            }
-        }
-        (pts, truth)
-    }
-
-    #[test]
-    fn lapo_dbscan_finds_every_tree_and_baselines_run() {
-        let (pts, truth) = two_rows(3, 3.0, 0.6);
-        let path: Vec<Pose2> = (0..50)
-            .map(|k| Pose2::new(k as f64 * 0.5 - 2.0, 0.0, 0.0))
-            .collect();
-        for method in [TreeMethod::LapoDbscan, TreeMethod::Dbscan] {
-            let p = TreeParams {
-                method,
-                ..Default::default()
-            };
-            let r = detect(&pts, &path, &p, 5).unwrap();
-            assert_eq!(r.trees.len(), truth.len(), "{method}: {:?}", r.trees);
-            for t in &truth {
-                let best = r
-                    .trees
-                    .iter()
-                    .map(|d| (d.x - t[0]).hypot(d.y - t[1]))
-                    .fold(f64::INFINITY, f64::min);
-                assert!(best < 0.1, "{method}: tree {t:?} off by {best}");
-            }
-            assert!(r
-                .trees
-                .iter()
-                .all(|t| (t.side == Side::Left) == (t.y > 0.0)));
-        }
-        let p = TreeParams {
-            method: TreeMethod::Lapo,
-            ..Default::default()
-        };
-        let r = detect(&pts, &path, &p, 5).unwrap();
-        assert!(!r.trees.is_empty());
-        // same seed, same answer
-        let a = detect(&pts, &path, &TreeParams::default(), 9).unwrap();
-        let b = detect(&pts, &path, &TreeParams::default(), 9).unwrap();
-        assert_eq!(a.trees, b.trees);
-        assert!(detect(&[], &path, &TreeParams::default(), 1)
-            .unwrap()
-            .trees
-            .is_empty());
-    }
-
-    #[test]
-    fn arc_chain_cuts_touching_crowns_and_solid_faces_are_not_trees() {
-        // Crowns 1.25 m apart with radius 0.6 (5 cm gaps): one DBSCAN chain per row.
-        let (pts, truth) = two_rows(6, 1.25, 0.6);
-        let path: Vec<Pose2> = (0..30)
-            .map(|k| Pose2::new(k as f64 * 0.5 - 2.0, 0.0, 0.0))
-            .collect();
-        let found = |p: &TreeParams, pts: &[[f64; 2]]| {
-            let r = detect(pts, &path, p, 3).unwrap();
-            let hit = truth
-                .iter()
-                .filter(|t| r.trees.iter().any(|d| (d.x - t[0]).hypot(d.y - t[1]) < 0.2))
-                .count();
-            (hit, r.trees.len())
-        };
-        let on = TreeParams::default();
-        let (hit, n) = found(&on, &pts);
-        assert!(
-            hit >= truth.len() - 1 && n <= truth.len() + 1,
-            "{hit} of {}, {n} detections",
-            truth.len()
-        );
-        // A solid flat face (a fruit bin seen from the lane, 1.2 m, 1 cm noise) in the right row.
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
-        let mut with_bin = pts.clone();
-        for k in 0..40 {
-            let x = 12.0 + k as f64 * 0.03;
-            with_bin.push([x, -1.4 + rng.gen_range(-0.01..0.01)]);
-        }
-        for k in 0..20 {
-            for x in [12.0, 13.2] {
-                with_bin.push([x + rng.gen_range(-0.01..0.01), -1.4 - k as f64 * 0.05]);
-            }
-        }
-        let at_bin = |p: &TreeParams| {
-            detect(&with_bin, &path, p, 3)
-                .unwrap()
-                .trees
-                .iter()
-                .filter(|d| (d.x - 12.6).abs() < 0.4 && d.y < 0.0)
-                .count()
-        };
-        assert_eq!(at_bin(&on), 0, "the bin is a tree");
-        let (hit2, _) = found(&on, &with_bin);
-        assert!(hit2 >= truth.len() - 1);
-        assert!(local_thickness(&with_bin[pts.len()..pts.len() + 40], 0.25) < 0.02);
-    }
-
-    #[test]
-    fn chained_crowns_defeat_plain_dbscan_not_lapo_dbscan() {
-        // Crowns 1.3 m apart with radius 0.6: DBSCAN (eps 0.58) chains each row into one cluster.
-        let (pts, truth) = two_rows(4, 1.35, 0.6);
-        let path: Vec<Pose2> = (0..30)
-            .map(|k| Pose2::new(k as f64 * 0.5 - 2.0, 0.0, 0.0))
-            .collect();
-        let p = TreeParams {
-            merge_distance_m: 1.0,
-            ..Default::default()
-        };
-        let lapo = detect(&pts, &path, &p, 2).unwrap();
-        let db = detect(
-            &pts,
-            &path,
-            &TreeParams {
-                method: TreeMethod::Dbscan,
-                ..p
-            },
-            2,
-        )
-        .unwrap();
-        assert!(db.trees.len() <= 2, "dbscan found {}", db.trees.len());
-        assert!(
-            lapo.trees.len() >= truth.len() / 2,
-            "lapo-dbscan found {}",
-            lapo.trees.len()
-        );
-    }
-}
+mod tests;
