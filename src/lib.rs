@@ -9,9 +9,10 @@
 //!
 //! The work lives in the workspace's crates (see ARCHITECTURE.md), from the bottom up:
 //! `orchard-core` (errors, CRS, blocks, point chunks, progress), `orchard-spatial` (search,
-//! clustering, fits), `orchard-io` (files), `orchard-plot` (figures), the stages in `orchard-uav`, `orchard-lidar2d` and
-//! `orchard-synth`; this crate holds the pipelines (`process`, `sweep`, `evaluate`, `plan`)
-//! and the configuration, and re-exports the crates under one name.
+//! clustering, fits), `orchard-io` (files), `orchard-plot` (figures), the stages in
+//! `orchard-uav`, `orchard-lidar2d` and `orchard-synth`; this crate holds the pipelines
+//! (`process`, `sweep`, `evaluate`, `plan`) and the configuration, and re-exports the crates
+//! under one name.
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 
