@@ -35,7 +35,19 @@ fn process_only(ids: &str, out: &Path, extra: &[&str]) -> std::process::Output {
 fn planned_tasks_merge_into_the_one_machine_run() {
     let tmp = tempfile::tempdir().unwrap();
     let (whole, plan) = common::sample_whole_run_and_plan(tmp.path(), &[]);
-    // tasks.csv: the promised columns, every block in one task, a command per task.
+    let tasks = check_tasks_and_sbatch(&plan, &whole);
+    let rows = &tasks.rows;
+    run_task_loop(tmp.path(), rows);
+    let parts = planned_parts(&plan);
+    assert_eq!(parts.len(), 2);
+    let merged = plan.join("merged");
+    check_merge_equals_whole_run(&merged, &whole, &parts);
+    check_merge_refusals(tmp.path(), &plan, &whole, &merged, rows, &parts);
+}
+
+/// tasks.csv: the promised columns, every block in one task, a command per task, and the
+/// sbatch script runs each task's command.
+fn check_tasks_and_sbatch(plan: &Path, whole: &Path) -> Csv {
     let tasks = Csv::read(plan.join("tasks.csv"));
     assert_eq!(
         tasks.header,
@@ -69,9 +81,12 @@ fn planned_tasks_merge_into_the_one_machine_run() {
             &r[0]
         );
     }
+    tasks
+}
 
-    // The shell loop any engine could be: one command per line.
-    let list = tmp.path().join("commands.txt");
+/// Runs the tasks' commands as the shell loop any engine could be: one command per line.
+fn run_task_loop(tmp: &Path, rows: &[Vec<String>]) {
+    let list = tmp.join("commands.txt");
     let text: String = rows.iter().map(|r| format!("{}\n", &r[4])).collect();
     std::fs::write(&list, text).unwrap();
     let o = Command::new("sh")
@@ -82,12 +97,12 @@ fn planned_tasks_merge_into_the_one_machine_run() {
         .output()
         .unwrap();
     assert_success(&o, "the task loop");
+}
 
-    let parts = planned_parts(&plan);
-    assert_eq!(parts.len(), 2);
-    let merged = plan.join("merged");
-    let mut args = vec!["-q", "merge", "--out", s(&merged), "--parts"];
-    // Given in reverse: the merge follows the polygon file's order, not the parts'.
+/// The merge of the parts (given in reverse: the merge follows the polygon file's order, not
+/// the parts') equals the one-machine run, file by file, counts and inputs.
+fn check_merge_equals_whole_run(merged: &Path, whole: &Path, parts: &[PathBuf]) {
+    let mut args = vec!["-q", "merge", "--out", s(merged), "--parts"];
     args.extend(parts.iter().rev().map(|p| s(p)));
     run_ok(args, "merge");
     let same = [
@@ -96,23 +111,32 @@ fn planned_tasks_merge_into_the_one_machine_run() {
         "blocks.geojson",
         "apples.geojson",
     ];
-    assert_same_files(&merged, &whole, &same, "the merge");
+    assert_same_files(merged, whole, &same, "the merge");
     for f in ["yield_map.png", "yield_map.svg", "manifest.json"] {
         assert!(merged.join(f).exists(), "{f} missing");
     }
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(merged.join("manifest.json")).unwrap())
-            .unwrap();
-    let w: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(whole.join("manifest.json")).unwrap())
-            .unwrap();
+    let json = |p: PathBuf| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    };
+    let m = json(merged.join("manifest.json"));
+    let w = json(whole.join("manifest.json"));
     assert_eq!(m["counts"], w["counts"]);
     assert_eq!(m["inputs"], w["inputs"]);
     assert_eq!(m["merge"]["parts"].as_array().unwrap().len(), 2);
+}
 
-    // Refusals leave no merged folder.
+/// Refused merges (a block in no part, a block in two, a folder that is no part, a part made
+/// with another seed) leave no merged folder; an existing merged folder is kept without --force.
+fn check_merge_refusals(
+    tmp: &Path,
+    plan: &Path,
+    whole: &Path,
+    merged: &Path,
+    rows: &[Vec<String>],
+    parts: &[PathBuf],
+) {
     let refused = |args: &[&str], needle: &str| {
-        let out = tmp.path().join("refused");
+        let out = tmp.join("refused");
         let mut a = vec!["-q", "merge", "--out", s(&out), "--parts"];
         a.extend_from_slice(args);
         let o = orchard(a);
@@ -130,7 +154,7 @@ fn planned_tasks_merge_into_the_one_machine_run() {
         &[s(&parts[0]), s(&parts[1]), s(&parts[0])],
         "more than one part",
     );
-    refused(&[s(&whole)], "not the output of");
+    refused(&[s(whole)], "not the output of");
     // A part made with another seed.
     let ids0 = rows
         .iter()
@@ -141,7 +165,7 @@ fn planned_tasks_merge_into_the_one_machine_run() {
         })
         .map(|r| r[2].to_string())
         .unwrap();
-    let other = tmp.path().join("other-seed");
+    let other = tmp.join("other-seed");
     let o = process_only(&ids0, &other, &["--seed", "99"]);
     assert_success(&o, "process with another seed");
     refused(&[s(&other), s(&parts[1])], "another config");
@@ -150,7 +174,7 @@ fn planned_tasks_merge_into_the_one_machine_run() {
         "-q",
         "merge",
         "--out",
-        s(&merged),
+        s(merged),
         "--parts",
         s(&parts[0]),
         s(&parts[1]),

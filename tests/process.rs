@@ -106,31 +106,53 @@ fn process_end_to_end() {
     }
     let dir = keep.as_deref().unwrap_or(tmp.path());
     let truth = make_orchard(dir);
-    let cloud = dir.join("cloud.las");
-    let blocks = dir.join("blocks.geojson");
+    let f = Fixture {
+        cloud: dir.join("cloud.las"),
+        blocks: dir.join("blocks.geojson"),
+    };
     let out1 = dir.join("out1");
-    let run = |out: &Path, extra: &[&str]| {
+    let o = f.run(&out1, &["--threads", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for name in orchard::process::write::OUTPUTS {
+        assert!(out1.join(name).exists(), "{name} missing");
+    }
+    let blocks_csv = check_blocks_csv(&out1, &stderr(&o));
+    let n_apples = check_apples_against_truth(&out1, &blocks_csv, &truth);
+    check_geojson(&out1, n_apples);
+    check_manifest(&out1, n_apples);
+    check_same_files_with_two_threads(&f, &out1, &dir.join("out2"));
+    check_refusal_without_force(&f, &out1);
+    check_unknown_cultivar(&f, dir);
+}
+
+/// The sample fixture of [`process_end_to_end`]: its cloud and its polygons.
+struct Fixture {
+    cloud: std::path::PathBuf,
+    blocks: std::path::PathBuf,
+}
+
+impl Fixture {
+    /// `orchard process` on the fixture into `out`, quietly, with `extra` arguments.
+    fn run(&self, out: &Path, extra: &[&str]) -> std::process::Output {
         let mut a = vec![
             "process",
             "--cloud",
-            cloud.to_str().unwrap(),
+            self.cloud.to_str().unwrap(),
             "--blocks",
-            blocks.to_str().unwrap(),
+            self.blocks.to_str().unwrap(),
             "--out",
             out.to_str().unwrap(),
             "--quiet",
         ];
         a.extend_from_slice(extra);
         orchard(a)
-    };
-    let o = run(&out1, &["--threads", "1"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    for f in orchard::process::write::OUTPUTS {
-        assert!(out1.join(f).exists(), "{f} missing");
     }
+}
 
-    // blocks.csv: exact leading columns, diagnostics, size classes; C is a row of zeros.
-    let blocks_csv = Csv::read(out1.join("blocks.csv"));
+/// blocks.csv: exact leading columns, diagnostics, size classes; C is a row of zeros, and the
+/// whole-crop columns follow, with a reason instead of a number for the empty block.
+fn check_blocks_csv(out: &Path, err: &str) -> Csv {
+    let blocks_csv = Csv::read(out.join("blocks.csv"));
     let header = blocks_csv.header.join(",");
     assert!(header.starts_with(
         "block_id,row,cultivar,points_in_block,red_points,apples,mean_diameter_mm,volume_m3,mass_kg,canopy_points,canopy_density,red_share,explained_share,dia_lt35mm,dia_35_40mm"
@@ -141,17 +163,20 @@ fn process_end_to_end() {
     assert_eq!(&rows[2][3], "0");
     assert_eq!(&rows[2][5], "0");
     assert_eq!(rows[2][8].parse::<f64>().unwrap(), 0.0);
-    // the whole-crop columns follow; an empty block gets no number but a reason
     let at = |name: &str| blocks_csv.col(name);
     assert!(at("mass_total_kg") > at("explained_share"));
     assert_eq!(&rows[2][at("mass_total_kg")], "");
     assert_eq!(&rows[2][at("mass_total_note")], "no canopy points");
-    let err = stderr(&o);
     assert!(err.contains("block C: no whole-crop estimate"), "{err}");
+    blocks_csv
+}
 
-    // Apples agree with the truth; block masses are the sum of their apples.
-    let apples = read_apples(&out1.join("apples.csv"));
-    let sc = score(&apples, &truth);
+/// Apples agree with the truth; block masses are the sum of their apples. Returns the number
+/// of apples.
+fn check_apples_against_truth(out: &Path, blocks_csv: &Csv, truth: &[TruthApple]) -> usize {
+    let rows = &blocks_csv.rows;
+    let apples = read_apples(&out.join("apples.csv"));
+    let sc = score(&apples, truth);
     eprintln!("process on generated orchard: {sc:?}");
     assert!(sc.precision >= 0.9 && sc.recall >= 0.85, "{sc:?}");
     assert!(sc.radius_mae <= 0.003, "{sc:?}");
@@ -168,26 +193,30 @@ fn process_end_to_end() {
         "{mass_a} vs {}",
         vol_a * 1459.73
     );
+    apples.len()
+}
 
-    // GeoJSON with the CRS, one feature per block / apple.
-    let bj: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out1.join("blocks.geojson")).unwrap())
-            .unwrap();
+/// A JSON output file, parsed.
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// GeoJSON with the CRS, one feature per block / apple.
+fn check_geojson(out: &Path, n_apples: usize) {
+    let bj = json(&out.join("blocks.geojson"));
     assert_eq!(bj["features"].as_array().unwrap().len(), 3);
     assert_eq!(
         bj["crs"]["properties"]["name"],
         "urn:ogc:def:crs:EPSG::32633"
     );
-    let aj: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out1.join("apples.geojson")).unwrap())
-            .unwrap();
-    assert_eq!(aj["features"].as_array().unwrap().len(), apples.len());
+    let aj = json(&out.join("apples.geojson"));
+    assert_eq!(aj["features"].as_array().unwrap().len(), n_apples);
+}
 
-    // Manifest: inputs with checksums, counts, config, timings.
-    let m: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out1.join("manifest.json")).unwrap())
-            .unwrap();
-    // Default fingerprint: quick (size + mtime + ends), no whole-file SHA-256.
+/// Manifest: inputs with their quick fingerprint (size + mtime + ends, no whole-file SHA-256
+/// by default), counts, config, ground mode, timings.
+fn check_manifest(out: &Path, n_apples: usize) {
+    let m = json(&out.join("manifest.json"));
     assert_eq!(m["checksum"]["mode"], "quick");
     assert_eq!(m["inputs"][0]["checksum"], "quick");
     assert!(m["inputs"][0]["sha256"].is_null());
@@ -196,41 +225,44 @@ fn process_end_to_end() {
         .unwrap()
         .starts_with("quick:"));
     assert_eq!(m["inputs"][0]["ends_blake3"].as_str().unwrap().len(), 64);
-    assert_eq!(
-        m["counts"]["apples"].as_u64().unwrap() as usize,
-        apples.len()
-    );
+    assert_eq!(m["counts"]["apples"].as_u64().unwrap() as usize, n_apples);
     assert_eq!(m["config"]["detect"]["dbscan"]["min_pts"], 5);
     assert_eq!(m["ground_mode"], "local");
     assert!(m["timings_s"]["clip"].as_f64().is_some());
+}
 
-    // Same results with 2 threads: identical files (the manifest holds timings, so not it).
-    let out2 = dir.join("out2");
-    let o = run(&out2, &["--threads", "2"]);
+/// Same results with 2 threads: identical files (the manifest holds timings, so not it).
+fn check_same_files_with_two_threads(f: &Fixture, out1: &Path, out2: &Path) {
+    let o = f.run(out2, &["--threads", "2"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    for f in orchard::process::write::OUTPUTS {
-        if f != "manifest.json" {
+    for name in orchard::process::write::OUTPUTS {
+        if name != "manifest.json" {
             assert_eq!(
-                std::fs::read(out1.join(f)).unwrap(),
-                std::fs::read(out2.join(f)).unwrap(),
-                "{f} differs between 1 and 2 threads"
+                std::fs::read(out1.join(name)).unwrap(),
+                std::fs::read(out2.join(name)).unwrap(),
+                "{name} differs between 1 and 2 threads"
             );
         }
     }
+}
 
-    // Refuses to overwrite without --force, leaving the files as they were; --force works.
-    let before = std::fs::read(out1.join("blocks.csv")).unwrap();
-    let o = run(&out1, &[]);
+/// Refuses to overwrite without --force, leaving the files as they were; --force works.
+fn check_refusal_without_force(f: &Fixture, out: &Path) {
+    let before = std::fs::read(out.join("blocks.csv")).unwrap();
+    let o = f.run(out, &[]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--force"));
-    assert_eq!(std::fs::read(out1.join("blocks.csv")).unwrap(), before);
-    let o = run(&out1, &["--force"]);
+    assert_eq!(std::fs::read(out.join("blocks.csv")).unwrap(), before);
+    let o = f.run(out, &["--force"]);
     assert!(o.status.success(), "{}", stderr(&o));
+}
 
-    // An unknown cultivar is an error naming the known ones, before any output is written...
-    std::fs::write(&blocks, blocks_geojson("Fuji")).unwrap();
+/// An unknown cultivar is an error naming the known ones, before any output is written, unless
+/// a default density is configured.
+fn check_unknown_cultivar(f: &Fixture, dir: &Path) {
+    std::fs::write(&f.blocks, blocks_geojson("Fuji")).unwrap();
     let out3 = dir.join("out3");
-    let o = run(&out3, &[]);
+    let o = f.run(&out3, &[]);
     assert!(!o.status.success());
     let err = stderr(&o);
     assert!(
@@ -238,10 +270,9 @@ fn process_end_to_end() {
         "{err}"
     );
     assert!(!out3.join("blocks.csv").exists());
-    // ... unless a default density is configured.
     let cfg = dir.join("cfg.toml");
     std::fs::write(&cfg, "[yields]\ndefault_density = 1400.0\n").unwrap();
-    let o = run(&out3, &["--config", cfg.to_str().unwrap()]);
+    let o = f.run(&out3, &["--config", cfg.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
 

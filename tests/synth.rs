@@ -68,6 +68,15 @@ fn truth_is_consistent_with_the_cloud_and_the_harvest() {
         "too few apples: {}",
         truth.apples.len()
     );
+    check_apple_points(&truth, &pts, &lab, sd_max);
+    check_harvest_sums_the_truth(&truth);
+    check_blocks_and_their_crs(&d, &truth);
+    check_georeferenced_cloud(&d, &lab);
+}
+
+/// Every apple's labelled points lie on its sphere (within the noise), no apple label lacks a
+/// truth row, and the visible share varies: some apples hidden, some well seen.
+fn check_apple_points(truth: &Truth, pts: &[[f64; 3]], lab: &[u32], sd_max: f64) {
     // points per apple label
     let mut per: HashMap<u32, Vec<usize>> = HashMap::new();
     for (i, &l) in lab.iter().enumerate() {
@@ -76,7 +85,7 @@ fn truth_is_consistent_with_the_cloud_and_the_harvest() {
         }
     }
     let tol = 4.0 * sd_max + 0.0006 + 0.0002; // truncated noise + LAS 1 mm quantisation + CSV rounding
-    let idx = orchard::index::KdIndex::new(&pts);
+    let idx = orchard::index::KdIndex::new(pts);
     let mut with_points = 0;
     for a in &truth.apples {
         let mine = per.get(&a.apple_id).map_or(&[][..], |v| v.as_slice());
@@ -113,7 +122,10 @@ fn truth_is_consistent_with_the_cloud_and_the_harvest() {
     // visible share actually varies: some hidden, some well seen
     assert!(truth.apples.iter().any(|a| a.n_points == 0));
     assert!(truth.apples.iter().any(|a| a.visible_fraction >= 0.25));
-    // harvest = sum of the truth masses
+}
+
+/// The harvest of each block is the sum of its truth masses (all apples, and those ≥ 25 % seen).
+fn check_harvest_sums_the_truth(truth: &Truth) {
     for h in &truth.harvest {
         let mine: Vec<_> = truth
             .apples
@@ -133,7 +145,11 @@ fn truth_is_consistent_with_the_cloud_and_the_harvest() {
         let mv: f64 = vis.iter().map(|a| a.mass_kg).sum();
         assert!((mv - h.mass_visible25_kg).abs() < 1e-3);
     }
-    // blocks: shapefile and geojson with the columns the issue names, CRS attached
+}
+
+/// Blocks as shapefile and GeoJSON with the columns the issue names and the CRS attached;
+/// every apple centre lies in its block polygon's bounding box.
+fn check_blocks_and_their_crs(d: &Path, truth: &Truth) {
     let shapes =
         shapefile::read_as::<_, shapefile::Polygon, shapefile::dbase::Record>(d.join("blocks.shp"))
             .unwrap();
@@ -165,7 +181,10 @@ fn truth_is_consistent_with_the_cloud_and_the_harvest() {
             .fold((f64::MAX, f64::MIN), |m, p| (m.0.min(p.y), m.1.max(p.y)));
         assert!(a.x > xmin && a.x < xmax && a.y > ymin && a.y < ymax);
     }
-    // georeferenced cloud
+}
+
+/// The cloud is georeferenced (WKT VLR, plausible bounds) and holds every class of the scene.
+fn check_georeferenced_cloud(d: &Path, lab: &[u32]) {
     let r = las::Reader::from_path(d.join("cloud.laz")).unwrap();
     let h = r.header();
     assert!(h.vlrs().iter().any(|v| v.record_id == 2112));

@@ -120,11 +120,27 @@ struct Tree {
     cz: f64,
 }
 
+/// A shed: (x0, y0, dx, dy, height), metres.
+type Shed = (f64, f64, f64, f64, f64);
+
 /// Generates the orchard.
 pub fn orchard(l: &Layout) -> SynthCloud {
     let mut rng = ChaCha8Rng::seed_from_u64(l.seed);
     let mut c = SynthCloud::default();
-    // Tree rows along y, every 4 m in x; trees every 2 m.
+    let trees = place_trees(l, &mut rng);
+    let sheds = place_sheds(l);
+    add_ground(l, &mut rng, &mut c, &trees, &sheds);
+    for t in &trees {
+        add_tree(l, &mut rng, &mut c, t);
+    }
+    for shed in &sheds {
+        add_shed(l, &mut rng, &mut c, shed);
+    }
+    c
+}
+
+/// Tree rows along y, every 4 m in x; trees every 2 m.
+fn place_trees(l: &Layout, rng: &mut ChaCha8Rng) -> Vec<Tree> {
     let mut trees = Vec::new();
     let mut x = 5.0;
     while x < l.width_m - 4.0 {
@@ -144,13 +160,28 @@ pub fn orchard(l: &Layout) -> SynthCloud {
         }
         x += 4.0;
     }
-    // Sheds: boxes in the open strip on the left of the first row, every 12 m.
+    trees
+}
+
+/// Sheds: boxes in the open strip on the left of the first row, every 12 m.
+fn place_sheds(l: &Layout) -> Vec<Shed> {
     let mut sheds = Vec::new();
     let mut y = 3.0;
     while y + 3.0 < l.height_m {
         sheds.push((0.5, y, 2.5, 2.0, 2.2)); // x0, y0, dx, dy, height
         y += 12.0;
     }
+    sheds
+}
+
+/// Ground, sparser under the canopy (occluded from above), with a little below-ground noise.
+fn add_ground(
+    l: &Layout,
+    rng: &mut ChaCha8Rng,
+    c: &mut SynthCloud,
+    trees: &[Tree],
+    sheds: &[Shed],
+) {
     let under_canopy = |x: f64, y: f64| {
         trees
             .iter()
@@ -178,93 +209,95 @@ pub fn orchard(l: &Layout) -> SynthCloud {
             c.push(l, x, y, z, LOW_NOISE, false, [90 << 8, 80 << 8, 70 << 8]);
         }
     }
-    for t in &trees {
-        let g = terrain(t.x, t.y);
-        // Trunk: cylinder r = 0.08 m from the ground to the canopy.
-        let trunk_h = t.cz - t.rz - g + 0.2;
-        let n_trunk = (2.0 * std::f64::consts::PI * 0.08 * trunk_h * l.canopy_density) as usize;
-        for _ in 0..n_trunk {
-            let a = rng.gen_range(0.0..std::f64::consts::TAU);
-            let h = rng.gen_range(0.0..trunk_h);
+}
+
+/// One tree: trunk, canopy blob and twelve apples.
+fn add_tree(l: &Layout, rng: &mut ChaCha8Rng, c: &mut SynthCloud, t: &Tree) {
+    let g = terrain(t.x, t.y);
+    // Trunk: cylinder r = 0.08 m from the ground to the canopy.
+    let trunk_h = t.cz - t.rz - g + 0.2;
+    let n_trunk = (2.0 * std::f64::consts::PI * 0.08 * trunk_h * l.canopy_density) as usize;
+    for _ in 0..n_trunk {
+        let a = rng.gen_range(0.0..std::f64::consts::TAU);
+        let h = rng.gen_range(0.0..trunk_h);
+        c.push(
+            l,
+            t.x + 0.08 * a.cos(),
+            t.y + 0.08 * a.sin(),
+            g + h,
+            VEGETATION,
+            false,
+            [80 << 8, 60 << 8, 40 << 8],
+        );
+    }
+    // Canopy: an ellipsoid blob, points on the surface (jittered inwards).
+    let area = 4.0 * std::f64::consts::PI * t.rx * (t.rx * t.rz).sqrt();
+    let n_canopy = (area * l.canopy_density) as usize;
+    for _ in 0..n_canopy {
+        let (u, v) = unit_vector(rng);
+        let s = rng.gen_range(0.85..1.0);
+        let (px, py, pz) = (u.0 * t.rx * s, u.1 * t.rx * s, v * t.rz * s);
+        c.push(
+            l,
+            t.x + px,
+            t.y + py,
+            t.cz + pz,
+            VEGETATION,
+            false,
+            [40 << 8, 110 << 8, 40 << 8],
+        );
+    }
+    // Apples: 12 per tree on the canopy's surface, 25 points each on a 4 cm sphere.
+    for _ in 0..12 {
+        let (u, v) = unit_vector(rng);
+        let (ax, ay, az) = (t.x + u.0 * t.rx, t.y + u.1 * t.rx, t.cz + v * t.rz);
+        for _ in 0..25 {
+            let (w, h) = unit_vector(rng);
             c.push(
                 l,
-                t.x + 0.08 * a.cos(),
-                t.y + 0.08 * a.sin(),
-                g + h,
+                ax + 0.04 * w.0,
+                ay + 0.04 * w.1,
+                az + 0.04 * h,
                 VEGETATION,
-                false,
-                [80 << 8, 60 << 8, 40 << 8],
+                true,
+                [200 << 8, 30 << 8, 30 << 8],
             );
-        }
-        // Canopy: an ellipsoid blob, points on the surface (jittered inwards).
-        let area = 4.0 * std::f64::consts::PI * t.rx * (t.rx * t.rz).sqrt();
-        let n_canopy = (area * l.canopy_density) as usize;
-        for _ in 0..n_canopy {
-            let (u, v) = unit_vector(&mut rng);
-            let s = rng.gen_range(0.85..1.0);
-            let (px, py, pz) = (u.0 * t.rx * s, u.1 * t.rx * s, v * t.rz * s);
-            c.push(
-                l,
-                t.x + px,
-                t.y + py,
-                t.cz + pz,
-                VEGETATION,
-                false,
-                [40 << 8, 110 << 8, 40 << 8],
-            );
-        }
-        // Apples: 12 per tree on the canopy's surface, 25 points each on a 4 cm sphere.
-        for _ in 0..12 {
-            let (u, v) = unit_vector(&mut rng);
-            let (ax, ay, az) = (t.x + u.0 * t.rx, t.y + u.1 * t.rx, t.cz + v * t.rz);
-            for _ in 0..25 {
-                let (w, h) = unit_vector(&mut rng);
-                c.push(
-                    l,
-                    ax + 0.04 * w.0,
-                    ay + 0.04 * w.1,
-                    az + 0.04 * h,
-                    VEGETATION,
-                    true,
-                    [200 << 8, 30 << 8, 30 << 8],
-                );
-            }
         }
     }
-    // Sheds: flat roof at ground + height, and walls.
-    for &(x0, y0, dx, dy, h) in &sheds {
-        let base = terrain(x0 + dx / 2.0, y0 + dy / 2.0);
-        let n_roof = (dx * dy * l.ground_density) as usize;
-        for _ in 0..n_roof {
-            let x = x0 + rng.gen_range(0.0..dx);
-            let y = y0 + rng.gen_range(0.0..dy);
-            c.push(
-                l,
-                x,
-                y,
-                base + h,
-                BUILDING,
-                false,
-                [150 << 8, 150 << 8, 160 << 8],
-            );
-        }
-        let n_wall = (2.0 * (dx + dy) * h * l.ground_density * 0.3) as usize;
-        for _ in 0..n_wall {
-            let t = rng.gen_range(0.0..2.0 * (dx + dy));
-            let (x, y) = if t < dx {
-                (x0 + t, y0)
-            } else if t < dx + dy {
-                (x0 + dx, y0 + t - dx)
-            } else if t < 2.0 * dx + dy {
-                (x0 + t - dx - dy, y0 + dy)
-            } else {
-                (x0, y0 + t - 2.0 * dx - dy)
-            };
-            let z = base + rng.gen_range(0.0..h);
-            c.push(l, x, y, z, BUILDING, false, [150 << 8, 150 << 8, 160 << 8]);
-        }
+}
+
+/// One shed: flat roof at ground + height, and walls.
+fn add_shed(l: &Layout, rng: &mut ChaCha8Rng, c: &mut SynthCloud, &(x0, y0, dx, dy, h): &Shed) {
+    let base = terrain(x0 + dx / 2.0, y0 + dy / 2.0);
+    let n_roof = (dx * dy * l.ground_density) as usize;
+    for _ in 0..n_roof {
+        let x = x0 + rng.gen_range(0.0..dx);
+        let y = y0 + rng.gen_range(0.0..dy);
+        c.push(
+            l,
+            x,
+            y,
+            base + h,
+            BUILDING,
+            false,
+            [150 << 8, 150 << 8, 160 << 8],
+        );
     }
-    c
+    let n_wall = (2.0 * (dx + dy) * h * l.ground_density * 0.3) as usize;
+    for _ in 0..n_wall {
+        let t = rng.gen_range(0.0..2.0 * (dx + dy));
+        let (x, y) = if t < dx {
+            (x0 + t, y0)
+        } else if t < dx + dy {
+            (x0 + dx, y0 + t - dx)
+        } else if t < 2.0 * dx + dy {
+            (x0 + t - dx - dy, y0 + dy)
+        } else {
+            (x0, y0 + t - 2.0 * dx - dy)
+        };
+        let z = base + rng.gen_range(0.0..h);
+        c.push(l, x, y, z, BUILDING, false, [150 << 8, 150 << 8, 160 << 8]);
+    }
 }
 
 /// A random unit vector as ((x, y), z).
