@@ -153,35 +153,28 @@ fn sha256_file(path: &Path) -> Result<String> {
     Ok(digest.iter().map(|b| format!("{b:02x}")).collect())
 }
 
-/// Current UTC time as `YYYY-MM-DDTHH:MM:SSZ` (civil date from days since 1970, H. Hinnant's
-/// algorithm), without a date-time dependency.
+/// Current UTC time as `YYYY-MM-DDTHH:MM:SSZ` (whole seconds).
 pub fn utc_now() -> String {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs() as i64)
         .unwrap_or(0);
-    utc_from_unix_seconds(secs)
+    utc_from_unix_seconds(secs).unwrap_or_else(|| "1970-01-01T00:00:00Z".into())
 }
 
-/// `secs` seconds after 1970-01-01T00:00:00Z (negative: before it) as `YYYY-MM-DDTHH:MM:SSZ`.
-pub fn utc_from_unix_seconds(secs: i64) -> String {
-    let days = secs.div_euclid(86_400);
-    let rem = secs.rem_euclid(86_400);
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
+/// `secs` seconds after 1970-01-01T00:00:00Z (negative: before it) as `YYYY-MM-DDTHH:MM:SSZ`;
+/// `None` outside the years −9999 to 9999 that the `time` crate's civil calendar covers.
+pub fn utc_from_unix_seconds(secs: i64) -> Option<String> {
+    let t = time::OffsetDateTime::from_unix_timestamp(secs).ok()?;
+    Some(format!(
+        "{:04}-{:02}-{:02}T{:02}:{:02}:{:02}Z",
+        t.year(),
+        u8::from(t.month()),
+        t.day(),
+        t.hour(),
+        t.minute(),
+        t.second()
+    ))
 }
 
 /// Reads the inputs, joins them, fits and chooses the models. Pure apart from reading files;
@@ -674,10 +667,15 @@ mod tests {
     #[test]
     fn utc_dates_match_the_civil_calendar() {
         // Values from Python's datetime: the epoch, a leap day, the non-leap 2100, before 1970.
-        assert_eq!(utc_from_unix_seconds(0), "1970-01-01T00:00:00Z");
-        assert_eq!(utc_from_unix_seconds(951_786_061), "2000-02-29T01:01:01Z");
-        assert_eq!(utc_from_unix_seconds(4_107_542_399), "2100-02-28T23:59:59Z");
-        assert_eq!(utc_from_unix_seconds(-86_400), "1969-12-31T00:00:00Z");
+        for (secs, date) in [
+            (0, "1970-01-01T00:00:00Z"),
+            (951_786_061, "2000-02-29T01:01:01Z"),
+            (4_107_542_399, "2100-02-28T23:59:59Z"),
+            (-86_400, "1969-12-31T00:00:00Z"),
+        ] {
+            assert_eq!(utc_from_unix_seconds(secs).as_deref(), Some(date));
+        }
+        assert_eq!(utc_from_unix_seconds(i64::MAX), None);
     }
 
     #[test]
