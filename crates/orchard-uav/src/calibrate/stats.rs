@@ -265,9 +265,12 @@ pub fn metrics(y: &[f64], fitted: &[f64], loocv: Option<&[f64]>, p: usize) -> Me
 /// The `p`-quantile of Student's t distribution with `df` degrees of freedom (`df > 0`, may be
 /// fractional), by bisection on the CDF [`student_t_cdf`] to machine precision.
 ///
-/// Written here rather than taken from a statistics crate: it is forty lines, tested against
-/// the closed forms for 1, 2 and 4 degrees of freedom and against table values, and it keeps
-/// the dependency tree small.
+/// Written here rather than taken from `statrs`: its `StudentsT::inverse_cdf` (0.18) differs
+/// from this bisection in the last digits (bit-identical in 6 of 1800 cases, p in 0.8–0.9995,
+/// df 1–300; relative difference up to 1.2e-12, and bisection on its CDF matches in 275), and
+/// `calibration.toml` records `t_quantile` and the interval ends at full precision, so the
+/// swap would change calibrate's outputs. Speed does not matter here: ~80 µs a call, a few
+/// calls a run. Tested against the closed forms for 1, 2 and 4 degrees of freedom and tables.
 pub fn student_t_quantile(p: f64, df: f64) -> Result<f64> {
     if !(p > 0.0 && p < 1.0 && df > 0.0 && df.is_finite()) {
         return Err(Error::Numeric(format!(
