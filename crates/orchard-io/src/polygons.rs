@@ -306,100 +306,75 @@ fn json_text(v: &serde_json::Value) -> String {
     }
 }
 
-fn json_ring(path: &Path, v: &serde_json::Value) -> Result<LineString<f64>> {
-    let pts = v
-        .as_array()
-        .ok_or_else(|| Error::bad_input(path, "a polygon ring is not an array of positions"))?;
-    let mut out = Vec::with_capacity(pts.len());
-    for p in pts {
-        let c = p.as_array().filter(|c| c.len() >= 2);
-        let xy = c.and_then(|c| Some((c[0].as_f64()?, c[1].as_f64()?)));
-        match xy {
-            Some(xy) if xy.0.is_finite() && xy.1.is_finite() => out.push(xy),
-            _ => {
-                return Err(Error::bad_input(
-                    path,
-                    "a polygon position is not [x, y, …] numbers",
-                ))
-            }
-        }
-    }
-    Ok(ring(out.into_iter()))
-}
-
-fn json_polygon(path: &Path, rings: &serde_json::Value) -> Result<Polygon<f64>> {
-    let rings = rings
-        .as_array()
-        .ok_or_else(|| Error::bad_input(path, "polygon coordinates are not an array of rings"))?;
-    let mut it = rings.iter();
-    let outer = match it.next() {
-        Some(r) => json_ring(path, r)?,
-        None => LineString::new(vec![]),
+/// A GeoJSON Polygon or MultiPolygon as a MultiPolygon; `None` for other geometry types.
+fn json_geometry(path: &Path, g: &geojson::Geometry) -> Result<Option<MultiPolygon<f64>>> {
+    use geojson::GeometryValue as G;
+    let positions = match &g.value {
+        G::Polygon { coordinates } => coordinates.iter().flatten().collect::<Vec<_>>(),
+        G::MultiPolygon { coordinates } => coordinates.iter().flatten().flatten().collect(),
+        _ => return Ok(None),
     };
-    let holes = it.map(|r| json_ring(path, r)).collect::<Result<Vec<_>>>()?;
-    Ok(Polygon::new(outer, holes))
-}
-
-/// Parses a GeoJSON geometry object; `None` for non-polygon geometries.
-fn json_geometry(path: &Path, g: &serde_json::Value) -> Result<Option<MultiPolygon<f64>>> {
-    let coords = &g["coordinates"];
-    match g["type"].as_str() {
-        Some("Polygon") => Ok(Some(MultiPolygon(vec![json_polygon(path, coords)?]))),
-        Some("MultiPolygon") => {
-            let polys = coords
-                .as_array()
-                .ok_or_else(|| Error::bad_input(path, "MultiPolygon coordinates are not an array"))?
-                .iter()
-                .map(|p| json_polygon(path, p))
-                .collect::<Result<Vec<_>>>()?;
-            Ok(Some(MultiPolygon(polys)))
-        }
-        _ => Ok(None),
+    // `geojson` parses positions of any length; the conversion to `geo` needs x and y.
+    if positions.iter().any(|p| p.len() < 2) {
+        return Err(Error::bad_input(
+            path,
+            "a polygon position is not [x, y, …] numbers",
+        ));
+    }
+    match geo::Geometry::try_from(&g.value) {
+        Ok(geo::Geometry::Polygon(p)) => Ok(Some(MultiPolygon(vec![p]))),
+        Ok(geo::Geometry::MultiPolygon(m)) => Ok(Some(m)),
+        Ok(_) => Ok(None),
+        Err(e) => Err(Error::bad_input(path, format!("GeoJSON polygon: {e}"))),
     }
 }
 
 fn read_geojson(path: &Path) -> Result<Parsed> {
+    use geojson::GeoJson;
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let doc: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| Error::bad_input(path, format!("not valid JSON: {e}")))?;
-    // legacy "crs": {"type": "name", "properties": {"name": "..."}}, PDAL's "srs"
-    let crs = doc["crs"]["properties"]["name"]
-        .as_str()
-        .and_then(Crs::from_name)
-        .or_else(|| doc["srs"].as_str().and_then(Crs::from_name));
-    let items: Vec<(&serde_json::Value, Option<&serde_json::Value>)> = match doc["type"].as_str() {
-        Some("FeatureCollection") => doc["features"]
-            .as_array()
-            .ok_or_else(|| Error::bad_input(path, "FeatureCollection without a features array"))?
-            .iter()
-            .map(|f| (&f["geometry"], f.get("properties")))
-            .collect(),
-        Some("Feature") => vec![(&doc["geometry"], doc.get("properties"))],
-        Some("Polygon" | "MultiPolygon") => vec![(&doc, None)],
-        Some(other) => {
-            return Err(Error::bad_input(
-                path,
-                format!("GeoJSON of type `{other}` holds no polygons"),
-            ))
+    let doc: GeoJson = text
+        .parse()
+        .map_err(|e| Error::bad_input(path, format!("not valid GeoJSON: {e}")))?;
+    let (items, members) = match doc {
+        GeoJson::FeatureCollection(fc) => {
+            let items = fc.features.into_iter();
+            let items = items.map(|f| (f.geometry, f.properties)).collect();
+            (items, fc.foreign_members)
         }
-        None => return Err(Error::bad_input(path, "not GeoJSON (no `type` member)")),
+        GeoJson::Feature(f) => (vec![(f.geometry, f.properties)], f.foreign_members),
+        GeoJson::Geometry(g) => {
+            let members = g.foreign_members.clone();
+            (vec![(Some(g), None)], members)
+        }
     };
+    // legacy "crs": {"type": "name", "properties": {"name": "..."}}, PDAL's "srs"
+    let member = |k: &str| members.as_ref().and_then(|m| m.get(k));
+    let crs = member("crs")
+        .and_then(|c| c["properties"]["name"].as_str())
+        .and_then(Crs::from_name)
+        .or_else(|| {
+            member("srs")
+                .and_then(|s| s.as_str())
+                .and_then(Crs::from_name)
+        });
     let mut fields: Vec<String> = Vec::new();
     let mut features = Vec::new();
     let mut skipped = 0;
     for (geometry, props) in items {
-        let Some(geometry) = json_geometry(path, geometry)? else {
+        let geometry = match geometry {
+            Some(g) => json_geometry(path, &g)?,
+            None => None,
+        };
+        let Some(geometry) = geometry else {
             skipped += 1;
             continue;
         };
         let mut attributes = BTreeMap::new();
-        if let Some(serde_json::Value::Object(map)) = props {
-            for (k, v) in map {
-                if !fields.contains(k) {
-                    fields.push(k.clone());
-                }
-                attributes.insert(k.clone(), json_text(v));
+        for (k, v) in props.into_iter().flatten() {
+            if !fields.contains(&k) {
+                fields.push(k.clone());
             }
+            attributes.insert(k, json_text(&v));
         }
         features.push(RawFeature {
             geometry,
@@ -604,5 +579,21 @@ impl Wkb<'_> {
             }
             _ => Ok(None),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn geojson_positions_without_y_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("short.geojson");
+        let doc = r#"{"type": "Feature", "properties": {"block_id": "B1"},
+            "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1], [0, 1], [0, 0]]]}}"#;
+        std::fs::write(&path, doc).unwrap();
+        let err = read_blocks(&path, &BlockColumns::default()).unwrap_err();
+        assert!(err.to_string().contains("not [x, y"), "{err}");
     }
 }

@@ -12,6 +12,7 @@
 //!   same blocks give byte-identical files.
 
 use crate::atomic::{check_writable, write_bytes};
+use geojson::{Feature, FeatureCollection, Geometry};
 use orchard_core::blocks::{Block, BlockSet};
 use orchard_core::crs::{wkt_for_epsg, Crs};
 use orchard_core::{Error, Result};
@@ -123,24 +124,6 @@ fn attr_value(s: &str) -> Value {
     json!(s)
 }
 
-fn ring_coords(ring: &geo::LineString<f64>) -> Value {
-    Value::Array(ring.0.iter().map(|c| json!([c.x, c.y])).collect())
-}
-
-fn block_geometry(b: &Block) -> Value {
-    let polys: Vec<Value> = b
-        .geometry
-        .0
-        .iter()
-        .map(|p| {
-            let mut rings = vec![ring_coords(p.exterior())];
-            rings.extend(p.interiors().iter().map(ring_coords));
-            Value::Array(rings)
-        })
-        .collect();
-    json!({"type": "MultiPolygon", "coordinates": polys})
-}
-
 /// Block properties: block_id, row, cultivar, then the other attributes in name order.
 fn block_properties(b: &Block) -> Map<String, Value> {
     let mut props = Map::new();
@@ -159,8 +142,30 @@ fn block_properties(b: &Block) -> Map<String, Value> {
     props
 }
 
-fn to_bytes(v: &Value, path: &Path) -> Result<Vec<u8>> {
-    let mut bytes = serde_json::to_vec_pretty(v)
+fn feature(geometry: Geometry, properties: Map<String, Value>) -> Feature {
+    Feature {
+        geometry: Some(geometry),
+        properties: Some(properties),
+        ..Feature::default()
+    }
+}
+
+/// A FeatureCollection named after the file, with the `crs` member when known, as indented
+/// JSON. It goes through a `serde_json::Value`, whose maps keep keys in name order, so every
+/// object lists its members sorted (`crs`, `features`, `name`, `type`).
+fn collection_bytes(path: &Path, crs: Option<&Crs>, features: Vec<Feature>) -> Result<Vec<u8>> {
+    let mut members = Map::new();
+    members.insert("name".into(), json!(stem(path)));
+    if let Some(c) = crs_member(crs) {
+        members.insert("crs".into(), c);
+    }
+    let fc = FeatureCollection {
+        bbox: None,
+        features,
+        foreign_members: Some(members),
+    };
+    let mut bytes = serde_json::to_value(&fc)
+        .and_then(|v| serde_json::to_vec_pretty(&v))
         .map_err(|e| Error::bad_input(path, format!("cannot encode GeoJSON: {e}")))?;
     bytes.push(b'\n');
     Ok(bytes)
@@ -175,7 +180,7 @@ pub fn write_blocks_geojson(
     force: bool,
 ) -> Result<()> {
     check_columns(extra, blocks.blocks.len(), path)?;
-    let features: Vec<Value> = blocks
+    let features = blocks
         .blocks
         .iter()
         .enumerate()
@@ -184,17 +189,11 @@ pub fn write_blocks_geojson(
             for c in extra {
                 props.insert(c.name.clone(), c.values.json(i));
             }
-            json!({"type": "Feature", "properties": Value::Object(props), "geometry": block_geometry(b)})
+            feature(Geometry::from(&b.geometry), props)
         })
         .collect();
-    let mut fc = Map::new();
-    fc.insert("type".into(), json!("FeatureCollection"));
-    fc.insert("name".into(), json!(stem(path)));
-    if let Some(c) = crs_member(blocks.crs.as_ref()) {
-        fc.insert("crs".into(), c);
-    }
-    fc.insert("features".into(), Value::Array(features));
-    write_bytes(path, &to_bytes(&Value::Object(fc), path)?, force)
+    let bytes = collection_bytes(path, blocks.crs.as_ref(), features)?;
+    write_bytes(path, &bytes, force)
 }
 
 fn stem(path: &Path) -> String {
@@ -220,26 +219,18 @@ pub fn write_points_geojson(
             format!("point {i} has a non-finite coordinate"),
         ));
     }
-    let features: Vec<Value> = xyz
+    let features = xyz
         .iter()
         .enumerate()
         .map(|(i, p)| {
-            let mut props = Map::new();
-            for c in columns {
-                props.insert(c.name.clone(), c.values.json(i));
-            }
-            json!({"type": "Feature", "properties": Value::Object(props),
-                   "geometry": {"type": "Point", "coordinates": [p[0], p[1], p[2]]}})
+            let props = columns
+                .iter()
+                .map(|c| (c.name.clone(), c.values.json(i)))
+                .collect();
+            feature(Geometry::new_point(*p), props)
         })
         .collect();
-    let mut fc = Map::new();
-    fc.insert("type".into(), json!("FeatureCollection"));
-    fc.insert("name".into(), json!(stem(path)));
-    if let Some(c) = crs_member(crs) {
-        fc.insert("crs".into(), c);
-    }
-    fc.insert("features".into(), Value::Array(features));
-    write_bytes(path, &to_bytes(&Value::Object(fc), path)?, force)
+    write_bytes(path, &collection_bytes(path, crs, features)?, force)
 }
 
 /// The sibling files of a shapefile: .shp, .shx, .dbf, .prj.
