@@ -114,6 +114,10 @@ pub struct Sphere {
 
 type V3 = [f64; 3];
 
+// Plain-array 3-vector helpers rather than nalgebra's `Vector3`: the points arrive as `[f64; 3]`
+// (the detector's chunks and `fit_sphere`'s public signature), so `Vector3` would need a
+// conversion at each of the ~26 call sites and save only these 15 lines. nalgebra 0.33 evaluates
+// `dot`, `cross` and `norm` in the same order as these, so a later switch keeps outputs identical.
 fn sub(a: &V3, b: &V3) -> V3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
