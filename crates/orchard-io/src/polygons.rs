@@ -334,100 +334,75 @@ fn json_text(v: &serde_json::Value) -> String {
     }
 }
 
-fn json_ring(path: &Path, v: &serde_json::Value) -> Result<LineString<f64>> {
-    let pts = v
-        .as_array()
-        .ok_or_else(|| Error::bad_input(path, "a polygon ring is not an array of positions"))?;
-    let mut out = Vec::with_capacity(pts.len());
-    for p in pts {
-        let c = p.as_array().filter(|c| c.len() >= 2);
-        let xy = c.and_then(|c| Some((c[0].as_f64()?, c[1].as_f64()?)));
-        match xy {
-            Some(xy) if xy.0.is_finite() && xy.1.is_finite() => out.push(xy),
-            _ => {
-                return Err(Error::bad_input(
-                    path,
-                    "a polygon position is not [x, y, …] numbers",
-                ))
-            }
-        }
-    }
-    Ok(ring(out.into_iter()))
-}
-
-fn json_polygon(path: &Path, rings: &serde_json::Value) -> Result<Polygon<f64>> {
-    let rings = rings
-        .as_array()
-        .ok_or_else(|| Error::bad_input(path, "polygon coordinates are not an array of rings"))?;
-    let mut it = rings.iter();
-    let outer = match it.next() {
-        Some(r) => json_ring(path, r)?,
-        None => LineString::new(vec![]),
+/// A GeoJSON Polygon or MultiPolygon as a MultiPolygon; `None` for other geometry types.
+fn json_geometry(path: &Path, g: &geojson::Geometry) -> Result<Option<MultiPolygon<f64>>> {
+    use geojson::GeometryValue as G;
+    let positions = match &g.value {
+        G::Polygon { coordinates } => coordinates.iter().flatten().collect::<Vec<_>>(),
+        G::MultiPolygon { coordinates } => coordinates.iter().flatten().flatten().collect(),
+        _ => return Ok(None),
     };
-    let holes = it.map(|r| json_ring(path, r)).collect::<Result<Vec<_>>>()?;
-    Ok(Polygon::new(outer, holes))
-}
-
-/// Parses a GeoJSON geometry object; `None` for non-polygon geometries.
-fn json_geometry(path: &Path, g: &serde_json::Value) -> Result<Option<MultiPolygon<f64>>> {
-    let coords = &g["coordinates"];
-    match g["type"].as_str() {
-        Some("Polygon") => Ok(Some(MultiPolygon(vec![json_polygon(path, coords)?]))),
-        Some("MultiPolygon") => {
-            let polys = coords
-                .as_array()
-                .ok_or_else(|| Error::bad_input(path, "MultiPolygon coordinates are not an array"))?
-                .iter()
-                .map(|p| json_polygon(path, p))
-                .collect::<Result<Vec<_>>>()?;
-            Ok(Some(MultiPolygon(polys)))
-        }
-        _ => Ok(None),
+    // `geojson` parses positions of any length; the conversion to `geo` needs x and y.
+    if positions.iter().any(|p| p.len() < 2) {
+        return Err(Error::bad_input(
+            path,
+            "a polygon position is not [x, y, …] numbers",
+        ));
+    }
+    match geo::Geometry::try_from(&g.value) {
+        Ok(geo::Geometry::Polygon(p)) => Ok(Some(MultiPolygon(vec![p]))),
+        Ok(geo::Geometry::MultiPolygon(m)) => Ok(Some(m)),
+        Ok(_) => Ok(None),
+        Err(e) => Err(Error::bad_input(path, format!("GeoJSON polygon: {e}"))),
     }
 }
 
 fn read_geojson(path: &Path) -> Result<Parsed> {
+    use geojson::GeoJson;
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let doc: serde_json::Value = serde_json::from_str(&text)
-        .map_err(|e| Error::bad_input(path, format!("not valid JSON: {e}")))?;
-    // legacy "crs": {"type": "name", "properties": {"name": "..."}}, PDAL's "srs"
-    let crs = doc["crs"]["properties"]["name"]
-        .as_str()
-        .and_then(Crs::from_name)
-        .or_else(|| doc["srs"].as_str().and_then(Crs::from_name));
-    let items: Vec<(&serde_json::Value, Option<&serde_json::Value>)> = match doc["type"].as_str() {
-        Some("FeatureCollection") => doc["features"]
-            .as_array()
-            .ok_or_else(|| Error::bad_input(path, "FeatureCollection without a features array"))?
-            .iter()
-            .map(|f| (&f["geometry"], f.get("properties")))
-            .collect(),
-        Some("Feature") => vec![(&doc["geometry"], doc.get("properties"))],
-        Some("Polygon" | "MultiPolygon") => vec![(&doc, None)],
-        Some(other) => {
-            return Err(Error::bad_input(
-                path,
-                format!("GeoJSON of type `{other}` holds no polygons"),
-            ))
+    let doc: GeoJson = text
+        .parse()
+        .map_err(|e| Error::bad_input(path, format!("not valid GeoJSON: {e}")))?;
+    let (items, members) = match doc {
+        GeoJson::FeatureCollection(fc) => {
+            let items = fc.features.into_iter();
+            let items = items.map(|f| (f.geometry, f.properties)).collect();
+            (items, fc.foreign_members)
         }
-        None => return Err(Error::bad_input(path, "not GeoJSON (no `type` member)")),
+        GeoJson::Feature(f) => (vec![(f.geometry, f.properties)], f.foreign_members),
+        GeoJson::Geometry(g) => {
+            let members = g.foreign_members.clone();
+            (vec![(Some(g), None)], members)
+        }
     };
+    // legacy "crs": {"type": "name", "properties": {"name": "..."}}, PDAL's "srs"
+    let member = |k: &str| members.as_ref().and_then(|m| m.get(k));
+    let crs = member("crs")
+        .and_then(|c| c["properties"]["name"].as_str())
+        .and_then(Crs::from_name)
+        .or_else(|| {
+            member("srs")
+                .and_then(|s| s.as_str())
+                .and_then(Crs::from_name)
+        });
     let mut fields: Vec<String> = Vec::new();
     let mut features = Vec::new();
     let mut skipped = 0;
     for (geometry, props) in items {
-        let Some(geometry) = json_geometry(path, geometry)? else {
+        let geometry = match geometry {
+            Some(g) => json_geometry(path, &g)?,
+            None => None,
+        };
+        let Some(geometry) = geometry else {
             skipped += 1;
             continue;
         };
         let mut attributes = BTreeMap::new();
-        if let Some(serde_json::Value::Object(map)) = props {
-            for (k, v) in map {
-                if !fields.contains(k) {
-                    fields.push(k.clone());
-                }
-                attributes.insert(k.clone(), json_text(v));
+        for (k, v) in props.into_iter().flatten() {
+            if !fields.contains(&k) {
+                fields.push(k.clone());
             }
+            attributes.insert(k, json_text(&v));
         }
         features.push(RawFeature {
             geometry,
@@ -531,106 +506,65 @@ pub fn gpkg_geometry(blob: &[u8]) -> std::result::Result<Option<MultiPolygon<f64
     if blob.len() < start {
         return Err("GeoPackage geometry blob is truncated".into());
     }
-    let mut wkb = Wkb {
-        b: &blob[start..],
-        pos: 0,
-    };
-    wkb.geometry()
+    use geo_traits::to_geo::{ToGeoMultiPolygon, ToGeoPolygon};
+    use geo_traits::{GeometryTrait, GeometryType};
+    let wkb = wkb::reader::read_wkb(&blob[start..]).map_err(|e| format!("WKB geometry: {e}"))?;
+    match wkb.as_type() {
+        GeometryType::Polygon(p) => Ok(Some(MultiPolygon(vec![p.to_polygon()]))),
+        GeometryType::MultiPolygon(m) => Ok(Some(m.to_multi_polygon())),
+        _ => Ok(None),
+    }
 }
 
-/// A minimal WKB reader for (Multi)Polygon with optional Z/M (ISO and EWKB flags).
-struct Wkb<'a> {
-    b: &'a [u8],
-    pos: usize,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-impl Wkb<'_> {
-    fn take(&mut self, n: usize) -> std::result::Result<&[u8], String> {
-        if self.pos + n > self.b.len() {
-            return Err("WKB geometry is truncated".into());
-        }
-        let s = &self.b[self.pos..self.pos + n];
-        self.pos += n;
-        Ok(s)
-    }
-    fn u32(&mut self, le: bool) -> std::result::Result<u32, String> {
-        let s: [u8; 4] = self.take(4)?.try_into().map_err(|_| "WKB".to_string())?;
-        Ok(if le {
-            u32::from_le_bytes(s)
-        } else {
-            u32::from_be_bytes(s)
-        })
-    }
-    fn f64(&mut self, le: bool) -> std::result::Result<f64, String> {
-        let s: [u8; 8] = self.take(8)?.try_into().map_err(|_| "WKB".to_string())?;
-        Ok(if le {
-            f64::from_le_bytes(s)
-        } else {
-            f64::from_be_bytes(s)
-        })
-    }
-    /// Returns (little endian, base type, coordinate dimension).
-    fn head(&mut self) -> std::result::Result<(bool, u32, usize), String> {
-        let le = self.take(1)?[0] == 1;
-        let t = self.u32(le)?;
-        let (mut dims, mut base) = (2, t & 0x0fff_ffff);
-        if t & 0x8000_0000 != 0 {
-            dims += 1; // EWKB Z
-        }
-        if t & 0x4000_0000 != 0 {
-            dims += 1; // EWKB M
-        }
-        if t & 0x2000_0000 != 0 {
-            self.u32(le)?; // EWKB SRID
-        }
-        match base / 1000 {
-            1 | 2 => dims += 1,
-            3 => dims += 2,
-            _ => {}
-        }
-        base %= 1000;
-        Ok((le, base, dims))
-    }
-    fn polygon(&mut self, le: bool, dims: usize) -> std::result::Result<Polygon<f64>, String> {
-        let n = self.u32(le)? as usize;
-        let mut rings = Vec::new();
-        for _ in 0..n {
-            let m = self.u32(le)? as usize;
-            if m * dims * 8 > self.b.len() {
-                return Err("WKB ring longer than its blob".into());
+    /// A GeoPackage blob (no envelope) around a WKB MultiPolygon of one triangle, big-endian,
+    /// ISO Z (type 1006, Z coordinates dropped), ring left open (closed on reading).
+    fn be_multipolygon_z() -> Vec<u8> {
+        let mut v = b"GP\0\x01".to_vec();
+        v.extend_from_slice(&25833i32.to_le_bytes());
+        v.push(0);
+        v.extend_from_slice(&1006u32.to_be_bytes());
+        v.extend_from_slice(&1u32.to_be_bytes());
+        v.push(0);
+        v.extend_from_slice(&1003u32.to_be_bytes());
+        v.extend_from_slice(&1u32.to_be_bytes());
+        v.extend_from_slice(&3u32.to_be_bytes());
+        for (x, y) in [(0.0f64, 0.0f64), (4.0, 0.0), (0.0, 3.0)] {
+            for c in [x, y, 9.0] {
+                v.extend_from_slice(&c.to_be_bytes());
             }
-            let mut pts = Vec::with_capacity(m);
-            for _ in 0..m {
-                let x = self.f64(le)?;
-                let y = self.f64(le)?;
-                for _ in 2..dims {
-                    self.f64(le)?;
-                }
-                pts.push((x, y));
-            }
-            rings.push(ring(pts.into_iter()));
         }
-        let mut it = rings.into_iter();
-        let outer = it.next().unwrap_or_else(|| LineString::new(vec![]));
-        Ok(Polygon::new(outer, it.collect()))
+        v
     }
-    fn geometry(&mut self) -> std::result::Result<Option<MultiPolygon<f64>>, String> {
-        let (le, base, dims) = self.head()?;
-        match base {
-            3 => Ok(Some(MultiPolygon(vec![self.polygon(le, dims)?]))),
-            6 => {
-                let n = self.u32(le)? as usize;
-                let mut polys = Vec::new();
-                for _ in 0..n {
-                    let (le2, b2, d2) = self.head()?;
-                    if b2 != 3 {
-                        return Err("MultiPolygon member is not a Polygon".into());
-                    }
-                    polys.push(self.polygon(le2, d2)?);
-                }
-                Ok(Some(MultiPolygon(polys)))
-            }
-            _ => Ok(None),
+
+    #[test]
+    fn gpkg_blobs_decode_and_bad_blobs_are_errors() {
+        let blob = be_multipolygon_z();
+        let m = gpkg_geometry(&blob).unwrap().unwrap();
+        let xy: Vec<(f64, f64)> = m.0[0].exterior().0.iter().map(|c| (c.x, c.y)).collect();
+        assert_eq!(xy, [(0.0, 0.0), (4.0, 0.0), (0.0, 3.0), (0.0, 0.0)]);
+        for cut in [9, 20, blob.len() - 1] {
+            assert!(gpkg_geometry(&blob[..cut]).is_err(), "cut at {cut}");
         }
+        assert!(gpkg_geometry(b"XX\0\x01\0\0\0\0").is_err());
+        // A WKB point is no polygon: skipped, not an error.
+        let mut point = b"GP\0\x01\0\0\0\0\x01".to_vec();
+        point.extend_from_slice(&1u32.to_le_bytes());
+        point.extend_from_slice(&[0; 16]);
+        assert_eq!(gpkg_geometry(&point), Ok(None));
+    }
+
+    #[test]
+    fn geojson_positions_without_y_are_errors() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("short.geojson");
+        let doc = r#"{"type": "Feature", "properties": {"block_id": "B1"},
+            "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [1], [0, 1], [0, 0]]]}}"#;
+        std::fs::write(&path, doc).unwrap();
+        let err = read_blocks(&path, &BlockColumns::default()).unwrap_err();
+        assert!(err.to_string().contains("not [x, y"), "{err}");
     }
 }
