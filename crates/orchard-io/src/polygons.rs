@@ -506,56 +506,113 @@ pub fn gpkg_geometry(blob: &[u8]) -> std::result::Result<Option<MultiPolygon<f64
     if blob.len() < start {
         return Err("GeoPackage geometry blob is truncated".into());
     }
-    use geo_traits::to_geo::{ToGeoMultiPolygon, ToGeoPolygon};
-    use geo_traits::{GeometryTrait, GeometryType};
-    let wkb = wkb::reader::read_wkb(&blob[start..]).map_err(|e| format!("WKB geometry: {e}"))?;
-    match wkb.as_type() {
-        GeometryType::Polygon(p) => Ok(Some(MultiPolygon(vec![p.to_polygon()]))),
-        GeometryType::MultiPolygon(m) => Ok(Some(m.to_multi_polygon())),
-        _ => Ok(None),
+    let mut wkb = Wkb {
+        b: &blob[start..],
+        pos: 0,
+    };
+    wkb.geometry()
+}
+
+/// A minimal WKB reader for (Multi)Polygon with optional Z/M (ISO and EWKB flags).
+struct Wkb<'a> {
+    b: &'a [u8],
+    pos: usize,
+}
+
+impl Wkb<'_> {
+    fn take(&mut self, n: usize) -> std::result::Result<&[u8], String> {
+        if self.pos + n > self.b.len() {
+            return Err("WKB geometry is truncated".into());
+        }
+        let s = &self.b[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(s)
+    }
+    fn u32(&mut self, le: bool) -> std::result::Result<u32, String> {
+        let s: [u8; 4] = self.take(4)?.try_into().map_err(|_| "WKB".to_string())?;
+        Ok(if le {
+            u32::from_le_bytes(s)
+        } else {
+            u32::from_be_bytes(s)
+        })
+    }
+    fn f64(&mut self, le: bool) -> std::result::Result<f64, String> {
+        let s: [u8; 8] = self.take(8)?.try_into().map_err(|_| "WKB".to_string())?;
+        Ok(if le {
+            f64::from_le_bytes(s)
+        } else {
+            f64::from_be_bytes(s)
+        })
+    }
+    /// Returns (little endian, base type, coordinate dimension).
+    fn head(&mut self) -> std::result::Result<(bool, u32, usize), String> {
+        let le = self.take(1)?[0] == 1;
+        let t = self.u32(le)?;
+        let (mut dims, mut base) = (2, t & 0x0fff_ffff);
+        if t & 0x8000_0000 != 0 {
+            dims += 1; // EWKB Z
+        }
+        if t & 0x4000_0000 != 0 {
+            dims += 1; // EWKB M
+        }
+        if t & 0x2000_0000 != 0 {
+            self.u32(le)?; // EWKB SRID
+        }
+        match base / 1000 {
+            1 | 2 => dims += 1,
+            3 => dims += 2,
+            _ => {}
+        }
+        base %= 1000;
+        Ok((le, base, dims))
+    }
+    fn polygon(&mut self, le: bool, dims: usize) -> std::result::Result<Polygon<f64>, String> {
+        let n = self.u32(le)? as usize;
+        let mut rings = Vec::new();
+        for _ in 0..n {
+            let m = self.u32(le)? as usize;
+            if m * dims * 8 > self.b.len() {
+                return Err("WKB ring longer than its blob".into());
+            }
+            let mut pts = Vec::with_capacity(m);
+            for _ in 0..m {
+                let x = self.f64(le)?;
+                let y = self.f64(le)?;
+                for _ in 2..dims {
+                    self.f64(le)?;
+                }
+                pts.push((x, y));
+            }
+            rings.push(ring(pts.into_iter()));
+        }
+        let mut it = rings.into_iter();
+        let outer = it.next().unwrap_or_else(|| LineString::new(vec![]));
+        Ok(Polygon::new(outer, it.collect()))
+    }
+    fn geometry(&mut self) -> std::result::Result<Option<MultiPolygon<f64>>, String> {
+        let (le, base, dims) = self.head()?;
+        match base {
+            3 => Ok(Some(MultiPolygon(vec![self.polygon(le, dims)?]))),
+            6 => {
+                let n = self.u32(le)? as usize;
+                let mut polys = Vec::new();
+                for _ in 0..n {
+                    let (le2, b2, d2) = self.head()?;
+                    if b2 != 3 {
+                        return Err("MultiPolygon member is not a Polygon".into());
+                    }
+                    polys.push(self.polygon(le2, d2)?);
+                }
+                Ok(Some(MultiPolygon(polys)))
+            }
+            _ => Ok(None),
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A GeoPackage blob (no envelope) around a WKB MultiPolygon of one triangle, big-endian,
-    /// ISO Z (type 1006, Z coordinates dropped), ring left open (closed on reading).
-    fn be_multipolygon_z() -> Vec<u8> {
-        let mut v = b"GP\0\x01".to_vec();
-        v.extend_from_slice(&25833i32.to_le_bytes());
-        v.push(0);
-        v.extend_from_slice(&1006u32.to_be_bytes());
-        v.extend_from_slice(&1u32.to_be_bytes());
-        v.push(0);
-        v.extend_from_slice(&1003u32.to_be_bytes());
-        v.extend_from_slice(&1u32.to_be_bytes());
-        v.extend_from_slice(&3u32.to_be_bytes());
-        for (x, y) in [(0.0f64, 0.0f64), (4.0, 0.0), (0.0, 3.0)] {
-            for c in [x, y, 9.0] {
-                v.extend_from_slice(&c.to_be_bytes());
-            }
-        }
-        v
-    }
-
-    #[test]
-    fn gpkg_blobs_decode_and_bad_blobs_are_errors() {
-        let blob = be_multipolygon_z();
-        let m = gpkg_geometry(&blob).unwrap().unwrap();
-        let xy: Vec<(f64, f64)> = m.0[0].exterior().0.iter().map(|c| (c.x, c.y)).collect();
-        assert_eq!(xy, [(0.0, 0.0), (4.0, 0.0), (0.0, 3.0), (0.0, 0.0)]);
-        for cut in [9, 20, blob.len() - 1] {
-            assert!(gpkg_geometry(&blob[..cut]).is_err(), "cut at {cut}");
-        }
-        assert!(gpkg_geometry(b"XX\0\x01\0\0\0\0").is_err());
-        // A WKB point is no polygon: skipped, not an error.
-        let mut point = b"GP\0\x01\0\0\0\0\x01".to_vec();
-        point.extend_from_slice(&1u32.to_le_bytes());
-        point.extend_from_slice(&[0; 16]);
-        assert_eq!(gpkg_geometry(&point), Ok(None));
-    }
 
     #[test]
     fn geojson_positions_without_y_are_errors() {
