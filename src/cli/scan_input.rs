@@ -36,5 +36,5 @@ pub fn read(
             path.display()
         );
     }
-    Ok(scan::read_scans(path, format, params)?)
+    Ok(scan::read_scan_file(path, format, params)?)
 }

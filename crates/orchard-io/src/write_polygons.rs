@@ -283,7 +283,6 @@ pub fn write_blocks_shapefile(
     extra: &[Column],
     force: bool,
 ) -> Result<()> {
-    use shapefile::dbase::{FieldName, FieldValue, Record, TableWriterBuilder};
     check_columns(extra, blocks.blocks.len(), path)?;
     let parts = shapefile_parts(path);
     let prj = blocks.crs.as_ref().and_then(|c| {
@@ -307,13 +306,49 @@ pub fn write_blocks_shapefile(
             }
         }
     }
+    let (builder, fields) = dbf_fields(&keys, &props, extra)?;
+    let mut shp = Cursor::new(Vec::new());
+    let mut shx = Cursor::new(Vec::new());
+    let mut dbf = Cursor::new(Vec::new());
+    {
+        let shape_writer = shapefile::ShapeWriter::with_shx(&mut shp, &mut shx);
+        let table = builder.build_with_dest(&mut dbf);
+        let mut w = shapefile::Writer::new(shape_writer, table);
+        for (i, b) in blocks.blocks.iter().enumerate() {
+            let shape = block_shape(path, b)?;
+            let rec = block_record(&fields, &props[i], extra, i);
+            w.write_shape_and_record(&shape, &rec)
+                .map_err(|e| Error::bad_input(path, format!("writing shapefile: {e}")))?;
+        }
+    }
+    let mut dbf = dbf.into_inner();
+    if dbf.len() > 4 {
+        dbf[1..4].copy_from_slice(&[100, 1, 1]); // fixed "last update" 2000-01-01
+    }
+    write_bytes(&parts[0], shp.get_ref(), force)?;
+    write_bytes(&parts[1], shx.get_ref(), force)?;
+    write_bytes(&parts[2], &dbf, force)?;
+    if let Some(w) = prj {
+        write_bytes(&parts[3], w.as_bytes(), force)?;
+    }
+    Ok(())
+}
+
+/// The dBASE fields: each attribute key (numeric when every value is an integer, text sized to
+/// the longest value otherwise; `block_id` always text), then the `extra` columns.
+fn dbf_fields(
+    keys: &[String],
+    props: &[Map<String, Value>],
+    extra: &[Column],
+) -> Result<(shapefile::dbase::TableWriterBuilder, Vec<DbfField>)> {
+    use shapefile::dbase::{FieldName, TableWriterBuilder};
     let mut used = Vec::new();
     let mut fields = Vec::new();
     let mut builder = TableWriterBuilder::new();
     let fname = |n: &str| -> Result<FieldName> {
         FieldName::try_from(n).map_err(|e| Error::param("shapefile field", format!("{n}: {e:?}")))
     };
-    for k in &keys {
+    for k in keys {
         let all_int = props.iter().all(|p| p.get(k).is_none_or(|v| v.is_i64()));
         let name = dbf_name(k, &mut used);
         if all_int && k != "block_id" {
@@ -351,74 +386,67 @@ pub fn write_blocks_shapefile(
             len: 254,
         });
     }
-    let mut shp = Cursor::new(Vec::new());
-    let mut shx = Cursor::new(Vec::new());
-    let mut dbf = Cursor::new(Vec::new());
-    {
-        let shape_writer = shapefile::ShapeWriter::with_shx(&mut shp, &mut shx);
-        let table = builder.build_with_dest(&mut dbf);
-        let mut w = shapefile::Writer::new(shape_writer, table);
-        for (i, b) in blocks.blocks.iter().enumerate() {
-            let mut rings = Vec::new();
-            for poly in &b.geometry.0 {
-                let pts = |r: &geo::LineString<f64>| -> Vec<shapefile::Point> {
-                    r.0.iter()
-                        .map(|c| shapefile::Point::new(c.x, c.y))
-                        .collect()
-                };
-                rings.push(shapefile::PolygonRing::Outer(pts(poly.exterior())));
-                for h in poly.interiors() {
-                    rings.push(shapefile::PolygonRing::Inner(pts(h)));
-                }
-            }
-            if rings.is_empty() {
-                return Err(Error::bad_input(
-                    path,
-                    format!("block {} has no polygon to write", b.id),
-                ));
-            }
-            let shape = shapefile::Polygon::with_rings(rings);
-            let mut rec = Record::default();
-            for f in &fields {
-                match f {
-                    DbfField::Text { name, key, len } => {
-                        let s = props[i].get(key).map(json_text).unwrap_or_default();
-                        let s: String = s.chars().take(*len as usize).collect();
-                        rec.insert(name.clone(), FieldValue::Character(Some(s)));
-                    }
-                    DbfField::Int { name, key } => {
-                        let v = props[i].get(key).and_then(|v| v.as_i64()).map(|v| v as f64);
-                        rec.insert(name.clone(), FieldValue::Numeric(v));
-                    }
-                    DbfField::Extra { name, idx, len } => {
-                        let v = match &extra[*idx].values {
-                            ColumnValues::Num(v) => {
-                                FieldValue::Numeric(Some(v[i]).filter(|x| x.is_finite()))
-                            }
-                            ColumnValues::Int(v) => FieldValue::Numeric(Some(v[i] as f64)),
-                            ColumnValues::Text(v) => FieldValue::Character(Some(
-                                v[i].chars().take(*len as usize).collect(),
-                            )),
-                        };
-                        rec.insert(name.clone(), v);
-                    }
-                }
-            }
-            w.write_shape_and_record(&shape, &rec)
-                .map_err(|e| Error::bad_input(path, format!("writing shapefile: {e}")))?;
+    Ok((builder, fields))
+}
+
+/// One block's polygon rings (outer, then its holes, per part) as a shapefile polygon.
+fn block_shape(path: &Path, b: &Block) -> Result<shapefile::Polygon> {
+    let mut rings = Vec::new();
+    for poly in &b.geometry.0 {
+        let pts = |r: &geo::LineString<f64>| -> Vec<shapefile::Point> {
+            r.0.iter()
+                .map(|c| shapefile::Point::new(c.x, c.y))
+                .collect()
+        };
+        rings.push(shapefile::PolygonRing::Outer(pts(poly.exterior())));
+        for h in poly.interiors() {
+            rings.push(shapefile::PolygonRing::Inner(pts(h)));
         }
     }
-    let mut dbf = dbf.into_inner();
-    if dbf.len() > 4 {
-        dbf[1..4].copy_from_slice(&[100, 1, 1]); // fixed "last update" 2000-01-01
+    if rings.is_empty() {
+        return Err(Error::bad_input(
+            path,
+            format!("block {} has no polygon to write", b.id),
+        ));
     }
-    write_bytes(&parts[0], shp.get_ref(), force)?;
-    write_bytes(&parts[1], shx.get_ref(), force)?;
-    write_bytes(&parts[2], &dbf, force)?;
-    if let Some(w) = prj {
-        write_bytes(&parts[3], w.as_bytes(), force)?;
+    Ok(shapefile::Polygon::with_rings(rings))
+}
+
+/// One block's dBASE record: its attributes and its row of each `extra` column.
+fn block_record(
+    fields: &[DbfField],
+    props: &Map<String, Value>,
+    extra: &[Column],
+    i: usize,
+) -> shapefile::dbase::Record {
+    use shapefile::dbase::{FieldValue, Record};
+    let mut rec = Record::default();
+    for f in fields {
+        match f {
+            DbfField::Text { name, key, len } => {
+                let s = props.get(key).map(json_text).unwrap_or_default();
+                let s: String = s.chars().take(*len as usize).collect();
+                rec.insert(name.clone(), FieldValue::Character(Some(s)));
+            }
+            DbfField::Int { name, key } => {
+                let v = props.get(key).and_then(|v| v.as_i64()).map(|v| v as f64);
+                rec.insert(name.clone(), FieldValue::Numeric(v));
+            }
+            DbfField::Extra { name, idx, len } => {
+                let v = match &extra[*idx].values {
+                    ColumnValues::Num(v) => {
+                        FieldValue::Numeric(Some(v[i]).filter(|x| x.is_finite()))
+                    }
+                    ColumnValues::Int(v) => FieldValue::Numeric(Some(v[i] as f64)),
+                    ColumnValues::Text(v) => {
+                        FieldValue::Character(Some(v[i].chars().take(*len as usize).collect()))
+                    }
+                };
+                rec.insert(name.clone(), v);
+            }
+        }
     }
-    Ok(())
+    rec
 }
 
 fn json_text(v: &Value) -> String {

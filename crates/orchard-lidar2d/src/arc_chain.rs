@@ -3,7 +3,8 @@
 //! runs, and each run is re-cut by dynamic programming into the cheapest chain of crown arcs
 //! and clutter. See the module docs of [`super::trees`] for why and how the costs were chosen.
 
-use super::path_frame::{mean, PathFrame};
+use super::path_frame::PathFrame;
+use super::principal::mean;
 use super::tree_params::TreeParams;
 use orchard_spatial::fit::circle::{kasa_solve, Kasa};
 

@@ -16,7 +16,7 @@
 //!   motion − pose yaw), i.e. where the scans' x axis points relative to the direction of travel
 //!   (0 for an x-forward sensor, −π/2 for one whose x looks to the right).
 
-use super::path_frame::principal_angle;
+use super::principal::principal_angle;
 use super::{wrap_angle, Pose2};
 use std::f64::consts::PI;
 

@@ -225,7 +225,7 @@ pub fn read_folder(dir: &std::path::Path, params: &Lidar2dParams) -> Result<Trut
     let turn = params.eval.sensor_turn_deg.to_radians();
     let mut sp = params.scan;
     sp.angle_offset_rad += turn;
-    let log = scan::read_scans(&dir.join("scans.csv"), scan::ScanFormat::Auto, &sp)?;
+    let log = crate::input::read_scans(&dir.join("scans.csv"), scan::ScanFormat::Auto, &sp)?;
     let odo_path = dir.join("odometry.csv");
     let odometry = if odo_path.exists() {
         Some(scan::convert_odometry(

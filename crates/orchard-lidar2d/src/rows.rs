@@ -8,7 +8,7 @@
 //! sensor from a line (positive when the sensor is to the line's left), `heading_rad` the line's
 //! direction in the first scan's frame.
 
-use super::path_frame::{mean, principal_angle};
+use super::principal::{mean, principal_angle};
 use super::trees::{Side, Tree};
 
 /// One fitted line.

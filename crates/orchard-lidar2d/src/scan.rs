@@ -200,14 +200,11 @@ struct RawScan {
     ranges: Vec<f64>,
 }
 
-/// Reads a scan file of the given format (or guessed with [`ScanFormat::Auto`]).
-/// With [`ScanFormat::Auto`], a ROS bag (see [`super::bag::is_bag`]) is read with the default
-/// [`super::bag::BagOptions`].
-pub fn read_scans(path: &Path, format: ScanFormat, params: &ScanParams) -> Result<ScanLog> {
+/// Reads a scan file (CSV or BreezySLAM log) of the given format (or guessed with
+/// [`ScanFormat::Auto`]). ROS bags are read by [`crate::bag`]; [`crate::input::read_scans`]
+/// takes either.
+pub fn read_scan_file(path: &Path, format: ScanFormat, params: &ScanParams) -> Result<ScanLog> {
     params.check()?;
-    if format == ScanFormat::Auto && super::bag::is_bag(path) {
-        return super::bag::read_bag(path, &super::bag::BagOptions::default(), params);
-    }
     let text = std::fs::read(path).map_err(|e| Error::io(path, e))?;
     let text = String::from_utf8_lossy(&text);
     let format = match format {

@@ -1,7 +1,8 @@
 //! What a scan file holds, for `orchard info`: beams per scan, angle range and step, scan rate,
 //! and what the data say about the rows (their axis in the sensor frame).
 
-use super::scan::{read_scans, ScanFormat, ScanParams};
+use super::input::read_scans;
+use super::scan::{ScanFormat, ScanParams};
 use orchard_core::Result;
 use serde::Serialize;
 use std::path::Path;

@@ -71,7 +71,8 @@
 pub use super::tree_params::{TreeMethod, TreeParams};
 
 use super::lapo;
-use super::path_frame::{centred_moments, mean, principal_angle, PathFrame};
+use super::path_frame::PathFrame;
+use super::principal::{centred_moments, mean, principal_angle};
 use super::Pose2;
 use orchard_core::Result;
 use orchard_spatial::index::KdIndex;

@@ -295,7 +295,7 @@ pub fn read_bag(path: &Path, opts: &BagOptions, params: &ScanParams) -> Result<S
 }
 
 /// Applies the sensor convention (`lidar2d.scan.clockwise`, `upside_down`, `angle_offset_rad`)
-/// to the scans and odometry of a bag, as [`crate::scan::read_scans`] does to files.
+/// to the scans and odometry of a bag, as [`crate::scan::read_scan_file`] does to files.
 fn apply_convention(log: &mut ScanLog, params: &ScanParams) {
     let conv = params.convention();
     if conv.is_identity() {
