@@ -461,6 +461,15 @@ fn sample_outputs_are_unchanged() {
         common::sample("blocks.geojson"),
         common::sample("blocks.shp"),
     );
+    sample_synth_clip_ground(&mut r, &cloud, &geojson);
+    let whole = sample_process_plan_merge(&mut r, &cloud, &geojson);
+    sample_sweep_evaluate(&mut r, &sample_dir, &cloud, &geojson, &whole);
+    sample_config_info(&mut r, &cloud, &shp, &geojson);
+    check_group("sample", r.hashes);
+}
+
+/// `synth` with the sample's recipe, `clip` and `ground` of the sample.
+fn sample_synth_clip_ground(r: &mut Recorder, cloud: &str, geojson: &str) {
     let synth = r.path("synth");
     r.run(
         "sample/synth",
@@ -483,7 +492,7 @@ fn sample_outputs_are_unchanged() {
 
     let clip = r.path("clip");
     let c = [
-        "clip", "--cloud", &cloud, "--blocks", &geojson, "--out", &clip,
+        "clip", "--cloud", cloud, "--blocks", geojson, "--out", &clip,
     ];
     r.run("sample/clip", &c, false);
     r.files("sample/clip", &clip);
@@ -492,11 +501,15 @@ fn sample_outputs_are_unchanged() {
     std::fs::create_dir(&ground).unwrap();
     let (gcloud, gstats) = (r.path("ground/cloud.laz"), r.path("ground/stats.json"));
     let g = [
-        "ground", "--cloud", &cloud, "--out", &gcloud, "--stats", &gstats,
+        "ground", "--cloud", cloud, "--out", &gcloud, "--stats", &gstats,
     ];
     r.run("sample/ground", &g, true);
     r.files("sample/ground", &ground);
+}
 
+/// `process` (default and three variants), the two-task plan, its tasks run as any engine would,
+/// and their merge; returns the default run's folder.
+fn sample_process_plan_merge(r: &mut Recorder, cloud: &str, geojson: &str) -> String {
     // The default run and the two-task plan, as plan_merge sets them up.
     let _ = common::sample_whole_run_and_plan(r.tmp.path(), &[]);
     let (whole, plan) = (r.path("whole"), r.path("plan"));
@@ -507,7 +520,7 @@ fn sample_outputs_are_unchanged() {
         ("sample/process-threads1", &["--threads", "1"][..]),
     ] {
         let out = r.path(case.trim_start_matches("sample/"));
-        let mut a = vec!["process", "--cloud", &cloud, "--blocks", &geojson];
+        let mut a = vec!["process", "--cloud", cloud, "--blocks", geojson];
         a.extend_from_slice(extra);
         a.extend(["--out", &out]);
         r.run(case, &a, false);
@@ -545,7 +558,17 @@ fn sample_outputs_are_unchanged() {
         false,
     );
     r.files("sample/merge", &merged);
+    whole
+}
 
+/// `sweep` over a 2 × 2 grid with the sample's truth, and `evaluate` of the default run.
+fn sample_sweep_evaluate(
+    r: &mut Recorder,
+    sample_dir: &Path,
+    cloud: &str,
+    geojson: &str,
+    whole: &str,
+) {
     let grid = r.path("grid.toml");
     std::fs::write(
         &grid,
@@ -557,9 +580,9 @@ fn sample_outputs_are_unchanged() {
     let s = [
         "sweep",
         "--cloud",
-        &cloud,
+        cloud,
         "--blocks",
-        &geojson,
+        geojson,
         "--grid",
         &grid,
         "--truth",
@@ -586,7 +609,10 @@ fn sample_outputs_are_unchanged() {
         &[&e[..], &["--json"]].concat(),
         false,
     );
+}
 
+/// `config` (built-in and the paper's file) and `info` (table, and JSON with checks).
+fn sample_config_info(r: &mut Recorder, cloud: &str, shp: &str, geojson: &str) {
     r.run("sample/config", &["config"], false);
     let paper = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper.toml");
     let paper = paper.to_string_lossy();
@@ -595,13 +621,12 @@ fn sample_outputs_are_unchanged() {
         &["--config", &paper, "config"],
         false,
     );
-    r.run("sample/info", &["info", &cloud, &shp, &geojson], false);
+    r.run("sample/info", &["info", cloud, shp, geojson], false);
     r.run(
         "sample/info-json-check",
-        &["info", "--json", "--check", &cloud, &shp],
+        &["info", "--json", "--check", cloud, shp],
         false,
     );
-    check_group("sample", r.hashes);
 }
 
 #[test]
