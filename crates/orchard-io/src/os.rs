@@ -9,8 +9,9 @@ use std::path::Path;
 /// Maps `len` bytes of `file` from byte `at` for reading (pages populated up front).
 ///
 /// Why this is sound: the map is read-only and private, and the caller has checked that the
-/// range lies inside the file. Should another process truncate the file while it is mapped, a read of the vanished
-/// pages faults (SIGBUS): the documented caveat of reading by position (see `records`).
+/// range lies inside the file. Should another process truncate the file while it is mapped, a
+/// read of the vanished pages faults (SIGBUS): the documented caveat of reading by position
+/// (see `records`).
 pub(crate) fn map_read_only(file: &File, at: u64, len: usize) -> std::io::Result<memmap2::Mmap> {
     // SAFETY: read-only private map of a checked range (see above).
     unsafe {
