@@ -15,6 +15,17 @@ pub enum Terms {
     Additive,
 }
 
+/// The estimates column the mass models read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PredictorArg {
+    /// `mass_kg`: the mass of the detected apples.
+    #[value(name = "mass_kg")]
+    MassKg,
+    /// `mass_total_kg`: the unseen-crop model's whole mass, seen and hidden.
+    #[value(name = "mass_total_kg")]
+    MassTotalKg,
+}
+
 /// Grouping of the models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum By {
@@ -75,6 +86,10 @@ pub struct ModelArgs {
     /// Confidence level of every interval.
     #[arg(long, default_value_t = 0.95)]
     pub level: f64,
+    /// The estimates column the mass models read (named in calibration.toml; applying the
+    /// calibration reads the same column).
+    #[arg(long, value_enum, default_value = "mass_kg")]
+    pub predictor: PredictorArg,
 }
 
 /// Runs `orchard calibrate`.
@@ -100,6 +115,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         exclude_rows: m.exclude_row.clone(),
         exclude_blocks: m.exclude_block.clone(),
         level: m.level,
+        predictor: match m.predictor {
+            PredictorArg::MassKg => calibrate::Predictor::MassKg,
+            PredictorArg::MassTotalKg => calibrate::Predictor::MassTotalKg,
+        },
     };
     params.check()?;
     // Refuse before any work when outputs exist.
@@ -140,6 +159,13 @@ fn apply(args: &Args, cal_path: &std::path::Path, common: &Common) -> anyhow::Re
             s.negative
         );
     }
+    if s.missing > 0 {
+        eprintln!(
+            "warning: {} block(s) have no mass_total_kg (see their mass_total_note): their \
+             calibrated columns are empty",
+            s.missing
+        );
+    }
     if !common.quiet {
         outln!("calibrated {} blocks → {}", s.rows, out.display());
     }
@@ -162,7 +188,7 @@ fn print_summary(cal: &Calibration) -> anyhow::Result<()> {
         targets.push(("apples", a));
     }
     for (what, t) in targets {
-        outln!("{what}:");
+        outln!("{what}, from `{}`:", t.predictor);
         outln!(
             "  {:<14} {:<22} {:>4} {:>7} {:>7} {:>9} {:>9} {:>9} {:>11} {:>9}",
             "group",
@@ -224,6 +250,38 @@ fn print_summary(cal: &Calibration) -> anyhow::Result<()> {
         if let Some(c) = &t.by_cultivar_comparison {
             outln!("  by cultivar: {c}");
         }
+    }
+    print_comparison(cal)
+}
+
+/// The comparison of predictors (all blocks, pooled), by leave-one-out error.
+fn print_comparison(cal: &Calibration) -> anyhow::Result<()> {
+    if cal.comparison.is_empty() {
+        return Ok(());
+    }
+    outln!("predictors compared (same blocks, leave-one-out):");
+    outln!(
+        "  {:<14} {:<22} {:>4} {:>9} {:>7} {:>11} {:>9}",
+        "predictor",
+        "model",
+        "n",
+        "raw bias",
+        "R²",
+        "LOOCV RMSE",
+        "LOOCV R²"
+    );
+    let opt = |v: Option<f64>| v.map(|v| format!("{v:.3}")).unwrap_or("—".into());
+    for c in &cal.comparison {
+        outln!(
+            "  {:<14} {:<22} {:>4} {:>8.1}% {:>7.3} {:>11} {:>9}",
+            c.predictor,
+            c.model,
+            c.n,
+            100.0 * c.raw_relative_bias,
+            c.r2,
+            opt(c.loocv_rmse_kg),
+            opt(c.loocv_r2)
+        );
     }
     Ok(())
 }

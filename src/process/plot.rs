@@ -1,6 +1,7 @@
 //! The yield map (`yield_map.png` and `yield_map.svg`, plotters): block polygons filled by their
-//! estimated mass (kg, a yellow–red ramp with a colour bar), each labelled with its id, its seen
-//! mass and its whole-crop estimate ([`orchard_uav::unseen`]), the detected apples as dots, axes
+//! seen mass (kg, a yellow–red ramp with a colour bar), each labelled with its id, its seen
+//! mass and its whole-crop estimate ([`orchard_uav::unseen`]; "total —" where the block has
+//! none), the title with the sums of both (the whole only when every block has one), the detected apples as dots, axes
 //! in the cloud's metres (easting, northing) at equal scale, and a north arrow (the grid north of
 //! the projected CRS), like Figs. 11–13 of Hobart et al. 2025.
 
@@ -119,8 +120,11 @@ impl<'a> YieldMap<'a> {
             };
             let text = match r.unseen.mass_total_kg {
                 // seen mass, then the whole-crop estimate
-                Some(t) => format!("{} {:.1} kg (all {:.0} kg)", b.id, r.yields.mass_kg, t),
-                None => format!("{} {:.1} kg", b.id, r.yields.mass_kg),
+                Some(t) => format!(
+                    "{}: seen {:.1} kg, total {:.0} kg",
+                    b.id, r.yields.mass_kg, t
+                ),
+                None => format!("{}: seen {:.1} kg, total —", b.id, r.yields.mass_kg),
             };
             let dark = r.yields.mass_kg / self.scale() > 0.6;
             let font = (FONT, 13)
@@ -219,7 +223,13 @@ impl Figure for YieldMap<'_> {
         let e = self.extent()?;
         let apples: usize = self.p.results.iter().map(|r| r.yields.apples).sum();
         let total: f64 = self.p.results.iter().map(|r| r.yields.mass_kg).sum();
-        let title = format!("Estimated apple mass per block: {apples} apples, {total:.1} kg");
+        let whole: Option<f64> = self.p.results.iter().map(|r| r.unseen.mass_total_kg).sum();
+        let title = match whole {
+            Some(w) => format!(
+                "Apple mass per block: {apples} apples seen, {total:.1} kg seen, {w:.0} kg estimated in all"
+            ),
+            None => format!("Apple mass per block: {apples} apples seen, {total:.1} kg seen"),
+        };
         let ticks = |v: &f64| format!("{v:.0}");
         let mut chart = Axes::new(&title, 26, "Easting (m)", "Northing (m)")
             .margin(20)

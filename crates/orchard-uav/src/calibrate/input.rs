@@ -18,6 +18,11 @@
 //!   value is an error naming the file, line and column. A block id twice in one estimates file,
 //!   or twice for the same flight in the harvest, is an error.
 //! - When both files give a cultivar and they differ, the join is probably wrong: an error.
+//! - The predictor is `mass_kg` (the detected apples) or `mass_total_kg` (the unseen-crop
+//!   estimate, [`crate::unseen`]); `mass_total_kg` is also read, when the file has it, for the
+//!   comparison of predictors. An empty `mass_total_kg` (a block the unseen model could not
+//!   estimate) is not an error: with that predictor the block is left out with a warning naming
+//!   it and the file's `mass_total_note`.
 
 use orchard_core::blocks::id_list;
 use orchard_core::{Error, Result};
@@ -44,12 +49,58 @@ pub struct EstimateRow {
     pub row: Option<String>,
     /// Cultivar, when given.
     pub cultivar: Option<String>,
-    /// Estimated mass, kg.
+    /// Estimated mass of the detected apples, kg.
     pub mass_kg: f64,
+    /// Estimated whole mass, seen and unseen, kg (None: no such column, or an empty value).
+    pub mass_total_kg: Option<f64>,
+    /// Why `mass_total_kg` is empty (the file's `mass_total_note`), when it is.
+    pub mass_total_note: Option<String>,
     /// Estimated apple count, when the file has an `apples` column.
     pub apples: Option<f64>,
     /// The requested covariates, in the requested order.
     pub covariates: Vec<f64>,
+}
+
+impl EstimateRow {
+    /// The value of the predictor column `predictor` (`mass_kg` or `mass_total_kg`).
+    pub fn predictor(&self, predictor: Predictor) -> Option<f64> {
+        match predictor {
+            Predictor::MassKg => Some(self.mass_kg),
+            Predictor::MassTotalKg => self.mass_total_kg,
+        }
+    }
+}
+
+/// The estimates column a mass calibration reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Predictor {
+    /// `mass_kg`: the mass of the detected apples.
+    #[default]
+    MassKg,
+    /// `mass_total_kg`: the unseen-crop model's whole mass.
+    MassTotalKg,
+}
+
+impl Predictor {
+    /// The column name.
+    pub fn column(self) -> &'static str {
+        match self {
+            Predictor::MassKg => "mass_kg",
+            Predictor::MassTotalKg => "mass_total_kg",
+        }
+    }
+
+    /// Parses a column name (case-insensitive).
+    pub fn parse(s: &str) -> Result<Predictor> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "mass_kg" => Ok(Predictor::MassKg),
+            "mass_total_kg" => Ok(Predictor::MassTotalKg),
+            other => Err(Error::param(
+                "predictor",
+                format!("`{other}` is not a predictor (mass_kg or mass_total_kg)"),
+            )),
+        }
+    }
 }
 
 /// One row of the harvest sheet.
@@ -91,8 +142,10 @@ pub struct Pair {
     pub row: Option<String>,
     /// Cultivar (from the estimates, else from the harvest).
     pub cultivar: Option<String>,
-    /// Estimated mass, kg.
+    /// Estimated mass, kg: the predictor's value.
     pub estimate_kg: f64,
+    /// The block's `mass_kg` and `mass_total_kg` (when given), for the comparison of predictors.
+    pub masses: [Option<f64>; 2],
     /// Harvested mass, kg.
     pub harvest_kg: f64,
     /// Estimated apple count, when both files give counts.
@@ -302,6 +355,8 @@ pub fn read_estimates(source: &EstimateSource, covariates: &[String]) -> Result<
     let c_row = t.col("row");
     let c_cult = t.col("cultivar");
     let c_apples = t.col("apples");
+    let c_total = t.col("mass_total_kg");
+    let c_note = t.col("mass_total_note");
     let c_cov: Vec<usize> = covariates
         .iter()
         .map(|c| {
@@ -337,6 +392,11 @@ pub fn read_estimates(source: &EstimateSource, covariates: &[String]) -> Result<
             row: c_row.and_then(|c| opt_text(t.text(rec, c))),
             cultivar: c_cult.and_then(|c| opt_text(t.text(rec, c))),
             mass_kg: t.amount(*line, rec, c_mass)?,
+            mass_total_kg: match c_total {
+                Some(c) if !t.text(rec, c).is_empty() => Some(t.amount(*line, rec, c)?),
+                _ => None,
+            },
+            mass_total_note: c_note.and_then(|c| opt_text(t.text(rec, c))),
             apples: c_apples.map(|c| t.amount(*line, rec, c)).transpose()?,
             covariates: c_cov
                 .iter()
@@ -438,9 +498,15 @@ pub fn read_harvest(path: &Path) -> Result<(Harvest, Vec<String>)> {
 }
 
 /// Joins estimates to the harvest by (label when the harvest is keyed by flight/year, block
-/// id). Returns the pairs in estimate order with warnings for blocks found on one side only.
-pub fn join(estimates: &[EstimateRow], harvest: &Harvest) -> Result<(Vec<Pair>, Vec<String>)> {
+/// id), taking `predictor` as the estimate. Returns the pairs in estimate order with warnings
+/// for blocks found on one side only and for blocks without a value of the predictor (left out).
+pub fn join(
+    estimates: &[EstimateRow],
+    harvest: &Harvest,
+    predictor: Predictor,
+) -> Result<(Vec<Pair>, Vec<String>)> {
     let mut warnings = Vec::new();
+    let mut no_value = Vec::new();
     let keyed = harvest.key_column.is_some();
     let mut index: BTreeMap<(Option<&str>, &str), usize> = BTreeMap::new();
     for (i, h) in harvest.rows.iter().enumerate() {
@@ -461,6 +527,13 @@ pub fn join(estimates: &[EstimateRow], harvest: &Harvest) -> Result<(Vec<Pair>, 
         };
         used[i] = true;
         let h = &harvest.rows[i];
+        let Some(estimate_kg) = e.predictor(predictor) else {
+            no_value.push(match &e.mass_total_note {
+                Some(n) => format!("{} ({n})", e.block_id),
+                None => e.block_id.clone(),
+            });
+            continue;
+        };
         if let (Some(a), Some(b)) = (&e.cultivar, &h.cultivar) {
             if !a.eq_ignore_ascii_case(b) {
                 cultivar_clash.push(format!("{} ({a} vs {b})", e.block_id));
@@ -475,7 +548,8 @@ pub fn join(estimates: &[EstimateRow], harvest: &Harvest) -> Result<(Vec<Pair>, 
             block_id: e.block_id.clone(),
             row: e.row.clone(),
             cultivar: e.cultivar.clone().or_else(|| h.cultivar.clone()),
-            estimate_kg: e.mass_kg,
+            estimate_kg,
+            masses: [Some(e.mass_kg), e.mass_total_kg],
             harvest_kg: h.mass_kg,
             estimate_apples: counts.0,
             harvest_apples: counts.1,
@@ -489,6 +563,14 @@ pub fn join(estimates: &[EstimateRow], harvest: &Harvest) -> Result<(Vec<Pair>, 
              of the same orchard?",
             id_list(&cultivar_clash)
         )));
+    }
+    if !no_value.is_empty() {
+        warnings.push(format!(
+            "{} block(s) have no `{}` and are left out: {}",
+            no_value.len(),
+            predictor.column(),
+            id_list(&no_value)
+        ));
     }
     for (label, ids) in &missing {
         warnings.push(format!(
@@ -639,6 +721,8 @@ mod tests {
             row: None,
             cultivar: None,
             mass_kg: 1.0,
+            mass_total_kg: (id != "B").then_some(1.5),
+            mass_total_note: (id == "B").then(|| "no detected apples".into()),
             apples: None,
             covariates: vec![],
         };
@@ -659,15 +743,24 @@ mod tests {
             key_column: Some("year".into()),
             has_apples: false,
         };
-        let (pairs, w) = join(
-            &[est("2023", "A"), est("2023", "B"), est("2024", "A")],
-            &harvest,
-        )
-        .unwrap();
+        let three = [est("2023", "A"), est("2023", "B"), est("2024", "A")];
+        let (pairs, w) = join(&three, &harvest, Predictor::MassKg).unwrap();
         assert_eq!(pairs.len(), 2);
         assert_eq!(w.len(), 2);
         assert!(w[0].contains("B") && w[0].contains("2023"));
         assert!(w[1].contains("2023:C"));
+        assert_eq!(pairs[0].estimate_kg, 1.0);
+        // the whole-mass predictor; B has a harvest row here but no mass_total_kg
+        let mut with_b = harvest.clone();
+        with_b.rows.push(h(Some("2023"), "B"));
+        let (pairs, w) = join(&three, &with_b, Predictor::MassTotalKg).unwrap();
+        assert_eq!(pairs.len(), 2);
+        assert_eq!(pairs[0].estimate_kg, 1.5);
+        assert_eq!(pairs[0].masses, [Some(1.0), Some(1.5)]);
+        assert!(
+            w[0].contains("no `mass_total_kg`") && w[0].contains("B (no detected apples)"),
+            "{w:?}"
+        );
     }
 
     #[test]

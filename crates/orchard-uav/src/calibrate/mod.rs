@@ -12,6 +12,13 @@
 //!   LOOCV RMSE, keeping the simpler model unless the other is strictly better.
 //! - [`model`]: the saved calibration and [`Calibration::predict`] with a prediction interval.
 //! - [`plot`]: the scatter plot (PNG + SVG).
+//! - [`compare`]: the same blocks fitted from `mass_kg`, `mass_total_kg` and with covariates,
+//!   by leave-one-out error.
+//! - [`predict`]: a prediction with interval for every estimates block, harvested or not.
+//!
+//! The mass models read one predictor column: `mass_kg` (the detected apples, default) or
+//! `mass_total_kg` (the unseen-crop whole mass); `calibration.toml` names it
+//! (`mass.predictor`) and applying the calibration reads the same column.
 //!
 //! Models are fitted for the harvested mass (kg) and, when the harvest gives counts, for the
 //! apple count; with `by_cultivar` also per cultivar (a cultivar needs at least 3 pairs, else its
@@ -39,16 +46,19 @@
 //! # }
 //! ```
 
+pub mod compare;
 pub mod fit;
 pub mod input;
 pub mod model;
 pub mod plot;
+pub mod predict;
 pub mod stats;
 
 pub use fit::CovariateTerms;
+pub use input::Predictor;
 pub use model::{Calibration, Prediction, Target};
 
-use input::{EstimateSource, Pair};
+use input::{EstimateRow, EstimateSource, Pair};
 use model::{GroupModels, InputRecord, Provenance, Settings, TargetModels};
 use orchard_core::{Error, Result};
 use orchard_io::atomic::OutputDir;
@@ -78,6 +88,8 @@ pub struct CalibrateParams {
     pub exclude_blocks: Vec<String>,
     /// Confidence level of all intervals (0.95).
     pub level: f64,
+    /// The estimates column the mass models read.
+    pub predictor: Predictor,
 }
 
 impl CalibrateParams {
@@ -98,7 +110,16 @@ impl CalibrateParams {
             if c.is_empty() || c.contains('*') {
                 return Err(Error::param("covariates", format!("bad column name `{c}`")));
             }
-            if ["mass_kg", "apples", "block_id", "row", "cultivar"].contains(&c.as_str()) {
+            if [
+                "mass_kg",
+                "mass_total_kg",
+                "apples",
+                "block_id",
+                "row",
+                "cultivar",
+            ]
+            .contains(&c.as_str())
+            {
                 return Err(Error::param(
                     "covariates",
                     format!("`{c}` is not a diagnostic column"),
@@ -132,14 +153,17 @@ pub struct Outcome {
     pub calibration: Calibration,
     /// Every joined block (excluded ones too, marked).
     pub pairs: Vec<PairResult>,
+    /// Every estimates block's prediction (the blocks without harvest too).
+    pub predictions: Vec<predict::BlockPrediction>,
     /// Warnings for the user (unmatched blocks, ignored columns, skipped groups).
     pub warnings: Vec<String>,
 }
 
 /// File names written by [`write_outputs`].
-pub const OUTPUT_FILES: [&str; 4] = [
+pub const OUTPUT_FILES: [&str; 5] = [
     "calibration.toml",
     "pairs.csv",
+    "predictions.csv",
     "calibration.png",
     "calibration.svg",
 ];
@@ -207,6 +231,13 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
     let targets = fit_targets(&inputs.harvest, &used, warnings);
     let (mut target_models, loocv) =
         fit_models(params, pairs, &covariates, &group_names, &targets, warnings)?;
+    let comparison = compare::compare_predictors(
+        pairs,
+        &covariates,
+        params.covariate_terms,
+        params.level,
+        warnings,
+    )?;
 
     let excluded_pairs = pairs
         .iter()
@@ -239,11 +270,20 @@ fn calibrate_inner(params: &CalibrateParams, warnings: &mut Vec<String>) -> Resu
             .remove("mass_kg")
             .ok_or_else(|| Error::Numeric("no mass models".into()))?,
         apples: target_models.remove("apples"),
+        comparison,
     };
     let results = pair_results(&calibration, pairs, &covariates, &loocv)?;
+    let predictions = predict::predict_blocks(
+        &calibration,
+        &inputs.estimates,
+        pairs,
+        params.predictor,
+        &covariates,
+    )?;
     Ok(Outcome {
         calibration,
         pairs: results,
+        predictions,
         warnings: Vec::new(),
     })
 }
@@ -254,6 +294,7 @@ struct Inputs {
     sources: Vec<EstimateSource>,
     records: Vec<InputRecord>,
     harvest: input::Harvest,
+    estimates: Vec<EstimateRow>,
     pairs: Vec<Pair>,
 }
 
@@ -289,7 +330,7 @@ fn read_inputs(
         sha256: sha256_file(&params.harvest)?,
         rows: harvest.rows.len(),
     });
-    let (mut pairs, w) = input::join(&estimates, &harvest)?;
+    let (mut pairs, w) = input::join(&estimates, &harvest, params.predictor)?;
     warnings.extend(w);
     warnings.extend(input::exclude(
         &mut pairs,
@@ -300,6 +341,7 @@ fn read_inputs(
         sources,
         records,
         harvest,
+        estimates,
         pairs,
     })
 }
@@ -441,7 +483,11 @@ fn fit_models(
         target_models.insert(
             target.column(),
             TargetModels {
-                predictor: target.column().to_string(),
+                predictor: match target {
+                    Target::Mass => params.predictor.column(),
+                    Target::Apples => target.column(),
+                }
+                .to_string(),
                 by_cultivar_comparison,
                 groups,
             },
@@ -603,6 +649,10 @@ pub fn write_outputs(outcome: &Outcome, out: &Path, force: bool) -> Result<Vec<P
     let toml_text = outcome.calibration.to_toml()?;
     let mut csv_bytes = Vec::new();
     write_pairs_csv(&mut csv_bytes, outcome).map_err(|e| Error::io(dir.path("pairs.csv"), e))?;
+    let mut pred_bytes = Vec::new();
+    let predictor = Predictor::parse(&outcome.calibration.mass.predictor)?;
+    predict::write_predictions_csv(&mut pred_bytes, predictor, &outcome.predictions)
+        .map_err(|e| Error::io(dir.path("predictions.csv"), e))?;
     let mut plots = vec![(
         plot::render(outcome, Target::Mass)?,
         "calibration.png",
@@ -617,6 +667,7 @@ pub fn write_outputs(outcome: &Outcome, out: &Path, force: bool) -> Result<Vec<P
     }
     dir.write_with("calibration.toml", |w| w.write_all(toml_text.as_bytes()))?;
     dir.write_with("pairs.csv", |w| w.write_all(&csv_bytes))?;
+    dir.write_with("predictions.csv", |w| w.write_all(&pred_bytes))?;
     for (rendered, png, svg) in &plots {
         dir.write_with(png, |w| w.write_all(&rendered.png))?;
         dir.write_with(svg, |w| w.write_all(rendered.svg.as_bytes()))?;
@@ -631,12 +682,17 @@ pub struct ApplySummary {
     pub rows: usize,
     /// Rows whose calibrated mass is negative (estimate outside the calibration's range).
     pub negative: usize,
+    /// Rows left uncalibrated (empty columns) because their `mass_total_kg` is empty.
+    pub missing: usize,
 }
 
 /// Applies a calibration to an estimates CSV: copies every column and appends
 /// `mass_kg_calibrated`, `mass_kg_calibrated_lower`, `mass_kg_calibrated_upper` (and the same
 /// for `apples` when the calibration has apple models and the file an `apples` column),
-/// replacing such columns if the file already has them. Written atomically to `output`.
+/// replacing such columns if the file already has them. The mass models read the calibration's
+/// predictor column (`mass_kg` or `mass_total_kg`; an empty `mass_total_kg` leaves the row's
+/// calibrated columns empty, counted in [`ApplySummary::missing`]). Written atomically to
+/// `output`.
 pub fn apply_csv(
     cal: &Calibration,
     input_path: &Path,
@@ -674,11 +730,16 @@ pub fn apply_csv(
     let keep: Vec<usize> = (0..header.len())
         .filter(|&i| !new_cols.contains(&lower[i]))
         .collect();
+    // the column each target's model reads: the mass models name theirs
+    let source = |t: Target| match t {
+        Target::Mass => cal.mass.predictor.to_ascii_lowercase(),
+        Target::Apples => t.column().to_string(),
+    };
     for t in &targets {
-        if col(t.column()).is_none() {
+        if col(&source(*t)).is_none() {
             return Err(Error::bad_input(
                 input_path,
-                format!("no `{}` column", t.column()),
+                format!("no `{}` column", source(*t)),
             ));
         }
         for c in cal.required_covariates(*t) {
@@ -692,7 +753,7 @@ pub fn apply_csv(
     }
     let c_cult = col("cultivar");
     let mut rows_out: Vec<Vec<String>> = Vec::new();
-    let mut negative = 0;
+    let (mut negative, mut missing) = (0, 0);
     for rec in rdr.records() {
         let rec = rec.map_err(|e| Error::bad_input(input_path, e.to_string()))?;
         let line = rec.position().map(|p| p.line()).unwrap_or(0);
@@ -703,14 +764,19 @@ pub fn apply_csv(
             .map(|&i| rec.get(i).unwrap_or("").to_string())
             .collect();
         for t in &targets {
-            let est = numeric(t.column())
-                .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    Error::bad_input(
-                        input_path,
-                        format!("line {line}: `{}` is not a number", t.column()),
-                    )
-                })?;
+            let column = source(*t);
+            // a block the unseen model could not estimate has an empty whole mass
+            if column == "mass_total_kg" && field(&column).is_some_and(|s| s.trim().is_empty()) {
+                missing += 1;
+                out.extend([String::new(), String::new(), String::new()]);
+                continue;
+            }
+            let est = numeric(&column).filter(|v| v.is_finite()).ok_or_else(|| {
+                Error::bad_input(
+                    input_path,
+                    format!("line {line}: `{column}` is not a number"),
+                )
+            })?;
             let cultivar = c_cult.and_then(|i| rec.get(i)).filter(|s| !s.is_empty());
             let p = cal
                 .predict(*t, cultivar, est, &|c: &str| numeric(c))
@@ -735,6 +801,7 @@ pub fn apply_csv(
     Ok(ApplySummary {
         rows: rows_out.len(),
         negative,
+        missing,
     })
 }
 

@@ -254,6 +254,9 @@ pub struct Calibration {
     /// Apple-count models, when the harvest gave counts.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub apples: Option<TargetModels>,
+    /// The mass models of every predictor the estimates offer, by leave-one-out error.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub comparison: Vec<super::compare::Comparison>,
 }
 
 /// A calibrated value with its prediction interval.

@@ -20,6 +20,7 @@
 
 pub mod canopy;
 pub mod detection;
+pub mod figure;
 pub mod sample;
 
 use crate::detect::Apple;
