@@ -8,6 +8,9 @@
 //!
 //! writes `docs/seen_vs_total.png` and `docs/seen_vs_total.svg` (refusing to overwrite).
 
+// An example sees every dependency of the crate and uses few of them.
+#![allow(unused_crate_dependencies)]
+
 use orchard_uav::unseen::figure::{read_block_masses, SeenVsTotal};
 use std::path::{Path, PathBuf};
 
