@@ -2,6 +2,9 @@
 # Accuracy of the default `orchard process` on orchards with truth, one table row per orchard:
 # our own synth (seeds and presets, including the harder flight) and the independent generator's
 # orchards in ../shared/data/foreign/uav/ (settings are chosen on our synth and only reported there).
+# The harder flights get a second row with the paper's method as this tool runs it
+# (`--config configs/paper.toml --ground none`: the paper's colour rule, DBSCAN, RANSAC, no
+# radius prior, no ground handling), to check the default never falls below it.
 #
 # Usage: scripts/accuracy.sh [WORKDIR] [-- extra process flags, e.g. --ground none]
 #   WORKDIR (default: a temporary folder) keeps the generated orchards and runs, so a second call
@@ -48,10 +51,13 @@ row() { # name truth_dir run_dir
     ' "$3/eval.json"
 }
 
-run_one() { # name truth_dir cloud blocks
+run_one() { # name truth_dir cloud blocks [process flags instead of the extra ones]
     local name=$1 truth=$2 cloud=$3 blocks=$4
-    local out="$work/run-${name// /_}"
-    $B --quiet --force process --cloud "$cloud" --blocks "$blocks" --out "$out" "${extra[@]}" >/dev/null
+    shift 4
+    local flags=("${extra[@]}")
+    [[ $# -gt 0 ]] && flags=("$@")
+    local out="$work/run-${name//[^A-Za-z0-9]/_}"
+    $B --quiet --force process --cloud "$cloud" --blocks "$blocks" --out "$out" "${flags[@]}" >/dev/null
     ${EVALUATOR:-$B} --quiet evaluate --truth "$truth" --apples "$out/apples.csv" --blocks "$out/blocks.csv" --json >"$out/eval.json"
     row "$name" "$truth" "$out"
 }
@@ -64,6 +70,10 @@ for s in "${synth_sets[@]}"; do
     dir="$work/${name// /_}"
     [[ -f "$dir/harvest.csv" ]] || $B --quiet --force synth "${flags[@]}" --out "$dir" >/dev/null
     run_one "$name" "$dir" "$dir/cloud.laz" "$dir/blocks.shp"
+    if [[ $name == *hard* ]]; then
+        run_one "$name, paper's method" "$dir" "$dir/cloud.laz" "$dir/blocks.shp" \
+            --config configs/paper.toml --ground none
+    fi
 done
 for set in small_3001 medium_3003; do
     dir="$foreign/$set"

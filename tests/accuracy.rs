@@ -11,14 +11,14 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 
 /// Precision over apples >= 25 % seen, at least. Measured when set: precision 0.979, recall
-/// 0.950, F1 0.964, radius MAE 2.8 mm, no fallen apple.
+/// 0.950, F1 0.964, radius MAE 2.8 mm (2.2 mm with the radius prior), no fallen apple.
 const PRECISION_MIN: f64 = 0.95;
 /// Recall over apples >= 25 % seen, at least.
 const RECALL_MIN: f64 = 0.92;
 /// F1 over apples >= 25 % seen, at least.
 const F1_MIN: f64 = 0.94;
 /// Radius MAE over matched apples, at most (mm).
-const RADIUS_MAE_MAX_MM: f64 = 3.2;
+const RADIUS_MAE_MAX_MM: f64 = 2.6;
 /// Fallen apples detected, at most.
 const FALLEN_MAX: u64 = 2;
 

@@ -1,6 +1,12 @@
-//! RGB → HSV exactly as R's `grDevices::rgb2hsv`, and the red (apple) filter of Hobart et al.:
-//! keep hue in [0, 0.04] ∪ [0.96, 1], then drop value > 0.75 (white highlights) and
-//! saturation < 0.25 (grey). All thresholds are parameters.
+//! RGB → HSV exactly as R's `grDevices::rgb2hsv`, and the red (apple) filter: keep hue in
+//! [0, `hue_low_max`] ∪ [`hue_high_min`, 1], then drop value > `value_max` (white highlights) and
+//! saturation < `saturation_min` (grey). All thresholds are parameters.
+//!
+//! The default is the paper's rule (Hobart et al. 2025; [`RedFilter::paper`]): hue ≤ 0.04 or
+//! ≥ 0.96, value ≤ 0.75, saturation ≥ 0.25. A rule widened to orange and paler blush (hue ≤ 0.06,
+//! saturation ≥ 0.2) finds most immature apples of our harder synthetic flights, but on the
+//! independent orchards it also keeps reddish-brown wood and soil (BENCHMARKS.md, issue 15), so it
+//! is only a config choice (`[colour]`).
 
 use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -63,7 +69,7 @@ pub fn rgb_to_hsv(r: f64, g: f64, b: f64) -> Hsv {
     Hsv { h, s, v }
 }
 
-/// Thresholds of the red filter (Hobart et al. 2025 defaults).
+/// Thresholds of the red filter (defaults: the paper's rule, [`RedFilter::paper`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RedFilter {
@@ -79,6 +85,14 @@ pub struct RedFilter {
 
 impl Default for RedFilter {
     fn default() -> Self {
+        RedFilter::paper()
+    }
+}
+
+impl RedFilter {
+    /// The rule of Hobart et al. 2025: hue in [0, 0.04] ∪ [0.96, 1], value ≤ 0.75, saturation
+    /// ≥ 0.25.
+    pub fn paper() -> Self {
         RedFilter {
             hue_low_max: 0.04,
             hue_high_min: 0.96,
@@ -86,9 +100,7 @@ impl Default for RedFilter {
             saturation_min: 0.25,
         }
     }
-}
 
-impl RedFilter {
     /// Checks the thresholds are within [0, 1] and ordered.
     pub fn check(&self) -> Result<()> {
         for (name, v) in [
@@ -167,7 +179,17 @@ mod tests {
 
     #[test]
     fn shortcut_agrees_with_full_hsv_on_every_8_bit_colour_step() {
-        let f = RedFilter::default();
+        let widened = RedFilter {
+            hue_low_max: 0.06,
+            saturation_min: 0.2,
+            ..RedFilter::paper()
+        };
+        for f in [RedFilter::default(), widened] {
+            shortcut_agrees(&f);
+        }
+    }
+
+    fn shortcut_agrees(f: &RedFilter) {
         for r in (0..=255).step_by(3) {
             for g in (0..=255).step_by(3) {
                 for b in (0..=255).step_by(5) {
@@ -180,8 +202,30 @@ mod tests {
     }
 
     #[test]
+    fn widened_rule_keeps_orange_and_pale_blush_the_paper_drops() {
+        let paper = RedFilter::paper();
+        let f = RedFilter {
+            hue_low_max: 0.06,
+            saturation_min: 0.2,
+            ..paper
+        };
+        assert_eq!(RedFilter::default(), paper);
+        let rgb = |r: u8, g: u8, b: u8| [r as f32 / 255.0, g as f32 / 255.0, b as f32 / 255.0];
+        // Immature orange-red blush: h 0.051, s 0.87, v 0.59.
+        assert!(f.is_red(rgb(150, 60, 20)) && !paper.is_red(rgb(150, 60, 20)));
+        // Pale shaded blush: h 0.0, s 0.22, v 0.71.
+        assert!(f.is_red(rgb(180, 140, 140)) && !paper.is_red(rgb(180, 140, 140)));
+        // Yellow-orange (h 0.083), greys (s 0.17), green leaves and highlights stay out.
+        assert!(!f.is_red(rgb(160, 100, 40)));
+        assert!(!f.is_red(rgb(120, 105, 100)));
+        assert!(!f.is_red(rgb(60, 140, 50)));
+        assert!(!f.is_red(rgb(230, 40, 40)));
+        assert!(f.check().is_ok());
+    }
+
+    #[test]
     fn red_filter_thresholds() {
-        let f = RedFilter::default();
+        let f = RedFilter::paper();
         let red =
             |r: u8, g: u8, b: u8| f.is_red([r as f32 / 255.0, g as f32 / 255.0, b as f32 / 255.0]);
         assert!(red(150, 40, 20)); // dark red apple: h 0.026, s 0.87, v 0.59

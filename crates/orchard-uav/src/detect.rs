@@ -41,6 +41,11 @@
 //!    re-clustering everything only in border-point ties between neighbouring clusters, and
 //!    saves most of the cost of passes 2–4. A pass that keeps nothing ends the loop early.
 //!
+//! 7. **Radius prior** (after the last pass, on by default; `detect.radius_prior`): spheres whose
+//!    radius the points barely fix (small, sparse caps) are pulled towards the median radius of
+//!    the block's well-determined spheres, by one Gauss–Newton step of the posterior (see
+//!    [`RadiusPrior`] and `detect/prior.rs`). The paper keeps every least-squares radius.
+//!
 //! # Doubled clouds
 //! A failed photogrammetric reconstruction can hold two copies of the surface shifted by a few
 //! centimetres (the paper's 7.5 m flight of 2020). Each apple then yields two spheres of about the
@@ -133,6 +138,8 @@ pub struct DetectParams {
     pub kmeans: KMeansParams,
     /// Doubled-cloud diagnostic.
     pub doubling: DoublingParams,
+    /// The block's radius prior for weakly determined spheres (see [`prior`](self::RadiusPrior)).
+    pub radius_prior: RadiusPrior,
 }
 
 impl Default for DetectParams {
@@ -163,6 +170,7 @@ impl Default for DetectParams {
             },
             kmeans: KMeansParams::default(),
             doubling: DoublingParams::default(),
+            radius_prior: RadiusPrior::default(),
         }
     }
 }
@@ -234,6 +242,7 @@ impl DetectParams {
             }
             other => other,
         })?;
+        self.radius_prior.check()?;
         let d = &self.doubling;
         positive("detect.doubling.min_shift", d.min_shift)?;
         positive("detect.doubling.max_shift", d.max_shift)?;
@@ -471,6 +480,12 @@ pub fn detect_block(
     let mut detector = Detector::new(params, seed);
     detector.run(active, &mut out);
     out.doubling = doubling(&detector.accepted, detector.kept.len(), &params.doubling);
+    prior::apply(
+        &mut detector.kept,
+        &detector.kept_information,
+        &params.radius_prior,
+        (params.radius_min, params.radius_max),
+    );
     out.apples = detector
         .kept
         .into_iter()
@@ -517,9 +532,11 @@ fn centred_finite_points(
 mod candidate;
 mod doubling;
 mod pass;
+mod prior;
 
 pub use doubling::{doubling, DoublingSphere};
 use pass::Detector;
+pub use prior::RadiusPrior;
 
 #[cfg(any(test, feature = "testkit"))]
 pub mod scene;

@@ -14,6 +14,9 @@ pub(super) struct Candidate {
     pub(super) order: usize,
     /// A second shell of about the same radius found among the points inside (doubled clouds).
     pub(super) twin: Option<([f64; 3], f64)>,
+    /// Gauss–Newton information JᵀJ of the inliers' radial residuals at the sphere, in
+    /// (centre x, y, z, radius), for the radius prior.
+    pub(super) information: super::prior::Information,
 }
 
 /// What [`fit_part`] needs from the detector's set-up.
@@ -136,6 +139,7 @@ pub(super) fn fit_part(
         rms: s.rms,
         order,
         twin,
+        information: super::prior::information(buf, &s.inliers, &s.centre),
     });
     None
 }

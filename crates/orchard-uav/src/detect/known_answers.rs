@@ -120,3 +120,59 @@ fn red_leaf_next_to_an_apple_is_not_an_apple() {
         d.apples[0].centre
     );
 }
+
+#[test]
+fn sparse_noisy_caps_take_the_radius_of_the_well_seen_apples() {
+    // One block: 20 well-seen apples (300 points on a hemisphere, 3 mm noise) and 12 sparse,
+    // noisy caps (25 points on a 35° cap, 5 mm noise), all of radius 4 cm, 30 cm apart. The
+    // sparse caps' own fits scatter; the radius prior pulls them towards the block's 4 cm.
+    let r = 0.04;
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut pts = Vec::new();
+    let mut centres = Vec::new();
+    for i in 0..32 {
+        let c = [C[0] + 0.3 * i as f64, C[1], C[2]];
+        if i < 20 {
+            pts.extend(cap(&mut rng, (c, r), [0.0, 1.0, 0.0], 0.0, 300, 0.003));
+        } else {
+            pts.extend(cap(
+                &mut rng,
+                (c, r),
+                [0.0, 1.0, 0.0],
+                35f64.to_radians().cos(),
+                25,
+                0.005,
+            ));
+        }
+        centres.push(c);
+    }
+    let sparse_error = |params: &DetectParams| {
+        let d = detect_block(&pts, params, 3).unwrap();
+        let errs: Vec<f64> = centres[20..]
+            .iter()
+            .filter_map(|c| d.apples.iter().find(|a| near(a.centre, *c, 0.03)))
+            .map(|a| (a.radius - r).abs())
+            .collect();
+        let dense: Vec<f64> = centres[..20]
+            .iter()
+            .filter_map(|c| d.apples.iter().find(|a| near(a.centre, *c, 0.01)))
+            .map(|a| (a.radius - r).abs())
+            .collect();
+        assert_eq!(dense.len(), 20, "{:?}", d.apples);
+        assert!(dense.iter().all(|e| *e < 0.002), "{dense:?}");
+        (
+            errs.iter().sum::<f64>() / errs.len().max(1) as f64,
+            errs.len(),
+        )
+    };
+    let mut off = DetectParams::default();
+    off.radius_prior.enabled = false;
+    let (e_on, n_on) = sparse_error(&DetectParams::default());
+    let (e_off, n_off) = sparse_error(&off);
+    assert_eq!(n_on, n_off);
+    assert!(n_on >= 6, "only {n_on} sparse caps found");
+    assert!(
+        e_on < 0.5 * e_off && e_on < 0.003,
+        "sparse-cap radius MAE {e_on} with the prior, {e_off} without"
+    );
+}

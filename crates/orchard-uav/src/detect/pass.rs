@@ -20,6 +20,8 @@ pub(super) struct Detector<'a> {
     split_len: f64,
     /// The apples kept so far, in the centred frame.
     pub(super) kept: Vec<Apple>,
+    /// The fit information of each kept apple (same order as `kept`), for the radius prior.
+    pub(super) kept_information: Vec<super::prior::Information>,
     grid: CentreGrid,
     /// Every accepted candidate (kept or deleted by overlap), for the doubling diagnostic.
     pub(super) accepted: Vec<DoublingSphere>,
@@ -60,6 +62,7 @@ impl<'a> Detector<'a> {
             diameter,
             split_len,
             kept: Vec::new(),
+            kept_information: Vec::new(),
             grid: CentreGrid::new(2.0 * params.radius_max),
             accepted: Vec::new(),
             buf: Vec::new(),
@@ -247,6 +250,7 @@ impl<'a> Detector<'a> {
                 .then(a.order.cmp(&b.order))
         });
         let (kept_local, grid, removed) = (&mut self.kept, &mut self.grid, &mut self.removed);
+        let kept_information = &mut self.kept_information;
         removed.clear();
         removed.resize(n_active, false);
         for c in cands.iter() {
@@ -284,6 +288,7 @@ impl<'a> Detector<'a> {
                 inliers: c.inliers.len(),
                 rms: c.rms,
             });
+            kept_information.push(c.information);
             st.kept += 1;
             for &i in &c.inliers {
                 if !removed[i] {
