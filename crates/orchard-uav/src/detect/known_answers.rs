@@ -165,8 +165,13 @@ fn sparse_noisy_caps_take_the_radius_of_the_well_seen_apples() {
             errs.len(),
         )
     };
-    let mut off = DetectParams::default();
-    off.radius_prior.enabled = false;
+    let off = DetectParams {
+        radius_prior: super::RadiusPrior {
+            enabled: false,
+            ..Default::default()
+        },
+        ..DetectParams::default()
+    };
     let (e_on, n_on) = sparse_error(&DetectParams::default());
     let (e_off, n_off) = sparse_error(&off);
     assert_eq!(n_on, n_off);

@@ -104,13 +104,19 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
+/// A block's prior and its spheres' scaled information.
+struct BlockPrior {
+    /// Prior radius r₀, metres.
+    r0: f64,
+    /// Prior spread τ, metres.
+    tau: f64,
+    /// H/σ² of each sphere (`None` when σ is 0).
+    scaled: Vec<Option<Matrix4<f64>>>,
+}
+
 /// The block's prior (r₀, τ) and each sphere's scaled information H/σ², or `None` when the
 /// block has too few spheres.
-fn block_prior(
-    apples: &[Apple],
-    info: &[Information],
-    p: &RadiusPrior,
-) -> Option<((f64, f64), Vec<Option<Matrix4<f64>>>)> {
+fn block_prior(apples: &[Apple], info: &[Information], p: &RadiusPrior) -> Option<BlockPrior> {
     if apples.len() < 2 * p.min_apples || info.len() != apples.len() {
         return None;
     }
@@ -139,7 +145,7 @@ fn block_prior(
     let r0 = median(&mut radii);
     let mut dev: Vec<f64> = radii.iter().map(|r| (r - r0).abs()).collect();
     let tau = (1.4826 * median(&mut dev)).max(p.min_sd);
-    Some(((r0, tau), scaled))
+    Some(BlockPrior { r0, tau, scaled })
 }
 
 /// Applies the block's radius prior to its kept spheres (`info` in the same order); returns
@@ -153,7 +159,7 @@ pub(super) fn apply(
     if !p.enabled {
         return 0;
     }
-    let Some(((r0, tau), scaled)) = block_prior(apples, info, p) else {
+    let Some(BlockPrior { r0, tau, scaled }) = block_prior(apples, info, p) else {
         return 0;
     };
     let w = 1.0 / (tau * tau);
