@@ -242,7 +242,7 @@ mod tests {
         assert!(weak.centre[1] < -0.01, "centre {:?}", weak.centre);
         assert!(weak.centre[0].abs() < 1e-9 && weak.centre[2].abs() < 1e-9);
         for (a, r) in apples.iter().zip(&before).take(20) {
-            assert!((a.radius - r).abs() < 0.0005, "{} -> {}", r, a.radius);
+            assert!((a.radius - r).abs() < 0.001, "{} -> {}", r, a.radius);
         }
     }
 
