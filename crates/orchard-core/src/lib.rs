@@ -1,7 +1,7 @@
 //! The base layer of orchard: the types every other crate uses, and that use nothing of ours.
 //!
 //! Errors ([`Error`], [`Result`]), coordinate reference systems ([`crs`]), tree blocks and their
-//! polygon index ([`blocks`], [`block_index`]), point chunks as structure of arrays ([`cloud`]),
+//! polygon index ([`blocks`], [`block_index`]), their reprojection ([`reproject`]), point chunks as structure of arrays ([`cloud`]),
 //! the [`progress`] trait through which long work reports without drawing anything, the seeds
 //! and random draws of every seeded stage ([`random`]) and the parameter checks ([`check`]).
 
@@ -13,5 +13,6 @@ pub mod crs;
 pub mod error;
 pub mod progress;
 pub mod random;
+pub mod reproject;
 
 pub use error::{Error, Result};
