@@ -16,7 +16,9 @@
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 
-pub use orchard_core::{block_index, blocks, cloud, crs, error, progress, Error, Result};
+pub use orchard_core::{
+    block_index, blocks, cloud, crs, error, progress, reproject, Error, Result,
+};
 pub use orchard_io as io;
 pub use orchard_lidar2d as lidar2d;
 pub use orchard_spatial::{cluster, fit, index, neighbours};

@@ -554,3 +554,47 @@ fn bad_inputs_leave_no_outputs() {
         assert!(left.is_empty(), "{what}: outputs left behind: {left:?}");
     }
 }
+
+#[test]
+fn per_cultivar_calibration_warns_of_blocks_it_pools() {
+    let d = tempfile::tempdir().unwrap();
+    let mut e = format!("{HEADER}\n");
+    let mut h = String::from("block_id,mass_kg\n");
+    for i in 0..12 {
+        let cultivar = if i % 2 == 0 { "Gala" } else { "Jonaprince" };
+        let est = 100.0 + 10.0 * i as f64;
+        let truth = est * if i % 2 == 0 { 1.2 } else { 0.9 } + if i % 3 == 0 { 2.0 } else { -1.5 };
+        e.push_str(&est_row(&format!("B{i:02}"), 1, cultivar, est, 10.0, 1.0));
+        e.push('\n');
+        h.push_str(&format!("B{i:02},{truth}\n"));
+    }
+    let est = write(d.path(), "blocks.csv", &e);
+    let harvest = write(d.path(), "harvest.csv", &h);
+    calibrate_ok(d.path(), &est, &harvest, &["--by", "cultivar"]);
+    let new = format!(
+        "{HEADER}\n{}\n{}\n{}\n{}\n",
+        est_row("N1", 1, "Gala", 120.0, 10.0, 1.0),
+        est_row("N2", 1, "Fuji", 120.0, 10.0, 1.0),
+        est_row("N3", 1, "Fuji", 130.0, 10.0, 1.0),
+        est_row("N4", 1, "", 130.0, 10.0, 1.0),
+    );
+    let new = write(d.path(), "new.csv", &new);
+    let toml = d.path().join("out/calibration.toml");
+    let applied = d.path().join("applied");
+    let o = run(&[
+        "--apply",
+        arg(&toml),
+        "--estimates",
+        arg(&new),
+        "--out",
+        arg(&applied),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("3 block(s) were calibrated with the pooled model")
+            && err.contains("`Fuji` (2)")
+            && err.contains("no cultivar (1)"),
+        "{err}"
+    );
+}

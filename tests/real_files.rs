@@ -219,13 +219,10 @@ fn every_polygon_file_is_read_or_refused_clearly() {
     assert_eq!(v["crs"]["epsg"].as_u64(), Some(32618));
     let (_, v, _) = info(&dir.join("vector/poly_pb.geojson"));
     assert_eq!(v["crs"]["epsg"].as_u64(), Some(2154));
-    // The shapefile crate refuses one record of this file (InvalidShapeRecordSize): it must be
-    // read in full or refused with the file named, never half-read.
+    // Records padded past their points (the shapefile crate refuses them; GDAL reads them):
+    // read in full, 1162 polygons as SOURCES.md lists.
     let (ok, v, err) = info(&dir.join("vector/ne_10m_lakes_north_america.shp"));
-    assert!(
-        (ok && v["features"].as_u64() == Some(1162)) || (!ok && err.contains("ne_10m_lakes")),
-        "{err}"
-    );
+    assert!(ok && v["features"].as_u64() == Some(1162), "{err}");
     // MultiPatch only: no polygons at all
     let (ok, _, err) = info(&dir.join("vector/multipatch.shp"));
     assert!(!ok && err.contains("multipatch.shp"), "{err}");

@@ -133,6 +133,9 @@ fn apply(args: &Args, cal_path: &std::path::Path, common: &Common) -> anyhow::Re
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let out = args.out.join("blocks_calibrated.csv");
     let s = calibrate::apply_csv(&cal, &args.estimates[0], &out, common.force)?;
+    if let Some(w) = s.pooled_warning() {
+        eprintln!("warning: {w}");
+    }
     if s.negative > 0 {
         eprintln!(
             "warning: {} block(s) have a negative calibrated mass: their estimates lie outside \

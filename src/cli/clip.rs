@@ -6,7 +6,6 @@ use super::{progress, Common};
 use anyhow::Context;
 use orchard::blocks::BlockSet;
 use orchard::clip::{clip_cloud, ClipOutput};
-use orchard::io::polygons::read_blocks;
 use orchard::io::write::{write_cloud, WriteOptions};
 use rayon::prelude::*;
 
@@ -106,7 +105,8 @@ pub fn report_clip_warnings(blocks: &BlockSet, out: &ClipOutput) {
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut cfg = common.load_config()?;
     args.columns.apply(&mut cfg.blocks);
-    let (all_blocks, warnings) = read_blocks(&args.flight.blocks, &cfg.blocks)?;
+    let (all_blocks, warnings, _) =
+        orchard::process::read_blocks_matching(&args.flight.cloud, &args.flight.blocks, &cfg)?;
     for w in &warnings {
         eprintln!("warning: {w}");
     }

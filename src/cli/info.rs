@@ -60,6 +60,7 @@ fn describe_cloud(path: &Path, check: bool) -> orchard_core::Result<Value> {
     let mut v = serde_json::to_value(&info).unwrap_or(Value::Null);
     v["kind"] = json!("cloud");
     v["bounds"] = bounds_json(&info.bounds);
+    v["units"] = json!(orchard::crs::Units::of(info.crs.as_ref(), None));
     if check || is_ply {
         let mut chunk = PointChunk::default();
         let mut bounds = Bounds::empty();
@@ -85,7 +86,35 @@ fn describe_cloud(path: &Path, check: bool) -> orchard_core::Result<Value> {
     Ok(v)
 }
 
-fn describe_polygons(path: &Path) -> orchard_core::Result<(Value, Vec<String>)> {
+/// The polygons' CRS as PROJ describes it, and (when `cloud_crs`, the CRS of the first cloud
+/// named in the same `info`, is given) what reprojecting them to it does.
+fn describe_polygon_crs(
+    set: &orchard::blocks::BlockSet,
+    cloud_crs: Option<&orchard::crs::Crs>,
+) -> (Value, Value) {
+    let proj = match set.crs.as_ref().map(|c| c.proj_definition()) {
+        Some(Ok(p)) => json!(p),
+        Some(Err(why)) => json!({ "error": why }),
+        None => Value::Null,
+    };
+    let reprojection = match cloud_crs {
+        Some(to) => {
+            let mut copy = set.clone();
+            match orchard::reproject::reproject_blocks(&mut copy, Some(to)) {
+                Ok(Some(r)) => json!(r),
+                Ok(None) => json!("none needed"),
+                Err(e) => json!({ "error": e.to_string() }),
+            }
+        }
+        None => Value::Null,
+    };
+    (proj, reprojection)
+}
+
+fn describe_polygons(
+    path: &Path,
+    cloud_crs: Option<&orchard::crs::Crs>,
+) -> orchard_core::Result<(Value, Vec<String>)> {
     let (set, warnings) = read_blocks(path, &orchard::blocks::BlockColumns::default())?;
     let mut bounds = Bounds::empty();
     let mut fields: Vec<String> = Vec::new();
@@ -108,7 +137,8 @@ fn describe_polygons(path: &Path) -> orchard_core::Result<(Value, Vec<String>)> 
         .map(|p| p.interiors().len())
         .sum();
     let parts: usize = set.blocks.iter().map(|b| b.geometry.0.len()).sum();
-    let v = json!({
+    let (proj, reprojection) = describe_polygon_crs(&set, cloud_crs);
+    let mut v = json!({
         "kind": "polygons",
         "path": path,
         "features": set.blocks.len(),
@@ -118,7 +148,11 @@ fn describe_polygons(path: &Path) -> orchard_core::Result<(Value, Vec<String>)> 
         "crs": set.crs,
         "bounds": {"min": [bounds.min[0], bounds.min[1]], "max": [bounds.max[0], bounds.max[1]]},
         "block_ids": set.blocks.iter().take(20).map(|b| b.id.clone()).collect::<Vec<_>>(),
+        "crs_proj": proj,
     });
+    if !reprojection.is_null() {
+        v["reprojection_to_cloud"] = reprojection;
+    }
     Ok((v, warnings))
 }
 
@@ -146,9 +180,20 @@ fn print_text(v: &Value) -> anyhow::Result<()> {
 pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut all = Vec::new();
     let mut failed = 0;
+    // The CRS of the first cloud named, against which polygon files are described.
+    let cloud_crs = if args.files.iter().any(|f| is_polygon_file(f)) {
+        args.files
+            .iter()
+            .filter(|f| {
+                !is_polygon_file(f) && !is_scan_file(f) && !orchard::lidar2d::bag::is_bag(f)
+            })
+            .find_map(|f| CloudReader::open(f).ok().and_then(|r| r.info().crs.clone()))
+    } else {
+        None
+    };
     for f in &args.files {
         let result = if is_polygon_file(f) {
-            describe_polygons(f).map(|(v, w)| {
+            describe_polygons(f, cloud_crs.as_ref()).map(|(v, w)| {
                 for w in w {
                     eprintln!("warning: {w}");
                 }

@@ -98,6 +98,13 @@ pub struct BlockColumnArgs {
     /// Polygon attribute holding the cultivar (default: cultivar).
     #[arg(long, value_name = "NAME")]
     pub cultivar_column: Option<String>,
+    /// GeoPackage layer to read when the file has several polygon layers (`*`: all of them).
+    #[arg(long, value_name = "NAME")]
+    pub layer: Option<String>,
+    /// The polygons' CRS when their file states none or a wrong one: `EPSG:2056` or a PROJ
+    /// string (`+proj=tmerc …`); they are reprojected to the cloud's CRS.
+    #[arg(long, value_name = "CRS")]
+    pub blocks_crs: Option<String>,
 }
 
 impl BlockColumnArgs {
@@ -111,6 +118,12 @@ impl BlockColumnArgs {
         }
         if let Some(c) = &self.cultivar_column {
             columns.cultivar = c.clone();
+        }
+        if let Some(l) = &self.layer {
+            columns.layer = l.clone();
+        }
+        if let Some(c) = &self.blocks_crs {
+            columns.crs = c.clone();
         }
     }
 }

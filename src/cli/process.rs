@@ -40,9 +40,21 @@ pub struct Args {
     /// all cores) or `full` (BLAKE3 and SHA-256 of the whole file, filling `sha256`).
     #[arg(long, value_parser = ["quick", "blake3", "full"], default_value = "quick")]
     pub checksum: String,
+    /// The unit of the cloud's coordinates when its CRS states a wrong one or none (`metre`,
+    /// `foot`, `us-foot`); default: as the CRS says, metres when it says nothing. A cloud in
+    /// feet is refused (every parameter is in metres).
+    #[arg(long, value_name = "UNIT", value_parser = parse_units)]
+    pub cloud_units: Option<orchard::crs::LinearUnit>,
     /// Polygon attribute columns.
     #[command(flatten)]
     pub columns: super::BlockColumnArgs,
+}
+
+/// Parses `--cloud-units`.
+fn parse_units(s: &str) -> Result<orchard::crs::LinearUnit, String> {
+    orchard::crs::LinearUnit::parse(s)
+        .filter(|u| *u != orchard::crs::LinearUnit::Degree)
+        .ok_or_else(|| format!("`{s}` is not a unit: metre, foot (international) or us-foot"))
 }
 
 /// Runs `orchard process`.
@@ -90,6 +102,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         ground: args.ground == "csf",
         local_ground: args.ground == "local",
         only_blocks: only.clone(),
+        cloud_units: args.cloud_units,
     };
     let mut processed = process::process(
         &args.flight.cloud,
@@ -135,6 +148,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         let path = out_dir.path("blocks.csv");
         let summary = orchard::calibrate::apply_csv(cal, &path, &path, true)
             .with_context(|| "applying the calibration to blocks.csv")?;
+        if let Some(w) = summary.pooled_warning() {
+            eprintln!("warning: {w}");
+        }
         if summary.negative > 0 {
             eprintln!(
                 "warning: {} block(s) get a negative calibrated mass: their estimate lies outside the range the calibration was fitted on",

@@ -13,7 +13,6 @@ use super::part::Part;
 use super::{block_warnings, describe_input, ChecksumMode, ClipCounts, Processed, Timings};
 use crate::config::Config;
 use orchard_core::{Error, Result};
-use orchard_io::polygons::read_blocks;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -228,7 +227,8 @@ pub fn merge_parts(dirs: &[PathBuf]) -> Result<Merged> {
         .get(1)
         .map(|i| i.path.clone())
         .ok_or_else(|| refuse(&dirs[0], "the part record names no polygon file".into()))?;
-    let (blocks, _) = read_blocks(&blocks_path, &first.config.blocks)?;
+    let (blocks, _, reprojection) =
+        super::read_blocks_matching(cloud_path, &blocks_path, &first.config)?;
     let ids: Vec<String> = blocks.blocks.iter().map(|b| b.id.clone()).collect();
     if ids != first.all_block_ids {
         return Err(Error::Mismatch(format!(
@@ -237,6 +237,7 @@ pub fn merge_parts(dirs: &[PathBuf]) -> Result<Merged> {
         )));
     }
     let cloud = orchard_io::CloudReader::open(cloud_path)?.info().clone();
+    let cloud_crs = cloud.crs.clone();
 
     let position: BTreeMap<&str, usize> = ids
         .iter()
@@ -268,6 +269,8 @@ pub fn merge_parts(dirs: &[PathBuf]) -> Result<Merged> {
         ground_filter: first.ground_filter,
         ground_mode: first.ground_mode.clone(),
         all_block_ids: ids,
+        units: orchard_core::crs::Units::of(cloud_crs.as_ref(), None),
+        reprojection,
     };
     Ok(Merged {
         processed,

@@ -48,6 +48,9 @@ pub struct ProcessOptions {
     /// a point in two overlapping polygons goes where a whole run puts it, and each block keeps
     /// its seed: a block's result does not depend on which other blocks run.
     pub only_blocks: Vec<String>,
+    /// The unit of the cloud's coordinates when its CRS states a wrong one or none
+    /// (`--cloud-units`); `None`: as the CRS says, metres when it says nothing.
+    pub cloud_units: Option<orchard_core::crs::LinearUnit>,
 }
 
 impl ProcessOptions {
@@ -164,6 +167,10 @@ pub struct Processed {
     /// Every block id of the polygon file, in file order (`blocks` holds only the processed
     /// ones when the run was limited with [`ProcessOptions::only_blocks`]).
     pub all_block_ids: Vec<String>,
+    /// The unit of the cloud's coordinates and where it comes from.
+    pub units: orchard_core::crs::Units,
+    /// What the polygons were reprojected from and to, when they were.
+    pub reprojection: Option<orchard_core::reproject::Reprojection>,
 }
 
 /// Checks, before any point is read, that every block has a known density.
@@ -292,18 +299,26 @@ pub fn check_usable_points(cloud: &Path, counts: &ClipCounts) -> Result<()> {
     Ok(())
 }
 
-/// Refuses a cloud whose CRS is in feet: every parameter of the detection (DBSCAN eps,
-/// sphere radii, densities per m³) is in metres, and a run in feet would silently misfit.
-pub fn check_metric(cloud: &Path, crs: Option<&orchard_core::crs::Crs>) -> Result<()> {
-    match crs {
-        Some(c) if c.is_in_feet() => Err(orchard_core::Error::bad_input(
+/// Refuses a cloud whose coordinates are in feet (as its CRS states, or `--cloud-units`):
+/// every parameter of the detection (DBSCAN eps, sphere radii, densities per m³) is in metres,
+/// and a run in feet would silently misfit. Returns the unit the run takes.
+pub fn check_metric(
+    cloud: &Path,
+    crs: Option<&orchard_core::crs::Crs>,
+    given: Option<orchard_core::crs::LinearUnit>,
+) -> Result<orchard_core::crs::Units> {
+    use orchard_core::crs::LinearUnit;
+    let units = orchard_core::crs::Units::of(crs, given);
+    match units.unit {
+        LinearUnit::Foot | LinearUnit::UsFoot => Err(orchard_core::Error::bad_input(
             cloud,
             format!(
-                "its CRS {} is in feet, but orchard's parameters (DBSCAN eps, sphere radii, densities per m³) are in metres: reproject the cloud and the polygons to a metre CRS first (e.g. PDAL filters.reprojection, QGIS)",
-                c.label()
+                "its coordinates are in {} feet ({}), but orchard's parameters (DBSCAN eps, sphere radii, densities per m³) are in metres: reproject the cloud and the polygons to a metre CRS first (e.g. PDAL filters.reprojection, QGIS); if the coordinates are in fact metres and the header is wrong, set --cloud-units metre",
+                if units.unit == LinearUnit::UsFoot { "US survey" } else { "international" },
+                units.source
             ),
         )),
-        _ => Ok(()),
+        _ => Ok(units),
     }
 }
 
@@ -356,7 +371,7 @@ pub fn process(
     let t0 = Instant::now();
     check_settings(cfg, opts)?;
     let mut timings = Timings::default();
-    let (all_blocks, mut warnings) = read_blocks(blocks_path, &cfg.blocks)?;
+    let (all_blocks, mut warnings, reprojection) = read_blocks_matching(cloud, blocks_path, cfg)?;
     let selected = all_blocks.select(&opts.only_blocks)?;
     let blocks = all_blocks.subset(&selected);
     let densities = check_cultivars(&blocks, &cfg.yields)?;
@@ -408,7 +423,11 @@ pub fn process(
         red_points_low,
     };
     check_usable_points(cloud, &counts)?;
-    check_metric(cloud, clipped.cloud.crs.as_ref().or(blocks.crs.as_ref()))?;
+    let units = check_metric(
+        cloud,
+        clipped.cloud.crs.as_ref().or(blocks.crs.as_ref()),
+        opts.cloud_units,
+    )?;
     warnings.extend(clip_warnings(&counts));
 
     let t = Instant::now();
@@ -444,7 +463,33 @@ pub fn process(
         ground_filter: opts.ground,
         ground_mode: opts.ground_mode().to_string(),
         all_block_ids: all_blocks.blocks.iter().map(|b| b.id.clone()).collect(),
+        units,
+        reprojection,
     })
+}
+
+/// Reads the block polygons, reprojected to the cloud's CRS when theirs differs (the cloud's
+/// header is read only when the polygons state a CRS).
+pub fn read_blocks_matching(
+    cloud: &Path,
+    blocks_path: &Path,
+    cfg: &Config,
+) -> Result<(
+    BlockSet,
+    Vec<String>,
+    Option<orchard_core::reproject::Reprojection>,
+)> {
+    let (mut set, mut warnings) = read_blocks(blocks_path, &cfg.blocks)?;
+    if set.crs.is_none() {
+        return Ok((set, warnings, None));
+    }
+    let cloud_crs = orchard_io::CloudReader::open(cloud)?.info().crs.clone();
+    let done = orchard_io::polygons::describe_reprojection(
+        blocks_path,
+        orchard_core::reproject::reproject_blocks(&mut set, cloud_crs.as_ref())?,
+        &mut warnings,
+    );
+    Ok((set, warnings, done))
 }
 
 /// Checks the settings the run uses (the ground filters' only when they are on).

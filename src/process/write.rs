@@ -271,6 +271,8 @@ pub fn manifest(p: &Processed, cfg: &Config, inputs: &[InputFile]) -> Value {
             "covers": i.checksum.description(),
         })),
         "cloud": p.cloud,
+        "cloud_units": p.units,
+        "polygons_reprojected": p.reprojection,
         "counts": {
             "read": p.counts,
             "blocks": p.results.len(),

@@ -37,7 +37,6 @@ pub use objective::{Errors, Objective, Reference, TruthScores};
 use orchard_core::blocks::BlockColumns;
 use orchard_core::blocks::BlockSet;
 use orchard_core::{Error, Result};
-use orchard_io::polygons::read_blocks;
 use orchard_uav::clip::{clip_cloud, BlockPoints};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -205,7 +204,8 @@ pub fn plan(
         let k = match block_sets.iter().position(|b| b.columns == s.config.blocks) {
             Some(k) => k,
             None => {
-                let (blocks, warnings) = read_blocks(blocks_path, &s.config.blocks)?;
+                let (blocks, warnings, _) =
+                    crate::process::read_blocks_matching(cloud, blocks_path, &s.config)?;
                 let ids: Vec<String> = blocks.blocks.iter().map(|b| b.id.clone()).collect();
                 let selected = blocks.select(&options.only_blocks)?;
                 reference.check_blocks(&ids, blocks_path)?;

@@ -16,6 +16,14 @@ pub struct BlockColumns {
     pub row: String,
     /// Column with the cultivar name (matched against `yields.densities`).
     pub cultivar: String,
+    /// The GeoPackage layer (table) to read; empty: the only polygon layer (a file with several
+    /// is refused with their names), `*`: every polygon layer.
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub layer: String,
+    /// The polygons' CRS when the file states none or a wrong one: `EPSG:n` or a PROJ string
+    /// (`+proj=…`); empty: as the file states it.
+    #[serde(skip_serializing_if = "String::is_empty")]
+    pub crs: String,
 }
 
 impl Default for BlockColumns {
@@ -24,6 +32,8 @@ impl Default for BlockColumns {
             block_id: "block_id".into(),
             row: "row".into(),
             cultivar: "cultivar".into(),
+            layer: String::new(),
+            crs: String::new(),
         }
     }
 }

@@ -8,6 +8,42 @@
 
 use serde::Serialize;
 
+/// The unit of a cloud's coordinates as a run takes it, and where that comes from (for `info`
+/// and the manifest).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Units {
+    /// The unit.
+    pub unit: LinearUnit,
+    /// Where it comes from: the option, the CRS (its label), or the assumption.
+    pub source: String,
+}
+
+impl Units {
+    /// The unit of coordinates in `crs`, unless the user gave one (`given`, `--cloud-units`);
+    /// metres when nothing says (orchard's parameters are in metres).
+    pub fn of(crs: Option<&Crs>, given: Option<LinearUnit>) -> Units {
+        if let Some(u) = given {
+            return Units {
+                unit: u,
+                source: "--cloud-units".into(),
+            };
+        }
+        match crs.and_then(|c| c.linear_unit().map(|u| (u, c))) {
+            Some((unit, c)) => Units {
+                unit,
+                source: format!("the CRS {}", c.label()),
+            },
+            None => Units {
+                unit: LinearUnit::Metre,
+                source: match crs {
+                    Some(c) => format!("assumed: the CRS {} states no unit", c.label()),
+                    None => "assumed: no CRS stated".into(),
+                },
+            },
+        }
+    }
+}
+
 /// A coordinate reference system as an input file states it.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Default)]
 pub struct Crs {
@@ -238,6 +274,9 @@ impl Crs {
         if let Some(p) = self.table_proj() {
             return Ok(p.to_string());
         }
+        if let Some(p) = self.wkt.as_deref().and_then(wkt_to_proj) {
+            return Ok(p);
+        }
         Err(match self.epsg {
             Some(_) => format!(
                 "{} is not in orchard's table of EPSG codes, so it cannot be described",
@@ -261,6 +300,112 @@ impl Crs {
             },
         }
     }
+}
+
+/// The values after the name of each WKT 1 node called `node` (`PARAMETER["name",value]`):
+/// (name, numbers), in file order.
+fn wkt_nodes(wkt: &str, node: &str) -> Vec<(String, Vec<f64>)> {
+    let upper = wkt.to_ascii_uppercase();
+    let key = format!("{node}[");
+    let mut out = Vec::new();
+    let mut from = 0;
+    while let Some(at) = upper[from..].find(&key) {
+        let start = from + at + key.len();
+        let end = wkt[start..].find(']').map_or(wkt.len(), |e| start + e);
+        let body = &wkt[start..end];
+        let mut parts = body.split(',');
+        let name = parts
+            .next()
+            .unwrap_or("")
+            .trim()
+            .trim_matches('"')
+            .to_string();
+        let nums = parts.filter_map(|p| p.trim().parse().ok()).collect();
+        out.push((name, nums));
+        from = end.min(wkt.len());
+    }
+    out
+}
+
+/// A PROJ string for a WKT 1 CRS (OGC or ESRI dialect) without an EPSG code: geographic, or
+/// projected by transverse Mercator, Lambert conformal conic (1SP, 2SP), oblique
+/// stereographic or Mercator, on the WKT's spheroid, `TOWGS84` and linear unit. `None` for
+/// anything else (WKT 2 included).
+fn wkt_to_proj(wkt: &str) -> Option<String> {
+    let head = wkt.trim_start().to_ascii_uppercase();
+    let mut p = String::new();
+    let (a, rf) = match wkt_nodes(wkt, "SPHEROID").first() {
+        Some((_, v)) if v.len() >= 2 && v[0] > 0.0 => (v[0], v[1]),
+        _ => return None,
+    };
+    let ellps = if rf > 0.0 {
+        format!(" +a={a} +rf={rf}")
+    } else {
+        format!(" +a={a} +b={a}")
+    };
+    let towgs84 = wkt_nodes(wkt, "TOWGS84")
+        .first()
+        .map(|(first, rest)| {
+            let mut v: Vec<String> = vec![first.clone()];
+            v.extend(rest.iter().map(|x| x.to_string()));
+            format!(" +towgs84={}", v.join(","))
+        })
+        .unwrap_or_default();
+    if head.starts_with("GEOGCS") {
+        return Some(format!("+proj=longlat{ellps}{towgs84} +no_defs"));
+    }
+    if !head.starts_with("PROJCS") {
+        return None;
+    }
+    let method = wkt_nodes(wkt, "PROJECTION").first()?.0.to_ascii_lowercase();
+    let to_meter = wkt_nodes(wkt, "UNIT")
+        .last()
+        .and_then(|(_, v)| v.first().copied())
+        .unwrap_or(1.0);
+    let params: Vec<(String, f64)> = wkt_nodes(wkt, "PARAMETER")
+        .into_iter()
+        .filter_map(|(n, v)| Some((n.to_ascii_lowercase(), *v.first()?)))
+        .collect();
+    let get = |names: &[&str]| {
+        params
+            .iter()
+            .find(|(n, _)| names.contains(&n.as_str()))
+            .map(|(_, v)| *v)
+    };
+    let lat_0 = get(&["latitude_of_origin", "latitude_of_center"]).unwrap_or(0.0);
+    let lon_0 = get(&["central_meridian", "longitude_of_center"]).unwrap_or(0.0);
+    let k_0 = get(&["scale_factor"]).unwrap_or(1.0);
+    // false easting/northing are in the CRS's unit in WKT, in metres in PROJ
+    let x_0 = get(&["false_easting"]).unwrap_or(0.0) * to_meter;
+    let y_0 = get(&["false_northing"]).unwrap_or(0.0) * to_meter;
+    let m = method.replace([' ', '-'], "_");
+    if m == "transverse_mercator" {
+        p.push_str(&format!(
+            "+proj=tmerc +lat_0={lat_0} +lon_0={lon_0} +k_0={k_0}"
+        ));
+    } else if m.starts_with("lambert_conformal_conic") {
+        let lat_1 = get(&["standard_parallel_1"]).unwrap_or(lat_0);
+        let lat_2 = get(&["standard_parallel_2"]).unwrap_or(lat_1);
+        p.push_str(&format!(
+            "+proj=lcc +lat_1={lat_1} +lat_2={lat_2} +lat_0={lat_0} +lon_0={lon_0} +k_0={k_0}"
+        ));
+    } else if m == "oblique_stereographic" || m == "double_stereographic" {
+        p.push_str(&format!(
+            "+proj=sterea +lat_0={lat_0} +lon_0={lon_0} +k_0={k_0}"
+        ));
+    } else if m == "mercator_1sp" || m == "mercator" {
+        p.push_str(&format!("+proj=merc +lon_0={lon_0} +k_0={k_0}"));
+    } else {
+        return None;
+    }
+    p.push_str(&format!(" +x_0={x_0} +y_0={y_0}{ellps}{towgs84}"));
+    if (to_meter - 1.0).abs() < 1e-12 {
+        p.push_str(" +units=m");
+    } else {
+        p.push_str(&format!(" +to_meter={to_meter}"));
+    }
+    p.push_str(" +no_defs");
+    Some(p)
 }
 
 /// Decodes a GeoTIFF GeoKeyDirectory (VLR 34735, u16 values) and returns the CRS it names.
@@ -467,6 +612,26 @@ mod tests {
             ..Default::default()
         };
         assert!(named.is_in_feet());
+    }
+
+    #[test]
+    fn units_are_found_in_epsg_table_proj_strings_and_geotiff_keys() {
+        assert_eq!(Crs::from_epsg(2227).linear_unit(), Some(LinearUnit::UsFoot));
+        assert_eq!(Crs::from_epsg(2992).linear_unit(), Some(LinearUnit::Foot));
+        assert_eq!(Crs::from_epsg(25832).linear_unit(), Some(LinearUnit::Metre));
+        assert_eq!(Crs::from_epsg(4326).linear_unit(), Some(LinearUnit::Degree));
+        let p = Crs::from_user("+proj=tmerc +lon_0=9 +to_meter=0.3048006096012192").unwrap();
+        assert_eq!(p.linear_unit(), Some(LinearUnit::UsFoot));
+        // GeoKeyDirectory: ProjectedCSType user-defined, ProjLinearUnitsGeoKey 9003
+        let keys = [1u16, 1, 0, 2, 3072, 0, 1, 32767, 3076, 0, 1, 9003];
+        let c = from_geotiff_keys(&keys).unwrap();
+        assert!(c.is_in_feet());
+        assert_eq!(c.linear_unit(), Some(LinearUnit::UsFoot));
+        assert_eq!(
+            LinearUnit::parse("US survey foot"),
+            Some(LinearUnit::UsFoot)
+        );
+        assert_eq!(LinearUnit::parse("metre"), Some(LinearUnit::Metre));
     }
 
     #[test]

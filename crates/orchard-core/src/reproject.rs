@@ -215,6 +215,25 @@ mod tests {
         assert!((x - 391390.7313).abs() < 0.01 && (y - 5817855.2407).abs() < 0.01);
     }
 
+    /// The WKT of `../shared/data/real/las/autzen_trim.las` (no EPSG code; Oregon Lambert in
+    /// international feet).
+    const AUTZEN_WKT: &str = r#"PROJCS["NAD_1983_HARN_Lambert_Conformal_Conic",GEOGCS["GCS_North_American_1983_HARN",DATUM["NAD83_High_Accuracy_Regional_Network",SPHEROID["GRS_1980",6378137,298.257222101,AUTHORITY["EPSG","7019"]],AUTHORITY["EPSG","6152"]],PRIMEM["Greenwich",0],UNIT["degree",0.0174532925199433]],PROJECTION["Lambert_Conformal_Conic_2SP"],PARAMETER["standard_parallel_1",43],PARAMETER["standard_parallel_2",45.5],PARAMETER["latitude_of_origin",41.75],PARAMETER["central_meridian",-120.5],PARAMETER["false_easting",1312335.958005249],PARAMETER["false_northing",0],UNIT["foot",0.3048,AUTHORITY["EPSG","9002"]]]"#;
+
+    #[test]
+    fn wkt_without_epsg_code_is_described_and_reprojected() {
+        let autzen = Crs::from_wkt(AUTZEN_WKT).unwrap();
+        assert_eq!(autzen.linear_unit(), Some(crate::crs::LinearUnit::Foot));
+        // pyproj 3.7.2: Transformer.from_crs(CRS(4152), CRS(wkt), always_xy=True)
+        //   .transform(-123.067, 44.06) = (637793.3162, 852561.6751) ft; NAD83(HARN) is taken
+        // as WGS 84 here (no datum grid; PROJ's HARN pipeline from 4326 is 1.1 m away)
+        let tr = Transformer::new(&Crs::from_epsg(4326), &autzen).unwrap();
+        let (x, y) = tr.apply(-123.067, 44.06).unwrap();
+        assert!(
+            (x - 637793.3162).abs() < 0.03 && (y - 852561.6751).abs() < 0.03,
+            "({x}, {y})"
+        );
+    }
+
     #[test]
     fn proj_strings_are_accepted_as_crs() {
         let utm = Crs::from_user("+proj=utm +zone=32 +ellps=GRS80 +units=m +no_defs").unwrap();

@@ -10,6 +10,7 @@ pub mod ply;
 pub mod polygons;
 pub mod reader;
 pub mod records;
+pub mod shp_records;
 pub mod write;
 pub mod write_polygons;
 

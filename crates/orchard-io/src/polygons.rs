@@ -5,11 +5,17 @@
 //! column, or from the feature's position (1, 2, …, as QGIS numbers `fid`) with a warning when the
 //! default column is missing. A column the user named explicitly that does not exist is an error
 //! that lists the columns there are.
+//!
+//! The polygons' CRS is the one the file states (.prj, GeoJSON `crs` member, GeoPackage
+//! `srs_id`), or RFC 7946 WGS 84 for a GeoJSON without a `crs` member whose coordinates are
+//! longitudes and latitudes, or `blocks.crs` when the user sets it. [`read_blocks_for_cloud`]
+//! then moves them into the cloud's CRS ([`orchard_core::reproject`]).
 
 use geo::{Contains, Coord, LineString, MultiPolygon, Polygon};
 use orchard_core::blocks::BlockColumns;
 use orchard_core::blocks::{Block, BlockSet};
 use orchard_core::crs::Crs;
+use orchard_core::reproject::{reproject_blocks, Reprojection};
 use orchard_core::{Error, Result};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -28,10 +34,10 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
         .unwrap_or("")
         .to_ascii_lowercase();
     let mut warnings = Vec::new();
-    let (features, fields, crs, skipped) = match ext.as_str() {
+    let (features, fields, mut crs, skipped) = match ext.as_str() {
         "shp" => read_shapefile(path, &mut warnings)?,
-        "geojson" | "json" => read_geojson(path)?,
-        "gpkg" => read_gpkg(path)?,
+        "geojson" | "json" => read_geojson(path, &mut warnings)?,
+        "gpkg" => read_gpkg(path, &columns.layer, &mut warnings)?,
         _ => {
             return Err(Error::bad_input(
                 path,
@@ -47,6 +53,26 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
     }
     if features.is_empty() {
         return Err(Error::bad_input(path, "holds no polygon features"));
+    }
+    if !columns.crs.trim().is_empty() {
+        let given = Crs::from_user(&columns.crs).ok_or_else(|| {
+            Error::param(
+                "blocks.crs",
+                format!(
+                    "`{}` is not an EPSG code (`EPSG:2056`), an OGC URN or a PROJ string (`+proj=…`)",
+                    columns.crs
+                ),
+            )
+        })?;
+        if let Some(stated) = crs.as_ref().filter(|c| c.same_as(&given) != Some(true)) {
+            warnings.push(format!(
+                "{}: the file states {}; read as {} (blocks.crs)",
+                path.display(),
+                stated.label(),
+                given.label()
+            ));
+        }
+        crs = Some(given);
     }
     let ColumnUse {
         id: use_id,
@@ -123,6 +149,40 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
         },
         warnings,
     ))
+}
+
+/// Reads the block polygons (as [`read_blocks`]) and moves them into `cloud_crs` when their
+/// own CRS differs; a warning says what was reprojected from what to what, and the
+/// [`Reprojection`] goes to the manifest. A CRS that cannot be described is an error.
+pub fn read_blocks_for_cloud(
+    path: &Path,
+    columns: &BlockColumns,
+    cloud_crs: Option<&Crs>,
+) -> Result<(BlockSet, Vec<String>, Option<Reprojection>)> {
+    let (mut set, mut warnings) = read_blocks(path, columns)?;
+    let done = reproject_blocks(&mut set, cloud_crs)?;
+    let done = describe_reprojection(path, done, &mut warnings);
+    Ok((set, warnings, done))
+}
+
+/// Adds the sentence that says what a reprojection did to `warnings`; returns it unchanged.
+pub fn describe_reprojection(
+    path: &Path,
+    done: Option<Reprojection>,
+    warnings: &mut Vec<String>,
+) -> Option<Reprojection> {
+    if let Some(r) = &done {
+        warnings.push(format!(
+            "{}: polygons reprojected from {} to the cloud's {} ({} vertices; proj4rs, `{}` to `{}`)",
+            path.display(),
+            r.from,
+            r.to,
+            r.vertices,
+            r.from_proj,
+            r.to_proj
+        ));
+    }
+    done
 }
 
 /// Which of the configured columns the file has.
@@ -224,41 +284,81 @@ fn assemble(outers: Vec<LineString<f64>>, inners: Vec<LineString<f64>>) -> Multi
     )
 }
 
-fn read_shapefile(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
+/// A shapefile record as rings (`None`: not a polygon) and its attributes.
+type ShpRecord = (
+    Option<Vec<crate::shp_records::Ring>>,
+    Option<shapefile::dbase::Record>,
+);
+
+/// The records of a shapefile through the `shapefile` crate; where it refuses a record whose
+/// length exceeds its shape (padded records, which GDAL reads), through
+/// [`crate::shp_records`].
+fn shapefile_records(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<ShpRecord>> {
     use shapefile::Shape;
     let err = |e: shapefile::Error| Error::bad_input(path, format!("cannot read shapefile: {e}"));
+    let rings = |shape: Shape| match shape {
+        Shape::Polygon(p) => Some(shp_rings(p.into_inner())),
+        Shape::PolygonZ(p) => Some(shp_rings(p.into_inner())),
+        Shape::PolygonM(p) => Some(shp_rings(p.into_inner())),
+        _ => None,
+    };
     let dbf = path.with_extension("dbf");
-    let shapes_records: Vec<(Shape, Option<shapefile::dbase::Record>)> = if dbf.exists() {
-        let mut reader = shapefile::Reader::from_path(path).map_err(err)?;
-        reader
-            .iter_shapes_and_records()
-            .map(|r| r.map(|(s, rec)| (s, Some(rec))))
-            .collect::<std::result::Result<_, _>>()
-            .map_err(err)?
+    let read = if dbf.exists() {
+        shapefile::Reader::from_path(path).and_then(|mut reader| {
+            reader
+                .iter_shapes_and_records()
+                .map(|r| r.map(|(s, rec)| (rings(s), Some(rec))))
+                .collect::<std::result::Result<Vec<_>, _>>()
+        })
     } else {
         warnings.push(format!(
             "{}: no .dbf beside it, so no attributes: blocks are numbered by feature order",
             path.display()
         ));
-        let mut reader = shapefile::ShapeReader::from_path(path).map_err(err)?;
-        reader
-            .iter_shapes()
-            .map(|r| r.map(|s| (s, None)))
-            .collect::<std::result::Result<_, _>>()
-            .map_err(err)?
+        shapefile::ShapeReader::from_path(path).and_then(|mut reader| {
+            reader
+                .iter_shapes()
+                .map(|r| r.map(|s| (rings(s), None)))
+                .collect::<std::result::Result<Vec<_>, _>>()
+        })
     };
+    match read {
+        Ok(r) => Ok(r),
+        Err(shapefile::Error::InvalidShapeRecordSize) => {
+            let shapes = crate::shp_records::read_polygon_records(path)?;
+            let records: Vec<Option<shapefile::dbase::Record>> = if dbf.exists() {
+                let recs = shapefile::dbase::Reader::from_path(&dbf)
+                    .and_then(|mut r| r.read())
+                    .map_err(|e| Error::bad_input(&dbf, format!("cannot read the .dbf: {e}")))?;
+                if recs.len() != shapes.len() {
+                    return Err(Error::bad_input(
+                        &dbf,
+                        format!(
+                            "holds {} records but the .shp {} shapes",
+                            recs.len(),
+                            shapes.len()
+                        ),
+                    ));
+                }
+                recs.into_iter().map(Some).collect()
+            } else {
+                vec![None; shapes.len()]
+            };
+            Ok(shapes.into_iter().zip(records).collect())
+        }
+        Err(e) => Err(err(e)),
+    }
+}
+
+fn read_shapefile(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
+    let shapes_records = shapefile_records(path, warnings)?;
     let mut fields: Vec<String> = Vec::new();
     let mut features = Vec::new();
     let mut skipped = 0;
-    for (shape, record) in shapes_records {
-        let rings: Vec<(bool, Vec<(f64, f64)>)> = match shape {
-            Shape::Polygon(p) => shp_rings(p.into_inner()),
-            Shape::PolygonZ(p) => shp_rings(p.into_inner()),
-            Shape::PolygonM(p) => shp_rings(p.into_inner()),
-            _ => {
-                skipped += 1;
-                continue;
-            }
+    for (rings, record) in shapes_records {
+        let Some(rings) = rings else {
+            skipped += 1;
+            continue;
         };
         let (mut outers, mut inners) = (Vec::new(), Vec::new());
         for (outer, pts) in rings {
@@ -357,7 +457,7 @@ fn json_geometry(path: &Path, g: &geojson::Geometry) -> Result<Option<MultiPolyg
     }
 }
 
-fn read_geojson(path: &Path) -> Result<Parsed> {
+fn read_geojson(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
     use geojson::GeoJson;
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     let doc: GeoJson = text
@@ -385,6 +485,7 @@ fn read_geojson(path: &Path) -> Result<Parsed> {
                 .and_then(|s| s.as_str())
                 .and_then(Crs::from_name)
         });
+    let stated = member("crs").is_some() || member("srs").is_some();
     let mut fields: Vec<String> = Vec::new();
     let mut features = Vec::new();
     let mut skipped = 0;
@@ -409,22 +510,162 @@ fn read_geojson(path: &Path) -> Result<Parsed> {
             attributes,
         });
     }
+    let crs = if stated {
+        crs
+    } else {
+        rfc7946_crs(path, &features, warnings)
+    };
     Ok((features, fields, crs, skipped))
 }
 
-fn read_gpkg(path: &Path) -> Result<Parsed> {
+/// The CRS of a GeoJSON without a `crs` member: RFC 7946 WGS 84 (longitude, latitude), the
+/// default of QGIS's GeoJSON export, when every coordinate is a longitude and latitude; else
+/// (projected coordinates written without a `crs`, as older tools do) none, with a warning:
+/// the polygons are then taken to be in the cloud's CRS.
+fn rfc7946_crs(path: &Path, features: &[RawFeature], warnings: &mut Vec<String>) -> Option<Crs> {
+    use geo::CoordsIter;
+    let degrees = features.iter().all(|f| {
+        f.geometry
+            .coords_iter()
+            .all(|c| c.x.abs() <= 180.0 && c.y.abs() <= 90.0)
+    });
+    if degrees {
+        warnings.push(format!(
+            "{}: no `crs` member: read as RFC 7946 WGS 84 longitude/latitude (EPSG:4326)",
+            path.display()
+        ));
+        Some(Crs::from_epsg(4326))
+    } else {
+        warnings.push(format!(
+            "{}: no `crs` member, and the coordinates are not longitudes and latitudes (RFC 7946 WGS 84): the polygons are taken to be in the cloud's CRS (set blocks.crs / --blocks-crs to say which they are in)",
+            path.display()
+        ));
+        None
+    }
+}
+
+/// A feature table of a GeoPackage: name, geometry column, geometry type, SRS id.
+struct GpkgLayer {
+    table: String,
+    column: String,
+    geometry_type: String,
+    srs_id: i64,
+}
+
+/// Reads the GeoPackage's polygon layer: the only one, the one `layer` names, or (`*`) every
+/// one. Several polygon layers and no choice is an error that lists them.
+fn read_gpkg(path: &Path, layer: &str, warnings: &mut Vec<String>) -> Result<Parsed> {
     use rusqlite::{Connection, OpenFlags};
     let sql = |e: rusqlite::Error| Error::bad_input(path, format!("GeoPackage: {e}"));
     let conn = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(sql)?;
-    let (table, column, srs_id): (String, String, i64) = conn
-        .query_row(
-            "SELECT c.table_name, g.column_name, g.srs_id FROM gpkg_contents c \
+    let layers: Vec<GpkgLayer> = conn
+        .prepare(
+            "SELECT c.table_name, g.column_name, g.geometry_type_name, g.srs_id FROM gpkg_contents c \
              JOIN gpkg_geometry_columns g ON g.table_name = c.table_name \
-             WHERE c.data_type = 'features' ORDER BY c.table_name LIMIT 1",
-            [],
-            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+             WHERE c.data_type = 'features' ORDER BY c.table_name",
         )
+        .and_then(|mut st| {
+            st.query_map([], |r| {
+                Ok(GpkgLayer {
+                    table: r.get(0)?,
+                    column: r.get(1)?,
+                    geometry_type: r.get(2)?,
+                    srs_id: r.get(3)?,
+                })
+            })?
+            .collect()
+        })
         .map_err(|e| Error::bad_input(path, format!("no feature table in GeoPackage ({e})")))?;
+    if layers.is_empty() {
+        return Err(Error::bad_input(path, "no feature table in GeoPackage"));
+    }
+    let polygonal = |l: &GpkgLayer| {
+        let t = l.geometry_type.to_ascii_uppercase();
+        t.contains("POLYGON") || t.contains("SURFACE") || t == "GEOMETRY"
+    };
+    let describe = |ls: &[&GpkgLayer]| {
+        ls.iter()
+            .map(|l| format!("`{}` ({})", l.table, l.geometry_type))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let all: Vec<&GpkgLayer> = layers.iter().collect();
+    let polys: Vec<&GpkgLayer> = layers.iter().filter(|l| polygonal(l)).collect();
+    let chosen: Vec<&GpkgLayer> = match layer.trim() {
+        "" if polys.len() > 1 => {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "holds {} polygon layers: {}; choose one with --layer NAME (config `blocks.layer`), or --layer '*' to read them all",
+                    polys.len(),
+                    describe(&polys)
+                ),
+            ))
+        }
+        "" => vec![polys.first().copied().unwrap_or(all[0])],
+        "*" => {
+            if polys.len() > 1 {
+                warnings.push(format!(
+                    "{}: read every polygon layer ({}) as one set of blocks",
+                    path.display(),
+                    describe(&polys)
+                ));
+            }
+            if polys.is_empty() {
+                all.clone()
+            } else {
+                polys
+            }
+        }
+        name => match layers.iter().find(|l| l.table == name) {
+            Some(l) => vec![l],
+            None => {
+                return Err(Error::bad_input(
+                    path,
+                    format!("no layer `{name}`; its layers: {}", describe(&all)),
+                ))
+            }
+        },
+    };
+    let mut out: Option<Parsed> = None;
+    let mut first_crs: Option<(String, Option<Crs>)> = None;
+    for l in chosen {
+        let (features, fields, crs, skipped) = read_gpkg_layer(path, &conn, l)?;
+        match &first_crs {
+            None => first_crs = Some((l.table.clone(), crs.clone())),
+            Some((t, c)) if c.as_ref().zip(crs.as_ref()).and_then(|(a, b)| a.same_as(b)) == Some(false) => {
+                return Err(Error::bad_input(
+                    path,
+                    format!(
+                        "layers `{t}` and `{}` are in different CRSs ({} and {}); choose one with --layer",
+                        l.table,
+                        c.as_ref().map(Crs::label).unwrap_or_default(),
+                        crs.as_ref().map(Crs::label).unwrap_or_default()
+                    ),
+                ))
+            }
+            _ => {}
+        }
+        match &mut out {
+            None => out = Some((features, fields, crs, skipped)),
+            Some(o) => {
+                o.0.extend(features);
+                for f in fields {
+                    if !o.1.contains(&f) {
+                        o.1.push(f);
+                    }
+                }
+                o.3 += skipped;
+            }
+        }
+    }
+    out.ok_or_else(|| Error::bad_input(path, "no feature table in GeoPackage"))
+}
+
+/// Reads the features of one GeoPackage layer.
+fn read_gpkg_layer(path: &Path, conn: &rusqlite::Connection, layer: &GpkgLayer) -> Result<Parsed> {
+    let sql = |e: rusqlite::Error| Error::bad_input(path, format!("GeoPackage: {e}"));
+    let (table, column, srs_id) = (&layer.table, &layer.column, layer.srs_id);
     let crs = conn
         .query_row(
             "SELECT organization, organization_coordsys_id, definition FROM gpkg_spatial_ref_sys WHERE srs_id = ?1",
@@ -445,7 +686,7 @@ fn read_gpkg(path: &Path) -> Result<Parsed> {
     let names: Vec<String> = stmt.column_names().iter().map(|s| s.to_string()).collect();
     let geom_idx = names
         .iter()
-        .position(|n| n == &column)
+        .position(|n| n == column)
         .ok_or_else(|| Error::bad_input(path, format!("geometry column `{column}` missing")))?;
     let fields: Vec<String> = names
         .iter()
@@ -627,5 +868,158 @@ mod tests {
         std::fs::write(&path, doc).unwrap();
         let err = read_blocks(&path, &BlockColumns::default()).unwrap_err();
         assert!(err.to_string().contains("not [x, y"), "{err}");
+    }
+}
+
+#[cfg(test)]
+mod gpkg_layer_tests {
+    use super::*;
+
+    /// A GeoPackage blob (GP header, no envelope) of the square at (x, y) with side 1.
+    fn square_blob(x: f64, y: f64) -> Vec<u8> {
+        let mut b = vec![b'G', b'P', 0, 1];
+        b.extend(25833i32.to_le_bytes());
+        b.push(1);
+        b.extend(3u32.to_le_bytes());
+        b.extend(1u32.to_le_bytes());
+        b.extend(5u32.to_le_bytes());
+        for (px, py) in [
+            (x, y),
+            (x + 1.0, y),
+            (x + 1.0, y + 1.0),
+            (x, y + 1.0),
+            (x, y),
+        ] {
+            b.extend(px.to_le_bytes());
+            b.extend(py.to_le_bytes());
+        }
+        b
+    }
+
+    /// A GeoPackage with polygon layers `rows` and `trees`, one block each.
+    fn two_layer_gpkg(dir: &Path) -> std::path::PathBuf {
+        let path = dir.join("two.gpkg");
+        let c = rusqlite::Connection::open(&path).unwrap();
+        c.execute_batch(
+            "CREATE TABLE gpkg_spatial_ref_sys (srs_id INTEGER, organization TEXT, organization_coordsys_id INTEGER, definition TEXT);
+             INSERT INTO gpkg_spatial_ref_sys VALUES (25833, 'EPSG', 25833, 'undefined');
+             CREATE TABLE gpkg_contents (table_name TEXT, data_type TEXT);
+             CREATE TABLE gpkg_geometry_columns (table_name TEXT, column_name TEXT, geometry_type_name TEXT, srs_id INTEGER);
+             INSERT INTO gpkg_contents VALUES ('rows', 'features'), ('trees', 'features');
+             INSERT INTO gpkg_geometry_columns VALUES ('rows', 'geom', 'POLYGON', 25833), ('trees', 'geom', 'MULTIPOLYGON', 25833);
+             CREATE TABLE rows (fid INTEGER PRIMARY KEY, geom BLOB, block_id TEXT);
+             CREATE TABLE trees (fid INTEGER PRIMARY KEY, geom BLOB, block_id TEXT);",
+        )
+        .unwrap();
+        c.execute(
+            "INSERT INTO rows (geom, block_id) VALUES (?1, 'R1')",
+            [square_blob(0.0, 0.0)],
+        )
+        .unwrap();
+        c.execute(
+            "INSERT INTO trees (geom, block_id) VALUES (?1, 'T1')",
+            [square_blob(5.0, 5.0)],
+        )
+        .unwrap();
+        path
+    }
+
+    #[test]
+    fn geopackage_with_several_polygon_layers_needs_a_choice() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = two_layer_gpkg(dir.path());
+        let err = read_blocks(&path, &BlockColumns::default())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("2 polygon layers") && err.contains("`rows`") && err.contains("`trees`"),
+            "{err}"
+        );
+        assert!(err.contains("--layer"), "{err}");
+        let one = BlockColumns {
+            layer: "trees".into(),
+            ..Default::default()
+        };
+        let (set, _) = read_blocks(&path, &one).unwrap();
+        assert_eq!(set.blocks.len(), 1);
+        assert_eq!(set.blocks[0].id, "T1");
+        assert_eq!(set.crs.as_ref().and_then(|c| c.epsg), Some(25833));
+        let all = BlockColumns {
+            layer: "*".into(),
+            ..Default::default()
+        };
+        let (set, warnings) = read_blocks(&path, &all).unwrap();
+        let ids: Vec<&str> = set.blocks.iter().map(|b| b.id.as_str()).collect();
+        assert_eq!(ids, ["R1", "T1"]);
+        assert!(warnings.iter().any(|w| w.contains("every polygon layer")));
+        let missing = BlockColumns {
+            layer: "nope".into(),
+            ..Default::default()
+        };
+        let err = read_blocks(&path, &missing).unwrap_err().to_string();
+        assert!(
+            err.contains("no layer `nope`") && err.contains("`rows`"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn geojson_without_crs_in_degrees_is_rfc7946_wgs84() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("qgis.geojson");
+        std::fs::write(
+            &path,
+            r#"{"type": "FeatureCollection", "features": [{"type": "Feature",
+            "properties": {"block_id": "B1"}, "geometry": {"type": "Polygon",
+            "coordinates": [[[13.4, 52.5], [13.401, 52.5], [13.401, 52.501], [13.4, 52.5]]]}}]}"#,
+        )
+        .unwrap();
+        let (set, warnings) = read_blocks(&path, &BlockColumns::default()).unwrap();
+        assert_eq!(set.crs.as_ref().and_then(|c| c.epsg), Some(4326));
+        assert!(
+            warnings.iter().any(|w| w.contains("RFC 7946")),
+            "{warnings:?}"
+        );
+        let (set, warnings, done) = read_blocks_for_cloud(
+            &path,
+            &BlockColumns::default(),
+            Some(&Crs::from_epsg(25833)),
+        )
+        .unwrap();
+        let done = done.expect("reprojected");
+        assert_eq!(done.from, "EPSG:4326 (WGS 84)");
+        assert!(warnings.iter().any(|w| w.contains("reprojected")));
+        // pyproj: Transformer.from_crs(4326, 25833, always_xy=True).transform(13.4, 52.5)
+        // = (391390.731, 5817855.241) (ETRS89 = WGS 84 at this level)
+        let c = set.blocks[0].geometry.0[0].exterior().0[0];
+        assert!(
+            (c.x - 391390.731).abs() < 0.05 && (c.y - 5817855.241).abs() < 0.05,
+            "{c:?}"
+        );
+    }
+
+    #[test]
+    fn blocks_crs_option_overrides_the_files_crs() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("lv95.geojson");
+        std::fs::write(
+            &path,
+            r#"{"type": "FeatureCollection", "features": [{"type": "Feature",
+            "properties": {"block_id": "B1"}, "geometry": {"type": "Polygon",
+            "coordinates": [[[2600000, 1200000], [2600010, 1200000], [2600010, 1200010], [2600000, 1200000]]]}}]}"#,
+        )
+        .unwrap();
+        let cols = BlockColumns {
+            crs: "EPSG:2056".into(),
+            ..Default::default()
+        };
+        let (set, _) = read_blocks(&path, &cols).unwrap();
+        assert_eq!(set.crs.as_ref().and_then(|c| c.epsg), Some(2056));
+        let bad = BlockColumns {
+            crs: "Swiss grid".into(),
+            ..Default::default()
+        };
+        let err = read_blocks(&path, &bad).unwrap_err().to_string();
+        assert!(err.contains("blocks.crs"), "{err}");
     }
 }

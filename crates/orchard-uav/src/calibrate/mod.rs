@@ -631,6 +631,36 @@ pub struct ApplySummary {
     pub rows: usize,
     /// Rows whose calibrated mass is negative (estimate outside the calibration's range).
     pub negative: usize,
+    /// With a per-cultivar calibration: rows whose cultivar has no model of its own, so that
+    /// the pooled `all` model calibrated them, by cultivar (empty name: no cultivar given).
+    pub pooled: BTreeMap<String, usize>,
+}
+
+impl ApplySummary {
+    /// The warning for rows of a per-cultivar calibration that the pooled model calibrated
+    /// (a cultivar the calibration does not know, or none), with their counts; `None` when
+    /// every row got its cultivar's model (or the calibration is pooled only).
+    pub fn pooled_warning(&self) -> Option<String> {
+        let n: usize = self.pooled.values().sum();
+        if n == 0 {
+            return None;
+        }
+        let list: Vec<String> = self
+            .pooled
+            .iter()
+            .map(|(c, k)| {
+                if c.is_empty() {
+                    format!("no cultivar ({k})")
+                } else {
+                    format!("`{c}` ({k})")
+                }
+            })
+            .collect();
+        Some(format!(
+            "{n} block(s) were calibrated with the pooled model because the per-cultivar calibration has no model for their cultivar: {}; check the spelling, or calibrate again with harvests of that cultivar",
+            list.join(", ")
+        ))
+    }
 }
 
 /// Applies a calibration to an estimates CSV: copies every column and appends
@@ -691,6 +721,8 @@ pub fn apply_csv(
         }
     }
     let c_cult = col("cultivar");
+    let by_cultivar = cal.mass.groups.iter().any(|g| g.group != "all");
+    let mut pooled: BTreeMap<String, usize> = BTreeMap::new();
     let mut rows_out: Vec<Vec<String>> = Vec::new();
     let mut negative = 0;
     for rec in rdr.records() {
@@ -718,6 +750,11 @@ pub fn apply_csv(
             if *t == Target::Mass && p.value < 0.0 {
                 negative += 1;
             }
+            if *t == Target::Mass && by_cultivar && p.group == "all" {
+                *pooled
+                    .entry(cultivar.unwrap_or("").trim().to_string())
+                    .or_default() += 1;
+            }
             out.extend([num(p.value), num(p.lower), num(p.upper)]);
         }
         rows_out.push(out);
@@ -735,6 +772,7 @@ pub fn apply_csv(
     Ok(ApplySummary {
         rows: rows_out.len(),
         negative,
+        pooled,
     })
 }
 
