@@ -37,12 +37,12 @@ fn rfc7946_geojson_is_reprojected_to_a_cloud_in_feet() {
     assert_eq!(r["from"], "EPSG:4326 (WGS 84)", "{r}");
     assert!(r["to_proj"].as_str().unwrap().contains("+proj=lcc"), "{r}");
     assert_eq!(r["vertices"].as_u64(), Some(48));
-    // process reprojects and says so; these polygons lie north of the trimmed cloud. pyproj
+    // clip reprojects and says so; these polygons lie north of the trimmed cloud. pyproj
     // (PROJ 9.5.1, 4326 -> the cloud's WKT) puts them at x 636420.8..638885.0 ft; we take
     // NAD83(HARN) as WGS 84 (no datum grid), 3.7 ft (1.1 m) west of that.
     let tmp = tempfile::tempdir().unwrap();
     let out = common::run([
-        "process".as_ref(),
+        "clip".as_ref(),
         "--cloud".as_ref(),
         cloud.as_os_str(),
         "--blocks".as_ref(),
