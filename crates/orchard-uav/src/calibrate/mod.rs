@@ -684,6 +684,36 @@ pub struct ApplySummary {
     pub negative: usize,
     /// Rows left uncalibrated (empty columns) because their `mass_total_kg` is empty.
     pub missing: usize,
+    /// With a per-cultivar calibration: rows whose cultivar has no model of its own, so that
+    /// the pooled `all` model calibrated them, by cultivar (empty name: no cultivar given).
+    pub pooled: BTreeMap<String, usize>,
+}
+
+impl ApplySummary {
+    /// The warning for rows of a per-cultivar calibration that the pooled model calibrated
+    /// (a cultivar the calibration does not know, or none), with their counts; `None` when
+    /// every row got its cultivar's model (or the calibration is pooled only).
+    pub fn pooled_warning(&self) -> Option<String> {
+        let n: usize = self.pooled.values().sum();
+        if n == 0 {
+            return None;
+        }
+        let list: Vec<String> = self
+            .pooled
+            .iter()
+            .map(|(c, k)| {
+                if c.is_empty() {
+                    format!("no cultivar ({k})")
+                } else {
+                    format!("`{c}` ({k})")
+                }
+            })
+            .collect();
+        Some(format!(
+            "{n} block(s) were calibrated with the pooled model because the per-cultivar calibration has no model for their cultivar: {}; check the spelling, or calibrate again with harvests of that cultivar",
+            list.join(", ")
+        ))
+    }
 }
 
 /// Applies a calibration to an estimates CSV: copies every column and appends
@@ -752,6 +782,8 @@ pub fn apply_csv(
         }
     }
     let c_cult = col("cultivar");
+    let by_cultivar = cal.mass.groups.iter().any(|g| g.group != "all");
+    let mut pooled: BTreeMap<String, usize> = BTreeMap::new();
     let mut rows_out: Vec<Vec<String>> = Vec::new();
     let (mut negative, mut missing) = (0, 0);
     for rec in rdr.records() {
@@ -784,6 +816,11 @@ pub fn apply_csv(
             if *t == Target::Mass && p.value < 0.0 {
                 negative += 1;
             }
+            if *t == Target::Mass && by_cultivar && p.group == "all" {
+                *pooled
+                    .entry(cultivar.unwrap_or("").trim().to_string())
+                    .or_default() += 1;
+            }
             out.extend([num(p.value), num(p.lower), num(p.upper)]);
         }
         rows_out.push(out);
@@ -802,6 +839,7 @@ pub fn apply_csv(
         rows: rows_out.len(),
         negative,
         missing,
+        pooled,
     })
 }
 
