@@ -5,7 +5,7 @@
 use super::{progress, Common};
 use anyhow::Context;
 use orchard::blocks::BlockSet;
-use orchard::clip::{clip_cloud, ClipOutput};
+use orchard::clip::{block_areas, clip_cloud, clip_cloud_within, ClipOutput};
 use orchard::io::polygons::read_blocks;
 use orchard::io::write::{write_cloud, WriteOptions};
 use rayon::prelude::*;
@@ -143,9 +143,28 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
 
     let header = orchard::io::CloudReader::point_count(&args.flight.cloud)?;
     let bar = progress::bar(header, "clip", common.quiet);
-    let mut clipped = clip_cloud(&args.flight.cloud, &all_blocks, &cfg.colour, None, &|n| {
-        bar.set_position(n)
-    })?;
+    let on_points = |n| bar.set_position(n);
+    let mut clipped = if args.only_blocks.is_empty() {
+        clip_cloud(
+            &args.flight.cloud,
+            &all_blocks,
+            &cfg.colour,
+            None,
+            &on_points,
+        )?
+    } else {
+        // A COPC input: only the octree nodes over the selected blocks are read.
+        let areas = block_areas(&blocks, 0.0);
+        clip_cloud_within(
+            &args.flight.cloud,
+            &all_blocks,
+            &cfg.colour,
+            None,
+            None,
+            &areas,
+            &on_points,
+        )?
+    };
     bar.finish_and_clear();
     clipped.keep_blocks(&selected);
     report_clip_warnings(&blocks, &clipped);

@@ -33,6 +33,7 @@ pub mod clip;
 pub mod config;
 pub mod evaluate;
 pub mod ground;
+pub mod index;
 pub mod info;
 pub mod lidar2d;
 pub mod merge;
@@ -197,6 +198,8 @@ pub enum Command {
     Plan(plan::Args),
     /// Join the part folders of planned tasks into the outputs of one whole run.
     Merge(merge::Args),
+    /// Write a COPC file (an octree of LAZ chunks) for reading by block.
+    Index(index::Args),
     /// Make a synthetic orchard with ground truth.
     Synth(synth::Args),
     /// Score detected apples against a synthetic orchard's truth.
@@ -237,6 +240,7 @@ pub fn main() -> ExitCode {
         Command::Process(a) => process::run(a, &cli.common),
         Command::Plan(a) => plan::run(a, &cli.common),
         Command::Merge(a) => merge::run(a, &cli.common),
+        Command::Index(a) => index::run(a, &cli.common),
         Command::Synth(a) => synth::run(a, &cli.common),
         Command::Evaluate(a) => evaluate::run(a, &cli.common),
         Command::Calibrate(a) => calibrate::run(a, &cli.common),

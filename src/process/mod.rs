@@ -24,7 +24,9 @@ use orchard_core::blocks::BlockSet;
 use orchard_core::cloud::CloudInfo;
 use orchard_core::Result;
 use orchard_io::polygons::read_blocks;
-use orchard_uav::clip::{clip_cloud_with_low, BlockPoints};
+use orchard_uav::clip::{
+    block_areas, clip_cloud_with_low, clip_cloud_within, local_ground_margin, BlockPoints,
+};
 use orchard_uav::detect::{detect_block, stable_seed, BlockDetection, DetectParams};
 use orchard_uav::ground::local::LowRaster;
 use orchard_uav::unseen::{estimate_block, UnseenEstimate, UnseenParams};
@@ -376,14 +378,29 @@ pub fn process(
     let low_cell = opts.local_ground.then_some(cfg.local_ground.cell_m);
     // Every polygon clips (and feeds the local ground raster), so a block's points and ground
     // are the same whichever blocks were asked for.
-    let mut clipped = clip_cloud_with_low(
-        cloud,
-        &all_blocks,
-        &cfg.colour,
-        model.as_ref(),
-        low_cell,
-        clip_progress,
-    )?;
+    let mut clipped = if opts.only_blocks.is_empty() {
+        clip_cloud_with_low(
+            cloud,
+            &all_blocks,
+            &cfg.colour,
+            model.as_ref(),
+            low_cell,
+            clip_progress,
+        )?
+    } else {
+        // A COPC input: only the octree nodes over the selected blocks (and the local
+        // ground's reach around them) are read.
+        let areas = block_areas(&blocks, local_ground_margin(low_cell));
+        clip_cloud_within(
+            cloud,
+            &all_blocks,
+            &cfg.colour,
+            model.as_ref(),
+            low_cell,
+            &areas,
+            clip_progress,
+        )?
+    };
     timings.clip = t.elapsed().as_secs_f64();
     clipped.keep_blocks(&selected);
     let red_points_low: u64 = match clipped.low.take() {

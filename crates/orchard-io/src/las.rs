@@ -344,7 +344,7 @@ pub fn scale_offset(t: &las::Vector<las::Transform>) -> [(f64, f64); 3] {
 
 /// Raw colour of one record, its RGB triple starting at byte `o`.
 #[inline(always)]
-fn record_rgb(rec: &[u8], o: usize) -> [u16; 3] {
+pub(crate) fn record_rgb(rec: &[u8], o: usize) -> [u16; 3] {
     let Some(c) = rec.get(o..).and_then(|r| r.first_chunk::<6>()) else {
         return [0; 3];
     };
@@ -445,6 +445,15 @@ impl LasSource {
         }
         decode_records(&self.buffer, self.rgb_offset, &self.scale_offset, out);
         Ok(out.len())
+    }
+
+    /// Reads the next (up to) `max` raw point records, in the file's own format and record
+    /// length; empty at the end. The first call returns the chunk read at open time.
+    pub fn read_raw_records(&mut self, max: usize) -> Result<&[u8]> {
+        if !std::mem::take(&mut self.pending) && self.fill_next(max)? == 0 {
+            return Ok(&[]);
+        }
+        Ok(self.buffer.raw_bytes())
     }
 
     /// The point records of an uncompressed file, for reading by position on many threads

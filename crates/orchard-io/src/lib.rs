@@ -3,6 +3,8 @@
 
 pub mod atomic;
 pub mod checksum;
+pub mod copc;
+pub mod copc_write;
 pub mod las;
 mod os;
 pub mod output_set;

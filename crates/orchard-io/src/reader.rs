@@ -25,6 +25,8 @@ pub enum CloudReader {
     Las(Box<LasSource>),
     /// Stanford PLY.
     Ply(Box<PlySource>),
+    /// A COPC file read by octree node: only the points inside some rectangles.
+    Copc(Box<super::copc::CopcSource>),
 }
 
 impl CloudReader {
@@ -48,6 +50,17 @@ impl CloudReader {
         }
     }
 
+    /// Opens a cloud for the points inside `areas` (x-y rectangles, file units): a COPC file
+    /// decompresses only the octree nodes that overlap them and yields only the points inside;
+    /// any other cloud is read whole, as [`CloudReader::open`] does (the caller filters).
+    pub fn open_within(path: &Path, areas: &[super::copc::Area]) -> Result<Self> {
+        if super::copc::CopcFile::is_copc(path) {
+            let src = super::copc::CopcSource::open(path, areas)?;
+            return Ok(CloudReader::Copc(Box::new(src)));
+        }
+        Self::open(path)
+    }
+
     /// The number of points a cloud declares, for progress bars: read from a LAS header without
     /// decoding points, else by opening the file.
     pub fn point_count(path: &Path) -> Result<u64> {
@@ -62,6 +75,7 @@ impl CloudReader {
         match self {
             CloudReader::Las(s) => s.info(),
             CloudReader::Ply(s) => s.info(),
+            CloudReader::Copc(s) => s.info(),
         }
     }
 
@@ -70,6 +84,7 @@ impl CloudReader {
         match self {
             CloudReader::Las(s) => s.read_chunk(max, out),
             CloudReader::Ply(s) => s.read_chunk(max, out),
+            CloudReader::Copc(s) => s.read_chunk(max, out),
         }
     }
 
@@ -79,6 +94,7 @@ impl CloudReader {
         Ok(match self {
             CloudReader::Las(s) => s.records()?.map(CloudRecords::Las),
             CloudReader::Ply(s) => s.records()?.map(CloudRecords::Ply),
+            CloudReader::Copc(_) => None,
         })
     }
 

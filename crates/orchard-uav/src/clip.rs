@@ -338,7 +338,7 @@ pub fn clip_cloud(
     ground: Option<&GroundModel>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ClipOutput> {
-    clip_cloud_via(cloud, blocks, colour, ground, None, progress, true)
+    clip_cloud_via(cloud, blocks, colour, ground, None, None, progress, true)
 }
 
 /// [`clip_cloud`] that also keeps the lowest point of every `low_cell_m` cell over the blocks
@@ -352,23 +352,81 @@ pub fn clip_cloud_with_low(
     low_cell_m: Option<f64>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ClipOutput> {
-    clip_cloud_via(cloud, blocks, colour, ground, low_cell_m, progress, true)
+    clip_cloud_via(
+        cloud, blocks, colour, ground, low_cell_m, None, progress, true,
+    )
+}
+
+/// [`clip_cloud_with_low`] over the points inside `areas` only, when the cloud is a COPC file
+/// (only the octree nodes over them are decompressed); any other cloud is read whole. Every
+/// point of a block lies inside its bounding box, so a block whose box (grown by the local
+/// ground's reach, see [`block_areas`]) is among `areas` gets the same points either way.
+pub fn clip_cloud_within(
+    cloud: &Path,
+    blocks: &BlockSet,
+    colour: &RedFilter,
+    ground: Option<&GroundModel>,
+    low_cell_m: Option<f64>,
+    areas: &[orchard_io::copc::Area],
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ClipOutput> {
+    clip_cloud_via(
+        cloud,
+        blocks,
+        colour,
+        ground,
+        low_cell_m,
+        Some(areas),
+        progress,
+        true,
+    )
+}
+
+/// The bounding box of every block, grown by `margin_m` (file units) on each side: what a
+/// COPC read needs for these blocks. With the local ground test, the margin must reach the
+/// 3 × 3 low cells around any point of a block: 3 cells ([`local_ground_margin`]).
+pub fn block_areas(blocks: &BlockSet, margin_m: f64) -> Vec<orchard_io::copc::Area> {
+    use geo::BoundingRect;
+    blocks
+        .blocks
+        .iter()
+        .filter_map(|b| b.geometry.bounding_rect())
+        .map(|r| {
+            orchard_io::copc::Area {
+                min: [r.min().x, r.min().y],
+                max: [r.max().x, r.max().y],
+            }
+            .grown(margin_m)
+        })
+        .collect()
+}
+
+/// The margin around blocks whose points the local ground test reads: the low cells around a
+/// point reach one cell beyond its own, so 3 cells covers them with room to spare.
+pub fn local_ground_margin(low_cell_m: Option<f64>) -> f64 {
+    low_cell_m.map_or(0.0, |c| 3.0 * c)
 }
 
 /// [`clip_cloud`], choosing whether an uncompressed LAS is read by position (`by_position`)
-/// or through the chunk reader like every other format (the tests compare the two).
+/// or through the chunk reader like every other format (the tests compare the two), over the
+/// whole cloud or (`areas`, COPC) the points inside some rectangles.
+#[allow(clippy::too_many_arguments)] // the one private body behind the public variants
 fn clip_cloud_via(
     cloud: &Path,
     blocks: &BlockSet,
     colour: &RedFilter,
     ground: Option<&GroundModel>,
     low_cell_m: Option<f64>,
+    areas: Option<&[orchard_io::copc::Area]>,
     progress: &(dyn Fn(u64) + Sync),
     by_position: bool,
 ) -> Result<ClipOutput> {
     colour.check()?;
     let start = Instant::now();
-    let mut reader = CloudReader::open(cloud)?;
+    let mut reader = match areas {
+        Some(a) => CloudReader::open_within(cloud, a)?,
+        None => CloudReader::open(cloud)?,
+    };
     let info = reader.info().clone();
     let index = BlockIndex::new(blocks);
     check_compatible(&info, blocks, &index)?;
@@ -528,7 +586,7 @@ mod tests {
                     .build()
                     .unwrap()
                     .install(|| {
-                        clip_cloud_via(path, &bs, &filter, None, None, &|_| {}, by_position)
+                        clip_cloud_via(path, &bs, &filter, None, None, None, &|_| {}, by_position)
                     })
                     .unwrap()
             };

@@ -1,0 +1,1001 @@
+//! Writes a COPC file ([`crate::copc`]) from any LAS/LAZ cloud, in bounded memory.
+//!
+//! 1. The points are converted to point format 6, 7 or 8 (7 when the input has colour, 8 with
+//!    near infrared) and spilled to a temporary file next to the output: every field keeps
+//!    its value (coordinates as the same integers with the same scale and offset; scan angle
+//!    rank in degrees becomes the 0.006° scan angle), extra bytes are kept, waveform packets
+//!    are dropped.
+//! 2. The points are counted in a 1024³ grid over the root cube (the cube around the points'
+//!    bounds); a node is split while it holds more than `max_node_points`.
+//! 3. Every point goes to the leaf under it or, with probability ∝ 4^level, to one of the
+//!    leaf's ancestors, chosen by a hash of the point's index: each level then holds an even
+//!    subsample of the cloud (what viewers draw when zoomed out), and the choice is the same
+//!    on every run and thread count.
+//! 4. Nodes are written in key order, one LAZ chunk each, in batches of at most
+//!    `memory_bytes` of raw records, each batch compressed on every core.
+//!
+//! The output is LAS 1.4 with the COPC info VLR first, the LASzip VLR (variable-size chunks),
+//! the input's other VLRs (CRS, extra bytes), then the chunks, the chunk table and the
+//! hierarchy EVLR (one page holding every node, and every ancestor of one).
+
+use crate::atomic::AtomicFile;
+use crate::copc::{CopcInfo, VoxelKey, ENTRY_LEN, HIERARCHY_RECORD_ID, INFO_RECORD_ID, USER_ID};
+use crate::las::LasSource;
+use crate::records::RecordFile;
+use orchard_core::{Error, Result};
+use rayon::prelude::*;
+use std::collections::{BTreeMap, HashMap, HashSet};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::Path;
+
+/// Sizes of the standard point records by format 0–10, bytes.
+const RECORD_LEN: [usize; 11] = [20, 28, 26, 34, 57, 63, 30, 36, 38, 59, 67];
+/// Depth of the counting grid: 2^10 cells per axis over the root cube.
+const GRID_DEPTH: i32 = 10;
+/// Bytes of the LAS 1.4 header.
+const HEADER_LEN: usize = 375;
+
+/// How the octree is built.
+#[derive(Debug, Clone, Copy)]
+pub struct IndexOptions {
+    /// A node holding more points than this (before its subsample moves up) is split.
+    pub max_node_points: u64,
+    /// Raw point records held in memory at once while writing nodes, bytes.
+    pub memory_bytes: u64,
+}
+
+impl Default for IndexOptions {
+    fn default() -> Self {
+        IndexOptions {
+            max_node_points: 100_000,
+            memory_bytes: 512 << 20,
+        }
+    }
+}
+
+/// What `write_copc` wrote.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct IndexSummary {
+    /// Points written.
+    pub points: u64,
+    /// Nodes holding points.
+    pub nodes: usize,
+    /// Deepest level (root = 0).
+    pub max_level: i32,
+    /// The point format written (6, 7 or 8).
+    pub point_format: u8,
+    /// The input's point format.
+    pub input_point_format: u8,
+    /// Passes over the spilled points while writing nodes (1 when all fit in memory).
+    pub write_batches: usize,
+    /// Bytes of the output.
+    pub bytes: u64,
+}
+
+/// The COPC point format for an input format: colour → 7, near infrared → 8, else 6.
+pub fn copc_format(input: u8) -> u8 {
+    match input {
+        2 | 3 | 5 | 7 => 7,
+        8 | 10 => 8,
+        _ => 6,
+    }
+}
+
+/// One input record (format `from`, `extra` extra bytes at its end) as a record of format
+/// `copc_format(from)`, appended to `out`.
+fn convert(rec: &[u8], from: u8, extra: usize, out: &mut Vec<u8>) {
+    let base = RECORD_LEN[from as usize];
+    let tail = &rec[base..base + extra];
+    if from >= 6 {
+        // Same layout; formats 9 and 10 drop their waveform packet (29 bytes after the base).
+        let keep = match from {
+            9 => 30,
+            10 => 38,
+            _ => base,
+        };
+        out.extend_from_slice(&rec[..keep]);
+        out.extend_from_slice(tail);
+        return;
+    }
+    let (b14, b15) = (rec[14], rec[15]);
+    let (ret, nret) = (b14 & 7, (b14 >> 3) & 7);
+    let (scan_dir, edge) = ((b14 >> 6) & 1, b14 >> 7);
+    let class = b15 & 31;
+    let flags = (b15 >> 5) & 7; // synthetic, key-point, withheld: bits 0-2 in both layouts
+    let angle = ((rec[16] as i8) as f64 / 0.006).round() as i16;
+    let gps = match from {
+        1 | 3 | 4 | 5 => &rec[20..28],
+        _ => &[0u8; 8][..],
+    };
+    out.extend_from_slice(&rec[0..14]);
+    out.push(ret | (nret << 4));
+    out.push(flags | (scan_dir << 6) | (edge << 7));
+    out.push(class);
+    out.push(rec[17]); // user data
+    out.extend_from_slice(&angle.to_le_bytes());
+    out.extend_from_slice(&rec[18..20]); // point source id
+    out.extend_from_slice(gps);
+    match from {
+        2 => out.extend_from_slice(&rec[20..26]),
+        3 | 5 => out.extend_from_slice(&rec[28..34]),
+        _ => {}
+    }
+    out.extend_from_slice(tail);
+}
+
+/// The root cube and the counting grid over it.
+#[derive(Debug, Clone, Copy)]
+struct Cube {
+    min: [f64; 3],
+    side: f64,
+    so: [(f64, f64); 3],
+}
+
+impl Cube {
+    /// The grid cell (x, y, z at [`GRID_DEPTH`]) of a raw record.
+    #[inline]
+    fn cell(&self, rec: &[u8]) -> [i32; 3] {
+        let p = crate::las::record_xyz(rec, &self.so);
+        let n = (1i32 << GRID_DEPTH) as f64;
+        let c = |a: usize| {
+            (((p[a] - self.min[a]) / self.side * n).floor() as i32).clamp(0, (1 << GRID_DEPTH) - 1)
+        };
+        [c(0), c(1), c(2)]
+    }
+}
+
+/// Packs a key's x, y, z (each below 2^10) into one integer.
+fn pack(c: [i32; 3]) -> u32 {
+    (c[0] as u32) | ((c[1] as u32) << 10) | ((c[2] as u32) << 20)
+}
+
+/// The key of the node at `level` above a grid cell.
+fn key_at(c: [i32; 3], level: i32) -> VoxelKey {
+    let s = GRID_DEPTH - level;
+    VoxelKey {
+        level,
+        x: c[0] >> s,
+        y: c[1] >> s,
+        z: c[2] >> s,
+    }
+}
+
+/// A well-mixed 64-bit hash of the point index (splitmix64).
+fn mix(i: u64) -> u64 {
+    let mut z = i.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Where every point goes: the leaf depth of each grid cell, and the level thresholds.
+struct Tree {
+    cube: Cube,
+    leaf_depth: HashMap<u32, u8>,
+    /// `thresholds[d][l]`: a point under a leaf at depth d goes to level l when its hash,
+    /// as a fraction of 2^64, is below this (cumulative 4^l / Σ 4^i).
+    thresholds: Vec<Vec<u64>>,
+}
+
+impl Tree {
+    fn new(cube: Cube, counts: &HashMap<u32, u64>, max_node_points: u64) -> Tree {
+        // Points per node at every level, from the grid's counts.
+        let mut per_level: Vec<HashMap<VoxelKey, u64>> =
+            vec![HashMap::new(); GRID_DEPTH as usize + 1];
+        for (&k, &n) in counts {
+            let c = [
+                (k & 1023) as i32,
+                ((k >> 10) & 1023) as i32,
+                (k >> 20) as i32,
+            ];
+            for (l, m) in per_level.iter_mut().enumerate() {
+                *m.entry(key_at(c, l as i32)).or_default() += n;
+            }
+        }
+        let leaf_depth = counts
+            .keys()
+            .map(|&k| {
+                let c = [
+                    (k & 1023) as i32,
+                    ((k >> 10) & 1023) as i32,
+                    (k >> 20) as i32,
+                ];
+                let d = (0..GRID_DEPTH)
+                    .find(|&l| per_level[l as usize][&key_at(c, l)] <= max_node_points)
+                    .unwrap_or(GRID_DEPTH);
+                (k, d as u8)
+            })
+            .collect();
+        let thresholds = (0..=GRID_DEPTH)
+            .map(|d| {
+                let total: f64 = (0..=d).map(|l| 4f64.powi(l)).sum();
+                let mut acc = 0.0;
+                (0..=d)
+                    .map(|l| {
+                        acc += 4f64.powi(l) / total;
+                        if l == d {
+                            u64::MAX
+                        } else {
+                            (acc * u64::MAX as f64) as u64
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        Tree {
+            cube,
+            leaf_depth,
+            thresholds,
+        }
+    }
+
+    /// The node of the point with index `i` and record `rec`.
+    #[inline]
+    fn node(&self, i: u64, rec: &[u8]) -> VoxelKey {
+        let c = self.cube.cell(rec);
+        let d = self
+            .leaf_depth
+            .get(&pack(c))
+            .copied()
+            .unwrap_or(GRID_DEPTH as u8) as usize;
+        let h = mix(i);
+        let level = self.thresholds[d].iter().position(|&t| h <= t).unwrap_or(d) as i32;
+        key_at(c, level)
+    }
+}
+
+/// Calls `f(first index, records)` for blocks of the spilled records, in order.
+fn for_each_block(spill: &RecordFile, mut f: impl FnMut(u64, &[u8]) -> Result<()>) -> Result<()> {
+    const BLOCK: u64 = 1 << 20;
+    let mut buf = Vec::new();
+    let mut first = 0;
+    while first < spill.count() {
+        let n = BLOCK.min(spill.count() - first);
+        spill.read(first, n as usize, &mut buf)?;
+        f(first, &buf)?;
+        first += n;
+    }
+    Ok(())
+}
+
+/// What the spill pass learnt of the points.
+struct Spilled {
+    count: u64,
+    /// Smallest and largest stored integer per axis.
+    min: [i32; 3],
+    max: [i32; 3],
+    gps: [f64; 2],
+    by_return: [u64; 15],
+}
+
+/// Pass 1: every input record converted and appended to `spill`.
+fn spill_points(
+    src: &mut LasSource,
+    from: u8,
+    extra: usize,
+    spill: &mut impl Write,
+    spill_path: &Path,
+    progress: &dyn Fn(u64),
+) -> Result<Spilled> {
+    let mut s = Spilled {
+        count: 0,
+        min: [i32::MAX; 3],
+        max: [i32::MIN; 3],
+        gps: [f64::INFINITY, f64::NEG_INFINITY],
+        by_return: [0; 15],
+    };
+    let in_len = src.las_header().point_format().len() as usize;
+    let mut out = Vec::new();
+    loop {
+        let raw = src.read_raw_records(crate::reader::DEFAULT_CHUNK)?;
+        if raw.is_empty() {
+            break;
+        }
+        out.clear();
+        for r in raw.chunks_exact(in_len) {
+            let at = out.len();
+            convert(r, from, extra, &mut out);
+            let c = &out[at..];
+            for a in 0..3 {
+                let v = i32::from_le_bytes(c[a * 4..a * 4 + 4].try_into().unwrap_or([0; 4]));
+                s.min[a] = s.min[a].min(v);
+                s.max[a] = s.max[a].max(v);
+            }
+            let g = f64::from_le_bytes(c[22..30].try_into().unwrap_or([0; 8]));
+            s.gps = [s.gps[0].min(g), s.gps[1].max(g)];
+            let ret = (c[14] & 15) as usize;
+            if (1..=15).contains(&ret) {
+                s.by_return[ret - 1] += 1;
+            }
+            s.count += 1;
+        }
+        spill
+            .write_all(&out)
+            .map_err(|e| Error::io(spill_path, e))?;
+        progress(s.count);
+    }
+    Ok(s)
+}
+
+/// A VLR (54-byte header) or, with `extended`, an EVLR (60-byte header), as bytes.
+fn vlr_bytes(user: &str, record: u16, description: &str, data: &[u8], extended: bool) -> Vec<u8> {
+    let mut b = Vec::with_capacity(60 + data.len());
+    b.extend_from_slice(&0u16.to_le_bytes());
+    let mut u = [0u8; 16];
+    u[..user.len().min(16)].copy_from_slice(&user.as_bytes()[..user.len().min(16)]);
+    b.extend_from_slice(&u);
+    b.extend_from_slice(&record.to_le_bytes());
+    if extended {
+        b.extend_from_slice(&(data.len() as u64).to_le_bytes());
+    } else {
+        b.extend_from_slice(&(data.len() as u16).to_le_bytes());
+    }
+    let mut d = [0u8; 32];
+    d[..description.len().min(32)]
+        .copy_from_slice(&description.as_bytes()[..description.len().min(32)]);
+    b.extend_from_slice(&d);
+    b.extend_from_slice(data);
+    b
+}
+
+/// The fields of the LAS 1.4 header that depend on what was written.
+struct HeaderFields<'a> {
+    src: &'a las::Header,
+    /// The input header's creation day of year and year (bytes 90..94), kept as they are.
+    created: [u8; 4],
+    format: u8,
+    record_len: u16,
+    offset_to_points: u32,
+    n_vlrs: u32,
+    spilled: &'a Spilled,
+    start_of_evlrs: u64,
+    n_evlrs: u32,
+    wkt: bool,
+}
+
+/// The 375-byte LAS 1.4 header.
+fn header_bytes(h: &HeaderFields) -> Vec<u8> {
+    let mut b = Vec::with_capacity(HEADER_LEN);
+    b.extend_from_slice(b"LASF");
+    b.extend_from_slice(&h.src.file_source_id().to_le_bytes());
+    let gps_standard = matches!(h.src.gps_time_type(), las::GpsTimeType::Standard);
+    let encoding = u16::from(gps_standard) | if h.wkt { 16 } else { 0 };
+    b.extend_from_slice(&encoding.to_le_bytes());
+    b.extend_from_slice(&[0u8; 16]); // GUID
+    b.extend_from_slice(&[1, 4]);
+    let mut sys = [0u8; 32];
+    let s = h.src.system_identifier().as_bytes();
+    sys[..s.len().min(32)].copy_from_slice(&s[..s.len().min(32)]);
+    b.extend_from_slice(&sys);
+    let mut soft = [0u8; 32];
+    let name = concat!("orchard index ", env!("CARGO_PKG_VERSION")).as_bytes();
+    soft[..name.len().min(32)].copy_from_slice(&name[..name.len().min(32)]);
+    b.extend_from_slice(&soft);
+    b.extend_from_slice(&h.created); // the input's creation day and year
+    b.extend_from_slice(&(HEADER_LEN as u16).to_le_bytes());
+    b.extend_from_slice(&h.offset_to_points.to_le_bytes());
+    b.extend_from_slice(&h.n_vlrs.to_le_bytes());
+    b.push(h.format | 0x80); // bit 7: LAZ-compressed
+    b.extend_from_slice(&h.record_len.to_le_bytes());
+    b.extend_from_slice(&[0u8; 4 + 20]); // legacy counts: zero for formats 6-10
+    let t = h.src.transforms();
+    for v in [
+        t.x.scale, t.y.scale, t.z.scale, t.x.offset, t.y.offset, t.z.offset,
+    ] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    let s = h.spilled;
+    let world = |a: usize, v: i32| {
+        let tr = [t.x, t.y, t.z][a];
+        tr.offset + tr.scale * v as f64
+    };
+    for a in 0..3 {
+        let (lo, hi) = if s.count == 0 {
+            (0.0, 0.0)
+        } else {
+            (world(a, s.min[a]), world(a, s.max[a]))
+        };
+        b.extend_from_slice(&hi.to_le_bytes());
+        b.extend_from_slice(&lo.to_le_bytes());
+    }
+    b.extend_from_slice(&0u64.to_le_bytes()); // waveform data
+    b.extend_from_slice(&h.start_of_evlrs.to_le_bytes());
+    b.extend_from_slice(&h.n_evlrs.to_le_bytes());
+    b.extend_from_slice(&s.count.to_le_bytes());
+    for n in s.by_return {
+        b.extend_from_slice(&n.to_le_bytes());
+    }
+    debug_assert_eq!(b.len(), HEADER_LEN);
+    b
+}
+
+/// Writes `input` (LAS or LAZ) as the COPC file `output`; an existing output is replaced only
+/// with `force`. `progress` hears the points read so far (first pass).
+pub fn write_copc(
+    input: &Path,
+    output: &Path,
+    opts: &IndexOptions,
+    force: bool,
+    progress: &dyn Fn(u64),
+) -> Result<IndexSummary> {
+    if opts.max_node_points == 0 {
+        return Err(Error::param("max_node_points", "must be at least 1"));
+    }
+    let mut src = LasSource::open(input, crate::reader::DEFAULT_CHUNK)?;
+    let header = src.las_header().clone();
+    let in_format = header
+        .point_format()
+        .to_u8()
+        .map_err(|e| Error::bad_input(input, e.to_string()))?;
+    let extra = header.point_format().extra_bytes as usize;
+    let format = copc_format(in_format);
+    let record_len = RECORD_LEN[format as usize] + extra;
+    let mut out = AtomicFile::create(output, force)?;
+    let dir = output
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let spill_file = tempfile::NamedTempFile::new_in(dir).map_err(|e| Error::io(dir, e))?;
+    let spill_path = spill_file.path().to_path_buf();
+    let spilled = {
+        let mut w = BufWriter::with_capacity(1 << 22, spill_file.as_file());
+        let s = spill_points(&mut src, in_format, extra, &mut w, &spill_path, progress)?;
+        w.flush().map_err(|e| Error::io(&spill_path, e))?;
+        s
+    };
+    drop(src);
+    if spilled.count == 0 {
+        return Err(Error::bad_input(
+            input,
+            "the cloud holds no point: a COPC file needs at least one",
+        ));
+    }
+    let spill = RecordFile::open(&spill_path, 0, record_len, spilled.count)?;
+    let so = crate::las::scale_offset(header.transforms());
+    let lo: [f64; 3] = std::array::from_fn(|a| so[a].1 + so[a].0 * spilled.min[a] as f64);
+    let hi: [f64; 3] = std::array::from_fn(|a| so[a].1 + so[a].0 * spilled.max[a] as f64);
+    let half = (0..3).map(|a| (hi[a] - lo[a]) / 2.0).fold(0.0, f64::max);
+    // A little larger than the points' extent, so the largest point lies inside the last cell.
+    let halfsize = half * (1.0 + 1e-9) + so.iter().map(|s| s.0.abs()).fold(0.0, f64::max);
+    let center: [f64; 3] = std::array::from_fn(|a| (lo[a] + hi[a]) / 2.0);
+    let cube = Cube {
+        min: std::array::from_fn(|a| center[a] - halfsize),
+        side: 2.0 * halfsize,
+        so,
+    };
+
+    // Pass 2: points per grid cell; then the tree.
+    let mut counts: HashMap<u32, u64> = HashMap::new();
+    for_each_block(&spill, |_, recs| {
+        let cells: Vec<u32> = recs
+            .par_chunks(record_len)
+            .map(|r| pack(cube.cell(r)))
+            .collect();
+        for c in cells {
+            *counts.entry(c).or_default() += 1;
+        }
+        Ok(())
+    })?;
+    let tree = Tree::new(cube, &counts, opts.max_node_points);
+    drop(counts);
+
+    // Pass 3: points per node, for the batches.
+    let mut per_node: BTreeMap<VoxelKey, u64> = BTreeMap::new();
+    for_each_block(&spill, |first, recs| {
+        let keys: Vec<VoxelKey> = recs
+            .par_chunks(record_len)
+            .enumerate()
+            .map(|(i, r)| tree.node(first + i as u64, r))
+            .collect();
+        for k in keys {
+            *per_node.entry(k).or_default() += 1;
+        }
+        Ok(())
+    })?;
+    let order: Vec<(VoxelKey, u64)> = per_node.into_iter().collect();
+    let mut batches: Vec<std::ops::Range<usize>> = Vec::new();
+    let mut start = 0;
+    let mut bytes = 0u64;
+    for (i, (_, n)) in order.iter().enumerate() {
+        let b = n * record_len as u64;
+        if i > start && bytes + b > opts.memory_bytes {
+            batches.push(start..i);
+            start = i;
+            bytes = 0;
+        }
+        bytes += b;
+    }
+    batches.push(start..order.len());
+
+    // The file: header, VLRs, then the chunks.
+    let laz_vlr = laz::LazVlrBuilder::default()
+        .with_point_format(format, extra as u16)
+        .map_err(|e| Error::bad_input(input, format!("cannot make the LASzip VLR: {e}")))?
+        .with_variable_chunk_size()
+        .build();
+    let mut laz_bytes = Vec::new();
+    laz_vlr
+        .write_to(&mut laz_bytes)
+        .map_err(|e| Error::io(output, e))?;
+    let mut vlrs = vlr_bytes(
+        USER_ID,
+        INFO_RECORD_ID,
+        "COPC info",
+        &CopcInfo {
+            center,
+            halfsize,
+            spacing: 0.0,
+            root_hier_offset: 0,
+            root_hier_size: 0,
+            gpstime_minimum: 0.0,
+            gpstime_maximum: 0.0,
+        }
+        .to_bytes(),
+        false,
+    );
+    vlrs.extend(vlr_bytes(
+        crate::copc::LASZIP_USER_ID,
+        crate::copc::LASZIP_RECORD_ID,
+        "laz variable chunks",
+        &laz_bytes,
+        false,
+    ));
+    let mut n_vlrs = 2u32;
+    let mut wkt = false;
+    let mut evlrs = Vec::new();
+    let mut n_evlrs = 1u32;
+    for v in header.all_vlrs() {
+        let user = v.user_id.trim_end_matches('\0');
+        if user == USER_ID || user == crate::copc::LASZIP_USER_ID {
+            continue;
+        }
+        wkt |= user == "LASF_Projection" && v.record_id == 2112;
+        if v.data.len() <= u16::MAX as usize {
+            vlrs.extend(vlr_bytes(user, v.record_id, &v.description, &v.data, false));
+            n_vlrs += 1;
+        } else {
+            evlrs.extend(vlr_bytes(user, v.record_id, &v.description, &v.data, true));
+            n_evlrs += 1;
+        }
+    }
+    let offset_to_points = (HEADER_LEN + vlrs.len()) as u64;
+    let file = out.file().try_clone().map_err(|e| Error::io(output, e))?;
+    let mut w = BufWriter::with_capacity(1 << 22, file);
+    let werr = |e: std::io::Error| Error::io(output, e);
+    w.write_all(&[0u8; HEADER_LEN]).map_err(werr)?;
+    w.write_all(&vlrs).map_err(werr)?;
+    w.write_all(&0i64.to_le_bytes()).map_err(werr)?; // offset of the chunk table, set below
+    let mut at = offset_to_points + 8;
+    let mut table = laz::laszip::ChunkTable::with_capacity(order.len());
+    let mut entries: BTreeMap<VoxelKey, (u64, i32, i32)> = BTreeMap::new();
+    let index_of: HashMap<VoxelKey, usize> = order
+        .iter()
+        .enumerate()
+        .map(|(i, (k, _))| (*k, i))
+        .collect();
+    for range in &batches {
+        let mut bufs: Vec<Vec<u8>> = order[range.clone()]
+            .iter()
+            .map(|(_, n)| Vec::with_capacity((n * record_len as u64) as usize))
+            .collect();
+        for_each_block(&spill, |first, recs| {
+            let keys: Vec<VoxelKey> = recs
+                .par_chunks(record_len)
+                .enumerate()
+                .map(|(i, r)| tree.node(first + i as u64, r))
+                .collect();
+            for (k, r) in keys.iter().zip(recs.chunks_exact(record_len)) {
+                let i = index_of[k];
+                if range.contains(&i) {
+                    bufs[i - range.start].extend_from_slice(r);
+                }
+            }
+            Ok(())
+        })?;
+        let chunks: Vec<Result<Vec<u8>>> = bufs
+            .par_iter()
+            .map(|b| compress_node(b, format, extra as u16, record_len, output))
+            .collect();
+        drop(bufs);
+        for (i, c) in range.clone().zip(chunks) {
+            let c = c?;
+            let (key, n) = order[i];
+            w.write_all(&c).map_err(werr)?;
+            table.push(laz::laszip::ChunkTableEntry {
+                point_count: n,
+                byte_count: c.len() as u64,
+            });
+            entries.insert(key, (at, c.len() as i32, n as i32));
+            at += c.len() as u64;
+        }
+    }
+    let table_at = at;
+    table.write_to(&mut w, &laz_vlr).map_err(werr)?;
+    w.flush().map_err(werr)?;
+    let start_of_evlrs = w.stream_position().map_err(werr)?;
+
+    // Every ancestor of a node is in the hierarchy (with no points when it holds none).
+    let with_points: Vec<VoxelKey> = entries.keys().copied().collect();
+    let mut all: HashSet<VoxelKey> = with_points.iter().copied().collect();
+    for k in with_points {
+        let mut p = k;
+        while p.level > 0 {
+            p = p.parent();
+            all.insert(p);
+        }
+    }
+    let mut keys: Vec<VoxelKey> = all.into_iter().collect();
+    keys.sort();
+    let mut page = Vec::with_capacity(keys.len() * ENTRY_LEN);
+    for k in &keys {
+        let (off, size, n) = entries.get(k).copied().unwrap_or((0, 0, 0));
+        for v in [k.level, k.x, k.y, k.z] {
+            page.extend_from_slice(&v.to_le_bytes());
+        }
+        page.extend_from_slice(&off.to_le_bytes());
+        page.extend_from_slice(&size.to_le_bytes());
+        page.extend_from_slice(&n.to_le_bytes());
+    }
+    w.write_all(&vlr_bytes(
+        USER_ID,
+        HIERARCHY_RECORD_ID,
+        "EPT hierarchy",
+        &page,
+        true,
+    ))
+    .map_err(werr)?;
+    w.write_all(&evlrs).map_err(werr)?;
+    let end = w.stream_position().map_err(werr)?;
+
+    // Back to the start: header, COPC info, chunk table offset.
+    let root_points = entries.get(&VoxelKey::ROOT).map_or(0, |e| e.2);
+    let info = CopcInfo {
+        center,
+        halfsize,
+        spacing: 2.0 * halfsize / (root_points.max(1) as f64).sqrt(),
+        root_hier_offset: start_of_evlrs + 60,
+        root_hier_size: page.len() as u64,
+        gpstime_minimum: spilled.gps[0],
+        gpstime_maximum: spilled.gps[1],
+    };
+    let hf = HeaderFields {
+        src: &header,
+        created: creation_date(input)?,
+        format,
+        record_len: record_len as u16,
+        offset_to_points: offset_to_points as u32,
+        n_vlrs,
+        spilled: &spilled,
+        start_of_evlrs,
+        n_evlrs,
+        wkt,
+    };
+    w.seek(SeekFrom::Start(0)).map_err(werr)?;
+    w.write_all(&header_bytes(&hf)).map_err(werr)?;
+    w.seek(SeekFrom::Start(HEADER_LEN as u64 + 54))
+        .map_err(werr)?;
+    w.write_all(&info.to_bytes()).map_err(werr)?;
+    w.seek(SeekFrom::Start(offset_to_points)).map_err(werr)?;
+    w.write_all(&(table_at as i64).to_le_bytes())
+        .map_err(werr)?;
+    w.flush().map_err(werr)?;
+    drop(w);
+    out.commit()?;
+    Ok(IndexSummary {
+        points: spilled.count,
+        nodes: entries.len(),
+        max_level: keys.iter().map(|k| k.level).max().unwrap_or(0),
+        point_format: format,
+        input_point_format: in_format,
+        write_batches: batches.len(),
+        bytes: end,
+    })
+}
+
+/// The creation day of year and year of a LAS header (bytes 90..94), as stored.
+fn creation_date(input: &Path) -> Result<[u8; 4]> {
+    use std::io::Read;
+    let mut h = [0u8; 94];
+    std::fs::File::open(input)
+        .and_then(|mut f| f.read_exact(&mut h))
+        .map_err(|e| Error::io(input, e))?;
+    Ok([h[90], h[91], h[92], h[93]])
+}
+
+/// One node's raw records as one LAZ chunk.
+fn compress_node(
+    raw: &[u8],
+    format: u8,
+    extra: u16,
+    record_len: usize,
+    output: &Path,
+) -> Result<Vec<u8>> {
+    let n = (raw.len() / record_len) as u32;
+    // A fixed chunk size of exactly the node's points: the compressor makes one chunk.
+    let vlr = laz::LazVlrBuilder::default()
+        .with_point_format(format, extra)
+        .map_err(|e| Error::bad_input(output, format!("cannot make the LASzip VLR: {e}")))?
+        .with_fixed_chunk_size(n.max(1))
+        .build();
+    let mut out = std::io::Cursor::new(Vec::new());
+    laz::laszip::parallel::par_compress(&mut out, raw, &vlr)
+        .map_err(|e| Error::bad_input(output, format!("cannot compress points: {e}")))?;
+    Ok(out.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::copc::{Area, CopcFile, CopcSource};
+    use las::point::{Classification, ScanDirection};
+    use las::{Builder, Color, Point, Reader, Transform, Vector, Writer};
+
+    /// `n` points of format `format` with every attribute varied, written to `path`.
+    fn write_las(path: &Path, format: u8, n: usize) -> Vec<Point> {
+        let mut b = Builder::from(if format >= 6 { (1, 4) } else { (1, 2) });
+        b.point_format = las::point::Format::new(format).unwrap();
+        let t = Transform {
+            scale: 0.001,
+            offset: 1000.0,
+        };
+        b.transforms = Vector { x: t, y: t, z: t };
+        let mut w = Writer::from_path(path, b.into_header().unwrap()).unwrap();
+        let mut state = 99u64;
+        let mut next = |m: u64| {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (state >> 33) % m
+        };
+        let mut pts = Vec::new();
+        for _ in 0..n {
+            let legacy = format < 6;
+            let nret = 1 + next(if legacy { 5 } else { 15 }) as u8;
+            let mut p = Point {
+                x: 1000.0 + next(50_000) as f64 * 0.001,
+                y: 1000.0 + next(30_000) as f64 * 0.001,
+                z: 1000.0 + next(10_000) as f64 * 0.001,
+                intensity: next(65536) as u16,
+                return_number: 1 + next(nret as u64) as u8,
+                number_of_returns: nret,
+                scan_direction: if next(2) == 0 {
+                    ScanDirection::LeftToRight
+                } else {
+                    ScanDirection::RightToLeft
+                },
+                is_edge_of_flight_line: next(2) == 1,
+                classification: Classification::new(next(if legacy { 32 } else { 256 }) as u8)
+                    .unwrap_or(Classification::Unclassified),
+                is_synthetic: next(2) == 1,
+                is_key_point: next(2) == 1,
+                is_withheld: next(2) == 1,
+                scan_angle: next(181) as f32 - 90.0,
+                user_data: next(256) as u8,
+                point_source_id: next(65536) as u16,
+                ..Default::default()
+            };
+            if b_has_gps(format) {
+                p.gps_time = Some(next(1_000_000) as f64 * 0.25);
+            }
+            if matches!(format, 2 | 3 | 5 | 7 | 8 | 10) {
+                p.color = Some(Color::new(
+                    next(65536) as u16,
+                    next(65536) as u16,
+                    next(65536) as u16,
+                ));
+            }
+            if matches!(format, 8 | 10) {
+                p.nir = Some(next(65536) as u16);
+            }
+            w.write_point(p.clone()).unwrap();
+            pts.push(p);
+        }
+        w.close().unwrap();
+        pts
+    }
+
+    fn b_has_gps(format: u8) -> bool {
+        !matches!(format, 0 | 2)
+    }
+
+    /// Every attribute of a point that COPC keeps, as comparable integers (coordinates in
+    /// thousandths, the scan angle in whole degrees), for order-free comparison.
+    fn fields(p: &Point) -> Vec<i64> {
+        let c = p.color.unwrap_or_default();
+        vec![
+            (p.x * 1000.0).round() as i64,
+            (p.y * 1000.0).round() as i64,
+            (p.z * 1000.0).round() as i64,
+            p.intensity as i64,
+            p.return_number as i64,
+            p.number_of_returns as i64,
+            matches!(p.scan_direction, ScanDirection::LeftToRight) as i64,
+            p.is_edge_of_flight_line as i64,
+            u8::from(p.classification) as i64,
+            p.is_synthetic as i64,
+            p.is_key_point as i64,
+            p.is_withheld as i64,
+            p.scan_angle.round() as i64,
+            p.user_data as i64,
+            p.point_source_id as i64,
+            p.gps_time.unwrap_or(0.0).to_bits() as i64,
+            c.red as i64,
+            c.green as i64,
+            c.blue as i64,
+            p.nir.unwrap_or(0) as i64,
+        ]
+    }
+
+    fn sorted(pts: impl IntoIterator<Item = Point>) -> Vec<Vec<i64>> {
+        let mut v: Vec<Vec<i64>> = pts.into_iter().map(|p| fields(&p)).collect();
+        v.sort();
+        v
+    }
+
+    /// Small nodes and a small memory budget, so the tree is deep and written in many passes.
+    const SMALL: IndexOptions = IndexOptions {
+        max_node_points: 400,
+        memory_bytes: 64 << 10,
+    };
+
+    #[test]
+    fn every_point_comes_back_with_every_attribute_from_each_point_format() {
+        let dir = tempfile::tempdir().unwrap();
+        for format in [0u8, 1, 2, 3, 6, 7, 8] {
+            let src = dir.path().join(format!("f{format}.las"));
+            let out = dir.path().join(format!("f{format}.copc.laz"));
+            let pts = write_las(&src, format, 20_000);
+            let s = write_copc(&src, &out, &SMALL, false, &|_| {}).unwrap();
+            assert_eq!(s.points, 20_000);
+            assert_eq!(s.point_format, copc_format(format));
+            assert!(s.max_level >= 2 && s.write_batches > 1, "{s:?}");
+            // Read back as a plain LAZ by the las crate: the LAZ stream is whole and valid.
+            let all = Reader::from_path(&out).unwrap().read_all().unwrap();
+            let back: Vec<Point> = all.points().map(|p| p.unwrap()).collect();
+            assert_eq!(sorted(back), sorted(pts.clone()), "format {format}");
+            // The las crate's own COPC reader finds them all through the hierarchy.
+            let mut lc = las::CopcReader::from_path(&out).unwrap();
+            let q = lc
+                .query(las::LodSelection::All, las::BoundsSelection::All)
+                .unwrap();
+            let back: Vec<Point> = q.points().map(|p| p.unwrap()).collect();
+            assert_eq!(
+                sorted(back),
+                sorted(pts.clone()),
+                "format {format}, las CopcReader"
+            );
+            // And node by node, every node once: the same points.
+            let mut copc = CopcFile::open(&out).unwrap();
+            assert_eq!(copc.point_format(), s.point_format);
+            let nodes = copc.nodes().to_vec();
+            assert_eq!(nodes.len(), s.nodes);
+            let raws = copc.read_nodes(&nodes).unwrap();
+            let hdr = Reader::from_path(&out).unwrap().header().clone();
+            let mut by_node = Vec::new();
+            for raw in raws {
+                for r in raw.chunks_exact(copc.record_len()) {
+                    let rp = las::raw::Point::read_from(r, hdr.point_format()).unwrap();
+                    by_node.push(Point::new(rp, hdr.transforms()));
+                }
+            }
+            assert_eq!(sorted(by_node), sorted(pts), "format {format}, by node");
+        }
+    }
+
+    #[test]
+    fn a_query_returns_exactly_the_points_inside_its_rectangles() {
+        let dir = tempfile::tempdir().unwrap();
+        let (src, out) = (dir.path().join("c.las"), dir.path().join("c.copc.laz"));
+        let pts = write_las(&src, 7, 30_000);
+        write_copc(&src, &out, &SMALL, false, &|_| {}).unwrap();
+        let areas = [
+            Area {
+                min: [1010.0, 1005.0],
+                max: [1013.5, 1012.25],
+            },
+            Area {
+                min: [1040.0, 1000.0],
+                max: [1050.0, 1001.0],
+            },
+        ];
+        let mut want: Vec<[i64; 3]> = pts
+            .iter()
+            .filter(|p| areas.iter().any(|a| a.contains(p.x, p.y)))
+            .map(|p| {
+                [
+                    (p.x * 1e3).round() as i64,
+                    (p.y * 1e3).round() as i64,
+                    (p.z * 1e3).round() as i64,
+                ]
+            })
+            .collect();
+        want.sort();
+        let mut src = CopcSource::open(&out, &areas).unwrap();
+        let mut chunk = orchard_core::cloud::PointChunk::default();
+        let mut got = Vec::new();
+        while src.read_chunk(1000, &mut chunk).unwrap() > 0 {
+            assert_eq!(chunk.rgb.len(), chunk.len());
+            for i in 0..chunk.len() {
+                got.push([
+                    (chunk.x[i] * 1e3).round() as i64,
+                    (chunk.y[i] * 1e3).round() as i64,
+                    (chunk.z[i] * 1e3).round() as i64,
+                ]);
+            }
+        }
+        got.sort();
+        assert!(!want.is_empty());
+        assert_eq!(got, want);
+        // Only the nodes over the rectangles were decompressed.
+        assert!(src.points_decoded() < 30_000, "{}", src.points_decoded());
+        assert!(src.points_decoded() >= want.len() as u64);
+    }
+
+    #[test]
+    fn the_same_input_gives_the_same_bytes_whatever_the_thread_count() {
+        let dir = tempfile::tempdir().unwrap();
+        let src = dir.path().join("c.las");
+        write_las(&src, 3, 10_000);
+        let mut files = Vec::new();
+        for threads in [1, 3] {
+            let out = dir.path().join(format!("t{threads}.copc.laz"));
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| write_copc(&src, &out, &SMALL, false, &|_| {}))
+                .unwrap();
+            files.push(std::fs::read(&out).unwrap());
+        }
+        assert_eq!(files[0], files[1]);
+    }
+
+    #[test]
+    fn a_hierarchy_pointing_outside_the_file_is_an_error_naming_the_node() {
+        let dir = tempfile::tempdir().unwrap();
+        let (src, out) = (dir.path().join("c.las"), dir.path().join("c.copc.laz"));
+        write_las(&src, 7, 5_000);
+        write_copc(&src, &out, &SMALL, false, &|_| {}).unwrap();
+        let info = *CopcFile::open(&out).unwrap().info();
+        let mut bytes = std::fs::read(&out).unwrap();
+        let len = bytes.len() as u64;
+        // The first entry that holds points: its offset moved past the end of the file.
+        let page = info.root_hier_offset as usize;
+        let e = (0..info.root_hier_size as usize / ENTRY_LEN)
+            .map(|i| page + i * ENTRY_LEN)
+            .find(|&e| i32::from_le_bytes(bytes[e + 28..e + 32].try_into().unwrap()) > 0)
+            .unwrap();
+        bytes[e + 16..e + 24].copy_from_slice(&(len + 1000).to_le_bytes());
+        let bad = dir.path().join("bad.copc.laz");
+        std::fs::write(&bad, &bytes).unwrap();
+        let err = CopcFile::open(&bad).unwrap_err().to_string();
+        assert!(
+            err.contains("bad.copc.laz")
+                && err.contains("outside the file")
+                && err.contains("node"),
+            "{err}"
+        );
+        // The root page itself beyond the end.
+        let mut bytes = std::fs::read(&out).unwrap();
+        let at = HEADER_LEN + 54 + 5 * 8;
+        bytes[at..at + 8].copy_from_slice(&(len * 2).to_le_bytes());
+        std::fs::write(&bad, &bytes).unwrap();
+        let err = CopcFile::open(&bad).unwrap_err().to_string();
+        assert!(
+            err.contains("root hierarchy page") && err.contains("outside the file"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn an_existing_output_is_kept_without_force() {
+        let dir = tempfile::tempdir().unwrap();
+        let (src, out) = (dir.path().join("c.las"), dir.path().join("c.copc.laz"));
+        write_las(&src, 2, 100);
+        std::fs::write(&out, b"keep").unwrap();
+        assert!(write_copc(&src, &out, &SMALL, false, &|_| {}).is_err());
+        assert_eq!(std::fs::read(&out).unwrap(), b"keep");
+        write_copc(&src, &out, &SMALL, true, &|_| {}).unwrap();
+        assert!(CopcFile::is_copc(&out));
+    }
+}
