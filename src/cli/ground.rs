@@ -128,10 +128,16 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             }
             let chosen = blocks.select(&super::clean_ids(&args.only_blocks))?;
             let mut selected = vec![false; blocks.blocks.len()];
-            for k in chosen {
+            for &k in &chosen {
                 selected[k] = true;
             }
-            Some((orchard::block_index::BlockIndex::new(&blocks), selected))
+            let chosen_blocks = blocks.subset(&chosen);
+            let areas = orchard::clip::block_areas(&chosen_blocks, 0.0);
+            Some((
+                orchard::block_index::BlockIndex::new(&blocks),
+                selected,
+                areas,
+            ))
         }
         None => None,
     };
@@ -155,8 +161,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     }
     let t2 = Instant::now();
     let counts = match (&args.out, &selection) {
-        (out, Some((index, selected))) => {
-            let filter = ground::subset::BlockFilter { index, selected };
+        (out, Some((index, selected, areas))) => {
+            let filter = ground::subset::BlockFilter {
+                index,
+                selected,
+                areas,
+            };
             ground::subset::label_blocks(
                 &args.cloud,
                 out.as_deref(),

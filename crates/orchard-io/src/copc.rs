@@ -626,8 +626,7 @@ impl CopcSource {
             let mut batch = Vec::new();
             let mut n = 0;
             while let Some(node) = self.todo.last() {
-                if !batch.is_empty() && n + node.point_count > (max as u64).max(1).min(BATCH_POINTS)
-                {
+                if !batch.is_empty() && n + node.point_count > (max as u64).clamp(1, BATCH_POINTS) {
                     break;
                 }
                 n += node.point_count;

@@ -23,6 +23,9 @@ pub struct BlockFilter<'a> {
     pub index: &'a BlockIndex,
     /// Per block (file order): selected or not.
     pub selected: &'a [bool],
+    /// The bounding boxes of the selected blocks: a COPC input is read only in the octree
+    /// nodes over them (the same points, in the same order, as the whole file's inside them).
+    pub areas: &'a [orchard_io::copc::Area],
 }
 
 impl BlockFilter<'_> {
@@ -53,6 +56,27 @@ fn for_each_point(
     }
 }
 
+/// Calls `f` with every point of the COPC nodes over `areas`, in file order.
+fn for_each_copc_point(
+    path: &Path,
+    header: &las::Header,
+    areas: &[orchard_io::copc::Area],
+    mut f: impl FnMut(las::Point) -> Result<()>,
+) -> Result<()> {
+    let mut copc = orchard_io::copc::CopcFile::open(path)?;
+    let nodes = copc.nodes_overlapping(areas);
+    for batch in nodes.chunks(16) {
+        for raw in copc.read_nodes(batch)? {
+            for r in raw.chunks_exact(copc.record_len()) {
+                let p = las::raw::Point::read_from(r, header.point_format())
+                    .map_err(|e| read_err(path, e))?;
+                f(las::Point::new(p, header.transforms()))?;
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Counts (and with `output`, writes) the labelled points of the selected blocks of `input`.
 pub fn label_blocks(
     input: &Path,
@@ -65,9 +89,18 @@ pub fn label_blocks(
         return label_blocks_ply(input, output, model, filter, force);
     }
     let mut reader = open(input)?;
+    let copc = orchard_io::copc::CopcFile::is_copc(input);
+    let header = reader.header().clone();
+    let mut each = |f: &mut dyn FnMut(las::Point) -> Result<()>| {
+        if copc {
+            for_each_copc_point(input, &header, filter.areas, f)
+        } else {
+            for_each_point(&mut reader, input, f)
+        }
+    };
     let mut counts = GroundCounts::default();
     let Some(output) = output else {
-        for_each_point(&mut reader, input, |p| {
+        each(&mut |p| {
             if filter.keeps(p.x, p.y) {
                 count_one(&mut counts, model.classify_point(p.x, p.y, p.z));
             }
@@ -79,12 +112,12 @@ pub fn label_blocks(
         .extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("laz"));
-    let header = output_header(reader.header(), input, compress)?;
+    let header = output_header(&header, input, compress)?;
     let mut out = AtomicFile::create(output, force)?;
     let file = out.file().try_clone().map_err(|e| Error::io(output, e))?;
     let write_err = |e: las::Error| Error::bad_input(output, format!("cannot write LAS: {e}"));
     let mut writer = las::Writer::new(BufWriter::new(file), header).map_err(write_err)?;
-    for_each_point(&mut reader, input, |mut p| {
+    each(&mut |mut p| {
         if !filter.keeps(p.x, p.y) {
             return Ok(());
         }
