@@ -8,6 +8,8 @@ Input: a folder written by `orchard lidar2d simulate` (scans.csv, odometry.csv).
 - paper-lz4.mcap        the same with lz4-compressed chunks (rewritten with the `mcap` package)
 - paper_db3/            rosbag2 folder: metadata.yaml + paper_db3_0.db3 (sqlite3)
 - paper.bag             ROS 1 bag (uncompressed)
+- paper-bz2.bag         the same with bz2-compressed chunks (rosbags' ROS 1 writer)
+- paper-lz4.bag         the same with lz4-compressed chunks
 - paper-late.mcap       /scan written out of stamp order: every 10th scan is recorded 3 ms after
                         the next one, as a lagging driver delivers it
 - bad/                  bad inputs: no LaserScan, two LaserScan topics, LaserScan with a wrong type
@@ -19,7 +21,9 @@ range 0 in the CSV, is +inf in even frames and NaN in odd ones) and /odom (nav_m
 twice the scan rate: at each scan's stamp, from odometry.csv, and half-way between, interpolated).
 
 `--large N` writes instead one uncompressed MCAP of N synthetic 2000-beam scans (with intensities)
-for the read benchmark.
+for the read benchmark. `--patrol N --sim DIR` writes patrol.mcap: the simulated run driven up
+and back its alley (every other pass in reverse) until N scans, with /odom at twice the scan
+rate, for the memory benchmark of `lidar2d run` (a long bag whose map stays one alley).
 
 Needs: pip install rosbags mcap zstandard lz4
 """
@@ -198,8 +202,11 @@ def rewrite_lz4(src, dest):
         w.finish()
 
 
-def write_ros1(path, msgs, md5_scan=None):
-    with Writer1(path) as w:
+def write_ros1(path, msgs, md5_scan=None, compression=None):
+    w = Writer1(path)
+    if compression is not None:
+        w.set_compression(compression)
+    with w:
         conns = {}
         for topic, typ in [('/scan', 'sensor_msgs/msg/LaserScan'), ('/odom', 'nav_msgs/msg/Odometry')]:
             if md5_scan and topic == '/scan':
@@ -316,15 +323,57 @@ def large(out, n):
     single_mcap(tmp, out / 'large.mcap')
 
 
+def patrol(out, scans, odo, n):
+    """patrol.mcap: the run forwards, then backwards, ... until n scans (stamps always rising)."""
+    dt = scans[1][1] - scans[0][1]
+    templates = []
+    for s in scans:
+        _, m = scan_msg(*s)
+        templates.append(bytearray(TS2.serialize_cdr(m, SCAN)))
+    tmp = out / 'tmp_patrol'
+    with Writer2(tmp, version=8, storage_plugin=StoragePlugin.MCAP) as w:
+        cs = w.add_connection('/scan', SCAN, typestore=TS2)
+        co = w.add_connection('/odom', ODOM, typestore=TS2)
+        k = 0
+        while k < n:
+            leg = (k // len(scans)) % 2
+            order = range(len(scans)) if leg == 0 else range(len(scans) - 1, -1, -1)
+            for i in order:
+                if k >= n:
+                    break
+                t = k * dt
+                ns = EPOCH_NS + round(t * 1e9)
+                b = templates[i]
+                b[4:8] = (ns // 10**9).to_bytes(4, 'little')
+                b[8:12] = (ns % 10**9).to_bytes(4, 'little')
+                _, x, y, yaw = odo[i]
+                j = i + 1 if leg == 0 else i - 1
+                _, x1, y1, yaw1 = odo[min(max(j, 0), len(odo) - 1)]
+                for h, (ox, oy, oyaw) in enumerate([(x, y, yaw), ((x + x1) / 2, (y + y1) / 2,
+                                                     yaw + math.remainder(yaw1 - yaw, 2 * math.pi) / 2)]):
+                    ons, om = odom_msg(t + h * dt / 2, ox, oy, oyaw)
+                    if h == 0:
+                        w.write(co, ons + 1_000_000, TS2.serialize_cdr(om, ODOM))
+                        w.write(cs, ns + 2_000_000, bytes(b))
+                    else:
+                        w.write(co, ons + 1_000_000, TS2.serialize_cdr(om, ODOM))
+                k += 1
+    single_mcap(tmp, out / 'patrol.mcap')
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument('--sim', type=Path, help='folder of `orchard lidar2d simulate` output')
     ap.add_argument('--out', type=Path, required=True)
     ap.add_argument('--large', type=int, default=0, help='write large.mcap of N scans instead')
+    ap.add_argument('--patrol', type=int, default=0, help='write patrol.mcap of N scans instead')
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     if a.large:
         large(a.out, a.large)
+        return
+    if a.patrol:
+        patrol(a.out, *read_sim(a.sim), a.patrol)
         return
     scans, odo = read_sim(a.sim)
     msgs = messages(scans, odo)
@@ -340,6 +389,8 @@ def main():
     single_mcap(tmp, a.out / 'paper-late.mcap')
     write_ros2(a.out / 'paper_db3', msgs, StoragePlugin.SQLITE3)
     write_ros1(a.out / 'paper.bag', msgs)
+    write_ros1(a.out / 'paper-bz2.bag', msgs, compression=Writer1.CompressionFormat.BZ2)
+    write_ros1(a.out / 'paper-lz4.bag', msgs, compression=Writer1.CompressionFormat.LZ4)
     bad_bags(a.out, scans, odo)
 
 

@@ -125,6 +125,8 @@ fn every_storage_gives_the_csv_runs_trees_and_poses() {
         "paper_db3",
         "paper_db3/paper_db3.db3",
         "paper.bag",
+        "paper-bz2.bag",
+        "paper-lz4.bag",
         "paper-late.mcap",
     ] {
         let out = dir.path().join(bag.replace('/', "_"));
@@ -325,6 +327,70 @@ fn truncated_mcap_keeps_the_scans_before_the_cut() {
     assert!(o.status.success(), "{}", text(&o));
     assert!(
         text(&o).contains("message(s) read before that"),
+        "{}",
+        text(&o)
+    );
+}
+
+#[test]
+fn truncated_bz2_ros1_bag_keeps_the_scans_before_the_cut() {
+    let dir = tempfile::tempdir().unwrap();
+    let whole = std::fs::read(bags().join("paper-bz2.bag")).unwrap();
+    let path = dir.path().join("cut-bz2.bag");
+    std::fs::write(&path, &whole[..whole.len() * 6 / 10]).unwrap();
+    let o = bin()
+        .args(["lidar2d", "register", "--scans"])
+        .arg(&path)
+        .arg("--out")
+        .arg(dir.path().join("o"))
+        .output()
+        .unwrap();
+    let t = text(&o);
+    assert!(o.status.success(), "{t}");
+    assert!(t.contains("cut-bz2.bag"), "{t}");
+    assert!(t.contains("the file ends inside a record"), "{t}");
+    let poses = numbers(&dir.path().join("o/poses.csv"), &["frame"]);
+    assert!(t.contains(&format!("({} scans)", poses.len())), "{t}");
+    assert!(
+        (100..259).contains(&poses.len()),
+        "{} scans: {t}",
+        poses.len()
+    );
+}
+
+#[test]
+fn deskew_moves_the_scans_of_a_bag_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = dir.path().join("plain");
+    let said = lidar2d_run(&bags().join("paper.mcap"), &[], &plain);
+    assert!(!said.contains("deskew"), "{said}");
+    let desk = dir.path().join("deskew");
+    let said = lidar2d_run(&bags().join("paper.mcap"), &["--deskew"], &desk);
+    assert!(!said.contains("left as recorded"), "{said}");
+    // The fixtures claim a 0.1 s sweep (time_increment = 0.1 s / beams): the scans move.
+    assert_ne!(
+        std::fs::read_to_string(plain.join("map.csv")).unwrap(),
+        std::fs::read_to_string(desk.join("map.csv")).unwrap()
+    );
+    // Without odometry there is no motion to deskew with: said, and nothing moves.
+    let none = dir.path().join("none");
+    let said = lidar2d_run(
+        &bags().join("paper.mcap"),
+        &["--deskew", "--odometry", "none"],
+        &none,
+    );
+    assert!(said.contains("--deskew needs odometry"), "{said}");
+    // A scan file has no per-beam times: the flag is refused.
+    let o = bin()
+        .args(["lidar2d", "run", "--deskew", "--scans"])
+        .arg(bags().join("sim.toml"))
+        .arg("--out")
+        .arg(dir.path().join("csv"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(
+        text(&o).contains("--deskew applies to ROS bags"),
         "{}",
         text(&o)
     );

@@ -43,6 +43,10 @@ pub struct RegisterArgs {
     /// Bag only: the nav_msgs/Odometry topic (default: the bag's only one, if any).
     #[arg(long, value_name = "TOPIC")]
     pub odom_topic: Option<String>,
+    /// Bag only: deskew each scan by the robot's motion during its sweep (per-beam times from
+    /// time_increment, motion from the bag's odometry).
+    #[arg(long)]
+    pub deskew: bool,
     /// Scan format: auto, long, wide, pairs, breezy.
     #[arg(long, default_value = "auto")]
     pub format: String,
@@ -213,19 +217,21 @@ fn register_cmd(
     }
     out.check(&names)?;
     let odometry_none = super::scan_input::odometry_none(a.odometry.as_deref());
-    let mut log = super::scan_input::read(
+    let mut input = super::scan_input::read(
         &a.scans,
         format,
         a.scan_topic.as_deref(),
         a.odom_topic.as_deref(),
         !(a.no_odometry || odometry_none),
+        a.deskew,
         &params.scan,
     )?;
+    let log = &mut input.log;
     if a.no_odometry || odometry_none {
         log.odometry = None;
     }
     if !common.quiet {
-        eprintln!("{}", scan::describe(&a.scans, &log));
+        eprintln!("{}", scan::describe(&a.scans, log));
     }
     warn(common, &log.warnings);
     let odo = match a.odometry.as_deref().filter(|_| !odometry_none) {
@@ -238,15 +244,16 @@ fn register_cmd(
     let frame: lidar2d::direction::OutputFrame = a.frame.parse()?;
     let t0 = std::time::Instant::now();
     let (mut reg, mut trees, mut rows, warnings, travel) = if with_trees {
-        let o = lidar2d::run_pipeline(&log, odo.as_deref(), params, seed)?;
+        let o = lidar2d::run_pipeline(&input, odo.as_deref(), params, seed)?;
         let travel = o.trees.travel;
         (o.registration, o.trees.trees, o.rows, o.warnings, travel)
     } else {
-        let (r, _, w) = lidar2d::register_log(&log, odo.as_deref(), params)?;
+        let (r, _, w) = lidar2d::register_log(&input, odo.as_deref(), params)?;
         let travel = lidar2d::direction::Travel::from_path(&r.poses, 0.0);
         (r, Vec::new(), Vec::new(), w, Some(travel))
     };
     let elapsed = t0.elapsed().as_secs_f64();
+    let log = &input.log;
     let name = a.scans.display();
     for w in &warnings {
         eprintln!("warning: {name}: {w}");

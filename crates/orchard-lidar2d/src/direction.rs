@@ -80,13 +80,19 @@ pub fn row_axis_of_points(points: &[[f64; 2]]) -> Option<f64> {
     Some(best.1.rem_euclid(PI))
 }
 
+/// Every how many scans one votes for the row axis in a run of `n` scans (scans 0, step,
+/// 2·step, … vote: at most [`AXIS_SCANS`] of them).
+pub fn axis_scan_step(n: usize) -> usize {
+    n.div_ceil(AXIS_SCANS).max(1)
+}
+
 /// The row axis in the sensor frame (radians in [0, π)) from scans' points (each in its own
 /// sensor frame), or `None` when there are too few points.
 pub fn row_axis(scans: &[Vec<[f64; 2]>]) -> Option<f64> {
     if scans.is_empty() {
         return None;
     }
-    let step = scans.len().div_ceil(AXIS_SCANS).max(1);
+    let step = axis_scan_step(scans.len());
     let pts: Vec<[f64; 2]> = scans.iter().step_by(step).flatten().copied().collect();
     row_axis_of_points(&pts)
 }

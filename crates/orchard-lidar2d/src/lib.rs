@@ -201,99 +201,22 @@ pub struct PipelineOutput {
     pub trees_s: f64,
 }
 
-/// Preprocesses and registers a log. `odometry` (one pose per scan) overrides the log's own.
-/// With [`register::RegisterParams::align_outer`] (and row bands on) ICP aligns each scan's
-/// returns outside the lane ([`preprocess::outside_lane`]) and the map holds the bands.
-pub fn register_log(
-    log: &scan::ScanLog,
+/// Preprocesses and registers a log (a [`scan::ScanLog`], or any [`input::ScanSource`], e.g. a
+/// bag read in passes). `odometry` (one pose per scan) overrides the log's own. With
+/// [`register::RegisterParams::align_outer`] (and row bands on) ICP aligns each scan's returns
+/// outside the lane ([`preprocess::outside_lane`]) and the map holds the bands; see
+/// [`register::passes`].
+pub fn register_log<S: input::ScanSource + ?Sized>(
+    log: &S,
     odometry: Option<&[Pose2]>,
     params: &Lidar2dParams,
 ) -> Result<(register::Registration, preprocess::Bands, Vec<String>)> {
-    params.check()?;
-    let mut warnings = Vec::new();
-    let raw: Vec<Vec<[f64; 2]>> = log.scans.iter().map(|s| s.points()).collect();
-    // Registration runs in a frame turned onto the rows' axis (found from the data), so that its
-    // grids meet the scene the same way whatever the sensor's mounting yaw; poses and map are
-    // turned back into the first scan's frame at the end.
-    // The axis is turned to point along the odometry's net motion when there is odometry (so
-    // the registration frame's +x is the direction of travel), else towards the sensor's x.
-    let odo_in = odometry.or(log.odometry.as_deref());
-    let towards = odo_in
-        .and_then(|o| {
-            let (a, b) = (o.first()?, o.last()?);
-            (a.distance(b) > 0.5).then(|| (b.y - a.y).atan2(b.x - a.x))
-        })
-        .unwrap_or(0.0);
-    let axis = if params.preprocess.mode == preprocess::BandMode::Auto {
-        direction::row_axis(&raw).map_or(0.0, |a| direction::orient(a, towards))
-    } else {
-        0.0
-    };
-    let canon = Pose2::new(0.0, 0.0, -axis);
-    let raw: Vec<Vec<[f64; 2]>> = if axis == 0.0 {
-        raw
-    } else {
-        raw.into_iter()
-            .map(|s| s.into_iter().map(|p| canon.apply(p)).collect())
-            .collect()
-    };
-    let odometry_canon: Option<Vec<Pose2>> = odometry.or(log.odometry.as_deref()).map(|o| {
-        o.iter()
-            .map(|p| canon.compose(p).compose(&canon.inverse()))
-            .collect()
-    });
-    let bands = preprocess::find_bands(&raw, &params.preprocess, &mut warnings);
-    let kept: Vec<Vec<[f64; 2]>> = raw
-        .iter()
-        .map(|p| preprocess::apply(p, &bands, &params.preprocess))
-        .collect();
-    let odo = odometry_canon.as_deref();
-    let mut reg = if params.register.align_outer && !bands.all {
-        let outer: Vec<Vec<[f64; 2]>> = raw
-            .iter()
-            .map(|p| preprocess::outside_lane(p, &bands))
-            .collect();
-        register::register_split(&outer, Some(&kept), odo, &params.register, &params.icp)?
-    } else {
-        register::register(&kept, odo, &params.register, &params.icp)?
-    };
-    if !reg.failed_frames.is_empty() {
-        warnings.push(format!(
-            "{} of {} scan(s) kept their predicted pose (ICP failed, too few points, or an implausible correction)",
-            reg.failed_frames.len(),
-            log.scans.len()
-        ));
-    }
-    if !reg.unconverged_frames.is_empty() {
-        warnings.push(format!(
-            "{} of {} scan(s): ICP stopped at the iteration limit ({}) without converging; {}",
-            reg.unconverged_frames.len(),
-            log.scans.len(),
-            params.icp.max_iterations,
-            if params.register.reject_unconverged {
-                "they kept their predicted pose"
-            } else {
-                "their last estimate was kept where the correction was plausible"
-            }
-        ));
-    }
-    if axis != 0.0 {
-        let back = canon.inverse();
-        for p in reg.poses.iter_mut() {
-            *p = back.compose(p).compose(&canon);
-        }
-        for p in reg.map.iter_mut() {
-            *p = back.apply(*p);
-        }
-    }
-    let mut bands = bands;
-    bands.axis_rad = wrap_angle(bands.axis_rad + axis);
-    Ok((reg, bands, warnings))
+    register::passes::register_source(log, odometry, params)
 }
 
 /// The whole job: preprocess, register, detect trees, fit rows.
-pub fn run_pipeline(
-    log: &scan::ScanLog,
+pub fn run_pipeline<S: input::ScanSource + ?Sized>(
+    log: &S,
     odometry: Option<&[Pose2]>,
     params: &Lidar2dParams,
     seed: u64,

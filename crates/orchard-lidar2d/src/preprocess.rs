@@ -101,76 +101,117 @@ pub struct Bands {
     pub all: bool,
 }
 
+/// The bands of a mode that needs no data: `Some` for `off` and `fixed`, `None` for `auto`.
+pub fn preset_bands(params: &PreprocessParams) -> Option<Bands> {
+    match params.mode {
+        BandMode::Off => Some(Bands {
+            axis_rad: 0.0,
+            left: None,
+            right: None,
+            all: true,
+        }),
+        BandMode::Fixed => Some(Bands {
+            axis_rad: 0.0,
+            left: Some(params.left_band_m),
+            right: Some(params.right_band_m),
+            all: false,
+        }),
+        BandMode::Auto => None,
+    }
+}
+
+/// The row axis found from the data ([`super::direction::row_axis`]), or 0 (the sensor's x
+/// axis) with a warning when there were too few points.
+pub fn axis_or_x(found: Option<f64>, warnings: &mut Vec<String>) -> f64 {
+    found.unwrap_or_else(|| {
+        warnings.push(
+            "too few points to find the direction of the rows; the sensor's x axis is taken as the row"
+                .into(),
+        );
+        0.0
+    })
+}
+
+/// The lateral histogram of `auto` mode, filled scan by scan (so the scans need not be held):
+/// counts of the points within the forward window, per bin of |offset| across the row axis, for
+/// each side.
+#[derive(Debug, Clone)]
+pub struct LateralHistogram {
+    axis_rad: f64,
+    left: Vec<f64>,
+    right: Vec<f64>,
+    params: PreprocessParams,
+}
+
+impl LateralHistogram {
+    /// An empty histogram across the row axis `axis_rad` (radians, sensor frame).
+    pub fn new(axis_rad: f64, params: &PreprocessParams) -> Self {
+        let nb = (params.max_lateral_m / params.histogram_bin_m).ceil() as usize;
+        LateralHistogram {
+            axis_rad,
+            left: vec![0f64; nb],
+            right: vec![0f64; nb],
+            params: *params,
+        }
+    }
+
+    /// Counts one scan's points (sensor frame, metres).
+    pub fn add(&mut self, points: &[[f64; 2]]) {
+        let nb = self.left.len();
+        for p in points {
+            let p = to_axis(*p, self.axis_rad);
+            if p[0].abs() > self.params.forward_window_m {
+                continue;
+            }
+            let k = (p[1].abs() / self.params.histogram_bin_m) as usize;
+            if k >= nb {
+                continue;
+            }
+            if p[1] >= 0.0 {
+                self.left[k] += 1.0;
+            } else {
+                self.right[k] += 1.0;
+            }
+        }
+    }
+
+    /// The bands the counts show (a side without a row is dropped, with a warning).
+    pub fn bands(&self, warnings: &mut Vec<String>) -> Bands {
+        let params = &self.params;
+        let l = row_line(&self.left, params);
+        let r = row_line(&self.right, params);
+        if l.is_none() {
+            warnings.push("no tree row found on one side of the lane; that side dropped".into());
+        }
+        if r.is_none() {
+            warnings
+                .push("no tree row found on the other side of the lane; that side dropped".into());
+        }
+        let h = params.band_half_width_m;
+        Bands {
+            axis_rad: self.axis_rad,
+            left: l.map(|y| [(y - h).max(0.0), y + h]),
+            right: r.map(|y| [-(y + h), -(y - h).max(0.0)]),
+            all: false,
+        }
+    }
+}
+
 /// Finds the bands from the scans' points (sensor frames). Warnings go to `warnings`.
 pub fn find_bands(
     scans: &[Vec<[f64; 2]>],
     params: &PreprocessParams,
     warnings: &mut Vec<String>,
 ) -> Bands {
-    match params.mode {
-        BandMode::Off => Bands {
-            axis_rad: 0.0,
-            left: None,
-            right: None,
-            all: true,
-        },
-        BandMode::Fixed => Bands {
-            axis_rad: 0.0,
-            left: Some(params.left_band_m),
-            right: Some(params.right_band_m),
-            all: false,
-        },
-        BandMode::Auto => {
-            let nb = (params.max_lateral_m / params.histogram_bin_m).ceil() as usize;
-            let mut left = vec![0f64; nb];
-            let mut right = vec![0f64; nb];
-            let axis_rad = match super::direction::row_axis(scans) {
-                Some(a) => a,
-                None => {
-                    warnings.push(
-                        "too few points to find the direction of the rows; the sensor's x axis is taken as the row"
-                            .into(),
-                    );
-                    0.0
-                }
-            };
-            for s in scans {
-                for p in s {
-                    let p = to_axis(*p, axis_rad);
-                    if p[0].abs() > params.forward_window_m {
-                        continue;
-                    }
-                    let k = (p[1].abs() / params.histogram_bin_m) as usize;
-                    if k >= nb {
-                        continue;
-                    }
-                    if p[1] >= 0.0 {
-                        left[k] += 1.0;
-                    } else {
-                        right[k] += 1.0;
-                    }
-                }
-            }
-            let l = row_line(&left, params);
-            let r = row_line(&right, params);
-            if l.is_none() {
-                warnings
-                    .push("no tree row found on one side of the lane; that side dropped".into());
-            }
-            if r.is_none() {
-                warnings.push(
-                    "no tree row found on the other side of the lane; that side dropped".into(),
-                );
-            }
-            let h = params.band_half_width_m;
-            Bands {
-                axis_rad,
-                left: l.map(|y| [(y - h).max(0.0), y + h]),
-                right: r.map(|y| [-(y + h), -(y - h).max(0.0)]),
-                all: false,
-            }
-        }
+    if let Some(b) = preset_bands(params) {
+        return b;
     }
+    let axis_rad = axis_or_x(super::direction::row_axis(scans), warnings);
+    let mut hist = LateralHistogram::new(axis_rad, params);
+    for s in scans {
+        hist.add(s);
+    }
+    hist.bands(warnings)
 }
 
 /// A sensor-frame point as (along, across) the row axis `axis_rad`, metres.

@@ -60,8 +60,9 @@ use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
+pub mod passes;
 mod registrar;
-use registrar::Registrar;
+pub(crate) use registrar::Registrar;
 
 /// Registration mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -384,9 +385,15 @@ pub fn register_split(
     params.check()?;
     icp_params.check()?;
     check_scan_lists(align_scans, map_scans, odometry)?;
-    let mut run = Registrar::new(align_scans.len(), map_scans, odometry, params, icp_params);
+    let mut run = Registrar::new(
+        align_scans.len(),
+        map_scans.is_some(),
+        odometry,
+        params,
+        icp_params,
+    );
     for (k, full) in align_scans.iter().enumerate() {
-        run.add_scan(k, full);
+        run.add_scan(k, full, map_scans.map(|m| &m[k][..]));
     }
     Ok(run.finish())
 }

@@ -7,23 +7,29 @@
 //!   → topic choice and type check (types.rs)
 //!   → CDR / ROS 1 decoding of LaserScan and Odometry (decode.rs)
 //!   → valid beams, scans in stamp order, odometry interpolated at scan stamps (read.rs)
+//!   → (with --deskew) each beam moved to the sensor pose at the stamp (deskew.rs)
 //!   → a ScanLog, as the CSV readers give
 //! ```
 //!
 //! `summary.rs` describes a bag for `orchard info`. Messages are streamed: memory holds one chunk
-//! or record of the file at a time, plus what is kept of the scans (their valid beams).
+//! or record of the file at a time, plus what is kept of the scans: all their valid beams for
+//! [`read_bag`], only an index (stamp order, times, odometry) for [`BagScans`], which re-reads
+//! the bag for each pass of the registration.
 //! `sensor_msgs/PointCloud2` is not read.
 
 mod db3;
 pub mod decode;
+pub mod deskew;
 mod mcap;
 mod read;
+mod replay;
 mod ros1;
 pub mod source;
 mod summary;
 pub mod types;
 
 pub use read::{read_bag, stream_bag, BagItem, BagOptions, BagStats};
+pub use replay::BagScans;
 pub use summary::{describe, BagSummary, LaserSummary, TopicSummary};
 
 use orchard_core::{Error, Result};

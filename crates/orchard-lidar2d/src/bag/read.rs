@@ -5,10 +5,12 @@
 //! A beam is valid when its range is finite and within both the message's
 //! `range_min..=range_max` and [`ScanParams`]' window. A scan's time `t_s` is its header stamp
 //! (the first beam's time, as ROS defines it) in seconds after the first scan's; beam `i` lies at
-//! `angle_min + i·angle_increment`. Per-beam times (`time_increment`) are not applied: the
-//! pipeline treats each scan as taken at one instant.
+//! `angle_min + i·angle_increment`, taken at `stamp + i·time_increment`. By default the pipeline
+//! treats each scan as taken at one instant; with [`BagOptions::deskew`] (and odometry) every
+//! beam is moved to where the sensor was at the stamp (`deskew.rs`).
 
 use super::decode::{LaserScan, OdometryPose, Wire};
+use super::deskew::deskew;
 use super::source::Topic;
 use super::types::{self, Known, TypeEvidence};
 use super::{bag_files, open_file, union_topics};
@@ -26,6 +28,9 @@ pub struct BagOptions {
     pub odom_topic: Option<String>,
     /// Read odometry at all (`--odometry none` turns it off).
     pub odometry: bool,
+    /// Deskew each scan by the robot's motion during its sweep (per-beam times from
+    /// `time_increment`, motion from the odometry); nothing changes where `time_increment` is 0.
+    pub deskew: bool,
 }
 
 impl Default for BagOptions {
@@ -34,6 +39,7 @@ impl Default for BagOptions {
             scan_topic: None,
             odom_topic: None,
             odometry: true,
+            deskew: false,
         }
     }
 }
@@ -138,6 +144,9 @@ pub enum BagItem {
         stamp_ns: i64,
         /// The valid beams.
         scan: Scan,
+        /// Each valid beam's time after the stamp, seconds (empty unless
+        /// [`BagOptions::deskew`] and `time_increment` ≠ 0).
+        beam_dt_s: Vec<f64>,
     },
     /// An odometry sample.
     Odometry {
@@ -169,6 +178,8 @@ pub struct BagStats {
     pub empty: usize,
     /// Messages whose header stamp is zero.
     pub no_stamp: usize,
+    /// Scans with per-beam times (deskewing asked for and `time_increment` ≠ 0).
+    pub timed_scans: usize,
     /// Files whose reading stopped early, with why and how much was read.
     pub stopped: Vec<String>,
 }
@@ -238,7 +249,7 @@ pub fn stream_bag(
                         ),
                     )
                 })?;
-                if let Some(item) = take_scan(&msg, log_ns, params, &mut st) {
+                if let Some(item) = take_scan(&msg, log_ns, params, opts.deskew, &mut st) {
                     sink(item)?;
                 }
             } else {
@@ -284,19 +295,36 @@ pub fn read_bag(path: &Path, opts: &BagOptions, params: &ScanParams) -> Result<S
     let mut odometry = Vec::new();
     let stats = stream_bag(path, opts, params, &mut |item| {
         match item {
-            BagItem::Scan { stamp_ns, scan } => scans.push((stamp_ns, scan)),
+            BagItem::Scan {
+                stamp_ns,
+                scan,
+                beam_dt_s,
+            } => scans.push((stamp_ns, scan, beam_dt_s)),
             BagItem::Odometry { stamp_ns, pose } => odometry.push((stamp_ns, pose)),
         }
         Ok(())
     })?;
-    let mut log = finish(path, stats, scans, odometry)?;
+    let note = opts
+        .deskew
+        .then(|| deskew_note(&stats, odometry.is_empty()))
+        .flatten();
+    odometry.sort_by_key(|o| o.0);
+    let scans = scans
+        .into_iter()
+        .map(|(t, mut s, dt)| {
+            deskew(&mut s, t, &dt, &odometry);
+            (t, s)
+        })
+        .collect();
+    let (mut log, _) = finish(path, stats, scans, odometry)?;
+    log.warnings.extend(note);
     apply_convention(&mut log, params);
     Ok(log)
 }
 
 /// Applies the sensor convention (`lidar2d.scan.clockwise`, `upside_down`, `angle_offset_rad`)
 /// to the scans and odometry of a bag, as [`crate::scan::read_scan_file`] does to files.
-fn apply_convention(log: &mut ScanLog, params: &ScanParams) {
+pub(super) fn apply_convention(log: &mut ScanLog, params: &ScanParams) {
     let conv = params.convention();
     if conv.is_identity() {
         return;
@@ -311,8 +339,28 @@ fn apply_convention(log: &mut ScanLog, params: &ScanParams) {
     }
 }
 
-/// Turns one decoded LaserScan into a scan of valid beams.
-fn take_scan(m: &LaserScan, log_ns: i64, params: &ScanParams, c: &mut BagStats) -> Option<BagItem> {
+/// Why deskewing cannot be done (`None`: it can): no odometry, or no beam times.
+pub(super) fn deskew_note(stats: &BagStats, no_odometry: bool) -> Option<String> {
+    if no_odometry {
+        Some(
+            "--deskew needs odometry, and this run has none: the scans are left as recorded".into(),
+        )
+    } else if stats.timed_scans == 0 {
+        Some("--deskew: every scan has time_increment 0: the scans are left as recorded".into())
+    } else {
+        None
+    }
+}
+
+/// Turns one decoded LaserScan into a scan of valid beams (with their times after the stamp
+/// when `timed`).
+fn take_scan(
+    m: &LaserScan,
+    log_ns: i64,
+    params: &ScanParams,
+    timed: bool,
+    c: &mut BagStats,
+) -> Option<BagItem> {
     let n = m.ranges.len();
     c.beams_read += n;
     c.raw_beams_per_scan = if c.scan_messages <= 1 && c.raw_beams_per_scan == [0, 0] {
@@ -337,11 +385,18 @@ fn take_scan(m: &LaserScan, log_ns: i64, params: &ScanParams, c: &mut BagStats) 
         angles_rad: Vec::with_capacity(n),
         ranges_m: Vec::with_capacity(n),
     };
+    let dt = m.time_increment as f64;
+    let timed = timed && dt != 0.0 && dt.is_finite();
+    c.timed_scans += usize::from(timed);
+    let mut beam_dt_s = Vec::new();
     for (i, &r) in m.ranges.iter().enumerate() {
         let r = r as f64;
         if r.is_finite() && r >= lo && r <= hi {
             scan.angles_rad.push(a0 + i as f64 * da);
             scan.ranges_m.push(r);
+            if timed {
+                beam_dt_s.push(i as f64 * dt);
+            }
         }
     }
     c.beams_dropped += n - scan.ranges_m.len();
@@ -356,16 +411,27 @@ fn take_scan(m: &LaserScan, log_ns: i64, params: &ScanParams, c: &mut BagStats) 
     } else {
         m.stamp_ns
     };
-    Some(BagItem::Scan { stamp_ns, scan })
+    Some(BagItem::Scan {
+        stamp_ns,
+        scan,
+        beam_dt_s,
+    })
 }
 
-/// Orders the scans by stamp, numbers them, matches odometry, and says what was odd.
-fn finish(
+/// Orders the scans by stamp, numbers them, matches odometry, and says what was odd. Also
+/// returns, for each scan of the log, its place in the order `scans` came in (the order a pass
+/// over the bag delivers them).
+pub(super) fn finish(
     path: &Path,
     c: BagStats,
-    mut scans: Vec<(i64, Scan)>,
+    scans: Vec<(i64, Scan)>,
     mut odometry: Vec<(i64, Pose2)>,
-) -> Result<ScanLog> {
+) -> Result<(ScanLog, Vec<usize>)> {
+    let mut scans: Vec<(usize, i64, Scan)> = scans
+        .into_iter()
+        .enumerate()
+        .map(|(j, (t, s))| (j, t, s))
+        .collect();
     let topic = c.scan_topic.as_str();
     let mut warnings = c.stopped.clone();
     if scans.is_empty() {
@@ -384,7 +450,7 @@ fn finish(
     }
     // Arrivals against stamp order, and by how much.
     let (mut late, mut worst, mut latest) = (0usize, 0i64, i64::MIN);
-    for &(t, _) in &scans {
+    for &(_, t, _) in &scans {
         if t < latest {
             late += 1;
             worst = worst.max(latest - t);
@@ -396,7 +462,7 @@ fn finish(
             "{late} {topic} message(s) were recorded after a later-stamped one (by up to {:.1} ms); scans are ordered by header stamp",
             worst as f64 / 1e6
         ));
-        scans.sort_by_key(|p| p.0);
+        scans.sort_by_key(|p| p.1);
     }
     if c.no_stamp > 0 {
         warnings.push(format!(
@@ -413,18 +479,19 @@ fn finish(
     if c.empty > 0 {
         warnings.push(format!("{} scan(s) have no valid return", c.empty));
     }
-    let t0 = scans[0].0;
-    let stamps: Vec<i64> = scans.iter().map(|p| p.0).collect();
+    let t0 = scans[0].1;
+    let stamps: Vec<i64> = scans.iter().map(|p| p.1).collect();
+    let arrival: Vec<usize> = scans.iter().map(|p| p.0).collect();
     let log_scans: Vec<Scan> = scans
         .into_iter()
         .enumerate()
-        .map(|(k, (t, s))| Scan {
+        .map(|(k, (_, t, s))| Scan {
             frame: k,
             t_s: (t - t0) as f64 / 1e9,
             ..s
         })
         .collect();
-    if log_scans.iter().all(|s| s.ranges_m.is_empty()) {
+    if c.empty == log_scans.len() {
         return Err(Error::bad_input(
             path,
             format!(
@@ -448,14 +515,15 @@ fn finish(
         }
         Some(poses)
     };
-    Ok(ScanLog {
+    let log = ScanLog {
         scans: log_scans,
         odometry,
         beams_read: c.beams_read,
         beams_dropped: c.beams_dropped,
         raw_beams_per_scan: c.raw_beams_per_scan,
         warnings,
-    })
+    };
+    Ok((log, arrival))
 }
 
 /// The odometry pose at each stamp (nanoseconds), linear in time between the two samples around
@@ -522,7 +590,8 @@ mod tests {
             ..Default::default()
         };
         let mut c = BagStats::default();
-        let Some(BagItem::Scan { scan: s, .. }) = take_scan(&m, 0, &ScanParams::default(), &mut c)
+        let Some(BagItem::Scan { scan: s, .. }) =
+            take_scan(&m, 0, &ScanParams::default(), false, &mut c)
         else {
             panic!("a scan with valid beams");
         };

@@ -1,6 +1,6 @@
 //! ROS 1 bags (format 2.0): a sequence of records, each a header of `name=value` fields and a data
-//! block. Messages live in chunk records (uncompressed or lz4; bz2 is refused with a hint), read
-//! one chunk at a time. The topics come from the connection records of the index at the end of
+//! block. Messages live in chunk records (uncompressed, lz4 or bz2; anything else is refused
+//! with a hint), read one chunk at a time. The topics come from the connection records of the index at the end of
 //! the file; a bag without an index (not closed, or cut short) is scanned once for them first.
 
 use super::source::{wanted_index, MessageSource, PassEnd, Storage, Topic, Visit};
@@ -312,18 +312,31 @@ impl Ros1Source {
                             }
                         }
                     }
-                    "lz4" => &[],
+                    "bz2" if cut.is_none() => {
+                        plain.clear();
+                        // At most MAX_RECORD bytes: a corrupt chunk is not an allocation.
+                        let dec = bzip2::read::BzDecoder::new(&rr.data[..]);
+                        match dec.take(MAX_RECORD as u64 + 1).read_to_end(&mut plain) {
+                            Ok(_) => &plain,
+                            Err(e) => {
+                                return Ok(Some(format!(
+                                    "a bz2 chunk does not decompress ({e}; near byte {pos})"
+                                )))
+                            }
+                        }
+                    }
+                    "lz4" | "bz2" => &[],
                     other => {
                         return Err(Error::bad_input(
                             path,
                             format!(
-                                "chunks compressed with `{other}` are not supported (none and \
-                                 lz4 are); `rosbag decompress` the bag first"
+                                "chunks compressed with `{other}` are not supported (none, lz4 \
+                                 and bz2 are); `rosbag decompress` the bag first"
                             ),
                         ))
                     }
                 };
-                if cut.is_none() && comp == "none" && body.len() != size {
+                if cut.is_none() && body.len() != size {
                     return Ok(Some(format!(
                         "a chunk holds {} bytes, its header says {size} (near byte {pos})",
                         body.len()

@@ -32,10 +32,11 @@ impl OdometryCalibration {
 }
 
 /// The state of one registration, scan by scan: the maps, the poses so far and the ICP target.
-pub(super) struct Registrar<'a> {
+pub(crate) struct Registrar<'a> {
     params: &'a RegisterParams,
     icp_params: &'a IcpParams,
-    map_scans: Option<&'a [Vec<[f64; 2]>]>,
+    /// The output map holds other points than ICP aligns (given with each scan).
+    split: bool,
     odometry: Option<&'a [Pose2]>,
     /// Cell of the scans ICP aligns, metres.
     align_voxel: f64,
@@ -58,25 +59,22 @@ pub(super) struct Registrar<'a> {
 }
 
 impl<'a> Registrar<'a> {
-    /// The start of a registration of `n_scans` scans: empty maps, no pose yet.
-    pub(super) fn new(
+    /// The start of a registration of `n_scans` scans: empty maps, no pose yet. With `split`
+    /// every scan comes with the points the output map holds ([`Registrar::add_scan`]).
+    pub(crate) fn new(
         n_scans: usize,
-        map_scans: Option<&'a [Vec<[f64; 2]>]>,
+        split: bool,
         odometry: Option<&'a [Pose2]>,
         params: &'a RegisterParams,
         icp_params: &'a IcpParams,
     ) -> Self {
-        let align_voxel = if map_scans.is_some() {
+        let align_voxel = if split {
             params.align_voxel_m
         } else {
             params.scan_voxel_m
         };
         // The two-view alignment map goes with the split (outer) alignment only.
-        let align_views = if map_scans.is_some() {
-            params.align_min_keyframes
-        } else {
-            1
-        };
+        let align_views = if split { params.align_min_keyframes } else { 1 };
         let rate = if params.odometry_calibration_scans > 0 {
             1.0 / params.odometry_calibration_scans as f64
         } else {
@@ -85,11 +83,11 @@ impl<'a> Registrar<'a> {
         Registrar {
             params,
             icp_params,
-            map_scans,
+            split,
             odometry,
             align_voxel,
             align_views,
-            out_map: map_scans.map(|_| VoxelMap::new(params.voxel_m)),
+            out_map: split.then(|| VoxelMap::new(params.voxel_m)),
             map: VoxelMap::new(params.voxel_m),
             poses: Vec::with_capacity(n_scans),
             failed: Vec::new(),
@@ -108,15 +106,17 @@ impl<'a> Registrar<'a> {
         }
     }
 
-    /// The map's own points of scan `k`, reduced only when it enters the map (a keyframe).
-    fn map_down(&self, k: usize) -> Option<Vec<[f64; 2]>> {
-        self.map_scans
-            .map(|m| reduce(&m[k], self.params.scan_voxel_m))
+    /// The map's own points of a scan, reduced only when it enters the map (a keyframe).
+    fn map_down(&self, map_pts: Option<&[[f64; 2]]>) -> Option<Vec<[f64; 2]>> {
+        map_pts
+            .filter(|_| self.split)
+            .map(|m| reduce(m, self.params.scan_voxel_m))
     }
 
-    /// Registers scan `k` (`full`: its points in its own frame) and adds it to the map when it
-    /// is a keyframe.
-    pub(super) fn add_scan(&mut self, k: usize, full: &[[f64; 2]]) {
+    /// Registers scan `k` (`full`: its points in its own frame; `map_pts`: the points the
+    /// output map holds, when split) and adds it to the map when it is a keyframe. Scans come
+    /// in order, `k` = 0, 1, 2, …
+    pub(crate) fn add_scan(&mut self, k: usize, full: &[[f64; 2]], map_pts: Option<&[[f64; 2]]>) {
         let params = self.params;
         // One point per map cell of the scan (near beams are far denser than the map).
         let down = reduce(full, self.align_voxel);
@@ -135,7 +135,7 @@ impl<'a> Registrar<'a> {
         if k == 0 {
             self.poses.push(Pose2::identity());
             self.map.add(pts.iter().copied());
-            let md = self.map_down(k);
+            let md = self.map_down(map_pts);
             if let (Some(om), Some(md)) = (self.out_map.as_mut(), md) {
                 om.add(md.iter().copied());
             }
@@ -172,7 +172,7 @@ impl<'a> Registrar<'a> {
             || since.yaw.abs() >= params.keyframe_angle_rad;
         if is_key {
             self.map.add(pts.iter().map(|p| pose.apply(*p)));
-            let md = self.map_down(k);
+            let md = self.map_down(map_pts);
             if let (Some(om), Some(md)) = (self.out_map.as_mut(), md) {
                 om.add(md.iter().map(|p| pose.apply(*p)));
             }
@@ -263,7 +263,7 @@ impl<'a> Registrar<'a> {
     }
 
     /// The registration: poses, and the map cells seen from enough keyframes.
-    pub(super) fn finish(self) -> Registration {
+    pub(crate) fn finish(self) -> Registration {
         // A map of fewer keyframes than `min_keyframes` (a single scan) keeps what they saw.
         let views = self
             .params
