@@ -23,7 +23,7 @@ cargo build --release --quiet
 cargo build --release --quiet --example read_bag
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/bench-bags.XXXXXX")
 trap 'rm -rf "$tmp"' EXIT
-peak() { /usr/bin/time -v "$@" 2> "$tmp/time.txt" | tail -3; grep -E "Maximum resident|Elapsed" "$tmp/time.txt"; }
+peak() { /usr/bin/time -v "$@" 2> "$tmp/time.txt" | tail -3; grep -E "Maximum resident|Elapsed|User time|System time" "$tmp/time.txt"; }
 python3 scripts/make-bags.py --large "$N" --out "$tmp"
 ls -l "$tmp/large.mcap"
 echo "== read_bag: every message decoded, valid beams built (fastest of 3)"
@@ -48,5 +48,5 @@ if [ -n "${BEFORE:-}" ]; then
     echo "== $bin lidar2d run on patrol.mcap ($S scans): peak memory"
     peak "$bin" --quiet lidar2d run --scans "$tmp/patrol.mcap" --out "$tmp/run-$(basename "$(dirname "$bin")")" --force
   done
-  cmp "$tmp"/run-*/poses.csv && echo "poses.csv identical"
+  for f in poses.csv map.csv trees.csv rows.csv; do cmp "$tmp"/run-*/"$f" && echo "$f identical"; done
 fi

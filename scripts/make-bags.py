@@ -23,7 +23,8 @@ twice the scan rate: at each scan's stamp, from odometry.csv, and half-way betwe
 `--large N` writes instead one uncompressed MCAP of N synthetic 2000-beam scans (with intensities)
 for the read benchmark. `--patrol N --sim DIR` writes patrol.mcap: the simulated run driven up
 and back its alley (every other pass in reverse) until N scans, with /odom at twice the scan
-rate, for the memory benchmark of `lidar2d run` (a long bag whose map stays one alley).
+rate, for the memory benchmark of `lidar2d run` (a long bag whose map stays one alley). With
+`--sweep` its scans are swept over the 0.1 s scan period (see `swept`), for the deskew measurement.
 
 Needs: pip install rosbags mcap zstandard lz4
 """
@@ -323,8 +324,32 @@ def large(out, n):
     single_mcap(tmp, out / 'large.mcap')
 
 
-def patrol(out, scans, odo, n):
-    """patrol.mcap: the run forwards, then backwards, ... until n scans (stamps always rising)."""
+def swept(scans):
+    """The scans as a spinning sensor would take them over one scan period: beam i at a fraction
+    w = i/n of the way to the next scan's pose, its range blended between the two scans' ranges
+    of that beam ((1-w)·r_k + w·r_k+1; at a depth edge (> 0.3 m apart) or a no-return, the range
+    of the scan nearer in time). An approximation of re-casting each beam (the simulator casts a
+    scan from one pose), good on smooth surfaces."""
+    out = []
+    for k, (frame, t, angles, ranges) in enumerate(scans):
+        nxt = scans[k + 1][3] if k + 1 < len(scans) else ranges
+        n = len(ranges)
+        r = []
+        for i, (a, b) in enumerate(zip(ranges, nxt)):
+            w = i / n
+            if a == 0.0 or b == 0.0 or abs(a - b) > 0.3:
+                r.append(a if w < 0.5 else b)
+            else:
+                r.append((1 - w) * a + w * b)
+        out.append((frame, t, angles, r))
+    return out
+
+
+def patrol(out, scans, odo, n, sweep=False):
+    """patrol.mcap: the run forwards, then backwards, ... until n scans (stamps always rising);
+    with `sweep`, the scans swept (see `swept`)."""
+    if sweep:
+        scans = swept(scans)
     dt = scans[1][1] - scans[0][1]
     templates = []
     for s in scans:
@@ -367,13 +392,14 @@ def main():
     ap.add_argument('--out', type=Path, required=True)
     ap.add_argument('--large', type=int, default=0, help='write large.mcap of N scans instead')
     ap.add_argument('--patrol', type=int, default=0, help='write patrol.mcap of N scans instead')
+    ap.add_argument('--sweep', action='store_true', help='--patrol: scans swept over 0.1 s')
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
     if a.large:
         large(a.out, a.large)
         return
     if a.patrol:
-        patrol(a.out, *read_sim(a.sim), a.patrol)
+        patrol(a.out, *read_sim(a.sim), a.patrol, a.sweep)
         return
     scans, odo = read_sim(a.sim)
     msgs = messages(scans, odo)

@@ -336,8 +336,26 @@ fn truncated_mcap_keeps_the_scans_before_the_cut() {
 fn truncated_bz2_ros1_bag_keeps_the_scans_before_the_cut() {
     let dir = tempfile::tempdir().unwrap();
     let whole = std::fs::read(bags().join("paper-bz2.bag")).unwrap();
+    // Cut inside the first of its two chunks: nothing readable, said clearly.
+    let early = dir.path().join("early-bz2.bag");
+    std::fs::write(&early, &whole[..whole.len() / 2]).unwrap();
+    let o = bin()
+        .args(["lidar2d", "register", "--scans"])
+        .arg(&early)
+        .arg("--out")
+        .arg(dir.path().join("e"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("early-bz2.bag"), "{}", text(&o));
+    assert!(
+        text(&o).contains("before its first complete chunk"),
+        "{}",
+        text(&o)
+    );
+    // Cut inside the second chunk: the first chunk's scans, with a warning counting them.
     let path = dir.path().join("cut-bz2.bag");
-    std::fs::write(&path, &whole[..whole.len() * 6 / 10]).unwrap();
+    std::fs::write(&path, &whole[..whole.len() * 9 / 10]).unwrap();
     let o = bin()
         .args(["lidar2d", "register", "--scans"])
         .arg(&path)

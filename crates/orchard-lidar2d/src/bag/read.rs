@@ -304,10 +304,7 @@ pub fn read_bag(path: &Path, opts: &BagOptions, params: &ScanParams) -> Result<S
         }
         Ok(())
     })?;
-    let note = opts
-        .deskew
-        .then(|| deskew_note(&stats, odometry.is_empty()))
-        .flatten();
+    let note = deskew_note(opts, &stats, odometry.is_empty());
     odometry.sort_by_key(|o| o.0);
     let scans = scans
         .into_iter()
@@ -339,9 +336,16 @@ pub(super) fn apply_convention(log: &mut ScanLog, params: &ScanParams) {
     }
 }
 
-/// Why deskewing cannot be done (`None`: it can): no odometry, or no beam times.
-pub(super) fn deskew_note(stats: &BagStats, no_odometry: bool) -> Option<String> {
-    if no_odometry {
+/// Why deskewing, when asked for, cannot be done (`None`: it can, or it was not asked for): no
+/// odometry, or no beam times.
+pub(super) fn deskew_note(
+    opts: &BagOptions,
+    stats: &BagStats,
+    no_odometry: bool,
+) -> Option<String> {
+    if !opts.deskew {
+        None
+    } else if no_odometry {
         Some(
             "--deskew needs odometry, and this run has none: the scans are left as recorded".into(),
         )

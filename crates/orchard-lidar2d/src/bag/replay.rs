@@ -47,10 +47,7 @@ impl BagScans {
             }
             Ok(())
         })?;
-        let note = opts
-            .deskew
-            .then(|| deskew_note(&stats, odometry.is_empty()))
-            .flatten();
+        let note = deskew_note(opts, &stats, odometry.is_empty());
         let mut deskew_odometry = match opts.deskew {
             true => odometry.clone(),
             false => Vec::new(),

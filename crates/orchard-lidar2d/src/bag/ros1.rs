@@ -246,7 +246,7 @@ impl Ros1Source {
             }
         }
         if !indexed {
-            src.records(&mut |op, h, d| {
+            let stopped = src.records(&mut |op, h, d| {
                 if op == OP_CONNECTION {
                     if let Ok((_, t)) = connection(h, d) {
                         add(t);
@@ -254,6 +254,14 @@ impl Ros1Source {
                 }
                 Ok(())
             })?;
+            if let (true, Some(why)) = (conns.is_empty(), stopped) {
+                return Err(Error::bad_input(
+                    path,
+                    format!(
+                        "{why}: cut short before its first complete chunk, so no topic can be read"
+                    ),
+                ));
+            }
         }
         src.topics = conns;
         Ok(src)
