@@ -161,6 +161,53 @@ fn simulated_paper_scene_end_to_end() {
 }
 
 #[test]
+fn dense_scene_finds_its_crowns_and_says_what_it_rejected() {
+    // Crowns of a size drawn per run, touching, with people, posts, a bin and a pause: the
+    // crown window comes from the data, and every rejected cluster is in objects.csv.
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    let run = dir.path().join("run");
+    let o = bin()
+        .args([
+            "lidar2d", "simulate", "--scene", "dense", "--seed", "42", "-q", "--out",
+        ])
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert_ok(&o);
+    let o = bin()
+        .args(["lidar2d", "run", "-q", "--seed", "42", "--scans"])
+        .arg(sim.join("scans.csv"))
+        .arg("--odometry")
+        .arg(sim.join("odometry.csv"))
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert_ok(&o);
+    let truth = Csv::read(sim.join("truth_trees.csv"));
+    let found = Csv::read(run.join("trees.csv"));
+    let (matched, _, _, _) = match_trees(&found, &truth);
+    let (nt, nf) = (truth.rows.len(), found.rows.len());
+    assert!(matched * 100 >= 85 * nt, "{matched} of {nt} found");
+    assert!(
+        (nf - matched) * 100 <= 5 * nf,
+        "{} of {nf} false",
+        nf - matched
+    );
+    let objects = Csv::read(run.join("objects.csv"));
+    assert!(!objects.rows.is_empty());
+    for r in &objects.rows {
+        let kind = objects.get(r, "looks_like");
+        assert!(
+            ["post", "person", "bin", "trail", "clutter"].contains(&kind),
+            "{r:?}"
+        );
+        assert!(!objects.get(r, "reason").is_empty());
+    }
+}
+
+#[test]
 fn five_seeded_paper_runs_meet_the_goals() {
     use orchard::lidar2d::{eval, sim::Scene, Lidar2dParams};
     let p = Lidar2dParams::default();

@@ -20,9 +20,9 @@ pub struct Args {
 pub enum Lidar2dCommand {
     /// Register scans into one map: poses.csv, map.csv, map.png.
     Register(RegisterArgs),
-    /// Find trees in a registered map: trees.csv, rows.csv, trees.png.
+    /// Find trees in a registered map: trees.csv, objects.csv, rows.csv, trees.png.
     Trees(TreesArgs),
-    /// The whole job: poses.csv, map.csv, trees.csv, rows.csv, map.png.
+    /// The whole job: poses.csv, map.csv, trees.csv, objects.csv, rows.csv, map.png.
     Run(RegisterArgs),
     /// Simulate a scene: scans.csv, odometry.csv, truth_trees.csv, truth_poses.csv.
     Simulate(SimulateArgs),
@@ -90,7 +90,7 @@ pub struct TreesArgs {
 /// Inputs of `simulate`.
 #[derive(Debug, ClapArgs)]
 pub struct SimulateArgs {
-    /// Scene: paper, long or hard.
+    /// Scene: paper, long, hard or dense.
     #[arg(long, default_value = "paper")]
     pub scene: String,
     /// Sensor frame of the written scans: x-forward, or x-right (+x to the robot's right, +y
@@ -105,7 +105,7 @@ pub struct SimulateArgs {
 /// Inputs of `evaluate`.
 #[derive(Debug, ClapArgs)]
 pub struct EvaluateArgs {
-    /// Scene: paper, long or hard.
+    /// Scene: paper, long, hard or dense.
     #[arg(long, default_value = "paper")]
     pub scene: String,
     /// Seeded runs (seeds seed, seed+1, ...).
@@ -209,7 +209,7 @@ fn register_cmd(
     let out = OutputDir::create(&a.out, common.force)?;
     let mut names = vec!["poses.csv", "map.csv", "map.png"];
     if with_trees {
-        names.extend(["trees.csv", "rows.csv"]);
+        names.extend(["trees.csv", "objects.csv", "rows.csv"]);
     }
     out.check(&names)?;
     let odometry_none = super::scan_input::odometry_none(a.odometry.as_deref());
@@ -237,9 +237,11 @@ fn register_cmd(
     };
     let frame: lidar2d::direction::OutputFrame = a.frame.parse()?;
     let t0 = std::time::Instant::now();
+    let mut objects = Vec::new();
     let (mut reg, mut trees, mut rows, warnings, travel) = if with_trees {
         let o = lidar2d::run_pipeline(&log, odo.as_deref(), params, seed)?;
         let travel = o.trees.travel;
+        objects = o.trees.objects;
         (o.registration, o.trees.trees, o.rows, o.warnings, travel)
     } else {
         let (r, _, w) = lidar2d::register_log(&log, odo.as_deref(), params)?;
@@ -258,12 +260,16 @@ fn register_cmd(
         if frame == lidar2d::direction::OutputFrame::Row {
             let to = lidar2d::trees::into_row_frame(&t, &mut reg.poses, &mut reg.map, &mut trees);
             rows = rows.iter().map(|r| r.transformed(&to)).collect();
+            for o in &mut objects {
+                [o.x, o.y] = to.apply([o.x, o.y]);
+            }
         }
     }
     output::write_poses(&out, "poses.csv", &log.scans, &reg.poses)?;
     output::write_map(&out, &reg.map, &reg.hits)?;
     if with_trees {
         output::write_trees(&out, &trees)?;
+        output::write_objects(&out, &objects)?;
         output::write_rows(&out, &rows)?;
     }
     let title = format!(
@@ -321,7 +327,7 @@ fn trees_cmd(
     seed: u64,
 ) -> anyhow::Result<()> {
     let out = OutputDir::create(&a.out, common.force)?;
-    out.check(&["trees.csv", "rows.csv", "trees.png"])?;
+    out.check(&["trees.csv", "objects.csv", "rows.csv", "trees.png"])?;
     let map = output::read_map(&a.map)?;
     let poses = match &a.poses {
         Some(p) => output::read_poses(p)?,
@@ -334,6 +340,7 @@ fn trees_cmd(
     let rows = lidar2d::rows::fit_rows(&res.trees, heading);
     let ms = t0.elapsed().as_secs_f64() * 1000.0;
     output::write_trees(&out, &res.trees)?;
+    output::write_objects(&out, &res.objects)?;
     output::write_rows(&out, &rows)?;
     plot::draw_map(
         &out.path("trees.png"),
@@ -345,7 +352,7 @@ fn trees_cmd(
         &format!("{} trees ({})", res.trees.len(), params.trees.method),
     )?;
     outln!(
-        "{} trees ({} clusters rejected by Dyn_rad/Dyn_pts) from {} map points in {:.2} ms",
+        "{} trees ({} clusters rejected, see objects.csv) from {} map points in {:.2} ms",
         res.trees.len(),
         res.rejected,
         map.len(),

@@ -1,10 +1,10 @@
-//! CSV outputs (`poses.csv`, `map.csv`, `trees.csv`, `rows.csv`, and the simulator's files) and
+//! CSV outputs (`poses.csv`, `map.csv`, `trees.csv`, `objects.csv`, `rows.csv`, and the simulator's files) and
 //! readers for the ones another command takes back in. All are written atomically.
 
 use super::rows::RowLine;
 use super::scan::Scan;
 use super::sim::TruthTree;
-use super::trees::{Side, Tree};
+use super::trees::{RejectedObject, Side, Tree};
 use super::Pose2;
 use orchard_core::{Error, Result};
 use orchard_io::atomic::OutputDir;
@@ -50,6 +50,33 @@ pub fn write_trees(dir: &OutputDir, trees: &[Tree]) -> Result<()> {
                 t.y,
                 t.radius_m,
                 t.points
+            )?;
+        }
+        Ok(())
+    })
+}
+
+/// `objects.csv`: object_id,side,x,y,extent_m,radius_m,points,looks_like,reason (the clusters
+/// the tree finder rejected; x, y the mean of their points; radius 0 when no circle fits).
+pub fn write_objects(dir: &OutputDir, objects: &[RejectedObject]) -> Result<()> {
+    dir.write_with("objects.csv", |w| {
+        writeln!(
+            w,
+            "object_id,side,x,y,extent_m,radius_m,points,looks_like,reason"
+        )?;
+        for o in objects {
+            writeln!(
+                w,
+                "{},{},{:.4},{:.4},{:.3},{:.4},{},{},{}",
+                o.id,
+                o.side.as_str(),
+                o.x,
+                o.y,
+                o.extent_m,
+                o.radius_m,
+                o.points,
+                o.looks_like,
+                o.reason.as_str()
             )?;
         }
         Ok(())

@@ -1,4 +1,4 @@
-//! A seeded simulator of the paper's scene and two harder ones, with truth trees and poses.
+//! A seeded simulator of the paper's scene and three harder ones, with truth trees and poses.
 //!
 //! World frame: the paper's (x across the rows, y along them, metres); the robot drives +y. Scenes
 //! ([`Scene`]):
@@ -9,6 +9,9 @@
 //! - `hard`: nearly touching, strongly lobed crowns (gaps of 0.05–0.25 m), posts in the row line,
 //!   a standing worker at the left row and a walking one along the right row, a fruit bin in a
 //!   gap, twice the noise, 5 % dropouts and tilt bumps that put ground hits into the scan.
+//! - `dense`: harder still, with no crown size to lean on (module `dense`): crown size and
+//!   foliage depth drawn per run, touching and overlapping lobed crowns with foliage gaps,
+//!   walking people, posts, a bin, twice the vibration and a 5 s pause.
 //!
 //! Crowns are star-shaped polygons `r(θ) = r0·(1 + Σ_k a_k cos(kθ + φ_k))`, k = 2..5 (no k = 1
 //! term, so the nominal centre stays the centre), porous: a beam passes through a crown with a
@@ -29,6 +32,8 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
+mod dense;
+
 /// The simulated scenes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scene {
@@ -38,6 +43,9 @@ pub enum Scene {
     Long,
     /// Touching lobed crowns, posts, workers, a bin, noise, dropouts, tilt bumps.
     Hard,
+    /// Harder: crowns of a size and spacing drawn per run (0.35–0.75 m radius), touching and
+    /// lobed, dense or filled foliage with gaps, walking people, posts, a bin, a 5 s pause.
+    Dense,
 }
 
 impl std::str::FromStr for Scene {
@@ -47,9 +55,10 @@ impl std::str::FromStr for Scene {
             "paper" => Ok(Scene::Paper),
             "long" => Ok(Scene::Long),
             "hard" => Ok(Scene::Hard),
+            "dense" => Ok(Scene::Dense),
             _ => Err(Error::param(
                 "scene",
-                format!("`{s}`: expected paper, long or hard"),
+                format!("`{s}`: expected paper, long, hard or dense"),
             )),
         }
     }
@@ -61,6 +70,7 @@ impl std::fmt::Display for Scene {
             Scene::Paper => "paper",
             Scene::Long => "long",
             Scene::Hard => "hard",
+            Scene::Dense => "dense",
         })
     }
 }
@@ -216,7 +226,15 @@ struct Obstacle {
     centre: [f64; 2],
     rmax: f64,
     porous: bool,
+    /// Mean depth a beam reaches into a porous outline, metres.
+    depth_m: f64,
+    /// Foliage gaps: bearings (from the centre, radians) and half widths where beams pass
+    /// through with [`FOLIAGE_GAP_PASS`].
+    gaps: Vec<(f64, f64)>,
 }
+
+/// The chance that a beam passes through a crown's foliage gap.
+const FOLIAGE_GAP_PASS: f64 = 0.8;
 
 fn polygon(centre: [f64; 2], r0: f64, harm: &[(f64, f64, f64)], n: usize) -> Obstacle {
     let verts: Vec<[f64; 2]> = (0..n)
@@ -240,6 +258,8 @@ fn polygon(centre: [f64; 2], r0: f64, harm: &[(f64, f64, f64)], n: usize) -> Obs
         centre,
         rmax,
         porous: true,
+        depth_m: 0.06,
+        gaps: Vec::new(),
     }
 }
 
@@ -261,6 +281,8 @@ fn solid_box(centre: [f64; 2], hx: f64, hy: f64) -> Obstacle {
         centre,
         rmax: hx.hypot(hy),
         porous: false,
+        depth_m: 0.0,
+        gaps: Vec::new(),
     }
 }
 
@@ -303,6 +325,7 @@ struct Walker {
     r: f64,
 }
 
+/// A scene: its obstacles, truth and how the robot drives through it.
 struct World {
     statics: Vec<Obstacle>,
     walkers: Vec<Walker>,
@@ -313,6 +336,10 @@ struct World {
     noise_scale: f64,
     dropout: f64,
     bumps: bool,
+    /// The robot stops at this y for this many seconds.
+    pause: Option<(f64, f64)>,
+    /// Scale of the per-scan vibration.
+    vibration_scale: f64,
 }
 
 fn behind_row(rng: &mut ChaCha8Rng, x: f64, y0: f64, y1: f64, out: &mut Vec<Obstacle>) {
@@ -330,6 +357,7 @@ fn build(scene: Scene, rng: &mut ChaCha8Rng) -> World {
         Scene::Paper => paper_world(rng),
         Scene::Long => long_world(rng),
         Scene::Hard => hard_world(rng),
+        Scene::Dense => dense::dense_world(rng),
     }
 }
 
@@ -364,6 +392,8 @@ fn paper_world(rng: &mut ChaCha8Rng) -> World {
         noise_scale: 1.0,
         dropout: 0.01,
         bumps: false,
+        pause: None,
+        vibration_scale: 1.0,
     }
 }
 
@@ -419,6 +449,8 @@ fn long_world(rng: &mut ChaCha8Rng) -> World {
         noise_scale: 1.0,
         dropout: 0.01,
         bumps: false,
+        pause: None,
+        vibration_scale: 1.0,
     }
 }
 
@@ -485,6 +517,8 @@ fn hard_world(rng: &mut ChaCha8Rng) -> World {
         noise_scale: 1.7,
         dropout: 0.05,
         bumps: true,
+        pause: None,
+        vibration_scale: 1.0,
     }
 }
 
@@ -495,6 +529,7 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
         Scene::Paper => 1,
         Scene::Long => 2,
         Scene::Hard => 3,
+        Scene::Dense => 4,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, scene_id));
     let world = build(scene, &mut rng);
@@ -527,14 +562,22 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
         noise_max,
         dropout: world.dropout,
     };
+    let (vib_rad, vib_m) = (
+        params.vibration_rad * world.vibration_scale,
+        params.vibration_m * world.vibration_scale,
+    );
+    // Seconds stood still so far; wander and wobble follow the driving time only.
+    let mut paused_s = 0.0;
+    let mut pause = world.pause;
     while y <= world.y1 {
-        let wander = 0.1 * (TAU * t / wander_period + wander_phase).sin();
+        let tm = t - paused_s;
+        let wander = 0.1 * (TAU * tm / wander_period + wander_phase).sin();
         let yaw = FRAC_PI_2
-            + params.wobble_rad * (TAU * t / wob_period + wob_phase).sin()
-            + params.vibration_rad * gauss(&mut rng);
+            + params.wobble_rad * (TAU * tm / wob_period + wob_phase).sin()
+            + vib_rad * gauss(&mut rng);
         let pose = Pose2::new(
-            world.lane_x + wander + params.vibration_m * gauss(&mut rng),
-            y + params.vibration_m * gauss(&mut rng),
+            world.lane_x + wander + vib_m * gauss(&mut rng),
+            y + vib_m * gauss(&mut rng),
             wrap_angle(yaw),
         );
         if let Some(p) = prev_true {
@@ -571,9 +614,18 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
             ranges_m: ranges,
         });
         poses.push(pose);
-        let v = speed * (1.0 + 0.1 * (TAU * t / speed_period).sin());
-        y += v * dt;
         t += dt;
+        if let Some((at, secs)) = pause {
+            if y >= at {
+                paused_s += dt;
+                if paused_s >= secs {
+                    pause = None;
+                }
+                continue;
+            }
+        }
+        let v = speed * (1.0 + 0.1 * (TAU * tm / speed_period).sin());
+        y += v * dt;
     }
     Ok(SimRun {
         scene,
@@ -615,10 +667,25 @@ impl Beams<'_> {
             let a = -PI + k as f64 * inc + pose.yaw;
             if let Some(tt) = ray_polygon([pose.x, pose.y], [a.cos(), a.sin()], &o.verts) {
                 let tt = if o.porous {
-                    if rng.gen::<f64>() < params.leaf_gap {
+                    let pass = if o.gaps.is_empty() {
+                        params.leaf_gap
+                    } else {
+                        let hit = [pose.x + tt * a.cos(), pose.y + tt * a.sin()];
+                        let bearing = (hit[1] - o.centre[1]).atan2(hit[0] - o.centre[0]);
+                        let in_gap = o
+                            .gaps
+                            .iter()
+                            .any(|&(b, hw)| wrap_angle(bearing - b).abs() < hw);
+                        if in_gap {
+                            FOLIAGE_GAP_PASS
+                        } else {
+                            params.leaf_gap
+                        }
+                    };
+                    if rng.gen::<f64>() < pass {
                         continue;
                     }
-                    let depth = -0.06 * (1.0 - rng.gen::<f64>()).ln();
+                    let depth = -o.depth_m * (1.0 - rng.gen::<f64>()).ln();
                     tt + depth.min(0.4 * o.rmax)
                 } else {
                     tt

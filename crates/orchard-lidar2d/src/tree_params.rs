@@ -43,6 +43,18 @@ impl std::fmt::Display for TreeMethod {
     }
 }
 
+/// Where the crown window (Dyn_rad and the parameters that scale with the crown size) comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum CrownWindow {
+    /// Measured per detection window on its points (the crown widths along the row and the
+    /// tree spacing; see `trees::window`), the configured values scaled to it.
+    #[serde(rename = "data")]
+    Data,
+    /// The configured values as they are (the paper's: radius 0.42–0.80 m).
+    #[serde(rename = "fixed")]
+    Fixed,
+}
+
 /// Tree detection parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -102,6 +114,13 @@ pub struct TreeParams {
     /// A cluster whose outline is thinner than this (median local thickness) is a solid object,
     /// not a porous crown (our addition; 0 turns it off), metres.
     pub solid_thickness_m: f64,
+    /// Crown window from the data (default) or fixed as configured (LAPO-DBSCAN only).
+    pub crown_window: CrownWindow,
+    /// A piece with a stretch this long along the path that fits one straight line is a solid
+    /// object with straight edges (a bin), not a crown (our addition; 0 turns it off), metres.
+    pub straight_edge_m: f64,
+    /// ... within this RMS distance of the line, metres.
+    pub straight_rms_m: f64,
 }
 
 impl Default for TreeParams {
@@ -130,7 +149,10 @@ impl Default for TreeParams {
             arc_length_m: [0.4, 2.4],
             arc_tree_cost_m2: 0.8,
             arc_clutter_cost_m2: 0.04,
-            solid_thickness_m: 0.04,
+            solid_thickness_m: 0.0,
+            crown_window: CrownWindow::Data,
+            straight_edge_m: 0.8,
+            straight_rms_m: 0.02,
         }
     }
 }

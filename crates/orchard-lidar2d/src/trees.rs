@@ -59,8 +59,24 @@
 //!     in the simulated crowns). A solid object (the fruit bin's face, a post, a person) leaves
 //!     a thin outline (1.5–3.5 cm): clusters thinner than the threshold are not trees. This was
 //!     the most common false detection in the hard scene once step 11 was in.
+//!     Off by default since step 13: crowns so dense that the beams stop at their surface (the
+//!     `dense` scene) leave outlines as thin as a bin's, and the straight-edge test takes the
+//!     bin without them.
 //!
-//! Steps 8–12 apply to LAPO-DBSCAN only; the baselines run as the paper ran them.
+//! 13. (Our addition, [`TreeParams::straight_edge_m`].) A piece with a straight stretch along
+//!     the path (0.8 m within 2 cm RMS of one line) is a solid object with straight edges (a
+//!     fruit bin, or the trail something moving along the row leaves in the map), not a crown:
+//!     unlike the porosity test it holds for crowns so dense that the beams stop at their
+//!     surface.
+//!
+//! 14. (Our addition, [`TreeParams::crown_window`].) The crown window is not fixed to the
+//!     paper's crowns: each side window settles on the median radius of the trees it finds, and
+//!     Dyn_rad and the settings that scale with the crown size follow (see `trees/window.rs`).
+//!
+//! Every piece that fails a test is reported as a rejected object, with what it looks like and
+//! why ([`RejectedObject`], `objects.csv`).
+//!
+//! Steps 8–14 apply to LAPO-DBSCAN only; the baselines run as the paper ran them.
 //!
 //! Interpretation choices: the paper's cluster *means* are used while iterating (as it does), but
 //! a tree's reported centre and radius come from the circle fit, because a 2D LiDAR only sees the
@@ -79,6 +95,10 @@ use orchard_spatial::index::KdIndex;
 
 mod clustering;
 pub use clustering::{lapo_dbscan, lapo_only, plain_dbscan};
+mod objects;
+pub use objects::{Reject, RejectedObject};
+mod window;
+pub use super::tree_params::CrownWindow;
 use rand::SeedableRng;
 use rayon::prelude::*;
 
@@ -123,8 +143,13 @@ pub struct Tree {
 pub struct TreeResult {
     /// The trees.
     pub trees: Vec<Tree>,
-    /// Clusters that failed Dyn_rad / Dyn_pts.
+    /// Clusters that failed Dyn_rad / Dyn_pts or another test (as many as `objects`).
     pub rejected: usize,
+    /// The rejected clusters, with why (`objects.csv`).
+    pub objects: Vec<RejectedObject>,
+    /// The crown radius the window was derived from, per side window (metres; empty with
+    /// [`CrownWindow::Fixed`]).
+    pub crown_radii_m: Vec<f64>,
     /// The direction of travel the trees were found along (left/right are relative to it).
     pub travel: Option<super::direction::Travel>,
     /// Things a user should know (a run too short to give a direction).
@@ -252,23 +277,29 @@ fn detect_in_row_frame(
             params,
             seed,
         };
-        let per_window: Vec<(Vec<(f64, Tree)>, usize)> = (0..n_win)
+        let per_window: Vec<WindowResult> = (0..n_win)
             .into_par_iter()
             .map(|w| windows.detect(w))
             .collect();
         let mut side_trees: Vec<(f64, Tree)> = Vec::new();
-        for (trees, rejected) in per_window {
-            side_trees.extend(trees);
-            result.rejected += rejected;
+        let mut side_objects: Vec<(f64, RejectedObject)> = Vec::new();
+        for wr in per_window {
+            side_trees.extend(wr.trees);
+            side_objects.extend(wr.objects);
+            result.crown_radii_m.extend(wr.crown_radius_m);
         }
         side_trees.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for (_, t) in side_trees {
-            result.trees.push(t);
-        }
+        side_objects.sort_by(|a, b| a.0.total_cmp(&b.0));
+        result.trees.extend(side_trees.into_iter().map(|t| t.1));
+        result.objects.extend(side_objects.into_iter().map(|o| o.1));
     }
     for (i, t) in result.trees.iter_mut().enumerate() {
         t.id = i + 1;
     }
+    for (i, o) in result.objects.iter_mut().enumerate() {
+        o.id = i + 1;
+    }
+    result.rejected = result.objects.len();
     Ok(result)
 }
 
@@ -308,19 +339,26 @@ struct SideWindows<'a> {
     seed: u64,
 }
 
+/// What one side window gave: trees and rejected objects (with their arc length) whose centres
+/// lie in its core, and the crown radius its window was derived from.
+#[derive(Default)]
+struct WindowResult {
+    trees: Vec<(f64, Tree)>,
+    objects: Vec<(f64, RejectedObject)>,
+    crown_radius_m: Option<f64>,
+}
+
 impl SideWindows<'_> {
-    /// The trees (with their arc length) whose centres lie in the core of window `w`, and the
-    /// number of rejected clusters there.
-    fn detect(&self, w: usize) -> (Vec<(f64, Tree)>, usize) {
+    /// The trees and rejected objects of window `w`.
+    fn detect(&self, w: usize) -> WindowResult {
         let (pts, s_of, s_min) = (&self.pts, &self.s_of, self.s_min);
-        let (frame, params, seed) = (self.frame, self.params, self.seed);
-        let mut side_trees: Vec<(f64, Tree)> = Vec::new();
-        let mut rejected = 0usize;
-        let core0 = s_min + w as f64 * params.window_m;
-        let core1 = core0 + params.window_m;
+        let (frame, seed) = (self.frame, self.seed);
+        let mut out = WindowResult::default();
+        let core0 = s_min + w as f64 * self.params.window_m;
+        let core1 = core0 + self.params.window_m;
         let (e0, e1) = (
-            core0 - params.window_overlap_m,
-            core1 + params.window_overlap_m,
+            core0 - self.params.window_overlap_m,
+            core1 + self.params.window_overlap_m,
         );
         let win: Vec<[f64; 2]> = pts
             .iter()
@@ -328,20 +366,30 @@ impl SideWindows<'_> {
             .filter(|(_, s)| **s >= e0 && **s < e1)
             .map(|(p, _)| *p)
             .collect();
-        if win.len() < params.min_pts {
-            return (side_trees, rejected);
+        if win.len() < self.params.min_pts {
+            return out;
         }
         // The stream depends on the window, not on the side, so that a mirrored scene
         // (left and right swapped) searches the same way.
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(seed, w as u64));
-        let parts = window_parts(&win, frame, params, &mut rng);
-        let fits = fit_parts(parts, frame, params);
+        let search = |params: &TreeParams| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(super::mix_seed(seed, w as u64));
+            let parts = window_parts(&win, frame, params, &mut rng);
+            fit_parts(parts, frame, params)
+        };
+        let mut fits = search(self.params);
+        if self.params.method == TreeMethod::LapoDbscan
+            && self.params.crown_window == CrownWindow::Data
+        {
+            let (f, r) = window::settle(self.params, fits, search);
+            fits = f;
+            out.crown_radius_m = r;
+        }
         for (fit, cpts) in fits {
             match fit {
-                Some(c) => {
+                Ok(c) => {
                     let (s, _) = frame.project(c.centre);
                     if s >= core0 && s < core1 {
-                        side_trees.push((
+                        out.trees.push((
                             s,
                             Tree {
                                 id: 0,
@@ -354,16 +402,31 @@ impl SideWindows<'_> {
                         ));
                     }
                 }
-                None => {
+                Err(reason) => {
                     let m = mean(&cpts);
                     let (s, _) = frame.project(m);
                     if s >= core0 && s < core1 {
-                        rejected += 1;
+                        let extent_m = objects::extent_m(&cpts, frame);
+                        let straight = reason == Reject::Straight;
+                        out.objects.push((
+                            s,
+                            RejectedObject {
+                                id: 0,
+                                side: self.side,
+                                x: m[0],
+                                y: m[1],
+                                extent_m,
+                                radius_m: fit_circle(&cpts).map_or(0.0, |c| c.radius),
+                                points: cpts.len(),
+                                looks_like: objects::looks_like(extent_m, straight),
+                                reason,
+                            },
+                        ));
                     }
                 }
             }
         }
-        (side_trees, rejected)
+        out
     }
 }
 
@@ -402,24 +465,22 @@ fn window_parts(
     parts
 }
 
+/// A piece's circle when it is a tree, or why it is not.
+pub(crate) type Verdict = std::result::Result<Circle, Reject>;
+
+/// Pieces with their verdicts.
+pub(crate) type Fits = Vec<(Verdict, Vec<[f64; 2]>)>;
+
 /// Each piece with its circle when it passes the dynamic test (and, for LAPO-DBSCAN, the
-/// surface and porosity tests, then the overlap merge).
+/// surface, porosity and straight-edge tests, then the overlap merge), or why it failed.
 fn fit_parts(
     parts: Vec<Vec<[f64; 2]>>,
     frame: &PathFrame,
     params: &TreeParams,
-) -> Vec<(Option<Circle>, Vec<[f64; 2]>)> {
-    let mut fits: Vec<(Option<Circle>, Vec<[f64; 2]>)> = parts
+) -> Vec<(Verdict, Vec<[f64; 2]>)> {
+    let mut fits: Vec<(Verdict, Vec<[f64; 2]>)> = parts
         .into_iter()
-        .map(|cpts| {
-            let fit = dynamic_test(&cpts, params).filter(|c| behind_surface(c, &cpts, frame));
-            let fit = if params.method == TreeMethod::LapoDbscan {
-                fit.filter(|_| porous(&cpts, params))
-            } else {
-                fit
-            };
-            (fit, cpts)
-        })
+        .map(|cpts| (tree_test(&cpts, frame, params), cpts))
         .collect();
     if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
         merge_overlapping(&mut fits, frame, params);
@@ -432,16 +493,16 @@ fn fit_parts(
 /// split at a lobe, a fruit bin's face split in halves): their points are joined and tested
 /// again; when the union fails, the part with more points stays a tree and the other is dropped.
 fn merge_overlapping(
-    fits: &mut Vec<(Option<Circle>, Vec<[f64; 2]>)>,
+    fits: &mut Vec<(Verdict, Vec<[f64; 2]>)>,
     frame: &PathFrame,
     params: &TreeParams,
 ) {
     loop {
         let mut best: Option<(f64, usize, usize)> = None;
         for i in 0..fits.len() {
-            let Some(a) = fits[i].0 else { continue };
+            let Ok(a) = fits[i].0 else { continue };
             for (j, fj) in fits.iter().enumerate().skip(i + 1) {
-                let Some(b) = fj.0 else { continue };
+                let Ok(b) = fj.0 else { continue };
                 let d = (a.centre[0] - b.centre[0]).hypot(a.centre[1] - b.centre[1]);
                 if d < params.overlap_merge * a.radius.max(b.radius) && best.is_none_or(|x| d < x.0)
                 {
@@ -452,18 +513,34 @@ fn merge_overlapping(
         let Some((_, i, j)) = best else { return };
         let mut union = fits[i].1.clone();
         union.extend_from_slice(&fits[j].1);
-        let fit = dynamic_test(&union, params)
-            .filter(|c| behind_surface(c, &union, frame))
-            .filter(|_| porous(&union, params));
-        if fit.is_some() {
+        let fit = tree_test(&union, frame, params);
+        if fit.is_ok() {
             fits[i] = (fit, union);
-            fits.swap_remove(j);
+            let _joined = fits.swap_remove(j);
         } else if fits[i].1.len() >= fits[j].1.len() {
-            fits[j].0 = None;
+            fits[j].0 = Err(Reject::Overlap);
         } else {
-            fits[i].0 = None;
+            fits[i].0 = Err(Reject::Overlap);
         }
     }
+}
+
+/// The tests a piece must pass to be a tree: the dynamic test, its centre behind its surface,
+/// and (LAPO-DBSCAN only) porosity and no straight edge.
+fn tree_test(cpts: &[[f64; 2]], frame: &PathFrame, params: &TreeParams) -> Verdict {
+    let c = dynamic_test(cpts, params)?;
+    if !behind_surface(&c, cpts, frame) {
+        return Err(Reject::InFront);
+    }
+    if params.method == TreeMethod::LapoDbscan {
+        if !porous(cpts, params) {
+            return Err(Reject::Thin);
+        }
+        if objects::straight_edge(cpts, frame, params.straight_edge_m, params.straight_rms_m) {
+            return Err(Reject::Straight);
+        }
+    }
+    Ok(c)
 }
 
 /// Our addition ([`TreeParams::solid_thickness_m`]): a crown is porous, so the map cells of its
@@ -639,22 +716,28 @@ fn behind_surface(c: &Circle, cpts: &[[f64; 2]], frame: &PathFrame) -> bool {
     frame.project(c.centre).1.abs() >= median + 0.1 * c.radius
 }
 
-/// Step 7: circle fit, Dyn_rad and Dyn_pts. `Some(circle)` for a tree.
-fn dynamic_test(cpts: &[[f64; 2]], params: &TreeParams) -> Option<Circle> {
-    if cpts.len() < params.dyn_pts[0] || cpts.len() > params.dyn_pts[1] {
-        return None;
+/// Step 7: circle fit, Dyn_rad and Dyn_pts. `Ok(circle)` for a tree.
+fn dynamic_test(cpts: &[[f64; 2]], params: &TreeParams) -> Verdict {
+    if cpts.len() < params.dyn_pts[0] {
+        return Err(Reject::FewPoints);
     }
-    let c = fit_circle(cpts)?;
+    if cpts.len() > params.dyn_pts[1] {
+        return Err(Reject::ManyPoints);
+    }
+    let c = fit_circle(cpts).ok_or(Reject::NoCircle)?;
     let tol = params.dyn_rad_tolerance_m;
-    if c.radius < params.dyn_rad_m[0] - tol || c.radius > params.dyn_rad_m[1] + tol {
-        return None;
+    if c.radius < params.dyn_rad_m[0] - tol {
+        return Err(Reject::Small);
+    }
+    if c.radius > params.dyn_rad_m[1] + tol {
+        return Err(Reject::Large);
     }
     // The fit must stay with its points (a nearly straight cluster gives a far-off centre).
     let m = mean(cpts);
     if (c.centre[0] - m[0]).hypot(c.centre[1] - m[1]) > c.radius + 0.1 {
-        return None;
+        return Err(Reject::FitOff);
     }
-    Some(c)
+    Ok(c)
 }
 
 #[cfg(test)]
