@@ -3,9 +3,12 @@
 //! each detection window.
 //!
 //! The configured parameters are those of crowns of about 0.6 m radius. A window is searched
-//! with them first; when the median radius of the trees it finds is more than 15 % off the
-//! radius the window was made for, the window is scaled to that median and searched again (at
-//! most 3 times; a window with fewer than 3 trees keeps what it has). Scaling to crowns of
+//! with them first; when the median radius of the trees it finds lies outside the configured
+//! Dyn_rad range (crowns the configured window was not made for), the window is scaled to that
+//! median and searched again, and again while the median moves by more than 15 % (at most 3
+//! times; a window with fewer than 3 trees keeps what it has). A median inside the configured
+//! range keeps the configured window, so that two copies of one scene whose medians differ
+//! slightly (a mirrored sensor, say) do not end up with different windows. Scaling to crowns of
 //! radius `r` (`f = r / 0.6 m`): Dyn_rad becomes `[0.7, 1.35] × r` (its tolerance shrinks with
 //! `f` below 1), and Dyn_pts' lower end, the merge distance, DBSCAN's radius, the arc lengths
 //! and the cost of a crown scale by `f` (Dyn_pts' upper end by `f²` above 1). A row of crowns
@@ -17,8 +20,9 @@ use super::{Fits, TreeParams};
 const PAPER_RADIUS_M: f64 = 0.6;
 
 /// The crown window settled on a window's own trees: from the fits of the configured window
-/// (`fits`), while the median fitted radius of the trees found (at least 3) differs from the
-/// radius the window was made for by more than 15 %, the search runs again (`search`) with the
+/// (`fits`), when the median fitted radius of the trees found (at least 3) lies outside the
+/// configured Dyn_rad range, and then while it differs from the radius the window was made for
+/// by more than 15 %, the search runs again (`search`) with the
 /// window scaled to that median, at most [`ROUNDS`] times. Returns the last fits and the radius
 /// their window was made for (`None` when the configured window stayed).
 pub(super) fn settle<F>(params: &TreeParams, mut fits: Fits, search: F) -> (Fits, Option<f64>)
@@ -37,7 +41,9 @@ where
         }
         radii.sort_by(|a, b| a.total_cmp(b));
         let median = radii[radii.len() / 2];
-        if (median / made_for - 1.0).abs() <= 0.15 {
+        let fits_configured =
+            used.is_none() && median >= params.dyn_rad_m[0] && median <= params.dyn_rad_m[1];
+        if fits_configured || (median / made_for - 1.0).abs() <= 0.15 {
             break;
         }
         made_for = median;
