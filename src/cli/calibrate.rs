@@ -102,22 +102,28 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         level: m.level,
     };
     params.check()?;
-    // Refuse before any work when outputs exist.
-    let dir = orchard::io::atomic::OutputDir {
-        dir: args.out.clone(),
-        force: common.force,
-    };
-    dir.check(&calibrate::OUTPUT_FILES)?;
+    // Refuse before any work when outputs exist; the apple plots are this run's outputs even
+    // when it has no apple counts to draw (an old run's must not stay beside the new set).
+    let mut inputs: Vec<&std::path::Path> = args.estimates.iter().map(PathBuf::as_path).collect();
+    inputs.push(&params.harvest);
+    let mut names = calibrate::OUTPUT_FILES.to_vec();
+    names.extend(calibrate::APPLE_PLOT_FILES);
+    let set = super::begin_set(&args.out, common.force, &inputs, &names)?;
     let mut warnings = Vec::new();
     let result = calibrate::calibrate_collecting(&params, &mut warnings);
     for w in &warnings {
         eprintln!("warning: {w}");
     }
     let outcome = result?;
-    let written = calibrate::write_outputs(&outcome, &args.out, common.force)?;
+    let written = calibrate::write_outputs(&outcome, &set.dir().dir, true)?;
+    let staging = set.dir().dir.clone();
+    super::commit_outputs(set, &mut Vec::new())?;
     if !common.quiet {
         print_summary(&outcome.calibration)?;
         for p in written {
+            let p = p
+                .strip_prefix(&staging)
+                .map_or(p.clone(), |n| args.out.join(n));
             outln!("wrote {}", p.display());
         }
     }
@@ -129,10 +135,16 @@ fn apply(args: &Args, cal_path: &std::path::Path, common: &Common) -> anyhow::Re
         anyhow::bail!("--apply calibrates one estimates file at a time");
     }
     let cal = Calibration::load(cal_path)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let out = args.out.join("blocks_calibrated.csv");
-    let s = calibrate::apply_csv(&cal, &args.estimates[0], &out, common.force)?;
+    let name = "blocks_calibrated.csv";
+    let set = super::begin_set(
+        &args.out,
+        common.force,
+        &[&args.estimates[0], cal_path],
+        &[name],
+    )?;
+    let s = calibrate::apply_csv(&cal, &args.estimates[0], &set.dir().path(name), true)?;
+    super::commit_outputs(set, &mut Vec::new())?;
+    let out = args.out.join(name);
     if s.negative > 0 {
         eprintln!(
             "warning: {} block(s) have a negative calibrated mass: their estimates lie outside \

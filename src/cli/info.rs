@@ -82,6 +82,14 @@ fn describe_cloud(path: &Path, check: bool) -> orchard_core::Result<Value> {
             v["bounds"] = bounds_json(&bounds);
         }
     }
+    // Some warnings about the file are known only once it has been read to the end.
+    let warnings = &reader.info().warnings;
+    if !warnings.is_empty() {
+        v["warnings"] = json!(warnings);
+    }
+    for w in warnings {
+        eprintln!("warning: {w}");
+    }
     Ok(v)
 }
 

@@ -3,7 +3,6 @@
 use super::Common;
 use anyhow::Context;
 use clap::{Args as ClapArgs, Subcommand};
-use orchard::io::atomic::OutputDir;
 use orchard::lidar2d::{self, eval, output, plot, scan, sim, Pose2};
 use std::path::{Path, PathBuf};
 
@@ -206,12 +205,14 @@ fn register_cmd(
     with_trees: bool,
 ) -> anyhow::Result<()> {
     let format: scan::ScanFormat = a.format.parse()?;
-    let out = OutputDir::create(&a.out, common.force)?;
     let mut names = vec!["poses.csv", "map.csv", "map.png"];
     if with_trees {
         names.extend(["trees.csv", "rows.csv"]);
     }
-    out.check(&names)?;
+    let mut inputs = vec![a.scans.as_path()];
+    inputs.extend(a.odometry.as_deref());
+    let set = super::begin_set(&a.out, common.force, &inputs, &names)?;
+    let out = set.dir().clone();
     let odometry_none = super::scan_input::odometry_none(a.odometry.as_deref());
     let mut log = super::scan_input::read(
         &a.scans,
@@ -298,6 +299,7 @@ fn register_cmd(
         last.y,
         last.yaw
     );
+    super::commit_outputs(set, &mut Vec::new())?;
     if with_trees {
         outln!("{} trees; outputs in {}", trees.len(), a.out.display());
         for r in &rows {
@@ -320,8 +322,11 @@ fn trees_cmd(
     common: &Common,
     seed: u64,
 ) -> anyhow::Result<()> {
-    let out = OutputDir::create(&a.out, common.force)?;
-    out.check(&["trees.csv", "rows.csv", "trees.png"])?;
+    let mut inputs = vec![a.map.as_path()];
+    inputs.extend(a.poses.as_deref());
+    let names = ["trees.csv", "rows.csv", "trees.png"];
+    let set = super::begin_set(&a.out, common.force, &inputs, &names)?;
+    let out = set.dir().clone();
     let map = output::read_map(&a.map)?;
     let poses = match &a.poses {
         Some(p) => output::read_poses(p)?,
@@ -344,6 +349,7 @@ fn trees_cmd(
         &rows,
         &format!("{} trees ({})", res.trees.len(), params.trees.method),
     )?;
+    super::commit_outputs(set, &mut Vec::new())?;
     outln!(
         "{} trees ({} clusters rejected by Dyn_rad/Dyn_pts) from {} map points in {:.2} ms",
         res.trees.len(),
@@ -361,13 +367,14 @@ fn simulate_cmd(
     seed: u64,
 ) -> anyhow::Result<()> {
     let scene: sim::Scene = a.scene.parse()?;
-    let out = OutputDir::create(&a.out, common.force)?;
-    out.check(&[
+    let names = [
         "scans.csv",
         "odometry.csv",
         "truth_trees.csv",
         "truth_poses.csv",
-    ])?;
+    ];
+    let set = super::begin_set(&a.out, common.force, &[], &names)?;
+    let out = set.dir().clone();
     let turn = match a.sensor_frame.as_str() {
         "x-forward" => 0.0,
         "x-right" => std::f64::consts::FRAC_PI_2,
@@ -380,6 +387,7 @@ fn simulate_cmd(
     output::write_poses(&out, "odometry.csv", &run.scans, &run.odometry)?;
     output::write_poses(&out, "truth_poses.csv", &run.scans, &tp)?;
     output::write_truth_trees(&out, "truth_trees.csv", &tt)?;
+    super::commit_outputs(set, &mut Vec::new())?;
     outln!(
         "{scene} scene, seed {seed}: {} scans, {} true trees, {:.1} m driven; outputs in {}",
         run.scans.len(),

@@ -3,7 +3,7 @@
 //! Exit codes: 0 success, 1 failed run, 2 usage error.
 
 use clap::{Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// `println!` that returns the write error from the enclosing function instead of panicking, so
@@ -146,6 +146,21 @@ impl FlightArgs {
     }
 }
 
+/// Begins the output set of a run into `out` (see [`orchard::io::output_set`]): `inputs` are
+/// protected from being replaced by an output, and `names` (the files the run writes) are
+/// checked against `force` before any work starts.
+pub fn begin_set(
+    out: &Path,
+    force: bool,
+    inputs: &[&Path],
+    names: &[&str],
+) -> anyhow::Result<orchard::io::output_set::OutputSet> {
+    let mut set = orchard::io::output_set::OutputSet::begin(out, force)?;
+    set.protect(inputs);
+    set.check(names)?;
+    Ok(set)
+}
+
 /// For `#[command(mut_args(help_of(ID, HELP)))]` on a command's arguments: gives the argument
 /// `id` (one of a flattened struct's) the help text `help`, leaving it where it is in the usage
 /// line (`mut_arg` would move it to the end).
@@ -249,10 +264,25 @@ pub fn main() -> ExitCode {
         // The reader of our output went away (`| head`): not a failure.
         Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_text(&e));
             ExitCode::from(1)
         }
     }
+}
+
+/// An error with its causes, `: `-separated, each cause left out when the text before it
+/// already says it (our file errors print their OS error themselves and also keep it as the
+/// cause, which `{:#}` would print twice).
+pub fn error_text(e: &anyhow::Error) -> String {
+    let mut text = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !text.contains(&c) {
+            text.push_str(": ");
+            text.push_str(&c);
+        }
+    }
+    text
 }
 
 /// The most worker threads per core `--threads` may ask for; more only add switching cost
@@ -281,6 +311,17 @@ fn is_broken_pipe(e: &anyhow::Error) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_os_error_is_printed_once_and_context_is_kept() {
+        let io = std::io::Error::from(std::io::ErrorKind::NotFound);
+        let msg = io.to_string();
+        let e: anyhow::Error = orchard::Error::io("/nope.laz", io).into();
+        let e = e.context("reading the cloud");
+        let text = error_text(&e);
+        assert_eq!(text.matches(&msg).count(), 1, "{text}");
+        assert!(text.starts_with("reading the cloud: /nope.laz: "), "{text}");
+    }
 
     #[test]
     fn thread_count_is_capped_at_a_multiple_of_the_cores() {

@@ -152,18 +152,25 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             args.preview_block
         );
     }
+    // Every file of the scene is written into a staging folder and swapped in at the end; the
+    // preview is this run's output even when it is not asked for (no old one stays beside).
+    let names = orchard::synth::output::output_names(kind);
+    let mut checked: Vec<&str> = names.iter().map(String::as_str).collect();
+    checked.push("preview.png");
+    let set = super::begin_set(&args.out, common.force, &[], &checked)?;
     let bar = super::progress::bar(tiles, "blocks", common.quiet);
-    let png = args.out.join("preview.png");
+    let png = set.dir().path("preview.png");
     let t0 = Instant::now();
     let summary = write_orchard(
         &p,
-        &args.out,
+        &set.dir().dir,
         kind,
-        common.force,
+        true,
         args.preview.then_some((png.as_path(), args.preview_block)),
         |n| bar.set_position(n as u64),
     )
     .with_context(|| format!("synthesising into {}", args.out.display()))?;
+    super::commit_outputs(set, &mut Vec::new())?;
     bar.finish_and_clear();
     let secs = t0.elapsed().as_secs_f64();
     let m = &summary.meta;

@@ -409,6 +409,7 @@ pub fn process(
     };
     check_usable_points(cloud, &counts)?;
     check_metric(cloud, clipped.cloud.crs.as_ref().or(blocks.crs.as_ref()))?;
+    warnings.extend(clipped.cloud.warnings.iter().cloned());
     warnings.extend(clip_warnings(&counts));
 
     let t = Instant::now();

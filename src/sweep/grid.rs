@@ -142,7 +142,7 @@ fn flatten(prefix: &str, node: Node, out: &mut Vec<(String, Vec<toml::Value>, bo
 /// entries such as `yields.densities.Gala` included).
 pub fn valid_names(cfg: &Config) -> Vec<String> {
     let mut out = Vec::new();
-    if let Ok(v) = toml::Value::try_from(cfg) {
+    if let Ok(v) = toml_form(cfg) {
         leaves("", &v, &mut out);
     }
     out
@@ -196,7 +196,7 @@ pub fn resolve_name(written: &str, cfg: &Config) -> Result<String> {
     // `yields.default_density`) or a new map entry (`yields.densities.MyCultivar`) is valid when
     // the config accepts it.
     if written.contains('.') && !written.split('.').any(str::is_empty) {
-        let probe = toml::Value::try_from(cfg)
+        let probe = toml_form(cfg)
             .ok()
             .and_then(|v| leaf_of(&v, written).cloned());
         let try_value = probe.unwrap_or(toml::Value::Float(1.0));
@@ -227,10 +227,32 @@ fn leaf_of<'a>(v: &'a toml::Value, path: &str) -> Option<&'a toml::Value> {
     Some(cur)
 }
 
+/// The config's TOML form. TOML integers are 64-bit signed, so a seed of 2⁶³ or more (a valid
+/// `--seed`) has none: it is 0 here, and [`apply`] puts the real seed back.
+fn toml_form(cfg: &Config) -> std::result::Result<toml::Value, toml::ser::Error> {
+    if i64::try_from(cfg.run.seed).is_ok() {
+        return toml::Value::try_from(cfg);
+    }
+    let mut c = cfg.clone();
+    c.run.seed = 0;
+    toml::Value::try_from(&c)
+}
+
 /// The config with the parameter at `path` set to `value` (through its TOML form, see the
 /// module docs). Errors name the parameter and the value.
 pub fn apply(cfg: &Config, path: &str, value: &toml::Value) -> Result<Config> {
-    let mut root = toml::Value::try_from(cfg)
+    let seed = (path != "run.seed").then_some(cfg.run.seed);
+    apply_toml(cfg, path, value).map(|mut c| {
+        if let Some(s) = seed {
+            c.run.seed = s;
+        }
+        c
+    })
+}
+
+/// [`apply`] on the TOML form.
+fn apply_toml(cfg: &Config, path: &str, value: &toml::Value) -> Result<Config> {
+    let mut root = toml_form(cfg)
         .map_err(|e| Error::Numeric(format!("cannot represent the config as TOML: {e}")))?;
     let parts: Vec<&str> = path.split('.').collect();
     let (last, head) = parts
@@ -519,6 +541,20 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("unknown grid parameter"), "{e}");
+    }
+
+    #[test]
+    fn a_seed_beyond_toml_integers_sweeps_like_any_seed() {
+        let mut cfg = Config::default();
+        cfg.run.seed = u64::MAX;
+        let g = Grid::from_toml("\"detect.dbscan.eps\" = [0.01, 0.02]\n", &cfg).unwrap();
+        let settings = g.settings(&cfg, false).unwrap();
+        assert_eq!(settings.len(), 2);
+        for s in &settings {
+            assert_eq!(s.config.run.seed, u64::MAX);
+        }
+        assert_eq!(settings[1].config.detect.dbscan.eps, 0.02);
+        assert!(valid_names(&cfg).contains(&"detect.dbscan.eps".to_string()));
     }
 
     #[test]

@@ -185,4 +185,8 @@ pub struct CloudInfo {
     pub scale: Option<[f64; 3]>,
     /// LAS offsets per axis.
     pub offset: Option<[f64; 3]>,
+    /// What a user should know about the file itself (e.g. more point records than the
+    /// header declares); empty for a sound file.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }

@@ -101,7 +101,9 @@ pub fn header_point_count(path: &Path) -> Option<u64> {
 }
 
 /// Checks the header's numbers against the file size before anything allocates by them.
-fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
+/// Returns the number of complete point records after the header's count (uncompressed files;
+/// 0 for LAZ, whose record count only the decompressor knows).
+fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<u64> {
     if h.version.0 != 1 || h.version.1 > 4 {
         return Err(Error::bad_input(
             path,
@@ -109,11 +111,21 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
         ));
     }
     if h.format > 10 {
+        // Bits 6 and 7 mark LAZ compression; a byte with them set reads as a compressed format.
+        let how = if h.compressed {
+            format!(
+                " (as LAZ: format {} with compression bits 0x{:02x})",
+                h.format,
+                h.format_byte & 0xc0
+            )
+        } else {
+            String::new()
+        };
         return Err(Error::bad_input(
             path,
             format!(
-                "unknown point data format {} (header byte {})",
-                h.format, h.format_byte
+                "unknown point data format {}{how}: LAS defines formats 0 to 10",
+                h.format_byte
             ),
         ));
     }
@@ -167,8 +179,21 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
                 ),
             ));
         }
+        return Ok(have - h.n_points);
     }
-    Ok(())
+    Ok(0)
+}
+
+/// The warning for `extra` point records beyond the header's count: they are not read, as
+/// laspy and PDAL read only the points a header declares (the header may be stale, or the
+/// tail may be padding or another tool's data).
+fn extra_records_warning(path: &Path, declared: u64, extra: u64) -> Option<String> {
+    (extra > 0).then(|| {
+        format!(
+            "{}: the header declares {declared} points but {extra} more complete point record(s) follow them; only the declared {declared} are read (as laspy and PDAL do); if the header is stale, rewrite it (e.g. las2las or PDAL)",
+            path.display()
+        )
+    })
 }
 
 /// Coordinates beyond this magnitude (cloud units) keep less than about 0.1 mm in f64.
@@ -215,6 +240,12 @@ fn contained<T>(path: &Path, what: &str, f: impl FnOnce() -> las::Result<T>) -> 
     let _quiet = crate::QuietPanics::new();
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(v)) => Ok(v),
+        Ok(Err(las::Error::Io(e))) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+            Err(Error::bad_input(
+                path,
+                format!("{what}: the file ends early ({e}): truncated, corrupt compressed data, or a count in its header (VLRs, points) larger than what it holds"),
+            ))
+        }
         Ok(Err(e)) => Err(Error::bad_input(path, format!("{what}: {e}"))),
         Err(p) => {
             let msg = p
@@ -356,7 +387,7 @@ impl LasSource {
     /// Opens a LAS/LAZ/COPC file, checks its header, reads its CRS and first chunk.
     pub fn open(path: &Path, chunk_size: usize) -> Result<Self> {
         let (raw, file_len) = read_raw_header(path)?;
-        validate(path, &raw, file_len)?;
+        let extra = validate(path, &raw, file_len)?;
         let p = path.to_path_buf();
         let reader = contained(path, "cannot open", || Reader::from_path(&p))?;
         let header = reader.header().clone();
@@ -388,6 +419,9 @@ impl LasSource {
             extra_dims: extra_dims(&header, raw.record_len, fmt),
             scale: Some([t.x.scale, t.y.scale, t.z.scale]),
             offset: Some([t.x.offset, t.y.offset, t.z.offset]),
+            warnings: extra_records_warning(path, raw.n_points, extra)
+                .into_iter()
+                .collect(),
         };
         let buffer = PointDataBuilder::new().for_header(&header).build();
         let mut src = LasSource {
@@ -635,5 +669,35 @@ mod tests {
             .to_string();
         assert!(err.contains("cut short"), "{err}");
         assert!(records.with_slice(0, 500, &mut spare, |_| ()).is_ok());
+    }
+
+    #[test]
+    fn records_beyond_the_header_count_are_left_unread_with_a_warning() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_las(dir.path(), 10);
+        let src = LasSource::open(&path, 256).unwrap();
+        assert!(src.info().warnings.is_empty(), "{:?}", src.info().warnings);
+        // The legacy count (byte 107) says 7 of the 10 records.
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes[107..111].copy_from_slice(&7u32.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let (info, pts) = crate::CloudReader::read_all(&path).unwrap();
+        assert_eq!((info.point_count, pts.len()), (7, 7));
+        assert_eq!(info.warnings.len(), 1, "{:?}", info.warnings);
+        let w = &info.warnings[0];
+        assert!(w.contains("declares 7 points but 3 more"), "{w}");
+    }
+
+    #[test]
+    fn an_unknown_point_format_is_named_by_its_header_byte() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_las(dir.path(), 3);
+        let mut bytes = std::fs::read(&path).unwrap();
+        for (byte, says) in [(99u8, "format 99 (as LAZ: format 35"), (11, "format 11:")] {
+            bytes[104] = byte;
+            std::fs::write(&path, &bytes).unwrap();
+            let e = LasSource::open(&path, 256).err().unwrap().to_string();
+            assert!(e.contains(says), "{e}");
+        }
     }
 }

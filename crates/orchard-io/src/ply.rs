@@ -188,6 +188,8 @@ pub struct PlySource {
     /// Byte offset of the first vertex (binary files).
     vertex_offset: Option<u64>,
     remaining: usize,
+    /// The vertex element is the file's last: whatever follows its data is surplus.
+    vertex_last: bool,
     info: CloudInfo,
     pending: Option<PointChunk>,
     line: String,
@@ -220,12 +222,23 @@ impl PlySource {
             reader.stream_position().ok()
         };
         let fixed = fixed_layout(&vertex, encoding);
-        let info = ply_info(path, &header, &elements, &vertex, xyz, rgb);
+        let vertex_last = vpos + 1 == elements.len();
+        let mut info = ply_info(path, &header, &elements, &vertex, xyz, rgb);
+        if let (true, Some((_, rec)), Some(at)) = (vertex_last, &fixed, vertex_offset) {
+            let file_len = std::fs::metadata(path)
+                .map_err(|e| Error::io(path, e))?
+                .len();
+            let need = at + vertex.count as u64 * *rec as u64;
+            let extra = file_len.saturating_sub(need) / (*rec).max(1) as u64;
+            info.warnings
+                .extend(extra_vertices_warning(path, vertex.count, extra));
+        }
         let src = PlySource {
             path: path.to_path_buf(),
             reader,
             encoding,
             remaining: vertex.count,
+            vertex_last,
             vertex,
             xyz,
             rgb,
@@ -342,7 +355,30 @@ impl PlySource {
             }
         }
         self.remaining -= n;
+        if self.remaining == 0 && self.vertex_last && self.encoding == Encoding::Ascii {
+            let extra = self.count_surplus_lines()?;
+            let w = extra_vertices_warning(&self.path, self.vertex.count, extra);
+            self.info.warnings.extend(w);
+        }
         Ok(n)
+    }
+
+    /// Counts the non-blank lines after the last declared vertex of an ascii file.
+    fn count_surplus_lines(&mut self) -> Result<u64> {
+        let mut n = 0;
+        loop {
+            self.line.clear();
+            let got = self
+                .reader
+                .read_line(&mut self.line)
+                .map_err(|e| Error::io(&self.path, e))?;
+            if got == 0 {
+                return Ok(n);
+            }
+            if !self.line.trim().is_empty() {
+                n += 1;
+            }
+        }
     }
 
     fn decode_fixed(&mut self, n: usize, out: &mut PointChunk) -> Result<()> {
@@ -609,6 +645,17 @@ fn fixed_layout(vertex: &Element, encoding: Encoding) -> Option<(Vec<usize>, usi
     }
 }
 
+/// The warning for `extra` vertices after the header's `declared` count: they are not read, as
+/// plyfile and PDAL read only the vertices a header declares.
+fn extra_vertices_warning(path: &Path, declared: usize, extra: u64) -> Option<String> {
+    (extra > 0).then(|| {
+        format!(
+            "{}: the header declares {declared} vertices but {extra} more vertex record(s) follow them; only the declared {declared} are read (as plyfile and PDAL do); if the header is stale, correct its `element vertex` line",
+            path.display()
+        )
+    })
+}
+
 /// What the header says of the file: format, point count, CRS comment, colour, and the
 /// properties and elements that are skipped.
 fn ply_info(
@@ -655,6 +702,7 @@ fn ply_info(
         extra_dims,
         scale: None,
         offset: None,
+        warnings: Vec::new(),
     }
 }
 
@@ -691,4 +739,40 @@ fn skip_element(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::CloudReader;
+
+    #[test]
+    fn vertices_beyond_the_header_count_are_left_unread_with_a_warning() {
+        let dir = tempfile::tempdir().unwrap();
+        let head = |n: usize, format: &str| {
+            format!("ply\nformat {format} 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\nend_header\n")
+        };
+        // binary: 5 records, 3 declared
+        let mut bin = head(3, "binary_little_endian").into_bytes();
+        for i in 0..5 {
+            for v in [i as f32, 1.0, 2.0] {
+                bin.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let p = dir.path().join("b.ply");
+        std::fs::write(&p, &bin).unwrap();
+        let (info, pts) = CloudReader::read_all(&p).unwrap();
+        assert_eq!(pts.len(), 3);
+        assert_eq!(info.warnings.len(), 1, "{:?}", info.warnings);
+        assert!(info.warnings[0].contains("declares 3 vertices but 2 more"));
+        // ascii: 4 lines (and a blank one), 2 declared; the warning comes at the end of the read
+        let p = dir.path().join("a.ply");
+        std::fs::write(&p, head(2, "ascii") + "0 0 0\n1 1 1\n2 2 2\n3 3 3\n\n").unwrap();
+        let (info, pts) = CloudReader::read_all(&p).unwrap();
+        assert_eq!(pts.len(), 2);
+        assert_eq!(info.warnings.len(), 1, "{:?}", info.warnings);
+        assert!(info.warnings[0].contains("declares 2 vertices but 2 more"));
+        // exactly the declared count: no warning
+        std::fs::write(&p, head(2, "ascii") + "0 0 0\n1 1 1\n").unwrap();
+        assert!(CloudReader::read_all(&p).unwrap().0.warnings.is_empty());
+    }
 }

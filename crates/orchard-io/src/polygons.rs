@@ -226,26 +226,25 @@ fn assemble(outers: Vec<LineString<f64>>, inners: Vec<LineString<f64>>) -> Multi
 
 fn read_shapefile(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
     use shapefile::Shape;
-    let err = |e: shapefile::Error| Error::bad_input(path, format!("cannot read shapefile: {e}"));
     let dbf = path.with_extension("dbf");
-    let shapes_records: Vec<(Shape, Option<shapefile::dbase::Record>)> = if dbf.exists() {
-        let mut reader = shapefile::Reader::from_path(path).map_err(err)?;
-        reader
-            .iter_shapes_and_records()
-            .map(|r| r.map(|(s, rec)| (s, Some(rec))))
-            .collect::<std::result::Result<_, _>>()
-            .map_err(err)?
-    } else {
-        warnings.push(format!(
-            "{}: no .dbf beside it, so no attributes: blocks are numbered by feature order",
-            path.display()
-        ));
-        let mut reader = shapefile::ShapeReader::from_path(path).map_err(err)?;
-        reader
-            .iter_shapes()
-            .map(|r| r.map(|s| (s, None)))
-            .collect::<std::result::Result<_, _>>()
-            .map_err(err)?
+    // The shapefile and dbase crates panic on some corrupt headers (a DBF header length of 0
+    // overflows a capacity): contained, and reported as a corrupt file.
+    let quiet = crate::QuietPanics::new();
+    let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        read_shapes(path, &dbf, warnings)
+    }));
+    drop(quiet);
+    let shapes_records = match read {
+        Ok(r) => r?,
+        Err(_) => {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "corrupt shapefile or attribute table ({}): the reader failed on its header",
+                    dbf.display()
+                ),
+            ))
+        }
     };
     let mut fields: Vec<String> = Vec::new();
     let mut features = Vec::new();
@@ -291,6 +290,69 @@ fn read_shapefile(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
         Err(_) => None,
     };
     Ok((features, fields, crs, skipped))
+}
+
+/// The shapes of a shapefile with their DBF records (none when there is no `.dbf`).
+#[allow(clippy::type_complexity)]
+fn read_shapes(
+    path: &Path,
+    dbf: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<(shapefile::Shape, Option<shapefile::dbase::Record>)>> {
+    let err = |e: shapefile::Error| shapefile_error(path, e);
+    Ok(if dbf.exists() {
+        let mut reader = shapefile::Reader::from_path(path).map_err(err)?;
+        reader
+            .iter_shapes_and_records()
+            .map(|r| r.map(|(s, rec)| (s, Some(rec))))
+            .collect::<std::result::Result<_, _>>()
+            .map_err(err)?
+    } else {
+        warnings.push(format!(
+            "{}: no .dbf beside it, so no attributes: blocks are numbered by feature order",
+            path.display()
+        ));
+        let mut reader = shapefile::ShapeReader::from_path(path).map_err(err)?;
+        reader
+            .iter_shapes()
+            .map(|r| r.map(|s| (s, None)))
+            .collect::<std::result::Result<_, _>>()
+            .map_err(err)?
+    })
+}
+
+/// A shapefile reading error in words, naming the file at fault (the `.dbf` for attribute
+/// errors), instead of the crates' debug form.
+fn shapefile_error(shp: &Path, e: shapefile::Error) -> Error {
+    let ends_early = "the file ends early: truncated, or its header declares more than it holds";
+    match e {
+        shapefile::Error::DbaseError(d) => {
+            let field = d
+                .field()
+                .as_ref()
+                .map(|f| format!(", field `{}`", f.name()))
+                .unwrap_or_default();
+            let what = match d.kind() {
+                shapefile::dbase::ErrorKind::IoError(io)
+                    if io.kind() == std::io::ErrorKind::UnexpectedEof =>
+                {
+                    ends_early.to_string()
+                }
+                other => other.to_string(),
+            };
+            Error::bad_input(
+                shp.with_extension("dbf"),
+                format!(
+                    "cannot read the attribute table (record {}{field}): {what}",
+                    d.record_num()
+                ),
+            )
+        }
+        shapefile::Error::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            Error::bad_input(shp, format!("cannot read shapefile: {ends_early}"))
+        }
+        other => Error::bad_input(shp, format!("cannot read shapefile: {other}")),
+    }
 }
 
 /// Shapefile rings as (is outer, x–y vertices), for any of the Polygon, PolygonZ, PolygonM types.
@@ -617,6 +679,33 @@ impl Wkb<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_corrupt_attribute_table_is_an_error_naming_the_dbf_in_words() {
+        let dir = tempfile::tempdir().unwrap();
+        let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/sample");
+        for ext in ["shp", "shx", "dbf", "prj"] {
+            let name = format!("blocks.{ext}");
+            std::fs::copy(sample.join(&name), dir.path().join(&name)).unwrap();
+        }
+        let shp = dir.path().join("blocks.shp");
+        let dbf = dir.path().join("blocks.dbf");
+        let good = std::fs::read(&dbf).unwrap();
+        // cut inside the records; then a header length of 0 (the dbase crate panics on it)
+        std::fs::write(&dbf, &good[..good.len() - 20]).unwrap();
+        let e = read_blocks(&shp, &BlockColumns::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with(&format!("{}:", dbf.display())), "{e}");
+        assert!(e.contains("ends early") && !e.contains("DbaseError"), "{e}");
+        let mut zero = good.clone();
+        zero[8..10].copy_from_slice(&[0, 0]);
+        std::fs::write(&dbf, &zero).unwrap();
+        let e = read_blocks(&shp, &BlockColumns::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("corrupt shapefile or attribute table"), "{e}");
+    }
 
     #[test]
     fn geojson_positions_without_y_are_errors() {

@@ -443,6 +443,8 @@ fn clip_cloud_via(
         return Err(no_overlap(&info, blocks, &out.cloud_bounds, &index.extent));
     }
     out.seconds_total = start.elapsed().as_secs_f64();
+    // A reader learns some things about the file only at its end (surplus ascii PLY lines).
+    out.cloud.warnings.clone_from(&reader.info().warnings);
     Ok(out)
 }
 

@@ -173,17 +173,26 @@ struct Table {
 
 impl Table {
     fn read(path: &Path) -> Result<Table> {
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
         let mut rdr = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
             .flexible(false)
-            .from_path(path)
-            .map_err(|e| csv_error(path, e))?;
+            .from_reader(bytes.as_slice());
+        let mut lines = LineCounter::new(&bytes);
         let header: Vec<String> = rdr
             .headers()
-            .map_err(|e| csv_error(path, e))?
+            .map_err(|e| csv_error(path, e, &mut lines))?
             .iter()
             .map(|h| h.trim().to_ascii_lowercase())
             .collect();
+        if let [only] = header.as_slice() {
+            if only.contains(';') {
+                return Err(Error::bad_input(
+                    path,
+                    format!("the header `{only}` is one column: the file separates its columns with `;` (a spreadsheet's CSV export in a locale with decimal commas); export it with `,` separators and `.` decimal points"),
+                ));
+            }
+        }
         let mut seen = BTreeSet::new();
         for h in &header {
             if !seen.insert(h) {
@@ -195,11 +204,11 @@ impl Table {
         }
         let mut rows = Vec::new();
         for rec in rdr.records() {
-            let rec = rec.map_err(|e| csv_error(path, e))?;
+            let rec = rec.map_err(|e| csv_error(path, e, &mut lines))?;
             if rec.iter().all(|f| f.is_empty()) {
                 continue;
             }
-            let line = rec.position().map(|p| p.line()).unwrap_or(0);
+            let line = rec.position().map(|p| lines.line_at(p.byte())).unwrap_or(0);
             rows.push((line, rec));
         }
         Ok(Table {
@@ -256,6 +265,10 @@ impl Table {
                 &self.path,
                 format!("line {line}: `{name}` is not a finite number ({raw:?})"),
             )),
+            Err(_) if raw.replace(',', ".").parse::<f64>().is_ok() => Err(Error::bad_input(
+                &self.path,
+                format!("line {line}: `{name}` is not a number ({raw:?}): decimal commas are not read; export the sheet with `.` decimal points"),
+            )),
             Err(_) => Err(Error::bad_input(
                 &self.path,
                 format!("line {line}: `{name}` is not a number ({raw:?})"),
@@ -264,7 +277,45 @@ impl Table {
     }
 }
 
-fn csv_error(path: &Path, e: csv::Error) -> Error {
+/// Line numbers from byte offsets, counting `\n` only, so a CRLF file numbers its lines as an
+/// editor does (the csv crate's own line count is off by one there).
+struct LineCounter<'a> {
+    bytes: &'a [u8],
+    at: usize,
+    line: u64,
+}
+
+impl<'a> LineCounter<'a> {
+    fn new(bytes: &'a [u8]) -> Self {
+        LineCounter {
+            bytes,
+            at: 0,
+            line: 1,
+        }
+    }
+
+    /// The 1-based line of byte `offset` (offsets asked for in increasing order are counted
+    /// on from the last one).
+    fn line_at(&mut self, offset: u64) -> u64 {
+        let mut offset = (offset as usize).min(self.bytes.len());
+        // After a CRLF the csv crate's record offset points at the `\n` of the previous line.
+        while offset < self.bytes.len() && matches!(self.bytes[offset], b'\r' | b'\n') {
+            offset += 1;
+        }
+        if offset < self.at {
+            self.at = 0;
+            self.line = 1;
+        }
+        self.line += self.bytes[self.at..offset]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count() as u64;
+        self.at = offset;
+        self.line
+    }
+}
+
+fn csv_error(path: &Path, e: csv::Error, lines: &mut LineCounter) -> Error {
     match e.into_kind() {
         csv::ErrorKind::Io(io) => Error::io(path, io),
         csv::ErrorKind::UnequalLengths {
@@ -275,14 +326,14 @@ fn csv_error(path: &Path, e: csv::Error) -> Error {
             path,
             format!(
                 "line {}: {len} fields where the header has {expected_len}",
-                pos.map(|p| p.line()).unwrap_or(0)
+                pos.map(|p| lines.line_at(p.byte())).unwrap_or(0)
             ),
         ),
         csv::ErrorKind::Utf8 { pos, .. } => Error::bad_input(
             path,
             format!(
                 "line {}: not valid UTF-8 text",
-                pos.map(|p| p.line()).unwrap_or(0)
+                pos.map(|p| lines.line_at(p.byte())).unwrap_or(0)
             ),
         ),
         other => Error::bad_input(path, format!("not a readable CSV file: {other:?}")),
@@ -598,6 +649,32 @@ mod tests {
         assert_eq!(r[0].row.as_deref(), Some("3"));
         assert_eq!(r[0].apples, Some(80.0));
         assert_eq!(r[0].covariates, vec![0.5]);
+    }
+
+    #[test]
+    fn line_numbers_count_crlf_lines_as_an_editor_does() {
+        let d = tempfile::tempdir().unwrap();
+        for eol in ["\n", "\r\n"] {
+            let text = ["block_id,mass_kg", "B1,3", "", "B2,abc", ""].join(eol);
+            let p = file(d.path(), "h.csv", &text);
+            let e = read_harvest(&p).unwrap_err().to_string();
+            assert!(e.contains("line 4:"), "{eol:?}: {e}");
+            let text = ["block_id,mass_kg", "B1,3", "B2,4,5", ""].join(eol);
+            let p = file(d.path(), "h.csv", &text);
+            let e = read_harvest(&p).unwrap_err().to_string();
+            assert!(e.contains("line 3:"), "{eol:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn semicolon_separators_and_decimal_commas_get_a_hint() {
+        let d = tempfile::tempdir().unwrap();
+        let p = file(d.path(), "h.csv", "block_id;mass_kg\nB1;3,5\n");
+        let e = read_harvest(&p).unwrap_err().to_string();
+        assert!(e.contains("separates its columns with `;`"), "{e}");
+        let p = file(d.path(), "h.csv", "block_id,mass_kg\nB1,\"3,5\"\n");
+        let e = read_harvest(&p).unwrap_err().to_string();
+        assert!(e.contains("line 2:") && e.contains("decimal commas"), "{e}");
     }
 
     #[test]

@@ -1,0 +1,122 @@
+#!/usr/bin/env bash
+# Runs one fuzz target of fuzz/ (see fuzz/README.md) with AFL++ for SECONDS seconds:
+#
+#   scripts/fuzz.sh TARGET SECONDS     TARGET: las ply shapefile geojson gpkg_wkb scan_csv bag, or all
+#
+# Installs cargo-afl when it is missing and builds AFL++ with it once (`cargo afl config
+# --build`). The inputs are the generated seeds (fuzz/seeds/TARGET, from fuzz/make-seeds.sh), the
+# saved corpus (fuzz/corpus/TARGET) and, unless FUZZ_SHARED=0, the small files of
+# ../shared/data/real that the target reads (never copied into the repository). AFL's state goes
+# to fuzz/out/TARGET (not committed). Each crash or hang found is copied to
+# fuzz/regressions/TARGET/, named by its hash, where tests/fuzz_regressions.rs replays it.
+# FUZZ_SAVE_CORPUS=1 replaces fuzz/corpus/TARGET by the run's queue, minimised with afl-cmin.
+# Prints one line per target: executions, coverage (AFL's bitmap share and edges), crashes,
+# hangs. Exits 1 when a target found a crash or hang.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+root=$PWD
+targets=(las ply shapefile geojson gpkg_wkb scan_csv bag)
+[ $# -eq 2 ] || { echo "usage: scripts/fuzz.sh TARGET|all SECONDS" >&2; exit 2; }
+want=$1
+secs=$2
+if [ "$want" = all ]; then run=("${targets[@]}"); else run=("$want"); fi
+for t in "${run[@]}"; do
+  [[ " ${targets[*]} " == *" $t "* ]] || { echo "unknown target $t (one of: ${targets[*]})" >&2; exit 2; }
+done
+
+export PATH="$HOME/.cargo/bin:$PATH"
+if ! cargo afl --version >/dev/null 2>&1; then
+  echo "installing cargo-afl"
+  cargo install --quiet --locked cargo-afl
+fi
+# AFL++ itself, built from the source cargo-afl ships (once per cargo-afl version).
+if ! cfg=$(cargo afl config --build 2>&1) && ! grep -q "already built" <<<"$cfg"; then
+  echo "$cfg" >&2
+  exit 1
+fi
+(cd fuzz && cargo afl build --release --quiet --bins)
+
+# AFL's start-up checks that a shared or container machine cannot satisfy.
+export AFL_SKIP_CPUFREQ=1 AFL_NO_AFFINITY=1 AFL_I_DONT_CARE_ABOUT_MISSING_CRASHES=1
+export AFL_NO_UI=1 AFL_SKIP_CRASHES=1 AFL_IGNORE_SEED_PROBLEMS=1
+scratch=$(mktemp -d "${FUZZ_TMP:-/dev/shm}/orchard-fuzz.XXXXXX" 2>/dev/null || mktemp -d)
+trap 'rm -rf "$scratch"' EXIT
+export TMPDIR=$scratch
+
+shared=../shared/data/real
+small() { find "$@" -maxdepth 1 -type f -size -64k 2>/dev/null || true; }
+
+# Fills folder $2 with the inputs of target $1.
+gather() {
+  local t=$1 in=$2 f
+  mkdir -p "$in"
+  for d in "fuzz/seeds/$t" "fuzz/corpus/$t" "fuzz/regressions/$t"; do
+    [ -d "$d" ] && find "$d" -type f -exec cp {} "$in/" \;
+  done
+  [ "${FUZZ_SHARED:-1}" = 1 ] && [ -d "$shared" ] || return 0
+  case $t in
+    las) for f in $(small "$shared/las" "$shared/las_formats" "$shared/las_broken"); do cp "$f" "$in/shared-$(basename "$f")"; done ;;
+    ply) for f in $(small "$shared/ply"); do cp "$f" "$in/shared-$(basename "$f")"; done ;;
+    geojson) for f in $(small "$shared/vector" | grep -E '\.(geo)?json$'); do cp "$f" "$in/shared-$(basename "$f")"; done ;;
+    scan_csv) for f in $(small "$shared/scan2d"); do cp "$f" "$in/shared-$(basename "$f")"; done ;;
+    shapefile)
+      # The target's input: the .shp's length (u16, little-endian), the .shp, then the .dbf.
+      for f in $(small "$shared/vector" | grep '\.shp$'); do
+        local n dbf=${f%.shp}.dbf
+        n=$(stat -c %s "$f")
+        { printf "\\x$(printf %02x $((n & 255)))\\x$(printf %02x $((n >> 8)))"; cat "$f"; [ -f "$dbf" ] && cat "$dbf"; } > "$in/shared-$(basename "$f").seed"
+      done ;;
+    bag) for f in $(small tests/data/bags/bad); do cp "$f" "$in/fixture-$(basename "$f")"; done ;;
+  esac
+}
+
+status=0
+for t in "${run[@]}"; do
+  out=fuzz/out/$t
+  in=$scratch/in-$t
+  gather "$t" "$in"
+  rm -rf "$out"
+  mkdir -p "$out"
+  # nice: the fuzzer shares the machine with builds and tests.
+  nice -n 19 cargo afl fuzz -i "$in" -o "$out" -V "$secs" -m 2048 -t 2000 \
+    "fuzz/target/release/$t" > "$out/afl.log" 2>&1 || true
+  stats=$out/default/fuzzer_stats
+  if [ ! -f "$stats" ]; then
+    echo "$t: afl-fuzz did not start; see $out/afl.log" >&2
+    tail -20 "$out/afl.log" >&2
+    status=1
+    continue
+  fi
+  get() { awk -F' *: *' -v k="$1" '$1 == k { print $2 }' "$stats"; }
+  found=0
+  for kind in crashes hangs; do
+    for f in "$out/default/$kind"/id:*; do
+      [ -f "$f" ] || continue
+      mkdir -p "fuzz/regressions/$t"
+      cp "$f" "fuzz/regressions/$t/$kind-$(sha256sum "$f" | cut -c1-16)"
+      found=$((found + 1))
+    done
+  done
+  echo "$t: $(get execs_done) execs in $(get run_time) s ($(get execs_per_sec)/s), coverage $(get bitmap_cvg) of the map ($(get edges_found) of $(get total_edges) edges), corpus $(get corpus_count), crashes $(get saved_crashes), hangs $(get saved_hangs)"
+  if [ "$found" -gt 0 ]; then
+    echo "$t: $found new crash/hang input(s) in fuzz/regressions/$t/" >&2
+    status=1
+  fi
+  if [ "${FUZZ_SAVE_CORPUS:-0}" = 1 ]; then
+    rm -rf "fuzz/corpus/$t.new"
+    AFL_PATH= cargo afl cmin -i "$out/default/queue" -o "fuzz/corpus/$t.new" -m 2048 -t 2000 \
+      -- "fuzz/target/release/$t" >/dev/null 2>&1 || true
+    if [ -d "fuzz/corpus/$t.new" ]; then
+      rm -rf "fuzz/corpus/$t"
+      mkdir -p "fuzz/corpus/$t"
+      # Saved under their hashes; inputs equal to a shared file are left out (never commit
+      # copies of the shared data).
+      for f in "fuzz/corpus/$t.new"/*; do
+        [[ $(basename "$f") == *orig:shared-* ]] && continue
+        cp "$f" "fuzz/corpus/$t/$(sha256sum "$f" | cut -c1-16)"
+      done
+      rm -rf "fuzz/corpus/$t.new"
+    fi
+  fi
+done
+exit $status
