@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Regenerates the committed seeds of the fuzz targets in fuzz/seeds/TARGET/: clouds, polygons,
-# GeoPackage blobs and scan files from the `seeds` program (orchard's own writers, and the
+# GeoPackage blobs and scan files from examples/fuzz_seeds.rs (orchard's own writers, and the
 # committed sample's blocks), and ROS bags of a three-scan run from scripts/make-bags.py (needs
 # Python with `pip install rosbags mcap zstandard lz4`; skipped with a message without it).
 # Every seed stays small (AFL mutates small inputs fastest); none is a copy of a shared file.
@@ -9,9 +9,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export PATH="$HOME/.cargo/bin:$PATH"
-(cd fuzz && cargo afl build --release --quiet --bin seeds)
 rm -rf fuzz/seeds
-fuzz/target/release/seeds fuzz/seeds
+cargo run --release --quiet --example fuzz_seeds -- fuzz/seeds
 rm -rf fuzz/seeds/.tmp
 
 tmp=$(mktemp -d)

@@ -1,6 +1,12 @@
-//! Writes the small generated seeds of the fuzz targets into `fuzz/seeds/TARGET/` (run by
-//! `fuzz/make-seeds.sh`): clouds and polygons through orchard's own writers, scan files and
-//! GeoPackage blobs by hand. Each seed is a few hundred bytes, so the fuzzer mutates quickly.
+//! Writes the small generated seeds of the fuzz targets (fuzz/README.md) into
+//! `OUT_DIR/TARGET/` (run by `fuzz/make-seeds.sh`): clouds and polygons through orchard's own
+//! writers, scan files and GeoPackage blobs by hand. Each seed is a few hundred bytes, so the
+//! fuzzer mutates quickly. An example of the main package, so it builds without the fuzz
+//! workspace's instrumented build.
+
+#[path = "../fuzz/src/harness.rs"]
+#[allow(dead_code)]
+mod harness;
 
 use orchard_core::cloud::PointChunk;
 use orchard_io::write::{write_cloud, LasPointFormat, WriteOptions};
@@ -8,7 +14,7 @@ use std::path::Path;
 
 fn main() {
     let root = Path::new(&std::env::args().nth(1).expect("usage: seeds OUT_DIR")).to_path_buf();
-    for t in orchard_fuzz::harness::TARGETS {
+    for t in harness::TARGETS {
         std::fs::create_dir_all(root.join(t)).unwrap();
     }
     clouds(&root);
@@ -79,7 +85,7 @@ fn clouds(root: &Path) {
 }
 
 fn polygons(root: &Path) {
-    let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../data/sample");
+    let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/sample");
     let (blocks, _) =
         orchard_io::polygons::read_blocks(&sample.join("blocks.geojson"), &Default::default())
             .unwrap();
