@@ -691,8 +691,8 @@ mod tests {
         let shp = dir.path().join("blocks.shp");
         let dbf = dir.path().join("blocks.dbf");
         let good = std::fs::read(&dbf).unwrap();
-        // cut inside the records; then a header length of 0 (the dbase crate panics on it)
-        std::fs::write(&dbf, &good[..good.len() - 20]).unwrap();
+        // cut inside the field descriptors; then a header length of 0 (the dbase crate panics)
+        std::fs::write(&dbf, &good[..40]).unwrap();
         let e = read_blocks(&shp, &BlockColumns::default())
             .unwrap_err()
             .to_string();
