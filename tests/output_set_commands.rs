@@ -14,9 +14,12 @@ use std::process::{Command, Stdio};
 
 /// One command under test: its arguments for output folder `out` and variant `v` (1 or 2, two
 /// runs whose outputs differ), and the files of its set compared byte for byte.
+/// The arguments of a run into a folder, by variant.
+type ArgsOf = Box<dyn Fn(&Path, u64) -> Vec<String>>;
+
 struct Case {
     name: &'static str,
-    args: Box<dyn Fn(&Path, u64) -> Vec<String>>,
+    args: ArgsOf,
     files: &'static [&'static str],
 }
 
@@ -85,7 +88,7 @@ fn which(case: &Case, out: &Path, sets: &[Vec<Option<Vec<u8>>>; 2], fault: &str)
         .iter()
         .enumerate()
         .map(|(i, n)| {
-            let from = match (&now[i] == &sets[0][i], &now[i] == &sets[1][i]) {
+            let from = match (now[i] == sets[0][i], now[i] == sets[1][i]) {
                 (true, true) => "both",
                 (true, false) => "old",
                 (false, true) => "new",
