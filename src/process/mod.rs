@@ -445,6 +445,7 @@ pub fn process(
         clipped.cloud.crs.as_ref().or(blocks.crs.as_ref()),
         opts.cloud_units,
     )?;
+    warnings.extend(clipped.cloud.warnings.iter().cloned());
     warnings.extend(clip_warnings(&counts));
 
     let t = Instant::now();

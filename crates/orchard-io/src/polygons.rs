@@ -294,45 +294,50 @@ type ShpRecord = (
 /// length exceeds its shape (padded records, which GDAL reads), through
 /// [`crate::shp_records`].
 fn shapefile_records(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<ShpRecord>> {
+    let dbf = path.with_extension("dbf");
+    // The shapefile and dbase crates panic on some corrupt headers (a DBF header length of 0
+    // overflows a capacity): contained, and reported as a corrupt file.
+    let quiet = crate::QuietPanics::new();
+    let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        shapefile_records_unguarded(path, &dbf, warnings)
+    }));
+    drop(quiet);
+    match read {
+        Ok(r) => r,
+        Err(_) => Err(Error::bad_input(
+            path,
+            format!(
+                "corrupt shapefile or attribute table ({}): the reader failed on its header",
+                dbf.display()
+            ),
+        )),
+    }
+}
+
+/// [`shapefile_records`] without its guard against the crates' panics.
+fn shapefile_records_unguarded(
+    path: &Path,
+    dbf: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<ShpRecord>> {
     use shapefile::Shape;
-    let err = |e: shapefile::Error| Error::bad_input(path, format!("cannot read shapefile: {e}"));
     let rings = |shape: Shape| match shape {
         Shape::Polygon(p) => Some(shp_rings(p.into_inner())),
         Shape::PolygonZ(p) => Some(shp_rings(p.into_inner())),
         Shape::PolygonM(p) => Some(shp_rings(p.into_inner())),
         _ => None,
     };
-    let dbf = path.with_extension("dbf");
-    let read = if dbf.exists() {
-        shapefile::Reader::from_path(path).and_then(|mut reader| {
-            reader
-                .iter_shapes_and_records()
-                .map(|r| r.map(|(s, rec)| (rings(s), Some(rec))))
-                .collect::<std::result::Result<Vec<_>, _>>()
-        })
-    } else {
-        warnings.push(format!(
-            "{}: no .dbf beside it, so no attributes: blocks are numbered by feature order",
-            path.display()
-        ));
-        shapefile::ShapeReader::from_path(path).and_then(|mut reader| {
-            reader
-                .iter_shapes()
-                .map(|r| r.map(|s| (rings(s), None)))
-                .collect::<std::result::Result<Vec<_>, _>>()
-        })
-    };
-    match read {
-        Ok(r) => Ok(r),
+    match read_shapes(path, dbf, warnings) {
+        Ok(r) => Ok(r.into_iter().map(|(s, rec)| (rings(s), rec)).collect()),
         Err(shapefile::Error::InvalidShapeRecordSize) => {
             let shapes = crate::shp_records::read_polygon_records(path)?;
             let records: Vec<Option<shapefile::dbase::Record>> = if dbf.exists() {
-                let recs = shapefile::dbase::Reader::from_path(&dbf)
+                let recs = shapefile::dbase::Reader::from_path(dbf)
                     .and_then(|mut r| r.read())
-                    .map_err(|e| Error::bad_input(&dbf, format!("cannot read the .dbf: {e}")))?;
+                    .map_err(|e| shapefile_error(path, shapefile::Error::DbaseError(e)))?;
                 if recs.len() != shapes.len() {
                     return Err(Error::bad_input(
-                        &dbf,
+                        dbf,
                         format!(
                             "holds {} records but the .shp {} shapes",
                             recs.len(),
@@ -346,7 +351,7 @@ fn shapefile_records(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<ShpR
             };
             Ok(shapes.into_iter().zip(records).collect())
         }
-        Err(e) => Err(err(e)),
+        Err(e) => Err(shapefile_error(path, e)),
     }
 }
 
@@ -391,6 +396,68 @@ fn read_shapefile(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
         Err(_) => None,
     };
     Ok((features, fields, crs, skipped))
+}
+
+/// The shapes of a shapefile with their DBF records (none when there is no `.dbf`), with the
+/// crates' own error (so that a padded record can be read again by [`crate::shp_records`]).
+#[allow(clippy::type_complexity)]
+fn read_shapes(
+    path: &Path,
+    dbf: &Path,
+    warnings: &mut Vec<String>,
+) -> std::result::Result<Vec<(shapefile::Shape, Option<shapefile::dbase::Record>)>, shapefile::Error>
+{
+    Ok(if dbf.exists() {
+        let mut reader = shapefile::Reader::from_path(path)?;
+        reader
+            .iter_shapes_and_records()
+            .map(|r| r.map(|(s, rec)| (s, Some(rec))))
+            .collect::<std::result::Result<_, _>>()?
+    } else {
+        warnings.push(format!(
+            "{}: no .dbf beside it, so no attributes: blocks are numbered by feature order",
+            path.display()
+        ));
+        let mut reader = shapefile::ShapeReader::from_path(path)?;
+        reader
+            .iter_shapes()
+            .map(|r| r.map(|s| (s, None)))
+            .collect::<std::result::Result<_, _>>()?
+    })
+}
+
+/// A shapefile reading error in words, naming the file at fault (the `.dbf` for attribute
+/// errors), instead of the crates' debug form.
+fn shapefile_error(shp: &Path, e: shapefile::Error) -> Error {
+    let ends_early = "the file ends early: truncated, or its header declares more than it holds";
+    match e {
+        shapefile::Error::DbaseError(d) => {
+            let field = d
+                .field()
+                .as_ref()
+                .map(|f| format!(", field `{}`", f.name()))
+                .unwrap_or_default();
+            let what = match d.kind() {
+                shapefile::dbase::ErrorKind::IoError(io)
+                    if io.kind() == std::io::ErrorKind::UnexpectedEof =>
+                {
+                    ends_early.to_string()
+                }
+                other => other.to_string(),
+            };
+            Error::bad_input(
+                shp.with_extension("dbf"),
+                format!(
+                    "cannot read the attribute table (record {}{field}): {what}",
+                    d.record_num()
+                ),
+            )
+        }
+        shapefile::Error::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => {
+            Error::bad_input(shp, format!("cannot read shapefile: {ends_early}"))
+        }
+        other => Error::bad_input(shp, format!("cannot read shapefile: {other}")),
+    }
 }
 
 /// Shapefile rings as (is outer, x–y vertices), for any of the Polygon, PolygonZ, PolygonM types.
@@ -858,6 +925,33 @@ impl Wkb<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_corrupt_attribute_table_is_an_error_naming_the_dbf_in_words() {
+        let dir = tempfile::tempdir().unwrap();
+        let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/sample");
+        for ext in ["shp", "shx", "dbf", "prj"] {
+            let name = format!("blocks.{ext}");
+            std::fs::copy(sample.join(&name), dir.path().join(&name)).unwrap();
+        }
+        let shp = dir.path().join("blocks.shp");
+        let dbf = dir.path().join("blocks.dbf");
+        let good = std::fs::read(&dbf).unwrap();
+        // cut inside the field descriptors; then a header length of 0 (the dbase crate panics)
+        std::fs::write(&dbf, &good[..40]).unwrap();
+        let e = read_blocks(&shp, &BlockColumns::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with(&format!("{}:", dbf.display())), "{e}");
+        assert!(e.contains("ends early") && !e.contains("DbaseError"), "{e}");
+        let mut zero = good.clone();
+        zero[8..10].copy_from_slice(&[0, 0]);
+        std::fs::write(&dbf, &zero).unwrap();
+        let e = read_blocks(&shp, &BlockColumns::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("corrupt shapefile or attribute table"), "{e}");
+    }
 
     #[test]
     fn geojson_positions_without_y_are_errors() {
