@@ -152,18 +152,51 @@ fn clip_gives_the_known_counts_per_block() {
 }
 
 #[test]
+fn polygons_in_another_crs_are_reprojected_and_said_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let cloud_path = setup(dir.path());
+    // WGS 84 / UTM 33N over an ETRS89 / UTM 33N cloud: the same grid to the millimetre
+    let blocks = dir.path().join("utm_wgs84.geojson");
+    std::fs::write(
+        &blocks,
+        blocks_geojson().replace("EPSG::25833", "EPSG::32633"),
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let o = clip(&cloud_path, &blocks, &out, &[]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("EPSG:32633") && err.contains("EPSG:25833") && err.contains("reproject"),
+        "{err}"
+    );
+    let reference = dir.path().join("ref");
+    let o = clip(
+        &cloud_path,
+        &dir.path().join("blocks.geojson"),
+        &reference,
+        &["--quiet"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(out.join("L.las")).unwrap(),
+        std::fs::read(reference.join("L.las")).unwrap()
+    );
+}
+
+#[test]
 fn crs_mismatch_and_disjoint_polygons_are_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let cloud_path = setup(dir.path());
-    let wrong_crs = blocks_geojson().replace("EPSG::25833", "EPSG::32633");
+    let wrong_crs = blocks_geojson().replace("EPSG::25833", "EPSG::99999");
     let lonlat = r#"{"type":"Feature","properties":{"block_id":"X"},"geometry":{"type":"Polygon","coordinates":[[[13.0,52.0],[13.1,52.0],[13.1,52.1],[13.0,52.0]]]}}"#;
     // (case, polygons, extra flags, what the error names)
     let cases: [(&str, String, &[&str], &[&str]); 3] = [
         (
-            "polygons in another CRS",
+            "polygons in a CRS that cannot be described",
             wrong_crs,
             &[],
-            &["EPSG:25833", "EPSG:32633"],
+            &["EPSG:99999", "--blocks-crs"],
         ),
         (
             "lon/lat polygons over a UTM cloud",

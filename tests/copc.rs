@@ -106,7 +106,13 @@ fn a_foreign_copc_is_read_by_block() {
         std::fs::read_to_string(out.join("blocks.csv")).unwrap()
     };
     let (a, b) = (clip(&copc, "from-copc"), clip(&las, "from-las"));
-    assert_eq!(a, b);
+    // every column but the last (`file`: the clipped cloud keeps its input's format, LAZ or LAS)
+    let without_file = |t: &str| -> Vec<String> {
+        t.lines()
+            .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_string())
+            .collect()
+    };
+    assert_eq!(without_file(&a), without_file(&b));
     let count: u64 = a
         .lines()
         .nth(1)
