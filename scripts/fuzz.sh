@@ -9,6 +9,7 @@
 # ../shared/data/real that the target reads (never copied into the repository). AFL's state goes
 # to fuzz/out/TARGET (not committed). Each crash or hang found is copied to
 # fuzz/regressions/TARGET/, named by its hash, where tests/fuzz_regressions.rs replays it.
+# FUZZ_NICE sets the fuzzer's niceness (default 19: it yields to everything else).
 # FUZZ_SAVE_CORPUS=1 replaces fuzz/corpus/TARGET by the run's queue, minimised with afl-cmin.
 # Prints one line per target: executions, coverage (AFL's bitmap share and edges), crashes,
 # hangs. Exits 1 when a target found a crash or hang.
@@ -77,8 +78,8 @@ for t in "${run[@]}"; do
   gather "$t" "$in"
   rm -rf "$out"
   mkdir -p "$out"
-  # nice: the fuzzer shares the machine with builds and tests.
-  nice -n 19 cargo afl fuzz -i "$in" -o "$out" -V "$secs" -m 2048 -t 2000 \
+  # nice: the fuzzer shares the machine with builds and tests (FUZZ_NICE, default 19).
+  nice -n "${FUZZ_NICE:-19}" cargo afl fuzz -i "$in" -o "$out" -V "$secs" -m 2048 -t 2000 \
     "fuzz/target/release/$t" > "$out/afl.log" 2>&1 || true
   stats=$out/default/fuzzer_stats
   if [ ! -f "$stats" ]; then
