@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{orchard as bin, run, text, Csv};
+use common::{arg, lidar2d, lidar2d_simulate, run, text, Csv};
 use std::path::{Path, PathBuf};
 
 fn bags() -> PathBuf {
@@ -17,17 +17,13 @@ fn numbers(p: &Path, names: &[&str]) -> Vec<Vec<f64>> {
     Csv::read(p).rows_of(names)
 }
 
-/// `lidar2d run` on `scans` with extra args into `out`; panics with the output on failure.
+/// `lidar2d run` with the fixtures' configuration on `scans` with extra args into `out`;
+/// panics with the output on failure.
 fn lidar2d_run(scans: &Path, extra: &[&str], out: &Path) -> String {
-    let mut c = bin();
-    c.arg("--config")
-        .arg(bags().join("sim.toml"))
-        .args(["lidar2d", "run", "--scans"])
-        .arg(scans)
-        .args(extra)
-        .arg("--out")
-        .arg(out);
-    let o = c.output().unwrap();
+    let config = bags().join("sim.toml");
+    let mut args = vec!["--config", arg(&config)];
+    args.extend_from_slice(extra);
+    let o = lidar2d("run", scans, &args, out);
     assert!(o.status.success(), "{}: {}", scans.display(), text(&o));
     text(&o)
 }
@@ -61,14 +57,8 @@ fn assert_same(a: &Path, b: &Path, what: &str) {
 /// The CSV of the run the fixtures were made from, simulated afresh.
 fn simulate(dir: &Path) -> PathBuf {
     let sim = dir.join("sim");
-    let o = bin()
-        .arg("--config")
-        .arg(bags().join("sim.toml"))
-        .args(["--seed", "42", "-q", "lidar2d", "simulate", "--out"])
-        .arg(&sim)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", text(&o));
+    let config = bags().join("sim.toml");
+    lidar2d_simulate(&sim, &["--config", arg(&config), "--seed", "42"]);
     sim
 }
 
@@ -216,14 +206,7 @@ fn info_lists_topics_counts_rates_and_beams() {
 fn fails_with(bag: &str, extra: &[&str], needles: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
     let path = bags().join("bad").join(bag);
-    let o = bin()
-        .args(["lidar2d", "register", "--scans"])
-        .arg(&path)
-        .args(extra)
-        .arg("--out")
-        .arg(dir.path().join("o"))
-        .output()
-        .unwrap();
+    let o = lidar2d("register", &path, extra, &dir.path().join("o"));
     let t = text(&o);
     assert_eq!(o.status.code(), Some(1), "{bag}: {t}");
     assert!(t.contains(bag), "{bag}: the file is not named: {t}");
@@ -285,13 +268,12 @@ fn bad_bags_are_clear_errors() {
 #[test]
 fn two_scan_topics_read_with_scan_topic() {
     let dir = tempfile::tempdir().unwrap();
-    let o = bin()
-        .args(["lidar2d", "register", "--bands", "off", "--scans"])
-        .arg(bags().join("bad/two-scans.mcap"))
-        .args(["--scan-topic", "/scan_rear", "--out"])
-        .arg(dir.path().join("o"))
-        .output()
-        .unwrap();
+    let o = lidar2d(
+        "register",
+        &bags().join("bad/two-scans.mcap"),
+        &["--bands", "off", "--scan-topic", "/scan_rear"],
+        &dir.path().join("o"),
+    );
     assert!(o.status.success(), "{}", text(&o));
     assert!(text(&o).contains("20 scan(s)"), "{}", text(&o));
 }
@@ -300,13 +282,7 @@ fn two_scan_topics_read_with_scan_topic() {
 fn truncated_mcap_keeps_the_scans_before_the_cut() {
     let dir = tempfile::tempdir().unwrap();
     let path = bags().join("bad/truncated.mcap");
-    let o = bin()
-        .args(["lidar2d", "register", "--scans"])
-        .arg(&path)
-        .arg("--out")
-        .arg(dir.path().join("o"))
-        .output()
-        .unwrap();
+    let o = lidar2d("register", &path, &[], &dir.path().join("o"));
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(t.contains("truncated.mcap"), "{t}");
@@ -339,13 +315,7 @@ fn truncated_bz2_ros1_bag_keeps_the_scans_before_the_cut() {
     // Cut inside the first of its two chunks: nothing readable, said clearly.
     let early = dir.path().join("early-bz2.bag");
     std::fs::write(&early, &whole[..whole.len() / 2]).unwrap();
-    let o = bin()
-        .args(["lidar2d", "register", "--scans"])
-        .arg(&early)
-        .arg("--out")
-        .arg(dir.path().join("e"))
-        .output()
-        .unwrap();
+    let o = lidar2d("register", &early, &[], &dir.path().join("e"));
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("early-bz2.bag"), "{}", text(&o));
     assert!(
@@ -356,13 +326,7 @@ fn truncated_bz2_ros1_bag_keeps_the_scans_before_the_cut() {
     // Cut inside the second chunk: the first chunk's scans, with a warning counting them.
     let path = dir.path().join("cut-bz2.bag");
     std::fs::write(&path, &whole[..whole.len() * 9 / 10]).unwrap();
-    let o = bin()
-        .args(["lidar2d", "register", "--scans"])
-        .arg(&path)
-        .arg("--out")
-        .arg(dir.path().join("o"))
-        .output()
-        .unwrap();
+    let o = lidar2d("register", &path, &[], &dir.path().join("o"));
     let t = text(&o);
     assert!(o.status.success(), "{t}");
     assert!(t.contains("cut-bz2.bag"), "{t}");
@@ -399,13 +363,12 @@ fn deskew_moves_the_scans_of_a_bag_only() {
     );
     assert!(said.contains("--deskew needs odometry"), "{said}");
     // A scan file has no per-beam times: the flag is refused.
-    let o = bin()
-        .args(["lidar2d", "run", "--deskew", "--scans"])
-        .arg(bags().join("sim.toml"))
-        .arg("--out")
-        .arg(dir.path().join("csv"))
-        .output()
-        .unwrap();
+    let o = lidar2d(
+        "run",
+        &bags().join("sim.toml"),
+        &["--deskew"],
+        &dir.path().join("csv"),
+    );
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(
         text(&o).contains("--deskew applies to ROS bags"),

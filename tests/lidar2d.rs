@@ -14,13 +14,7 @@ fn real(rel: &str) -> Option<PathBuf> {
 
 /// `orchard lidar2d register --bands off -q --scans SCANS --out OUT`, whatever its exit.
 fn register(scans: &Path, out: &Path) -> Output {
-    bin()
-        .args(["lidar2d", "register", "--bands", "off", "-q", "--scans"])
-        .arg(scans)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .unwrap()
+    common::lidar2d("register", scans, &["--bands", "off", "-q"], out)
 }
 
 /// Fails the test with the run's stderr when it did not succeed.
@@ -95,24 +89,8 @@ fn simulated_paper_scene_end_to_end() {
     let dir = tempfile::tempdir().unwrap();
     let sim = dir.path().join("sim");
     let run = dir.path().join("run");
-    let o = bin()
-        .args([
-            "lidar2d", "simulate", "--scene", "paper", "--seed", "7", "-q", "--out",
-        ])
-        .arg(&sim)
-        .output()
-        .unwrap();
-    assert_ok(&o);
-    let o = bin()
-        .args(["lidar2d", "run", "-q", "--seed", "7", "--scans"])
-        .arg(sim.join("scans.csv"))
-        .arg("--odometry")
-        .arg(sim.join("odometry.csv"))
-        .arg("--out")
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert_ok(&o);
+    common::lidar2d_simulate(&sim, &["--scene", "paper", "--seed", "7"]);
+    common::lidar2d_run_simulated(&sim, &["--seed", "7"], &run);
     let truth = Csv::read(sim.join("truth_trees.csv"));
     let found = Csv::read(run.join("trees.csv"));
     assert_eq!(truth.rows.len(), 14);
@@ -167,24 +145,8 @@ fn dense_scene_finds_its_crowns_and_says_what_it_rejected() {
     let dir = tempfile::tempdir().unwrap();
     let sim = dir.path().join("sim");
     let run = dir.path().join("run");
-    let o = bin()
-        .args([
-            "lidar2d", "simulate", "--scene", "dense", "--seed", "42", "-q", "--out",
-        ])
-        .arg(&sim)
-        .output()
-        .unwrap();
-    assert_ok(&o);
-    let o = bin()
-        .args(["lidar2d", "run", "-q", "--seed", "42", "--scans"])
-        .arg(sim.join("scans.csv"))
-        .arg("--odometry")
-        .arg(sim.join("odometry.csv"))
-        .arg("--out")
-        .arg(&run)
-        .output()
-        .unwrap();
-    assert_ok(&o);
+    common::lidar2d_simulate(&sim, &["--scene", "dense", "--seed", "42"]);
+    common::lidar2d_run_simulated(&sim, &["--seed", "42"], &run);
     let truth = Csv::read(sim.join("truth_trees.csv"));
     let found = Csv::read(run.join("trees.csv"));
     let (matched, _, _, _) = match_trees(&found, &truth);
@@ -245,13 +207,12 @@ fn bad_scan_files_fail_cleanly() {
     for (name, text, want) in cases {
         let p = dir.path().join(name);
         std::fs::write(&p, text).unwrap();
-        let o = bin()
-            .args(["lidar2d", "register", "-q", "--scans"])
-            .arg(&p)
-            .arg("--out")
-            .arg(dir.path().join(format!("out-{name}")))
-            .output()
-            .unwrap();
+        let o = common::lidar2d(
+            "register",
+            &p,
+            &["-q"],
+            &dir.path().join(format!("out-{name}")),
+        );
         assert_eq!(o.status.code(), Some(1), "{name}");
         let err = stderr(&o);
         assert!(err.contains(want) && err.contains(name), "{name}: {err}");
@@ -403,16 +364,14 @@ fn paper_3101_sensor_with_x_to_the_right_finds_its_trees() {
     let truth = Csv::read(dir.join("trees_truth.csv"));
     for frame in ["first-scan", "row"] {
         let out = tmp.path().join(frame);
-        let st = bin()
-            .args(["-q", "lidar2d", "run", "--frame", frame, "--scans"])
-            .arg(dir.join("scans.csv"))
-            .arg("--odometry")
-            .arg(dir.join("odometry.csv"))
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        assert_ok(&st);
+        let odometry = dir.join("odometry.csv");
+        let extra = ["-q", "--frame", frame, "--odometry", common::arg(&odometry)];
+        assert_ok(&common::lidar2d(
+            "run",
+            &dir.join("scans.csv"),
+            &extra,
+            &out,
+        ));
         let det = Csv::read(out.join("trees.csv"));
         if frame == "first-scan" {
             // Measured: 14 of 14, 0 false, mean centre error 0.06–0.07 m, every side right.
@@ -471,13 +430,7 @@ fn angles_in_degrees_and_all_zero_ranges_are_clear_errors() {
     )
     .unwrap();
     for (file, words) in [(&deg, "angle_unit"), (&zero, "every range")] {
-        let st = bin()
-            .args(["-q", "lidar2d", "run", "--scans"])
-            .arg(file)
-            .arg("--out")
-            .arg(tmp.path().join("out"))
-            .output()
-            .unwrap();
+        let st = common::lidar2d("run", file, &["-q"], &tmp.path().join("out"));
         let err = stderr(&st);
         assert!(!st.status.success(), "{err}");
         assert!(

@@ -7,9 +7,9 @@
 
 mod common;
 
-use common::{orchard, sample, stderr};
+use common::{leftovers, orchard, sample, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 
 /// The outputs of `process` that two runs with the same seed write byte for byte (all but the
 /// manifest, which holds timings).
@@ -21,11 +21,6 @@ const DETERMINISTIC: [&str; 6] = [
     "yield_map.png",
     "yield_map.svg",
 ];
-
-/// The binary under test, as a program name for `strace`.
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_orchard")
-}
 
 /// The arguments of a `process` run of the sample's cloud over `blocks` into `out`, then `extra`.
 fn sample_process_args(blocks: &str, out: &Path, extra: &[&str]) -> Vec<String> {
@@ -88,15 +83,6 @@ fn which_set(dir: &Path, sets: &[(u64, Vec<Option<Vec<u8>>>)]) -> u64 {
     panic!("the output folder holds a mixed set: {mixed:?}");
 }
 
-/// Names in `dir` that a run left beside the output folder (staging folders, lock files).
-fn leftovers(dir: &Path) -> Vec<String> {
-    std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.contains(".orchard-"))
-        .collect()
-}
-
 /// Two complete sets (seeds 1 and 2) and a folder `out` holding the first.
 struct Fixture {
     _root: tempfile::TempDir,
@@ -132,43 +118,13 @@ fn fixture() -> Fixture {
 
 /// The fixture, when strace can inject faults here (else `None`, with a message).
 fn fixture_under_strace() -> Option<Fixture> {
-    strace_works().then(fixture)
-}
-
-fn strace_works() -> bool {
-    let ok = Command::new("strace")
-        .args(["-f", "-o", "/dev/null", "true"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        eprintln!("skipped: strace is not installed or ptrace is not permitted here");
-    }
-    ok
+    common::strace_works().then(fixture)
 }
 
 /// Runs `process` (seed `seed`) under strace with one fault `inject` (an strace `inject=`
 /// expression); returns the exit status code (None when killed by a signal).
 fn run_with_fault(out: &Path, seed: u64, inject: &str) -> Option<i32> {
-    let o = Command::new("strace")
-        .args([
-            "-f",
-            "-o",
-            "/dev/null",
-            "-e",
-            &format!("inject={inject}"),
-            bin(),
-        ])
-        .args(process_args(out, seed))
-        .output()
-        .expect("run strace");
-    let stderr = stderr(&o);
-    assert!(
-        !stderr.contains("panicked"),
-        "{inject}: the run panicked: {stderr}"
-    );
-    // strace exits with the traced program's code, or 128+signal
-    o.status.code().filter(|c| *c < 128)
+    common::run_with_fault(process_args(out, seed), inject)
 }
 
 #[test]

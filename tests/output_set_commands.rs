@@ -8,9 +8,8 @@
 
 mod common;
 
-use common::{orchard, stderr};
+use common::{leftovers, orchard, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 
 /// One command under test: its arguments for output folder `out` and variant `v` (1 or 2, two
 /// runs whose outputs differ), and the files of its set compared byte for byte.
@@ -27,33 +26,15 @@ fn s(p: &Path) -> String {
     p.to_string_lossy().into_owned()
 }
 
-fn strace_works() -> bool {
-    let ok = Command::new("strace")
-        .args(["-f", "-o", "/dev/null", "true"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        eprintln!("skipped: strace is not installed or ptrace is not permitted here");
-    }
-    ok
-}
-
 /// Runs `args` (with the fault `inject` under strace when given); returns the exit code (None
 /// when killed by a signal). A panic fails the test.
 fn run(args: &[String], inject: Option<&str>) -> Option<i32> {
-    let o = match inject {
-        Some(inject) => Command::new("strace")
-            .args(["-f", "-o", "/dev/null", "-e", &format!("inject={inject}")])
-            .arg(env!("CARGO_BIN_EXE_orchard"))
-            .args(args)
-            .output()
-            .expect("run strace"),
-        None => orchard().args(args).output().expect("run orchard"),
-    };
+    if let Some(inject) = inject {
+        return common::run_with_fault(args, inject);
+    }
+    let o = orchard().args(args).output().expect("run orchard");
     let err = stderr(&o);
     assert!(!err.contains("panicked"), "{inject:?}: panicked: {err}");
-    // strace exits with the traced program's code, or 128+signal
     o.status.code().filter(|c| *c < 128)
 }
 
@@ -62,15 +43,6 @@ fn snapshot(dir: &Path, files: &[&str]) -> Vec<Option<Vec<u8>>> {
     files
         .iter()
         .map(|n| std::fs::read(dir.join(n)).ok())
-        .collect()
-}
-
-/// Names beside the output folder that a run left (staging folders, lock files).
-fn leftovers(dir: &Path) -> Vec<String> {
-    std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.contains(".orchard-"))
         .collect()
 }
 
@@ -195,7 +167,7 @@ fn lidar2d_inputs(root: &Path, config: &Path) -> [PathBuf; 2] {
 
 #[test]
 fn synth_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
-    if !strace_works() {
+    if !common::strace_works() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
@@ -239,7 +211,7 @@ fn synth_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
 #[test]
 #[ignore = "fails: ENOSPC at the first write hits stderr, and eprintln! panics (open, issue 20)"]
 fn lidar2d_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
-    if !strace_works() {
+    if !common::strace_works() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
@@ -296,7 +268,7 @@ fn lidar2d_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
 #[test]
 #[ignore = "fails: SIGKILL at write 20 leaves calibration.toml neither old nor new (open, issue 20)"]
 fn calibrate_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
-    if !strace_works() {
+    if !common::strace_works() {
         return;
     }
     let root = tempfile::tempdir().unwrap();

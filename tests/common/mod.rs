@@ -104,6 +104,88 @@ pub fn synth_tiny(out: &Path, blocks_per_row: u32, trees_per_block: u32, extra: 
     run(args)
 }
 
+/// `orchard lidar2d SUB --scans SCANS EXTRA --out OUT`, whatever its exit. The global flags
+/// (`-q`, `--seed`, `--config`, ...) may stand in `extra`.
+pub fn lidar2d(sub: &str, scans: &Path, extra: &[&str], out: &Path) -> Output {
+    orchard()
+        .args(["lidar2d", sub, "--scans"])
+        .arg(scans)
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("run orchard")
+}
+
+/// `orchard -q lidar2d simulate EXTRA --out SIM`; fails the test, with its output, when it does
+/// not succeed.
+pub fn lidar2d_simulate(sim: &Path, extra: &[&str]) {
+    let o = orchard()
+        .args(["-q", "lidar2d", "simulate"])
+        .args(extra)
+        .arg("--out")
+        .arg(sim)
+        .output()
+        .expect("run orchard");
+    assert_success(&o, "lidar2d simulate");
+}
+
+/// `orchard -q lidar2d run` on the scans and odometry of the simulation in `sim`, with `extra`,
+/// into `out`; fails the test, with its output, when it does not succeed.
+pub fn lidar2d_run_simulated(sim: &Path, extra: &[&str], out: &Path) {
+    let odometry = sim.join("odometry.csv");
+    let mut args = vec!["-q", "--odometry", arg(&odometry)];
+    args.extend_from_slice(extra);
+    let o = lidar2d("run", &sim.join("scans.csv"), &args, out);
+    assert_success(&o, "lidar2d run");
+}
+
+/// Names in `dir` that a run left beside its output folder (staging folders, lock files: names
+/// holding `.orchard-`).
+pub fn leftovers(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".orchard-"))
+        .collect()
+}
+
+/// Whether `strace` can trace a program here (installed, and ptrace permitted); says so when it
+/// cannot, for the tests that then skip their fault injection.
+pub fn strace_works() -> bool {
+    let ok = Command::new("strace")
+        .args(["-f", "-o", "/dev/null", "true"])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ok {
+        eprintln!("skipped: strace is not installed or ptrace is not permitted here");
+    }
+    ok
+}
+
+/// Runs `orchard ARGS` under strace with the one fault `inject` (an strace `inject=`
+/// expression, e.g. `write:signal=KILL:when=3`); returns its exit code, `None` when a signal
+/// killed it. A panic fails the test.
+pub fn run_with_fault<S: AsRef<OsStr>>(
+    args: impl IntoIterator<Item = S>,
+    inject: &str,
+) -> Option<i32> {
+    let o = Command::new("strace")
+        .args(["-f", "-o", "/dev/null", "-e", &format!("inject={inject}")])
+        .arg(env!("CARGO_BIN_EXE_orchard"))
+        .args(args)
+        .output()
+        .expect("run strace");
+    let err = stderr(&o);
+    assert!(
+        !err.contains("panicked"),
+        "{inject}: the run panicked: {err}"
+    );
+    // strace exits with the traced program's code, or 128+signal
+    o.status.code().filter(|c| *c < 128)
+}
+
 /// One `process` run over the committed sample orchard into `tmp/whole`, and its `plan` in two
 /// tasks (with `plan_args` added) into `tmp/plan`; returns the two folders.
 pub fn sample_whole_run_and_plan(tmp: &Path, plan_args: &[&str]) -> (PathBuf, PathBuf) {
