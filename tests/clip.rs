@@ -196,7 +196,12 @@ fn crs_mismatch_and_disjoint_polygons_are_clear_errors() {
             "polygons in a CRS that cannot be described",
             wrong_crs,
             &[],
-            &["EPSG:99999", "--blocks-crs"],
+            &[
+                "b0.geojson",
+                "cannot reproject",
+                "EPSG:99999",
+                "--blocks-crs",
+            ],
         ),
         (
             "lon/lat polygons over a UTM cloud",

@@ -1,7 +1,8 @@
 //! Polygons in another CRS than the cloud's, through the real binary on the real files of
 //! `../shared/data/real/`: reprojected to the cloud's CRS (and said so), RFC 7946 GeoJSON read
 //! as WGS 84, clouds in feet recognised and refused unless `--cloud-units` overrides. Skipped
-//! with a message when `../shared` is absent outside CI; in CI its absence fails.
+//! with a message when `../shared` is absent outside CI; in CI its absence fails. (A CRS that
+//! cannot be described is a clip case, in tests/clip.rs.)
 
 mod common;
 
@@ -111,35 +112,4 @@ fn polygons_in_the_clouds_crs_are_left_alone() {
     let (v, _) = info_json(&[&cloud, &blocks]);
     assert_eq!(v[1]["reprojection_to_cloud"], "none needed", "{}", v[1]);
     assert_eq!(v[0]["units"]["unit"], "metre");
-}
-
-#[test]
-fn undescribable_polygon_crs_is_a_clear_error() {
-    let Some(cloud) = real("las/crop.las") else {
-        return;
-    };
-    let tmp = tempfile::tempdir().unwrap();
-    let blocks = tmp.path().join("b.geojson");
-    std::fs::write(
-        &blocks,
-        r#"{"type": "FeatureCollection", "crs": {"type": "name", "properties": {"name": "EPSG:99999"}},
-        "features": [{"type": "Feature", "properties": {"block_id": "A"}, "geometry":
-        {"type": "Polygon", "coordinates": [[[0, 0], [1, 0], [1, 1], [0, 0]]]}}]}"#,
-    )
-    .unwrap();
-    let out = common::run([
-        "process".as_ref(),
-        "--cloud".as_ref(),
-        cloud.as_os_str(),
-        "--blocks".as_ref(),
-        blocks.as_os_str(),
-        "--out".as_ref(),
-        tmp.path().join("o").as_os_str(),
-    ]);
-    let err = common::stderr(&out);
-    assert!(!out.status.success());
-    assert!(
-        err.contains("b.geojson") && err.contains("cannot reproject") && err.contains("EPSG:99999"),
-        "{err}"
-    );
 }
