@@ -160,12 +160,13 @@ fn key_at(c: [i32; 3], level: i32) -> VoxelKey {
     }
 }
 
-/// A well-mixed 64-bit hash of the point index (splitmix64).
-fn mix(i: u64) -> u64 {
-    let mut z = i.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+/// The grid cell of a packed key ([`pack`]).
+fn unpack(k: u32) -> [i32; 3] {
+    [
+        (k & 1023) as i32,
+        ((k >> 10) & 1023) as i32,
+        (k >> 20) as i32,
+    ]
 }
 
 /// Where every point goes: the leaf depth of each grid cell, and the level thresholds.
@@ -183,11 +184,7 @@ impl Tree {
         let mut per_level: Vec<HashMap<VoxelKey, u64>> =
             vec![HashMap::new(); GRID_DEPTH as usize + 1];
         for (&k, &n) in counts {
-            let c = [
-                (k & 1023) as i32,
-                ((k >> 10) & 1023) as i32,
-                (k >> 20) as i32,
-            ];
+            let c = unpack(k);
             for (l, m) in per_level.iter_mut().enumerate() {
                 *m.entry(key_at(c, l as i32)).or_default() += n;
             }
@@ -195,11 +192,7 @@ impl Tree {
         let leaf_depth = counts
             .keys()
             .map(|&k| {
-                let c = [
-                    (k & 1023) as i32,
-                    ((k >> 10) & 1023) as i32,
-                    (k >> 20) as i32,
-                ];
+                let c = unpack(k);
                 let d = (0..GRID_DEPTH)
                     .find(|&l| per_level[l as usize][&key_at(c, l)] <= max_node_points)
                     .unwrap_or(GRID_DEPTH);
@@ -238,9 +231,19 @@ impl Tree {
             .get(&pack(c))
             .copied()
             .unwrap_or(GRID_DEPTH as u8) as usize;
-        let h = mix(i);
+        // A well-mixed 64-bit hash of the point index.
+        let h = orchard_core::random::splitmix64(i);
         let level = self.thresholds[d].iter().position(|&t| h <= t).unwrap_or(d) as i32;
         key_at(c, level)
+    }
+
+    /// The nodes of the spilled records `recs` (records of `record_len` bytes, the first
+    /// with index `first`), in record order; computed on every core.
+    fn nodes(&self, first: u64, recs: &[u8], record_len: usize) -> Vec<VoxelKey> {
+        recs.par_chunks(record_len)
+            .enumerate()
+            .map(|(i, r)| self.node(first + i as u64, r))
+            .collect()
     }
 }
 
@@ -435,14 +438,8 @@ pub fn write_copc(
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let spill_file = tempfile::NamedTempFile::new_in(dir).map_err(|e| Error::io(dir, e))?;
+    let (spill_file, spilled) = spill_to_temp(&mut src, in_format, extra, dir, progress)?;
     let spill_path = spill_file.path().to_path_buf();
-    let spilled = {
-        let mut w = BufWriter::with_capacity(1 << 22, spill_file.as_file());
-        let s = spill_points(&mut src, in_format, extra, &mut w, &spill_path, progress)?;
-        w.flush().map_err(|e| Error::io(&spill_path, e))?;
-        s
-    };
     drop(src);
     if spilled.count == 0 {
         return Err(Error::bad_input(
@@ -451,61 +448,15 @@ pub fn write_copc(
         ));
     }
     let spill = RecordFile::open(&spill_path, 0, record_len, spilled.count)?;
-    let so = crate::las::scale_offset(header.transforms());
-    let lo: [f64; 3] = std::array::from_fn(|a| so[a].1 + so[a].0 * spilled.min[a] as f64);
-    let hi: [f64; 3] = std::array::from_fn(|a| so[a].1 + so[a].0 * spilled.max[a] as f64);
-    let half = (0..3).map(|a| (hi[a] - lo[a]) / 2.0).fold(0.0, f64::max);
-    // A little larger than the points' extent, so the largest point lies inside the last cell.
-    let halfsize = half * (1.0 + 1e-9) + so.iter().map(|s| s.0.abs()).fold(0.0, f64::max);
-    let center: [f64; 3] = std::array::from_fn(|a| (lo[a] + hi[a]) / 2.0);
-    let cube = Cube {
-        min: std::array::from_fn(|a| center[a] - halfsize),
-        side: 2.0 * halfsize,
-        so,
-    };
-
-    // Pass 2: points per grid cell; then the tree.
-    let mut counts: HashMap<u32, u64> = HashMap::new();
-    for_each_block(&spill, |_, recs| {
-        let cells: Vec<u32> = recs
-            .par_chunks(record_len)
-            .map(|r| pack(cube.cell(r)))
-            .collect();
-        for c in cells {
-            *counts.entry(c).or_default() += 1;
-        }
-        Ok(())
-    })?;
-    let tree = Tree::new(cube, &counts, opts.max_node_points);
-    drop(counts);
-
-    // Pass 3: points per node, for the batches.
-    let mut per_node: BTreeMap<VoxelKey, u64> = BTreeMap::new();
-    for_each_block(&spill, |first, recs| {
-        let keys: Vec<VoxelKey> = recs
-            .par_chunks(record_len)
-            .enumerate()
-            .map(|(i, r)| tree.node(first + i as u64, r))
-            .collect();
-        for k in keys {
-            *per_node.entry(k).or_default() += 1;
-        }
-        Ok(())
-    })?;
-    let order: Vec<(VoxelKey, u64)> = per_node.into_iter().collect();
-    let mut batches: Vec<std::ops::Range<usize>> = Vec::new();
-    let mut start = 0;
-    let mut bytes = 0u64;
-    for (i, (_, n)) in order.iter().enumerate() {
-        let b = n * record_len as u64;
-        if i > start && bytes + b > opts.memory_bytes {
-            batches.push(start..i);
-            start = i;
-            bytes = 0;
-        }
-        bytes += b;
-    }
-    batches.push(start..order.len());
+    let (cube, center, halfsize) =
+        root_cube(&spilled, crate::las::scale_offset(header.transforms()));
+    let tree = Tree::new(
+        cube,
+        &cell_counts(&spill, &cube, record_len)?,
+        opts.max_node_points,
+    );
+    let order = node_counts(&spill, &tree, record_len)?;
+    let batches = batches(&order, record_len, opts.memory_bytes);
 
     // The file: header, VLRs, then the chunks.
     let laz_vlr = laz::LazVlrBuilder::default()
@@ -513,138 +464,34 @@ pub fn write_copc(
         .map_err(|e| Error::bad_input(input, format!("cannot make the LASzip VLR: {e}")))?
         .with_variable_chunk_size()
         .build();
-    let mut laz_bytes = Vec::new();
-    laz_vlr
-        .write_to(&mut laz_bytes)
-        .map_err(|e| Error::io(output, e))?;
-    let mut vlrs = vlr_bytes(
-        USER_ID,
-        INFO_RECORD_ID,
-        "COPC info",
-        &CopcInfo {
-            center,
-            halfsize,
-            spacing: 0.0,
-            root_hier_offset: 0,
-            root_hier_size: 0,
-            gpstime_minimum: 0.0,
-            gpstime_maximum: 0.0,
-        }
-        .to_bytes(),
-        false,
-    );
-    vlrs.extend(vlr_bytes(
-        crate::copc::LASZIP_USER_ID,
-        crate::copc::LASZIP_RECORD_ID,
-        "laz variable chunks",
-        &laz_bytes,
-        false,
-    ));
-    let mut n_vlrs = 2u32;
-    let mut wkt = false;
-    let mut evlrs = Vec::new();
-    let mut n_evlrs = 1u32;
-    for v in header.all_vlrs() {
-        let user = v.user_id.trim_end_matches('\0');
-        if user == USER_ID || user == crate::copc::LASZIP_USER_ID {
-            continue;
-        }
-        wkt |= user == "LASF_Projection" && v.record_id == 2112;
-        if v.data.len() <= u16::MAX as usize {
-            vlrs.extend(vlr_bytes(user, v.record_id, &v.description, &v.data, false));
-            n_vlrs += 1;
-        } else {
-            evlrs.extend(vlr_bytes(user, v.record_id, &v.description, &v.data, true));
-            n_evlrs += 1;
-        }
-    }
-    let offset_to_points = (HEADER_LEN + vlrs.len()) as u64;
+    let vlrs = Vlrs::new(&header, &laz_vlr, center, halfsize, output)?;
+    let offset_to_points = (HEADER_LEN + vlrs.vlrs.len()) as u64;
     let file = out.file().try_clone().map_err(|e| Error::io(output, e))?;
     let mut w = BufWriter::with_capacity(1 << 22, file);
     let werr = |e: std::io::Error| Error::io(output, e);
     w.write_all(&[0u8; HEADER_LEN]).map_err(werr)?;
-    w.write_all(&vlrs).map_err(werr)?;
+    w.write_all(&vlrs.vlrs).map_err(werr)?;
     w.write_all(&0i64.to_le_bytes()).map_err(werr)?; // offset of the chunk table, set below
-    let mut at = offset_to_points + 8;
-    let mut table = laz::laszip::ChunkTable::with_capacity(order.len());
-    let mut entries: BTreeMap<VoxelKey, (u64, i32, i32)> = BTreeMap::new();
-    let index_of: HashMap<VoxelKey, usize> = order
-        .iter()
-        .enumerate()
-        .map(|(i, (k, _))| (*k, i))
-        .collect();
-    for range in &batches {
-        let mut bufs: Vec<Vec<u8>> = order[range.clone()]
-            .iter()
-            .map(|(_, n)| Vec::with_capacity((n * record_len as u64) as usize))
-            .collect();
-        for_each_block(&spill, |first, recs| {
-            let keys: Vec<VoxelKey> = recs
-                .par_chunks(record_len)
-                .enumerate()
-                .map(|(i, r)| tree.node(first + i as u64, r))
-                .collect();
-            for (k, r) in keys.iter().zip(recs.chunks_exact(record_len)) {
-                let i = index_of[k];
-                if range.contains(&i) {
-                    bufs[i - range.start].extend_from_slice(r);
-                }
-            }
-            Ok(())
-        })?;
-        let chunks: Vec<Result<Vec<u8>>> = bufs
-            .par_iter()
-            .map(|b| compress_node(b, format, extra as u16, record_len, output))
-            .collect();
-        drop(bufs);
-        for (i, c) in range.clone().zip(chunks) {
-            let c = c?;
-            let (key, n) = order[i];
-            w.write_all(&c).map_err(werr)?;
-            table.push(laz::laszip::ChunkTableEntry {
-                point_count: n,
-                byte_count: c.len() as u64,
-            });
-            entries.insert(key, (at, c.len() as i32, n as i32));
-            at += c.len() as u64;
-        }
-    }
-    let table_at = at;
-    table.write_to(&mut w, &laz_vlr).map_err(werr)?;
-    w.flush().map_err(werr)?;
+    let nodes = NodeLayout {
+        tree: &tree,
+        order: &order,
+        format,
+        extra: extra as u16,
+        record_len,
+    };
+    let (entries, table_at) = nodes.write_chunks(
+        &spill,
+        &batches,
+        &laz_vlr,
+        offset_to_points + 8,
+        &mut w,
+        output,
+    )?;
     let start_of_evlrs = w.stream_position().map_err(werr)?;
-
-    // Every ancestor of a node is in the hierarchy (with no points when it holds none).
-    let with_points: Vec<VoxelKey> = entries.keys().copied().collect();
-    let mut all: HashSet<VoxelKey> = with_points.iter().copied().collect();
-    for k in with_points {
-        let mut p = k;
-        while p.level > 0 {
-            p = p.parent();
-            all.insert(p);
-        }
-    }
-    let mut keys: Vec<VoxelKey> = all.into_iter().collect();
-    keys.sort();
-    let mut page = Vec::with_capacity(keys.len() * ENTRY_LEN);
-    for k in &keys {
-        let (off, size, n) = entries.get(k).copied().unwrap_or((0, 0, 0));
-        for v in [k.level, k.x, k.y, k.z] {
-            page.extend_from_slice(&v.to_le_bytes());
-        }
-        page.extend_from_slice(&off.to_le_bytes());
-        page.extend_from_slice(&size.to_le_bytes());
-        page.extend_from_slice(&n.to_le_bytes());
-    }
-    w.write_all(&vlr_bytes(
-        USER_ID,
-        HIERARCHY_RECORD_ID,
-        "EPT hierarchy",
-        &page,
-        true,
-    ))
-    .map_err(werr)?;
-    w.write_all(&evlrs).map_err(werr)?;
+    let (page, keys) = hierarchy_page(&entries);
+    let hierarchy = vlr_bytes(USER_ID, HIERARCHY_RECORD_ID, "EPT hierarchy", &page, true);
+    w.write_all(&hierarchy).map_err(werr)?;
+    w.write_all(&vlrs.evlrs).map_err(werr)?;
     let end = w.stream_position().map_err(werr)?;
 
     // Back to the start: header, COPC info, chunk table offset.
@@ -664,21 +511,20 @@ pub fn write_copc(
         format,
         record_len: record_len as u16,
         offset_to_points: offset_to_points as u32,
-        n_vlrs,
+        n_vlrs: vlrs.n_vlrs,
         spilled: &spilled,
         start_of_evlrs,
-        n_evlrs,
-        wkt,
+        n_evlrs: vlrs.n_evlrs,
+        wkt: vlrs.wkt,
     };
-    w.seek(SeekFrom::Start(0)).map_err(werr)?;
-    w.write_all(&header_bytes(&hf)).map_err(werr)?;
-    w.seek(SeekFrom::Start(HEADER_LEN as u64 + 54))
-        .map_err(werr)?;
-    w.write_all(&info.to_bytes()).map_err(werr)?;
-    w.seek(SeekFrom::Start(offset_to_points)).map_err(werr)?;
-    w.write_all(&(table_at as i64).to_le_bytes())
-        .map_err(werr)?;
-    w.flush().map_err(werr)?;
+    write_start(
+        &mut w,
+        &header_bytes(&hf),
+        &info,
+        offset_to_points,
+        table_at,
+    )
+    .map_err(werr)?;
     drop(w);
     out.commit()?;
     Ok(IndexSummary {
@@ -690,6 +536,287 @@ pub fn write_copc(
         write_batches: batches.len(),
         bytes: end,
     })
+}
+
+/// Pass 1 into a new temporary file in `dir` (removed when the returned handle is dropped).
+fn spill_to_temp(
+    src: &mut LasSource,
+    from: u8,
+    extra: usize,
+    dir: &Path,
+    progress: &dyn Fn(u64),
+) -> Result<(tempfile::NamedTempFile, Spilled)> {
+    let spill_file = tempfile::NamedTempFile::new_in(dir).map_err(|e| Error::io(dir, e))?;
+    let spill_path = spill_file.path().to_path_buf();
+    let mut w = BufWriter::with_capacity(1 << 22, spill_file.as_file());
+    let s = spill_points(src, from, extra, &mut w, &spill_path, progress)?;
+    w.flush().map_err(|e| Error::io(&spill_path, e))?;
+    drop(w);
+    Ok((spill_file, s))
+}
+
+/// Writes over the placeholders at the start of the file: the LAS `header`, the COPC info
+/// (after the info VLR's 54-byte header) and the chunk table's offset (at the start of the
+/// point data), then flushes.
+fn write_start(
+    w: &mut (impl Write + Seek),
+    header: &[u8],
+    info: &CopcInfo,
+    offset_to_points: u64,
+    table_at: u64,
+) -> std::io::Result<()> {
+    w.seek(SeekFrom::Start(0))?;
+    w.write_all(header)?;
+    w.seek(SeekFrom::Start(HEADER_LEN as u64 + 54))?;
+    w.write_all(&info.to_bytes())?;
+    w.seek(SeekFrom::Start(offset_to_points))?;
+    w.write_all(&(table_at as i64).to_le_bytes())?;
+    w.flush()
+}
+
+/// The root cube around the spilled points (scale and offset `so`), its centre and half
+/// size: a little larger than the points' extent, so the largest point lies inside the last
+/// cell.
+fn root_cube(spilled: &Spilled, so: [(f64, f64); 3]) -> (Cube, [f64; 3], f64) {
+    let lo: [f64; 3] = std::array::from_fn(|a| so[a].1 + so[a].0 * spilled.min[a] as f64);
+    let hi: [f64; 3] = std::array::from_fn(|a| so[a].1 + so[a].0 * spilled.max[a] as f64);
+    let half = (0..3).map(|a| (hi[a] - lo[a]) / 2.0).fold(0.0, f64::max);
+    let halfsize = half * (1.0 + 1e-9) + so.iter().map(|s| s.0.abs()).fold(0.0, f64::max);
+    let center: [f64; 3] = std::array::from_fn(|a| (lo[a] + hi[a]) / 2.0);
+    let cube = Cube {
+        min: std::array::from_fn(|a| center[a] - halfsize),
+        side: 2.0 * halfsize,
+        so,
+    };
+    (cube, center, halfsize)
+}
+
+/// Pass 2: points per grid cell (packed cell → count).
+fn cell_counts(spill: &RecordFile, cube: &Cube, record_len: usize) -> Result<HashMap<u32, u64>> {
+    let mut counts: HashMap<u32, u64> = HashMap::new();
+    for_each_block(spill, |_, recs| {
+        let cells: Vec<u32> = recs
+            .par_chunks(record_len)
+            .map(|r| pack(cube.cell(r)))
+            .collect();
+        for c in cells {
+            *counts.entry(c).or_default() += 1;
+        }
+        Ok(())
+    })?;
+    Ok(counts)
+}
+
+/// Pass 3: points per node, in key order (the order the nodes are written in).
+fn node_counts(spill: &RecordFile, tree: &Tree, record_len: usize) -> Result<Vec<(VoxelKey, u64)>> {
+    let mut per_node: BTreeMap<VoxelKey, u64> = BTreeMap::new();
+    for_each_block(spill, |first, recs| {
+        for k in tree.nodes(first, recs, record_len) {
+            *per_node.entry(k).or_default() += 1;
+        }
+        Ok(())
+    })?;
+    Ok(per_node.into_iter().collect())
+}
+
+/// The nodes of `order` (key, points) cut into runs whose raw records take at most
+/// `memory_bytes` each (a single node larger than that is a run of its own).
+fn batches(
+    order: &[(VoxelKey, u64)],
+    record_len: usize,
+    memory_bytes: u64,
+) -> Vec<std::ops::Range<usize>> {
+    let mut batches = Vec::new();
+    let mut start = 0;
+    let mut bytes = 0u64;
+    for (i, (_, n)) in order.iter().enumerate() {
+        let b = n * record_len as u64;
+        if i > start && bytes + b > memory_bytes {
+            batches.push(start..i);
+            start = i;
+            bytes = 0;
+        }
+        bytes += b;
+    }
+    batches.push(start..order.len());
+    batches
+}
+
+/// The VLRs written before the points and the EVLRs written after the hierarchy.
+struct Vlrs {
+    /// COPC info (zeros, set at the end), LASzip, then the input's other VLRs.
+    vlrs: Vec<u8>,
+    n_vlrs: u32,
+    /// Whether the input holds an OGC WKT CRS (header global encoding bit 4).
+    wkt: bool,
+    /// The input's VLRs too long for a VLR, as EVLRs.
+    evlrs: Vec<u8>,
+    /// EVLRs in all, the hierarchy included.
+    n_evlrs: u32,
+}
+
+impl Vlrs {
+    /// The VLRs of an output of `header`'s points with LASzip VLR `laz_vlr` and the root cube
+    /// `center`, `halfsize`; `output` names the file in errors.
+    fn new(
+        header: &las::Header,
+        laz_vlr: &laz::LazVlr,
+        center: [f64; 3],
+        halfsize: f64,
+        output: &Path,
+    ) -> Result<Vlrs> {
+        let mut laz_bytes = Vec::new();
+        laz_vlr
+            .write_to(&mut laz_bytes)
+            .map_err(|e| Error::io(output, e))?;
+        let mut vlrs = vlr_bytes(
+            USER_ID,
+            INFO_RECORD_ID,
+            "COPC info",
+            &CopcInfo {
+                center,
+                halfsize,
+                spacing: 0.0,
+                root_hier_offset: 0,
+                root_hier_size: 0,
+                gpstime_minimum: 0.0,
+                gpstime_maximum: 0.0,
+            }
+            .to_bytes(),
+            false,
+        );
+        vlrs.extend(vlr_bytes(
+            crate::copc::LASZIP_USER_ID,
+            crate::copc::LASZIP_RECORD_ID,
+            "laz variable chunks",
+            &laz_bytes,
+            false,
+        ));
+        let mut v = Vlrs {
+            vlrs,
+            n_vlrs: 2,
+            wkt: false,
+            evlrs: Vec::new(),
+            n_evlrs: 1,
+        };
+        for r in header.all_vlrs() {
+            let user = r.user_id.trim_end_matches('\0');
+            if user == USER_ID || user == crate::copc::LASZIP_USER_ID {
+                continue;
+            }
+            v.wkt |= user == "LASF_Projection" && r.record_id == 2112;
+            if r.data.len() <= u16::MAX as usize {
+                v.vlrs
+                    .extend(vlr_bytes(user, r.record_id, &r.description, &r.data, false));
+                v.n_vlrs += 1;
+            } else {
+                v.evlrs
+                    .extend(vlr_bytes(user, r.record_id, &r.description, &r.data, true));
+                v.n_evlrs += 1;
+            }
+        }
+        Ok(v)
+    }
+}
+
+/// Where each node's points come from and how its chunk is made.
+struct NodeLayout<'a> {
+    tree: &'a Tree,
+    /// The nodes in write order, with their point counts.
+    order: &'a [(VoxelKey, u64)],
+    format: u8,
+    extra: u16,
+    record_len: usize,
+}
+
+/// Per node: (offset of its chunk in the file, chunk bytes, points).
+type Entries = BTreeMap<VoxelKey, (u64, i32, i32)>;
+
+impl NodeLayout<'_> {
+    /// Writes every node's chunk to `w` (starting at file offset `at`), one batch of nodes
+    /// per pass over `spill`, then the chunk table; returns the entries and the table's
+    /// offset. `output` names the file in errors.
+    fn write_chunks(
+        &self,
+        spill: &RecordFile,
+        batches: &[std::ops::Range<usize>],
+        laz_vlr: &laz::LazVlr,
+        mut at: u64,
+        w: &mut impl Write,
+        output: &Path,
+    ) -> Result<(Entries, u64)> {
+        let werr = |e: std::io::Error| Error::io(output, e);
+        let mut table = laz::laszip::ChunkTable::with_capacity(self.order.len());
+        let mut entries = Entries::new();
+        let index_of: HashMap<VoxelKey, usize> = self
+            .order
+            .iter()
+            .enumerate()
+            .map(|(i, (k, _))| (*k, i))
+            .collect();
+        let record_len = self.record_len;
+        for range in batches {
+            let mut bufs: Vec<Vec<u8>> = self.order[range.clone()]
+                .iter()
+                .map(|(_, n)| Vec::with_capacity((n * record_len as u64) as usize))
+                .collect();
+            for_each_block(spill, |first, recs| {
+                let keys = self.tree.nodes(first, recs, record_len);
+                for (k, r) in keys.iter().zip(recs.chunks_exact(record_len)) {
+                    let i = index_of[k];
+                    if range.contains(&i) {
+                        bufs[i - range.start].extend_from_slice(r);
+                    }
+                }
+                Ok(())
+            })?;
+            let chunks: Vec<Result<Vec<u8>>> = bufs
+                .par_iter()
+                .map(|b| compress_node(b, self.format, self.extra, record_len, output))
+                .collect();
+            drop(bufs);
+            for (i, c) in range.clone().zip(chunks) {
+                let c = c?;
+                let (key, n) = self.order[i];
+                w.write_all(&c).map_err(werr)?;
+                table.push(laz::laszip::ChunkTableEntry {
+                    point_count: n,
+                    byte_count: c.len() as u64,
+                });
+                entries.insert(key, (at, c.len() as i32, n as i32));
+                at += c.len() as u64;
+            }
+        }
+        table.write_to(&mut *w, laz_vlr).map_err(werr)?;
+        w.flush().map_err(werr)?;
+        Ok((entries, at))
+    }
+}
+
+/// The hierarchy page (one entry per node, and per ancestor of one, with no points when it
+/// holds none) and its keys in order.
+fn hierarchy_page(entries: &Entries) -> (Vec<u8>, Vec<VoxelKey>) {
+    let mut all: HashSet<VoxelKey> = entries.keys().copied().collect();
+    for &k in entries.keys() {
+        let mut p = k;
+        while p.level > 0 {
+            p = p.parent();
+            all.insert(p);
+        }
+    }
+    let mut keys: Vec<VoxelKey> = all.into_iter().collect();
+    keys.sort();
+    let mut page = Vec::with_capacity(keys.len() * ENTRY_LEN);
+    for k in &keys {
+        let (off, size, n) = entries.get(k).copied().unwrap_or((0, 0, 0));
+        for v in [k.level, k.x, k.y, k.z] {
+            page.extend_from_slice(&v.to_le_bytes());
+        }
+        page.extend_from_slice(&off.to_le_bytes());
+        page.extend_from_slice(&size.to_le_bytes());
+        page.extend_from_slice(&n.to_le_bytes());
+    }
+    (page, keys)
 }
 
 /// The creation day of year and year of a LAS header (bytes 90..94), as stored.
@@ -724,278 +851,4 @@ fn compress_node(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::copc::{Area, CopcFile, CopcSource};
-    use las::point::{Classification, ScanDirection};
-    use las::{Builder, Color, Point, Reader, Transform, Vector, Writer};
-
-    /// `n` points of format `format` with every attribute varied, written to `path`.
-    fn write_las(path: &Path, format: u8, n: usize) -> Vec<Point> {
-        let mut b = Builder::from(if format >= 6 { (1, 4) } else { (1, 2) });
-        b.point_format = las::point::Format::new(format).unwrap();
-        let t = Transform {
-            scale: 0.001,
-            offset: 1000.0,
-        };
-        b.transforms = Vector { x: t, y: t, z: t };
-        let mut w = Writer::from_path(path, b.into_header().unwrap()).unwrap();
-        let mut state = 99u64;
-        let mut next = |m: u64| {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 33) % m
-        };
-        let mut pts = Vec::new();
-        for _ in 0..n {
-            let legacy = format < 6;
-            let nret = 1 + next(if legacy { 5 } else { 15 }) as u8;
-            let mut p = Point {
-                x: 1000.0 + next(50_000) as f64 * 0.001,
-                y: 1000.0 + next(30_000) as f64 * 0.001,
-                z: 1000.0 + next(10_000) as f64 * 0.001,
-                intensity: next(65536) as u16,
-                return_number: 1 + next(nret as u64) as u8,
-                number_of_returns: nret,
-                scan_direction: if next(2) == 0 {
-                    ScanDirection::LeftToRight
-                } else {
-                    ScanDirection::RightToLeft
-                },
-                is_edge_of_flight_line: next(2) == 1,
-                classification: Classification::new(next(if legacy { 32 } else { 256 }) as u8)
-                    .unwrap_or(Classification::Unclassified),
-                is_synthetic: next(2) == 1,
-                is_key_point: next(2) == 1,
-                is_withheld: next(2) == 1,
-                scan_angle: next(181) as f32 - 90.0,
-                user_data: next(256) as u8,
-                point_source_id: next(65536) as u16,
-                ..Default::default()
-            };
-            if b_has_gps(format) {
-                p.gps_time = Some(next(1_000_000) as f64 * 0.25);
-            }
-            if matches!(format, 2 | 3 | 5 | 7 | 8 | 10) {
-                p.color = Some(Color::new(
-                    next(65536) as u16,
-                    next(65536) as u16,
-                    next(65536) as u16,
-                ));
-            }
-            if matches!(format, 8 | 10) {
-                p.nir = Some(next(65536) as u16);
-            }
-            w.write_point(p.clone()).unwrap();
-            pts.push(p);
-        }
-        w.close().unwrap();
-        pts
-    }
-
-    fn b_has_gps(format: u8) -> bool {
-        !matches!(format, 0 | 2)
-    }
-
-    /// Every attribute of a point that COPC keeps, as comparable integers (coordinates in
-    /// thousandths, the scan angle in whole degrees), for order-free comparison.
-    fn fields(p: &Point) -> Vec<i64> {
-        let c = p.color.unwrap_or_default();
-        vec![
-            (p.x * 1000.0).round() as i64,
-            (p.y * 1000.0).round() as i64,
-            (p.z * 1000.0).round() as i64,
-            p.intensity as i64,
-            p.return_number as i64,
-            p.number_of_returns as i64,
-            matches!(p.scan_direction, ScanDirection::LeftToRight) as i64,
-            p.is_edge_of_flight_line as i64,
-            u8::from(p.classification) as i64,
-            p.is_synthetic as i64,
-            p.is_key_point as i64,
-            p.is_withheld as i64,
-            p.scan_angle.round() as i64,
-            p.user_data as i64,
-            p.point_source_id as i64,
-            p.gps_time.unwrap_or(0.0).to_bits() as i64,
-            c.red as i64,
-            c.green as i64,
-            c.blue as i64,
-            p.nir.unwrap_or(0) as i64,
-        ]
-    }
-
-    fn sorted(pts: impl IntoIterator<Item = Point>) -> Vec<Vec<i64>> {
-        let mut v: Vec<Vec<i64>> = pts.into_iter().map(|p| fields(&p)).collect();
-        v.sort();
-        v
-    }
-
-    /// Small nodes and a small memory budget, so the tree is deep and written in many passes.
-    const SMALL: IndexOptions = IndexOptions {
-        max_node_points: 400,
-        memory_bytes: 64 << 10,
-    };
-
-    #[test]
-    fn every_point_comes_back_with_every_attribute_from_each_point_format() {
-        let dir = tempfile::tempdir().unwrap();
-        for format in [0u8, 1, 2, 3, 6, 7, 8] {
-            let src = dir.path().join(format!("f{format}.las"));
-            let out = dir.path().join(format!("f{format}.copc.laz"));
-            let pts = write_las(&src, format, 20_000);
-            let s = write_copc(&src, &out, &SMALL, false, &|_| {}).unwrap();
-            assert_eq!(s.points, 20_000);
-            assert_eq!(s.point_format, copc_format(format));
-            assert!(s.max_level >= 2 && s.write_batches > 1, "{s:?}");
-            // Read back as a plain LAZ by the las crate: the LAZ stream is whole and valid.
-            let all = Reader::from_path(&out).unwrap().read_all().unwrap();
-            let back: Vec<Point> = all.points().map(|p| p.unwrap()).collect();
-            assert_eq!(sorted(back), sorted(pts.clone()), "format {format}");
-            // The las crate's own COPC reader finds them all through the hierarchy.
-            let mut lc = las::CopcReader::from_path(&out).unwrap();
-            let q = lc
-                .query(las::LodSelection::All, las::BoundsSelection::All)
-                .unwrap();
-            let back: Vec<Point> = q.points().map(|p| p.unwrap()).collect();
-            assert_eq!(
-                sorted(back),
-                sorted(pts.clone()),
-                "format {format}, las CopcReader"
-            );
-            // And node by node, every node once: the same points.
-            let mut copc = CopcFile::open(&out).unwrap();
-            assert_eq!(copc.point_format(), s.point_format);
-            let nodes = copc.nodes().to_vec();
-            assert_eq!(nodes.len(), s.nodes);
-            let raws = copc.read_nodes(&nodes).unwrap();
-            let hdr = Reader::from_path(&out).unwrap().header().clone();
-            let mut by_node = Vec::new();
-            for raw in raws {
-                for r in raw.chunks_exact(copc.record_len()) {
-                    let rp = las::raw::Point::read_from(r, hdr.point_format()).unwrap();
-                    by_node.push(Point::new(rp, hdr.transforms()));
-                }
-            }
-            assert_eq!(sorted(by_node), sorted(pts), "format {format}, by node");
-        }
-    }
-
-    #[test]
-    fn a_query_returns_exactly_the_points_inside_its_rectangles() {
-        let dir = tempfile::tempdir().unwrap();
-        let (src, out) = (dir.path().join("c.las"), dir.path().join("c.copc.laz"));
-        let pts = write_las(&src, 7, 30_000);
-        write_copc(&src, &out, &SMALL, false, &|_| {}).unwrap();
-        let areas = [
-            Area {
-                min: [1010.0, 1005.0],
-                max: [1013.5, 1012.25],
-            },
-            Area {
-                min: [1040.0, 1000.0],
-                max: [1050.0, 1001.0],
-            },
-        ];
-        let mut want: Vec<[i64; 3]> = pts
-            .iter()
-            .filter(|p| areas.iter().any(|a| a.contains(p.x, p.y)))
-            .map(|p| {
-                [
-                    (p.x * 1e3).round() as i64,
-                    (p.y * 1e3).round() as i64,
-                    (p.z * 1e3).round() as i64,
-                ]
-            })
-            .collect();
-        want.sort();
-        let mut src = CopcSource::open(&out, &areas).unwrap();
-        let mut chunk = orchard_core::cloud::PointChunk::default();
-        let mut got = Vec::new();
-        while src.read_chunk(1000, &mut chunk).unwrap() > 0 {
-            assert_eq!(chunk.rgb.len(), chunk.len());
-            for i in 0..chunk.len() {
-                got.push([
-                    (chunk.x[i] * 1e3).round() as i64,
-                    (chunk.y[i] * 1e3).round() as i64,
-                    (chunk.z[i] * 1e3).round() as i64,
-                ]);
-            }
-        }
-        got.sort();
-        assert!(!want.is_empty());
-        assert_eq!(got, want);
-        // Only the nodes over the rectangles were decompressed.
-        assert!(src.points_decoded() < 30_000, "{}", src.points_decoded());
-        assert!(src.points_decoded() >= want.len() as u64);
-    }
-
-    #[test]
-    fn the_same_input_gives_the_same_bytes_whatever_the_thread_count() {
-        let dir = tempfile::tempdir().unwrap();
-        let src = dir.path().join("c.las");
-        write_las(&src, 3, 10_000);
-        let mut files = Vec::new();
-        for threads in [1, 3] {
-            let out = dir.path().join(format!("t{threads}.copc.laz"));
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| write_copc(&src, &out, &SMALL, false, &|_| {}))
-                .unwrap();
-            files.push(std::fs::read(&out).unwrap());
-        }
-        assert_eq!(files[0], files[1]);
-    }
-
-    #[test]
-    fn a_hierarchy_pointing_outside_the_file_is_an_error_naming_the_node() {
-        let dir = tempfile::tempdir().unwrap();
-        let (src, out) = (dir.path().join("c.las"), dir.path().join("c.copc.laz"));
-        write_las(&src, 7, 5_000);
-        write_copc(&src, &out, &SMALL, false, &|_| {}).unwrap();
-        let info = *CopcFile::open(&out).unwrap().info();
-        let mut bytes = std::fs::read(&out).unwrap();
-        let len = bytes.len() as u64;
-        // The first entry that holds points: its offset moved past the end of the file.
-        let page = info.root_hier_offset as usize;
-        let e = (0..info.root_hier_size as usize / ENTRY_LEN)
-            .map(|i| page + i * ENTRY_LEN)
-            .find(|&e| i32::from_le_bytes(bytes[e + 28..e + 32].try_into().unwrap()) > 0)
-            .unwrap();
-        bytes[e + 16..e + 24].copy_from_slice(&(len + 1000).to_le_bytes());
-        let bad = dir.path().join("bad.copc.laz");
-        std::fs::write(&bad, &bytes).unwrap();
-        let err = CopcFile::open(&bad).unwrap_err().to_string();
-        assert!(
-            err.contains("bad.copc.laz")
-                && err.contains("outside the file")
-                && err.contains("node"),
-            "{err}"
-        );
-        // The root page itself beyond the end.
-        let mut bytes = std::fs::read(&out).unwrap();
-        let at = HEADER_LEN + 54 + 5 * 8;
-        bytes[at..at + 8].copy_from_slice(&(len * 2).to_le_bytes());
-        std::fs::write(&bad, &bytes).unwrap();
-        let err = CopcFile::open(&bad).unwrap_err().to_string();
-        assert!(
-            err.contains("root hierarchy page") && err.contains("outside the file"),
-            "{err}"
-        );
-    }
-
-    #[test]
-    fn an_existing_output_is_kept_without_force() {
-        let dir = tempfile::tempdir().unwrap();
-        let (src, out) = (dir.path().join("c.las"), dir.path().join("c.copc.laz"));
-        write_las(&src, 2, 100);
-        std::fs::write(&out, b"keep").unwrap();
-        assert!(write_copc(&src, &out, &SMALL, false, &|_| {}).is_err());
-        assert_eq!(std::fs::read(&out).unwrap(), b"keep");
-        write_copc(&src, &out, &SMALL, true, &|_| {}).unwrap();
-        assert!(CopcFile::is_copc(&out));
-    }
-}
+mod tests;
