@@ -363,16 +363,21 @@ impl PlySource {
         Ok(n)
     }
 
+    /// Reads the next line of an ascii file into `self.line`; `false` at the end of the file.
+    fn next_line(&mut self) -> Result<bool> {
+        self.line.clear();
+        let got = self
+            .reader
+            .read_line(&mut self.line)
+            .map_err(|e| Error::io(&self.path, e))?;
+        Ok(got > 0)
+    }
+
     /// Counts the non-blank lines after the last declared vertex of an ascii file.
     fn count_surplus_lines(&mut self) -> Result<u64> {
         let mut n = 0;
         loop {
-            self.line.clear();
-            let got = self
-                .reader
-                .read_line(&mut self.line)
-                .map_err(|e| Error::io(&self.path, e))?;
-            if got == 0 {
+            if !self.next_line()? {
                 return Ok(n);
             }
             if !self.line.trim().is_empty() {
@@ -455,12 +460,7 @@ impl PlySource {
     fn decode_ascii(&mut self, n: usize, out: &mut PointChunk) -> Result<()> {
         let mut values = vec![0.0f64; self.vertex.props.len()];
         for done in 0..n {
-            self.line.clear();
-            let got = self
-                .reader
-                .read_line(&mut self.line)
-                .map_err(|e| Error::io(&self.path, e))?;
-            if got == 0 {
+            if !self.next_line()? {
                 return Err(self.truncated(done));
             }
             let mut tokens = self.line.split_ascii_whitespace();

@@ -307,6 +307,20 @@ fn has_movable_neighbour(k: usize, width: usize, height: usize, movable: &[bool]
     })
 }
 
+/// The 4-neighbours of particle `k` in a `width` × `height` grid that lie inside it, in the
+/// reference's order: left, right, below, above.
+fn neighbours4(k: usize, width: usize, height: usize) -> impl Iterator<Item = usize> {
+    let (cx, cy) = (k % width, k / width);
+    [
+        (cx > 0).then(|| k - 1),
+        (cx + 1 < width).then(|| k + 1),
+        (cy > 0).then(|| k - width),
+        (cy + 1 < height).then(|| k + width),
+    ]
+    .into_iter()
+    .flatten()
+}
+
 /// The reference's `movableFilter`: returns how many particles it pinned.
 fn slope_post_process(
     width: usize,
@@ -337,15 +351,8 @@ fn slope_post_process(
             while head < group.len() {
                 let k = group[head];
                 head += 1;
-                let (cx, cy) = (k % width, k / width);
                 let mut link = Vec::with_capacity(4);
-                let cands = [
-                    (cx > 0).then(|| k - 1),
-                    (cx + 1 < width).then(|| k + 1),
-                    (cy > 0).then(|| k - width),
-                    (cy + 1 < height).then(|| k + width),
-                ];
-                for q in cands.into_iter().flatten() {
+                for q in neighbours4(k, width, height) {
                     if movable[q] {
                         if !visited[q] {
                             visited[q] = true;
@@ -366,14 +373,7 @@ fn slope_post_process(
             let mut queue = VecDeque::new();
             let mut seen = vec![false; group.len()];
             for (c, &k) in group.iter().enumerate() {
-                let (cx, cy) = (k % width, k / width);
-                let cands = [
-                    (cx > 0).then(|| k - 1),
-                    (cx + 1 < width).then(|| k + 1),
-                    (cy > 0).then(|| k - width),
-                    (cy + 1 < height).then(|| k + width),
-                ];
-                for q in cands.into_iter().flatten() {
+                for q in neighbours4(k, width, height) {
                     if !movable[q] && (terrain[k] - terrain[q]).abs() < step {
                         if movable[k] {
                             pos[k] = terrain[k];

@@ -298,6 +298,15 @@ impl GroundModel {
         if !(fx >= 0.0 && fy >= 0.0) {
             return None;
         }
+        self.bilinear(fx, fy)
+    }
+
+    /// Ground height at grid position (`fx`, `fy`) (particle spacings from the origin, both
+    /// ≥ 0), bilinear between the four surrounding particles; `None` outside the
+    /// cloth.
+    #[inline(always)]
+    fn bilinear(&self, fx: f64, fy: f64) -> Option<f64> {
+        let g = &self.grid;
         // (Saturating casts: an infinite coordinate becomes usize::MAX, which must not wrap.)
         let (c, r) = (fx as usize, fy as usize);
         if c >= g.width.saturating_sub(1) || r >= g.height.saturating_sub(1) {
@@ -335,19 +344,7 @@ impl GroundModel {
         if !(fx >= 0.0 && fy >= 0.0 && z.is_finite()) {
             return None;
         }
-        // (Saturating casts: an infinite coordinate becomes usize::MAX, which must not wrap.)
-        let (c, r) = (fx as usize, fy as usize);
-        if c >= g.width.saturating_sub(1) || r >= g.height.saturating_sub(1) {
-            return None;
-        }
-        let (sx, sy) = (fx - c as f64, fy - r as f64);
-        let k = r * g.width + c;
-        let zs = &self.ground_z;
-        let ground = zs[k] * (1.0 - sx) * (1.0 - sy)
-            + zs[k + g.width] * (1.0 - sx) * sy
-            + zs[k + g.width + 1] * sx * sy
-            + zs[k + 1] * sx * (1.0 - sy);
-        let d = z - ground;
+        let d = z - self.bilinear(fx, fy)?;
         let top = if self.band_top.is_empty() {
             self.class_threshold
         } else {

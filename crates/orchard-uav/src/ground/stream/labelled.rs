@@ -31,18 +31,30 @@ fn label_records(
         .zip(pd.raw_bytes().par_chunks(len * PAR_BLOCK))
         .map(|(o, bytes)| {
             o.copy_from_slice(bytes);
-            let mut counts = GroundCounts::default();
-            for rec in o.chunks_exact_mut(len) {
-                let (x, y, z) = record_xyz(rec, &t);
-                let c = count_one(&mut counts, model.classify_point(x, y, z));
-                set_class(rec, slot, c);
-            }
-            counts
+            label_in_place(model, o, len, &t, slot)
         })
         .reduce(GroundCounts::default, |mut a, b| {
             a.merge(&b);
             a
         })
+}
+
+/// Sets the classification (at `slot`) of every raw record (`len` bytes, coordinates by
+/// `transforms`) in `recs` from the model; returns the counts.
+fn label_in_place(
+    model: &GroundModel,
+    recs: &mut [u8],
+    len: usize,
+    transforms: &las::Vector<las::Transform>,
+    slot: (usize, u8),
+) -> GroundCounts {
+    let mut counts = GroundCounts::default();
+    for rec in recs.chunks_exact_mut(len) {
+        let (x, y, z) = record_xyz(rec, transforms);
+        let c = count_one(&mut counts, model.classify_point(x, y, z));
+        set_class(rec, slot, c);
+    }
+    counts
 }
 
 /// The header of a labelled copy of `input` (LAZ when `compress`): the input's, without its
@@ -256,13 +268,7 @@ fn copy_labelled_las(
                 records.with_slice(first, m, spare, |b| {
                     out.clear();
                     out.extend_from_slice(b);
-                    let mut c = GroundCounts::default();
-                    for rec in out.chunks_exact_mut(len) {
-                        let (x, y, z) = record_xyz(rec, &transforms);
-                        let class = count_one(&mut c, model.classify_point(x, y, z));
-                        set_class(rec, slot, class);
-                    }
-                    c
+                    label_in_place(model, out, len, &transforms, slot)
                 })
             })
             .try_reduce(GroundCounts::default, |mut a, b| {
