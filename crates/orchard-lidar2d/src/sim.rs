@@ -286,6 +286,13 @@ fn solid_box(centre: [f64; 2], hx: f64, hy: f64) -> Obstacle {
     }
 }
 
+/// A fruit bin (1.2 × 1.0 m, its long side along the row) standing in a row's gap at `centre`;
+/// returns its half-length along the row, metres (the next crown's spacing starts there).
+fn fruit_bin(centre: [f64; 2], statics: &mut Vec<Obstacle>) -> f64 {
+    statics.push(solid_box(centre, 0.5, 0.6));
+    0.6
+}
+
 fn harmonics(rng: &mut ChaCha8Rng, max_amp: f64) -> Vec<(f64, f64, f64)> {
     (2..=5)
         .map(|k| {
@@ -474,9 +481,7 @@ fn hard_world(rng: &mut ChaCha8Rng) -> World {
                 break;
             }
             if side == Side::Right && i == bin_at {
-                // A gap with a fruit bin (1.2 x 1.0 m) in it.
-                statics.push(solid_box([x, y], 0.5, 0.6));
-                prev_r = 0.6;
+                prev_r = fruit_bin([x, y], &mut statics);
                 i += 1;
                 continue;
             }

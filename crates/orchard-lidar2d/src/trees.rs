@@ -41,9 +41,9 @@
 //!     nearly touching, strongly lobed crowns LAPO-DBSCAN's clusters do not follow the crowns:
 //!     points go to the nearest centre, and centres (cluster means) sit on the lane-facing
 //!     surface, so the cuts between clusters fall anywhere, and many clusters hold half of one
-//!     crown and half of the next (diagnosis on the hard scene, seeds 42–49, with the true poses:
-//!     the same 84 % found as with the registered poses, so the loss was in detection, not in the
-//!     map). So the clusters of each side window are grouped into runs that touch along the path
+//!     crown and half of the next (in the hard scene the plain steps find as few crowns with
+//!     the true poses as with the registered ones: the loss is in detection, not in the map).
+//!     So the clusters of each side window are grouped into runs that touch along the path
 //!     (arc-length ranges less than `eps` apart), and each run is re-cut by dynamic programming
 //!     into the cheapest chain of pieces along the path (cuts on 0.1 m bins): a piece is a crown
 //!     (algebraic circle fit, from prefix sums, with its radius in Dyn_rad, its cells in Dyn_pts,
@@ -57,11 +57,10 @@
 //!     its outline spread over the depth the beams reach into the leaves (median local
 //!     thickness, the RMS distance of the cells within 0.25 m to their principal line, 5.6–7 cm
 //!     in the simulated crowns). A solid object (the fruit bin's face, a post, a person) leaves
-//!     a thin outline (1.5–3.5 cm): clusters thinner than the threshold are not trees. This was
-//!     the most common false detection in the hard scene once step 11 was in.
-//!     Off by default since step 13: crowns so dense that the beams stop at their surface (the
-//!     `dense` scene) leave outlines as thin as a bin's, and the straight-edge test takes the
-//!     bin without them.
+//!     a thin outline (1.5–3.5 cm): clusters thinner than the threshold are not trees.
+//!     Off by default: crowns so dense that the beams stop at their surface (the `dense` scene)
+//!     leave outlines as thin as a bin's, and the straight-edge test (step 13) takes the bin
+//!     without them.
 //!
 //! 13. (Our addition, [`TreeParams::straight_edge_m`].) A piece with a straight stretch along
 //!     the path (0.8 m within 2 cm RMS of one line) is a solid object with straight edges (a

@@ -12,7 +12,7 @@
 //! robot stands still for 5 s in the middle (the walkers keep walking).
 
 use super::{
-    behind_row, harmonics, polygon, solid_box, solid_circle, Side, TruthTree, Walker, World,
+    behind_row, fruit_bin, harmonics, polygon, solid_circle, Side, TruthTree, Walker, World,
 };
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -42,8 +42,7 @@ pub(super) fn dense_world(rng: &mut ChaCha8Rng) -> World {
                 break;
             }
             if side == Side::Right && i == bin_at {
-                statics.push(solid_box([x, y], 0.5, 0.6));
-                prev_r = 0.6;
+                prev_r = fruit_bin([x, y], &mut statics);
                 i += 1;
                 continue;
             }
