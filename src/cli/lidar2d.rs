@@ -93,7 +93,7 @@ pub struct TreesArgs {
 /// Inputs of `simulate`.
 #[derive(Debug, ClapArgs)]
 pub struct SimulateArgs {
-    /// Scene: paper, long, hard or dense.
+    /// Scene: paper, long, hard, dense or serpentine.
     #[arg(long, default_value = "paper")]
     pub scene: String,
     /// Sensor frame of the written scans: x-forward, or x-right (+x to the robot's right, +y
@@ -108,7 +108,7 @@ pub struct SimulateArgs {
 /// Inputs of `evaluate`.
 #[derive(Debug, ClapArgs)]
 pub struct EvaluateArgs {
-    /// Scene: paper, long, hard or dense.
+    /// Scene: paper, long, hard, dense or serpentine.
     #[arg(long, default_value = "paper")]
     pub scene: String,
     /// Seeded runs (seeds seed, seed+1, ...).
@@ -317,8 +317,14 @@ fn register_cmd(
         outln!("{} trees; outputs in {}", trees.len(), a.out.display());
         for r in &rows {
             outln!(
-                "  {} line: heading {:.4} rad, offset {:.3} m, {} trees, rms {:.3} m",
+                "  alley {} {} line{}: heading {:.4} rad, offset {:.3} m, {} trees, rms {:.3} m",
+                r.alley,
                 r.name,
+                if r.row > 0 {
+                    format!(" (row {})", r.row)
+                } else {
+                    String::new()
+                },
                 r.heading_rad,
                 r.offset_m,
                 r.trees,
@@ -348,8 +354,7 @@ fn trees_cmd(
     let t0 = std::time::Instant::now();
     let res = lidar2d::trees::detect(&map, &poses, &params.trees, seed)?;
     warn(common, &res.warnings);
-    let heading = res.travel.map_or(0.0, |t| t.heading_rad);
-    let rows = lidar2d::rows::fit_rows(&res.trees, heading);
+    let rows = lidar2d::rows::fit_alleys(&res.trees, &res.alleys);
     let ms = t0.elapsed().as_secs_f64() * 1000.0;
     output::write_trees(&out, &res.trees)?;
     output::write_objects(&out, &res.objects)?;
@@ -470,6 +475,13 @@ fn evaluate_cmd(
         100.0 * s.drift_fraction,
         100.0 * s.max_drift_fraction
     );
+    if s.row_known > 0 {
+        outln!(
+            "rows: {:.2} % of {} found trees given their true row",
+            100.0 * s.row_rate,
+            s.row_known
+        );
+    }
     outln!(
         "registration {:.3} ms per scan, tree detection {:.2} ms per run",
         1000.0 * s.register_s_per_scan,
@@ -483,11 +495,11 @@ fn evaluate_cmd(
 
 fn write_eval_csv(path: &Path, force: bool, scores: &[eval::RunScore]) -> anyhow::Result<()> {
     orchard::io::atomic::write_with(path, force, |w| {
-        writeln!(w, "seed,true_trees,detections,matched,positive_rate,false_rate,centre_error_m,trajectory_rms_m,end_drift_m,distance_m,scans,register_s,trees_s")?;
+        writeln!(w, "seed,true_trees,detections,matched,positive_rate,false_rate,centre_error_m,trajectory_rms_m,end_drift_m,distance_m,scans,register_s,trees_s,row_known,row_right")?;
         for r in scores {
             writeln!(
                 w,
-                "{},{},{},{},{:.5},{:.5},{:.4},{:.4},{:.4},{:.2},{},{:.4},{:.5}",
+                "{},{},{},{},{:.5},{:.5},{:.4},{:.4},{:.4},{:.2},{},{:.4},{:.5},{},{}",
                 r.seed,
                 r.detection.truth,
                 r.detection.detections,
@@ -500,7 +512,9 @@ fn write_eval_csv(path: &Path, force: bool, scores: &[eval::RunScore]) -> anyhow
                 r.distance_m,
                 r.scans,
                 r.register_s,
-                r.trees_s
+                r.trees_s,
+                r.detection.row_known,
+                r.detection.row_right
             )?;
         }
         Ok(())

@@ -64,6 +64,10 @@ pub struct DetectionScore {
     pub centre_error_m: f64,
     /// Largest centre error of the matched detections, metres.
     pub max_centre_error_m: f64,
+    /// Matched detections whose true tree has a known row (truth row > 0).
+    pub row_known: usize,
+    /// Of those, the detections given the true tree's row.
+    pub row_right: usize,
 }
 
 impl DetectionScore {
@@ -117,6 +121,10 @@ pub fn score_detections(
         used_d[i] = true;
         used_t[j] = true;
         s.matched += 1;
+        if truth[j].row > 0 {
+            s.row_known += 1;
+            s.row_right += usize::from(det[i].row == truth[j].row);
+        }
         sum += e;
         s.max_centre_error_m = s.max_centre_error_m.max(e);
     }
@@ -283,7 +291,7 @@ fn read_truth_trees(path: &std::path::Path) -> Result<Vec<TruthTree>> {
     let (Some(cx), Some(cy)) = (col("x"), col("y")) else {
         return Err(Error::bad_input(path, "truth trees need columns x and y"));
     };
-    let (cr, cs) = (col("radius_m"), col("side"));
+    let (cr, cs, crow) = (col("radius_m"), col("side"), col("row"));
     let mut out = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
         let rec = rec.map_err(|e| Error::bad_input(path, format!("line {}: {e}", i + 2)))?;
@@ -301,6 +309,7 @@ fn read_truth_trees(path: &std::path::Path) -> Result<Vec<TruthTree>> {
             x: num(cx)?,
             y: num(cy)?,
             radius_m: cr.map(num).transpose()?.unwrap_or(0.0),
+            row: crow.map(num).transpose()?.map_or(0, |r| r as usize),
         });
     }
     Ok(out)
@@ -352,6 +361,10 @@ pub struct Summary {
     pub drift_fraction: f64,
     /// Worst end drift as a fraction of the distance driven.
     pub max_drift_fraction: f64,
+    /// Matched trees with a known true row, and the share given that row (1 when none known).
+    pub row_known: usize,
+    /// Share of [`Summary::row_known`] given their true row.
+    pub row_rate: f64,
     /// Mean registration time per scan, seconds.
     pub register_s_per_scan: f64,
     /// Mean tree detection time per run, seconds.
@@ -372,7 +385,15 @@ pub fn summarise(scores: &[RunScore]) -> Summary {
         .map(|s| s.detection.centre_error_m * s.detection.matched as f64)
         .sum();
     let scans: usize = scores.iter().map(|s| s.scans).sum();
+    let row_known: usize = scores.iter().map(|s| s.detection.row_known).sum();
+    let row_right: usize = scores.iter().map(|s| s.detection.row_right).sum();
     Summary {
+        row_known,
+        row_rate: if row_known == 0 {
+            1.0
+        } else {
+            row_right as f64 / row_known as f64
+        },
         runs: n,
         positive_rate: matched as f64 / truth.max(1) as f64,
         false_rate: if det == 0 {
@@ -444,6 +465,7 @@ mod tests {
             x,
             y: 0.0,
             radius_m: 0.5,
+            row: 1,
         };
         let d = |x: f64| Tree {
             id: 0,
@@ -452,12 +474,14 @@ mod tests {
             y: 0.0,
             radius_m: 0.5,
             points: 9,
+            row: 1,
         };
         let s = score_detections(&[d(0.1), d(0.15), d(9.0)], &[t(0.0), t(3.0)], 0.5);
         assert_eq!(s.matched, 1);
         assert!((s.positive_rate() - 0.5).abs() < 1e-12);
         assert!((s.false_rate() - 2.0 / 3.0).abs() < 1e-12);
         assert!((s.centre_error_m - 0.1).abs() < 1e-12);
+        assert_eq!((s.row_known, s.row_right), (1, 1));
         let (rms, end) = trajectory_error(
             &[Pose2::identity(), Pose2::new(1.0, 0.0, 0.0)],
             &[Pose2::identity(), Pose2::new(1.0, 0.1, 0.0)],

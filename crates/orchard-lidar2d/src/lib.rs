@@ -30,6 +30,7 @@ use orchard_core::check::{positive, range};
 use orchard_core::Result;
 use serde::{Deserialize, Serialize};
 
+pub mod alleys;
 mod arc_chain;
 pub mod bag;
 
@@ -235,8 +236,7 @@ pub fn run_pipeline<S: input::ScanSource + ?Sized>(
         axis_hint,
     )?;
     warnings.extend(trees.warnings.iter().cloned());
-    let heading = trees.travel.map_or(0.0, |t| t.heading_rad);
-    let rows = rows::fit_rows(&trees.trees, heading);
+    let rows = rows::fit_alleys(&trees.trees, &trees.alleys);
     let trees_s = t1.elapsed().as_secs_f64();
     Ok(PipelineOutput {
         bands,

@@ -36,20 +36,23 @@ pub fn write_map(dir: &OutputDir, map: &[[f64; 2]], hits: &[u32]) -> Result<()> 
     })
 }
 
-/// `trees.csv`: tree_id,side,x,y,radius_m,points.
+/// `trees.csv`: tree_id,side,x,y,radius_m,points,row (side: relative to the travel of the
+/// first alley that saw the tree; row: numbered across the field from 1, the first alley's left
+/// row).
 pub fn write_trees(dir: &OutputDir, trees: &[Tree]) -> Result<()> {
     dir.write_with("trees.csv", |w| {
-        writeln!(w, "tree_id,side,x,y,radius_m,points")?;
+        writeln!(w, "tree_id,side,x,y,radius_m,points,row")?;
         for t in trees {
             writeln!(
                 w,
-                "{},{},{:.4},{:.4},{:.4},{}",
+                "{},{},{:.4},{:.4},{:.4},{},{}",
                 t.id,
                 t.side.as_str(),
                 t.x,
                 t.y,
                 t.radius_m,
-                t.points
+                t.points,
+                t.row
             )?;
         }
         Ok(())
@@ -83,14 +86,19 @@ pub fn write_objects(dir: &OutputDir, objects: &[RejectedObject]) -> Result<()> 
     })
 }
 
-/// `rows.csv`: line,heading_rad,offset_m,x0,y0,x1,y1,trees,rms_m.
+/// `rows.csv`: line,heading_rad,offset_m,x0,y0,x1,y1,trees,rms_m,alley,row: per alley (numbered
+/// from 1 in the order driven) its left and right row lines (`row`: their row number across
+/// the field) and its navigation line (`line` = centre, `row` 0).
 pub fn write_rows(dir: &OutputDir, rows: &[RowLine]) -> Result<()> {
     dir.write_with("rows.csv", |w| {
-        writeln!(w, "line,heading_rad,offset_m,x0,y0,x1,y1,trees,rms_m")?;
+        writeln!(
+            w,
+            "line,heading_rad,offset_m,x0,y0,x1,y1,trees,rms_m,alley,row"
+        )?;
         for r in rows {
             writeln!(
                 w,
-                "{},{:.6},{:.4},{:.4},{:.4},{:.4},{:.4},{},{:.4}",
+                "{},{:.6},{:.4},{:.4},{:.4},{:.4},{:.4},{},{:.4},{},{}",
                 r.name,
                 r.heading_rad,
                 r.offset_m,
@@ -99,7 +107,9 @@ pub fn write_rows(dir: &OutputDir, rows: &[RowLine]) -> Result<()> {
                 r.end[0],
                 r.end[1],
                 r.trees,
-                r.rms_m
+                r.rms_m,
+                r.alley,
+                r.row
             )?;
         }
         Ok(())
@@ -119,19 +129,21 @@ pub fn write_scans_long(dir: &OutputDir, name: &str, scans: &[Scan]) -> Result<(
     })
 }
 
-/// Truth trees: tree_id,side,x,y,radius_m.
+/// Truth trees: tree_id,side,x,y,radius_m,row (row numbered across the field from 1, the first
+/// alley's left row).
 pub fn write_truth_trees(dir: &OutputDir, name: &str, trees: &[TruthTree]) -> Result<()> {
     dir.write_with(name, |w| {
-        writeln!(w, "tree_id,side,x,y,radius_m")?;
+        writeln!(w, "tree_id,side,x,y,radius_m,row")?;
         for (i, t) in trees.iter().enumerate() {
             writeln!(
                 w,
-                "{},{},{:.4},{:.4},{:.4}",
+                "{},{},{:.4},{:.4},{:.4},{}",
                 i + 1,
                 t.side.as_str(),
                 t.x,
                 t.y,
-                t.radius_m
+                t.radius_m,
+                t.row
             )?;
         }
         Ok(())
@@ -206,7 +218,7 @@ pub fn read_poses(path: &Path) -> Result<Vec<Pose2>> {
     Ok(out)
 }
 
-/// Reads a `trees.csv` (for tests and re-plotting).
+/// Reads a `trees.csv` (for tests and re-plotting; `row` is 0 when the file has no such column).
 pub fn read_trees(path: &Path) -> Result<Vec<Tree>> {
     let mut rdr = reader(path)?;
     let c = columns(
@@ -214,6 +226,10 @@ pub fn read_trees(path: &Path) -> Result<Vec<Tree>> {
         &mut rdr,
         &["tree_id", "side", "x", "y", "radius_m", "points"],
     )?;
+    let row_col = rdr
+        .headers()
+        .ok()
+        .and_then(|h| h.iter().position(|c| c.eq_ignore_ascii_case("row")));
     let mut out = Vec::new();
     for (i, rec) in rdr.records().enumerate() {
         let l = i + 2;
@@ -230,6 +246,10 @@ pub fn read_trees(path: &Path) -> Result<Vec<Tree>> {
             y: num(path, l, &rec, c[3])?,
             radius_m: num(path, l, &rec, c[4])?,
             points: num(path, l, &rec, c[5])? as usize,
+            row: match row_col {
+                Some(k) => num(path, l, &rec, k)? as usize,
+                None => 0,
+            },
         });
     }
     Ok(out)

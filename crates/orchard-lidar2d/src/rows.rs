@@ -6,10 +6,11 @@
 //! [`super::direction::Travel`]), its point the midpoint of the
 //! two rows' closest points to the origin. `offset_m` is the signed distance of the first scan's
 //! sensor from a line (positive when the sensor is to the line's left), `heading_rad` the line's
-//! direction in the first scan's frame.
+//! direction in the first scan's frame. A run over several alleys gets these three lines per
+//! alley ([`fit_alleys`]): the navigation line of each alley between the two rows it drives.
 
 use super::principal::{mean, principal_angle};
-use super::trees::{Side, Tree};
+use super::trees::{AlleyTrees, Side, Tree};
 
 /// One fitted line.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,6 +29,11 @@ pub struct RowLine {
     pub trees: usize,
     /// RMS distance of the trees from the line, metres (0 for the centre line).
     pub rms_m: f64,
+    /// The alley the line belongs to, from 1 in the order driven.
+    pub alley: usize,
+    /// The row number of a left or right line (the trees' row, across the field); 0 for the
+    /// centre line.
+    pub row: usize,
 }
 
 impl RowLine {
@@ -82,6 +88,8 @@ fn fit_line(
         end: [m[0] + t1 * d[0], m[1] + t1 * d[1]],
         trees: pts.len(),
         rms_m: rms,
+        alley: 0,
+        row: 0,
     };
     Some((line, m, d))
 }
@@ -135,7 +143,33 @@ pub fn fit_rows(trees: &[Tree], travel_heading_rad: f64) -> Vec<RowLine> {
             end: [c[0] + t1 * d[0], c[1] + t1 * d[1]],
             trees: ll.trees + rl.trees,
             rms_m: 0.0,
+            alley: 0,
+            row: 0,
         });
+    }
+    out
+}
+
+/// The row lines and the navigation line of every alley ([`fit_rows`] on the trees each alley
+/// saw, on the side it saw them), with their alley and row numbers.
+pub fn fit_alleys(trees: &[Tree], alleys: &[AlleyTrees]) -> Vec<RowLine> {
+    let mut out = Vec::new();
+    for (a, at) in alleys.iter().enumerate() {
+        let seen: Vec<Tree> = at
+            .trees
+            .iter()
+            .map(|&(k, side)| Tree { side, ..trees[k] })
+            .collect();
+        let row_of = |side: Side| seen.iter().find(|t| t.side == side).map_or(0, |t| t.row);
+        for mut line in fit_rows(&seen, at.alley.heading_rad) {
+            line.alley = a + 1;
+            line.row = match line.name {
+                "left" => row_of(Side::Left),
+                "right" => row_of(Side::Right),
+                _ => 0,
+            };
+            out.push(line);
+        }
     }
     out
 }
@@ -152,6 +186,7 @@ mod tests {
             y,
             radius_m: 0.5,
             points: 10,
+            row: 0,
         }
     }
 

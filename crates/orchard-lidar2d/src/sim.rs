@@ -12,6 +12,8 @@
 //! - `dense`: harder still, with no crown size to lean on (module `dense`): crown size and
 //!   foliage depth drawn per run, touching and overlapping lobed crowns with foliage gaps,
 //!   walking people, posts, a bin, twice the vibration and a 5 s pause.
+//! - `serpentine`: three rows and two alleys (module `serpentine`): up the first alley, a U-turn
+//!   on a half circle at the headland, back down the second; the middle row is seen from both.
 //!
 //! Crowns are star-shaped polygons `r(θ) = r0·(1 + Σ_k a_k cos(kθ + φ_k))`, k = 2..5 (no k = 1
 //! term, so the nominal centre stays the centre), porous: a beam passes through a crown with a
@@ -33,6 +35,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 mod dense;
+mod serpentine;
 
 /// The simulated scenes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -46,6 +49,8 @@ pub enum Scene {
     /// Harder: crowns of a size and spacing drawn per run (0.35–0.75 m radius), touching and
     /// lobed, dense or filled foliage with gaps, walking people, posts, a bin, a 5 s pause.
     Dense,
+    /// Three rows, two alleys: up the first, a U-turn at the headland, back down the second.
+    Serpentine,
 }
 
 impl std::str::FromStr for Scene {
@@ -56,9 +61,10 @@ impl std::str::FromStr for Scene {
             "long" => Ok(Scene::Long),
             "hard" => Ok(Scene::Hard),
             "dense" => Ok(Scene::Dense),
+            "serpentine" => Ok(Scene::Serpentine),
             _ => Err(Error::param(
                 "scene",
-                format!("`{s}`: expected paper, long, hard or dense"),
+                format!("`{s}`: expected paper, long, hard, dense or serpentine"),
             )),
         }
     }
@@ -71,6 +77,7 @@ impl std::fmt::Display for Scene {
             Scene::Long => "long",
             Scene::Hard => "hard",
             Scene::Dense => "dense",
+            Scene::Serpentine => "serpentine",
         })
     }
 }
@@ -152,6 +159,9 @@ pub struct TruthTree {
     pub y: f64,
     /// Nominal crown radius, metres.
     pub radius_m: f64,
+    /// Row number across the field, from 1: the first alley's left row is 1, numbers grow to
+    /// its right (0 = unknown).
+    pub row: usize,
 }
 
 /// One simulated run.
@@ -340,6 +350,56 @@ struct World {
     pause: Option<(f64, f64)>,
     /// Scale of the per-scan vibration.
     vibration_scale: f64,
+    /// How the robot drives.
+    route: Route,
+}
+
+/// The robot's route: its progress `p` (metres, from `World::y0`) gives a position and heading.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Route {
+    /// Along +y at `lane_x`, from `y0` to `y1`.
+    Straight,
+    /// Up the alley at `lane_x` to `y1`, a half circle of this radius (metres) turning right at
+    /// the headland, then down the next alley (at `lane_x + 2·radius`) to `y0`.
+    Serpentine(f64),
+}
+
+impl Route {
+    /// The progress at which the route ends.
+    fn end(&self, w: &World) -> f64 {
+        match *self {
+            Route::Straight => w.y1,
+            Route::Serpentine(r) => w.y1 + PI * r + (w.y1 - w.y0),
+        }
+    }
+
+    /// Position and heading (radians) at progress `p` of a turning route (`Serpentine`).
+    fn at(&self, w: &World, p: f64) -> ([f64; 2], f64) {
+        let r = match *self {
+            Route::Straight => return ([w.lane_x, p], FRAC_PI_2),
+            Route::Serpentine(r) => r,
+        };
+        if p <= w.y1 {
+            ([w.lane_x, p], FRAC_PI_2)
+        } else if p <= w.y1 + PI * r {
+            let phi = (p - w.y1) / r;
+            (
+                [w.lane_x + r - r * phi.cos(), w.y1 + r * phi.sin()],
+                FRAC_PI_2 - phi,
+            )
+        } else {
+            let q = p - w.y1 - PI * r;
+            ([w.lane_x + 2.0 * r, w.y1 - q], -FRAC_PI_2)
+        }
+    }
+}
+
+/// The row number of a tree of a one-alley scene: 1 on the left, 2 on the right.
+fn side_row(side: Side) -> usize {
+    match side {
+        Side::Left => 1,
+        Side::Right => 2,
+    }
 }
 
 fn behind_row(rng: &mut ChaCha8Rng, x: f64, y0: f64, y1: f64, out: &mut Vec<Obstacle>) {
@@ -358,6 +418,7 @@ fn build(scene: Scene, rng: &mut ChaCha8Rng) -> World {
         Scene::Long => long_world(rng),
         Scene::Hard => hard_world(rng),
         Scene::Dense => dense::dense_world(rng),
+        Scene::Serpentine => serpentine::serpentine_world(rng),
     }
 }
 
@@ -377,6 +438,7 @@ fn paper_world(rng: &mut ChaCha8Rng) -> World {
                 x,
                 y,
                 radius_m: r,
+                row: side_row(side),
             });
         }
     }
@@ -394,6 +456,7 @@ fn paper_world(rng: &mut ChaCha8Rng) -> World {
         bumps: false,
         pause: None,
         vibration_scale: 1.0,
+        route: Route::Straight,
     }
 }
 
@@ -423,6 +486,7 @@ fn long_world(rng: &mut ChaCha8Rng) -> World {
                     x,
                     y,
                     radius_m: r,
+                    row: side_row(side),
                 });
                 continue;
             }
@@ -434,6 +498,7 @@ fn long_world(rng: &mut ChaCha8Rng) -> World {
                 x,
                 y,
                 radius_m: r,
+                row: side_row(side),
             });
         }
     }
@@ -451,6 +516,7 @@ fn long_world(rng: &mut ChaCha8Rng) -> World {
         bumps: false,
         pause: None,
         vibration_scale: 1.0,
+        route: Route::Straight,
     }
 }
 
@@ -487,6 +553,7 @@ fn hard_world(rng: &mut ChaCha8Rng) -> World {
                 x,
                 y,
                 radius_m: r,
+                row: side_row(side),
             });
             // Posts in the row line, at the lane edge of every third gap.
             if i % 3 == 1 {
@@ -519,6 +586,7 @@ fn hard_world(rng: &mut ChaCha8Rng) -> World {
         bumps: true,
         pause: None,
         vibration_scale: 1.0,
+        route: Route::Straight,
     }
 }
 
@@ -530,6 +598,7 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
         Scene::Long => 2,
         Scene::Hard => 3,
         Scene::Dense => 4,
+        Scene::Serpentine => 5,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, scene_id));
     let world = build(scene, &mut rng);
@@ -569,17 +638,31 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
     // Seconds stood still so far; wander and wobble follow the driving time only.
     let mut paused_s = 0.0;
     let mut pause = world.pause;
-    while y <= world.y1 {
+    let end = world.route.end(&world);
+    while y <= end {
         let tm = t - paused_s;
         let wander = 0.1 * (TAU * tm / wander_period + wander_phase).sin();
-        let yaw = FRAC_PI_2
-            + params.wobble_rad * (TAU * tm / wob_period + wob_phase).sin()
-            + vib_rad * gauss(&mut rng);
-        let pose = Pose2::new(
-            world.lane_x + wander + vib_m * gauss(&mut rng),
-            y + vib_m * gauss(&mut rng),
-            wrap_angle(yaw),
-        );
+        let pose = if world.route == Route::Straight {
+            let yaw = FRAC_PI_2
+                + params.wobble_rad * (TAU * tm / wob_period + wob_phase).sin()
+                + vib_rad * gauss(&mut rng);
+            Pose2::new(
+                world.lane_x + wander + vib_m * gauss(&mut rng),
+                y + vib_m * gauss(&mut rng),
+                wrap_angle(yaw),
+            )
+        } else {
+            // Wander across the direction of travel (to its right), wobble about it.
+            let ([cx, cy], h) = world.route.at(&world, y);
+            let yaw = h
+                + params.wobble_rad * (TAU * tm / wob_period + wob_phase).sin()
+                + vib_rad * gauss(&mut rng);
+            Pose2::new(
+                cx + wander * h.sin() + vib_m * gauss(&mut rng),
+                cy - wander * h.cos() + vib_m * gauss(&mut rng),
+                wrap_angle(yaw),
+            )
+        };
         if let Some(p) = prev_true {
             let d = p.between(&pose);
             let noisy = Pose2::new(

@@ -93,6 +93,7 @@ use super::Pose2;
 use orchard_core::Result;
 use orchard_spatial::index::KdIndex;
 
+mod across;
 mod clustering;
 pub use clustering::{lapo_dbscan, lapo_only, plain_dbscan};
 mod objects;
@@ -136,6 +137,17 @@ pub struct Tree {
     pub radius_m: f64,
     /// Map points in the tree's cluster.
     pub points: usize,
+    /// Row number across the field, from 1 (the first alley's left row; see `trees/across.rs`).
+    pub row: usize,
+}
+
+/// One alley of the run and the trees it saw.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AlleyTrees {
+    /// The alley.
+    pub alley: super::alleys::Alley,
+    /// Its trees: index into [`TreeResult::trees`], and the side this alley sees it on.
+    pub trees: Vec<(usize, Side)>,
 }
 
 /// Detected trees and how many clusters the dynamic test rejected.
@@ -154,6 +166,8 @@ pub struct TreeResult {
     pub travel: Option<super::direction::Travel>,
     /// Things a user should know (a run too short to give a direction).
     pub warnings: Vec<String>,
+    /// The alleys driven (one for a run along one alley) and the trees each saw.
+    pub alleys: Vec<AlleyTrees>,
 }
 
 pub use orchard_spatial::fit::circle::{fit_circle, Circle};
@@ -180,7 +194,9 @@ pub fn into_row_frame(
 }
 
 /// Detects trees in `map` (metres, first scan's frame) along `path` (the registered poses; a
-/// single identity pose when unknown). Seeded: same input and seed, same trees.
+/// single identity pose when unknown). Seeded: same input and seed, same trees. A path over
+/// several alleys ([`super::alleys::split`]) is searched alley by alley, each tree reported
+/// once, with its row (`trees/across.rs`).
 ///
 /// Left and right are relative to the direction of travel, which comes from the path
 /// ([`super::direction::Travel`]); a path shorter than [`super::direction::MIN_TRAVEL_M`] falls
@@ -233,13 +249,41 @@ pub fn detect_with_axis(
         ));
     }
     let row = travel.row_frame(&path);
-    let to_row = row.inverse();
-    let map_row: Vec<[f64; 2]> = map.iter().map(|p| to_row.apply(*p)).collect();
-    let path_row: Vec<Pose2> = path.iter().map(|p| to_row.compose(p)).collect();
-    let mut result = detect_in_row_frame(&map_row, &path_row, params, seed)?;
-    for t in &mut result.trees {
-        [t.x, t.y] = row.apply([t.x, t.y]);
-    }
+    let alleys = if travel.from_path {
+        super::alleys::split(&path, travel.heading_rad)
+    } else {
+        Vec::new()
+    };
+    let mut result = if alleys.len() >= 2 {
+        across::detect_alleys(map, &path, &alleys, params, seed)?
+    } else {
+        let to_row = row.inverse();
+        let map_row: Vec<[f64; 2]> = map.iter().map(|p| to_row.apply(*p)).collect();
+        let path_row: Vec<Pose2> = path.iter().map(|p| to_row.compose(p)).collect();
+        let mut result = detect_in_row_frame(&map_row, &path_row, params, seed)?;
+        for t in &mut result.trees {
+            [t.x, t.y] = row.apply([t.x, t.y]);
+        }
+        for o in &mut result.objects {
+            [o.x, o.y] = row.apply([o.x, o.y]);
+        }
+        let whole = super::alleys::Alley {
+            first: 0,
+            last: path.len() - 1,
+            heading_rad: travel.heading_rad,
+        };
+        result.alleys = vec![AlleyTrees {
+            alley: whole,
+            trees: result
+                .trees
+                .iter()
+                .enumerate()
+                .map(|(k, t)| (k, t.side))
+                .collect(),
+        }];
+        across::number_rows(&mut result.trees, &result.alleys, &row);
+        result
+    };
     result.travel = Some(travel);
     result.warnings = warnings;
     Ok(result)
@@ -398,6 +442,7 @@ impl SideWindows<'_> {
                                 y: c.centre[1],
                                 radius_m: c.radius,
                                 points: cpts.len(),
+                                row: 0,
                             },
                         ));
                     }

@@ -12,7 +12,8 @@
 //! robot stands still for 5 s in the middle (the walkers keep walking).
 
 use super::{
-    behind_row, harmonics, polygon, solid_box, solid_circle, Side, TruthTree, Walker, World,
+    behind_row, harmonics, polygon, side_row, solid_box, solid_circle, Side, TruthTree, Walker,
+    World,
 };
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -70,6 +71,7 @@ pub(super) fn dense_world(rng: &mut ChaCha8Rng) -> World {
                 x,
                 y,
                 radius_m: r,
+                row: side_row(side),
             });
             if i % 3 == 1 {
                 let px = x + if side == Side::Left {
@@ -120,5 +122,6 @@ pub(super) fn dense_world(rng: &mut ChaCha8Rng) -> World {
         bumps: true,
         pause: Some((ROW_M / 2.0, 5.0)),
         vibration_scale: 2.0,
+        route: super::Route::Straight,
     }
 }
