@@ -95,11 +95,17 @@ pub fn split(path: &[Pose2], axis_rad: f64) -> Vec<Alley> {
     if joined.len() < 2 {
         return whole;
     }
+    // The poses after the last thinned position (standing still at the end) belong to it.
+    let last_thinned = pos.len() - 1;
     joined
         .iter()
         .map(|&(c, a, b, _)| Alley {
             first: idx[a],
-            last: idx[b],
+            last: if b == last_thinned {
+                path.len() - 1
+            } else {
+                idx[b]
+            },
             heading_rad: wrap_angle(if c > 0 { axis_rad } else { axis_rad + PI }),
         })
         .collect()
