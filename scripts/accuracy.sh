@@ -33,7 +33,8 @@ else
 fi
 
 # The harder flight of our synth: coarse (1.5-2.5 points/cm^2, spacing 6-8 mm), noisy (5-7 mm),
-# leafy, immature colour, low sun and wind smear (the `hard` preset, crates/orchard-synth/src/hard.rs).
+# leafy, immature colour, low sun and wind smear, reddish-brown bark on most trees and low bark
+# limbs of apple-like radius (the `hard` preset, crates/orchard-synth/src/hard.rs, tile/wood.rs).
 synth_sets=(
     "synth medium seed 5|--preset medium --seed 5"
     "synth medium seed 7|--preset medium --seed 7"

@@ -56,8 +56,8 @@ pub struct Args {
     #[arg(long)]
     pub leaf_density_factor: Option<f64>,
     /// The harder flight: coarser, noisier, leafier, more outliers and fallen apples, immature
-    /// colour, low sun and wind smear (see `SynthParams::hard`); range flags still override its
-    /// ranges.
+    /// colour, low sun, wind smear, reddish bark and low limbs (see `SynthParams::hard`); range
+    /// flags still override its ranges.
     #[arg(long)]
     pub hard: bool,
     /// Ground density as a multiple of the apple density.

@@ -1,6 +1,8 @@
 //! What makes a flight harder than our default scene: immature (orange, less saturated, more
-//! yellow) fruit, a low sun that shades the far side of every apple, and wind that smears an
-//! apple's points along a line while the cameras pass. All effects are off by default (the
+//! yellow) fruit, a low sun that shades the far side of every apple, wind that smears an
+//! apple's points along a line while the cameras pass, and reddish-brown confounders that a
+//! colour rule widened towards orange also keeps: reddish bark on trunks and leaders, and low
+//! scaffold limbs (bark cylinders of apple-like radius just below the lowest fruit). All effects are off by default (the
 //! default scene is unchanged); [`FlightEffects::hard`] and [`super::SynthParams::hard`] give the
 //! harder flight of `orchard synth --hard`.
 //!
@@ -25,6 +27,12 @@ pub struct FlightEffects {
     pub wind_share: f64,
     /// Largest smear length, metres (each smeared apple draws its length in [1/4, 1] × this).
     pub wind_smear_m: f64,
+    /// Probability that a tree's bark (trunk, leader, limbs) is reddish-brown (hue 0.035–0.075,
+    /// saturation 0.25–0.45) instead of grey-brown (hue 0.07, saturation 0.2–0.35).
+    pub red_bark_share: f64,
+    /// Most low scaffold limbs per tree (each tree draws 0 to this many): bark cylinders of
+    /// radius 1.5–3.5 cm, 0.25–0.6 m long, leaving the trunk 0.35–0.7 m above the ground.
+    pub low_limbs_max: u32,
 }
 
 /// An apple's base tone: hue, saturation, value and the yellow share of its surface.
@@ -57,6 +65,8 @@ impl FlightEffects {
             low_sun: 0.6,
             wind_share: 0.15,
             wind_smear_m: 0.02,
+            red_bark_share: 0.6,
+            low_limbs_max: 3,
         }
     }
 
@@ -71,6 +81,7 @@ impl FlightEffects {
             ("flight.immature_share", self.immature_share),
             ("flight.low_sun", self.low_sun),
             ("flight.wind_share", self.wind_share),
+            ("flight.red_bark_share", self.red_bark_share),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(orchard_core::Error::param(
@@ -83,6 +94,15 @@ impl FlightEffects {
             return Err(orchard_core::Error::param(
                 "flight.wind_smear_m",
                 format!("must be a length >= 0 in metres, got {}", self.wind_smear_m),
+            ));
+        }
+        if self.low_limbs_max > 10 {
+            return Err(orchard_core::Error::param(
+                "flight.low_limbs_max",
+                format!(
+                    "must be at most 10 limbs per tree, got {}",
+                    self.low_limbs_max
+                ),
             ));
         }
         Ok(())

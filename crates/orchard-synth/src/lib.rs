@@ -230,7 +230,8 @@ impl SynthParams {
 
     /// The harder flight on top of these parameters: coarser (1.5–2.5 points/cm², spacing
     /// about 6–8 mm) and noisier (5–7 mm) reconstructions, leafier canopies, more outliers and
-    /// fallen apples, and the [`hard::FlightEffects::hard`] colour, sun and wind effects.
+    /// fallen apples, and the [`hard::FlightEffects::hard`] colour, sun and wind effects with
+    /// reddish-brown bark and low limbs as colour confounders.
     pub fn hard(self) -> Self {
         SynthParams {
             apple_density_per_cm2: [1.5, 2.5],

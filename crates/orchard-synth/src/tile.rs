@@ -17,6 +17,7 @@ mod canopy;
 mod fruit_points;
 mod ground;
 mod placement;
+mod wood;
 
 /// What makes one block different from the others (sampled per tile).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -449,7 +450,7 @@ impl<'a> TileGen<'a> {
         }
     }
 
-    /// The random stream `k` of this tile (2 fruits, 4 canopy, 5 ground, 6 outliers).
+    /// The random stream `k` of this tile (2 fruits, 4 canopy, 5 ground, 6 outliers, 7 limbs).
     fn seed(&self, k: u64) -> ChaCha8Rng {
         ChaCha8Rng::seed_from_u64(mix_seed(
             self.ctx.sc.p.seed,

@@ -1,8 +1,8 @@
 //! Leaves and wood: rays cast into the hedge from its sides and top stop at the first leaf
-//! (Beer–Lambert optical depth), fruit or central leader they meet; then the trunks and the red
-//! tags hung on some trees.
+//! (Beer–Lambert optical depth), fruit or central leader they meet; then the trunks, the red
+//! tags hung on some trees and (harder flights) the low limbs.
 
-use super::{dist_sq, gauss, Fruit, FruitGrid, TileGen, TilePoints, MARGIN};
+use super::{dist_sq, gauss, wood, Fruit, FruitGrid, TileGen, TilePoints, MARGIN};
 use crate::labels;
 use crate::mix_seed;
 use crate::noise::noise3;
@@ -60,11 +60,7 @@ impl Canopy<'_, '_> {
             let near_tree = (x[0] - (spec.first_tree_u + k * s)).abs() < 0.035;
             if near_tree && x[1].abs() < 0.03 && x[2] < ctx.sc.canopy_top(x[0], spec.row) - 0.2 {
                 let world = [x[0], spec.v_row + x[1], x[2] + g.gz_row(x[0])];
-                let rgb = hsv_to_rgb16(
-                    0.07 + 0.01 * gauss(rng),
-                    rng.gen_range(0.2..0.35),
-                    rng.gen_range(0.2..0.4),
-                );
+                let rgb = wood::bark_rgb(g, rng, k as i64);
                 pts.push(g.jitter(rng, world), rgb, labels::WOOD);
                 return;
             }
@@ -165,6 +161,7 @@ pub(super) fn canopy_points(g: &TileGen, fruits: &[Fruit], grid: &FruitGrid, pts
     }
     trunk_points(g, &mut lrng, pts);
     tag_points(g, &mut lrng, pts);
+    wood::limb_points(g, pts);
 }
 
 /// Adds the bark points of the trunks below the canopy.
@@ -187,11 +184,7 @@ fn trunk_points(g: &TileGen, lrng: &mut ChaCha8Rng, pts: &mut TilePoints) {
             let h = lrng.gen_range(0.0..height);
             let u = u_k + r_t * phi.cos();
             let world = [u, spec.v_row + r_t * phi.sin(), h + g.gz_row(u_k)];
-            let rgb = hsv_to_rgb16(
-                0.07 + 0.01 * gauss(lrng),
-                lrng.gen_range(0.2..0.35),
-                lrng.gen_range(0.2..0.4),
-            );
+            let rgb = wood::bark_rgb(g, lrng, k as i64);
             pts.push(g.jitter(lrng, world), rgb, labels::WOOD);
         }
     }
