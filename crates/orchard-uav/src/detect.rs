@@ -28,6 +28,9 @@
 //!    R̄ of the inliers' unit directions from the centre (a cap of half-angle θ, sampled uniformly
 //!    by area, has R̄ = (1 + cos θ)/2), and rejects small patches of flat red things (leaves,
 //!    plates, labels) whose fitted sphere is ill-determined.
+//!    Optionally (`detect.refit`, off by default, `detect/refit.rs`) an accepted sphere is then
+//!    refitted on the points within a band of a few of its own noise widths, and its radius
+//!    freed of the noise inflation σ²/r (the RANSAC inliers are still the points it explains).
 //! 5. **Overlap rule.** Two spheres overlap when their intersection volume divided by the volume
 //!    of the smaller one exceeds `max_overlap` (10 %); of such a pair the one whose radius is
 //!    further from `target_radius` (4.25 cm) is deleted. Implemented greedily: the pass's
@@ -140,6 +143,8 @@ pub struct DetectParams {
     pub doubling: DoublingParams,
     /// The block's radius prior for weakly determined spheres (see [`prior`](self::RadiusPrior)).
     pub radius_prior: RadiusPrior,
+    /// The final refit of accepted spheres in a band of their own noise width (see [`Refit`]).
+    pub refit: Refit,
 }
 
 impl Default for DetectParams {
@@ -171,6 +176,7 @@ impl Default for DetectParams {
             kmeans: KMeansParams::default(),
             doubling: DoublingParams::default(),
             radius_prior: RadiusPrior::default(),
+            refit: Refit::default(),
         }
     }
 }
@@ -243,6 +249,7 @@ impl DetectParams {
             other => other,
         })?;
         self.radius_prior.check()?;
+        self.refit.check()?;
         let d = &self.doubling;
         positive("detect.doubling.min_shift", d.min_shift)?;
         positive("detect.doubling.max_shift", d.max_shift)?;
@@ -533,10 +540,12 @@ mod candidate;
 mod doubling;
 mod pass;
 mod prior;
+mod refit;
 
 pub use doubling::{doubling, DoublingSphere};
 use pass::Detector;
 pub use prior::RadiusPrior;
+pub use refit::Refit;
 
 #[cfg(any(test, feature = "testkit"))]
 pub mod scene;

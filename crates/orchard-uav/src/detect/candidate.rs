@@ -1,6 +1,6 @@
 //! One sphere candidate per (sub-)cluster: the RANSAC fit and the acceptance tests (radius,
 //! inliers, cap angle, interior points, flatness), with the second shell of a doubled cloud
-//! found behind a sphere that has points inside it.
+//! found behind a sphere that has points inside it, then the final refit (`refit.rs`).
 
 use super::{DetectParams, PassStats};
 use orchard_spatial::fit::sphere::fit_sphere;
@@ -132,14 +132,37 @@ pub(super) fn fit_part(
         }
     }
     let order = cands.len();
+    let inliers = s.inliers.iter().map(|&i| pm[i]).collect();
+    let refitted = super::refit::refit(
+        &params.refit,
+        buf,
+        (s.centre, s.radius, &s.inliers),
+        params.ransac.threshold,
+        params.min_inliers,
+        (params.radius_min, params.radius_max),
+    );
+    let (centre, radius, rms, information) = match refitted {
+        Some(f) => (
+            f.centre,
+            f.radius,
+            f.rms,
+            super::prior::information(buf, &f.inliers, &f.centre),
+        ),
+        None => (
+            s.centre,
+            s.radius,
+            s.rms,
+            super::prior::information(buf, &s.inliers, &s.centre),
+        ),
+    };
     cands.push(Candidate {
-        centre: s.centre,
-        radius: s.radius,
-        inliers: s.inliers.iter().map(|&i| pm[i]).collect(),
-        rms: s.rms,
+        centre,
+        radius,
+        inliers,
+        rms,
         order,
         twin,
-        information: super::prior::information(buf, &s.inliers, &s.centre),
+        information,
     });
     None
 }
