@@ -214,7 +214,10 @@ mod tests {
         }
         assert!(raw > 0.001, "a wide band inflates the radius: {raw}");
         // Measured: 1.33 mm -> 0.95 mm (a layer 1.5-2.75 noise widths out is only partly cut).
-        assert!(fixed < 0.8 * raw && fixed > -0.0005, "bias {raw} -> {fixed}");
+        assert!(
+            fixed < 0.8 * raw && fixed > -0.0005,
+            "bias {raw} -> {fixed}"
+        );
     }
 
     #[test]
