@@ -64,7 +64,14 @@ fn main() -> anyhow::Result<()> {
             .or_default()
             .push(([f(ix), f(iy), f(iz)], f(ir), f(iv)));
     }
-    let p = UnseenParams::default();
+    // ORCHARD_MAX_POINTS overrides unseen.max_points (to see how the thinning moves the model)
+    let mut p = UnseenParams::default();
+    if let Some(n) = std::env::var("ORCHARD_MAX_POINTS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+    {
+        p.max_points = n;
+    }
     let edges = [0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 9.0];
     for (k, b) in blocks.blocks.iter().enumerate() {
         let h = match Hedge::from_sample(&clipped.blocks[k].canopy.xyz, &p) {
@@ -108,14 +115,26 @@ fn main() -> anyhow::Result<()> {
             );
         }
         println!();
+        let t: Vec<String> = apples
+            .iter()
+            .map(|(c, r, v)| {
+                format!(
+                    "{:.4}:{:.5}:{:.3}",
+                    h.front_depth(*c, *r).unwrap_or(-1.0),
+                    r,
+                    v
+                )
+            })
+            .collect();
+        println!("TRU {} {:.4} {}", b.id, h.half_width_m, t.join(" "));
         if let Some(det) = detected.get(&b.id) {
             let d: Vec<String> = det
                 .iter()
                 .map(|(c, r)| format!("{:.4}:{:.5}", h.front_depth(*c, *r).unwrap_or(0.0), r))
                 .collect();
             println!("DET {} {}", b.id, d.join(" "));
-            let qs: Vec<String> = (1..20)
-                .map(|i| format!("{:.4}", q(i as f64 / 20.0)))
+            let qs: Vec<String> = (1..100)
+                .map(|i| format!("{:.4}", q(i as f64 / 100.0)))
                 .collect();
             println!("RAY {} {}", b.id, qs.join(" "));
         }

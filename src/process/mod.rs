@@ -249,6 +249,12 @@ pub fn estimate_unseen(
     params: &UnseenParams,
     seed: u64,
 ) {
+    if !params.enabled {
+        for r in results.iter_mut() {
+            r.unseen = UnseenEstimate::none(orchard_uav::unseen::MODEL_OFF);
+        }
+        return;
+    }
     results.par_iter_mut().for_each(|r| {
         let k = r.index;
         r.unseen = estimate_block(
@@ -348,7 +354,7 @@ pub fn block_warnings(results: &[BlockResult]) -> Vec<String> {
                 r.block_id, r.detection.invalid_points
             ));
         }
-        if !r.unseen.note.is_empty() {
+        if !r.unseen.note.is_empty() && r.unseen.note != orchard_uav::unseen::MODEL_OFF {
             warnings.push(format!(
                 "block {}: no whole-crop estimate ({})",
                 r.block_id, r.unseen.note

@@ -163,12 +163,20 @@ fn principal_axis(xy: &[[f64; 2]]) -> [f64; 2] {
 }
 
 impl Hedge {
-    /// Builds the hedge of a block from its point sample; an error says why it cannot be
-    /// modelled.
+    /// Builds the hedge of a block from its point sample (every k-th point of it when it holds
+    /// more than `max_points`); an error says why it cannot be modelled.
     pub fn from_sample(xyz: &[[f64; 3]], p: &UnseenParams) -> Result<Hedge, CanopyProblem> {
         if xyz.len() < p.min_canopy_points {
             return Err(CanopyProblem::NoCanopy);
         }
+        let thinned: Vec<[f64; 3]>;
+        let xyz = if xyz.len() > p.max_points {
+            let step = xyz.len().div_ceil(p.max_points);
+            thinned = xyz.iter().step_by(step).copied().collect();
+            &thinned[..]
+        } else {
+            xyz
+        };
         let origin = xyz[0];
         let ground = ground_grid(xyz, origin);
         let height = |q: &[f64; 3]| {

@@ -37,6 +37,12 @@ pub use sample::CanopySample;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct UnseenParams {
+    /// Whether `process` estimates the unseen crop at all (false: the whole-crop columns stay
+    /// empty, with the note [`MODEL_OFF`]).
+    pub enabled: bool,
+    /// Most canopy points of a block's sample that model its canopy (an even, deterministic
+    /// thinning of the sample beyond this), bounding the cost per block.
+    pub max_points: usize,
     /// Quantile of the canopy points' depths below the surface taken as the block's ray depth.
     pub ray_quantile: f64,
     /// Scale of the detection function as a multiple of the ray depth (σ = c·ℓ).
@@ -70,6 +76,8 @@ pub struct UnseenParams {
 impl Default for UnseenParams {
     fn default() -> Self {
         UnseenParams {
+            enabled: true,
+            max_points: 60_000,
             ray_quantile: 0.75,
             scale_factor: 0.75,
             shape: 1.0,
@@ -116,12 +124,24 @@ impl UnseenParams {
         if !(self.min_height_m.is_finite() && self.min_height_m >= 0.0) {
             return Err(Error::param("unseen.min_height_m", "must be ≥ 0"));
         }
+        if self.max_points < self.min_canopy_points {
+            return Err(Error::param(
+                "unseen.max_points",
+                format!(
+                    "must be at least unseen.min_canopy_points ({})",
+                    self.min_canopy_points
+                ),
+            ));
+        }
         if self.bootstrap < 20 {
             return Err(Error::param("unseen.bootstrap", "at least 20 replicates"));
         }
         Ok(())
     }
 }
+
+/// The note of every block when the model is switched off (`unseen.enabled = false`).
+pub const MODEL_OFF: &str = "unseen model switched off";
 
 /// A block's whole-crop estimate.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -144,7 +164,8 @@ pub struct UnseenEstimate {
 }
 
 impl UnseenEstimate {
-    fn none(note: &str) -> Self {
+    /// No estimate, for the reason `note`.
+    pub fn none(note: &str) -> Self {
         UnseenEstimate {
             note: note.to_string(),
             ..Default::default()
