@@ -31,20 +31,25 @@ fn orchard(tmp: &Path, seed: u32) -> (PathBuf, PathBuf) {
     let o = synth_tiny(&synth, 14, 3, &flags);
     common::assert_success(&o, "synth");
     let out = tmp.join(format!("run{seed}"));
-    run_ok(
-        [
-            "--quiet",
-            "process",
-            "--cloud",
-            arg(&synth.join("cloud.las")),
-            "--blocks",
-            arg(&synth.join("blocks.geojson")),
-            "--out",
-            arg(&out),
-        ],
-        "process",
-    );
+    process(&synth, &out, &[]);
     (synth, out)
+}
+
+/// `orchard process` on a synthetic orchard's cloud and blocks into `out`, with `extra` flags.
+fn process(synth: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    let (cloud, blocks) = (synth.join("cloud.las"), synth.join("blocks.geojson"));
+    let mut args = vec![
+        "--quiet",
+        "process",
+        "--cloud",
+        arg(&cloud),
+        "--blocks",
+        arg(&blocks),
+        "--out",
+        arg(out),
+    ];
+    args.extend_from_slice(extra);
+    run_ok(args, "process")
 }
 
 fn harvest(synth: &Path) -> HashMap<String, f64> {
@@ -162,4 +167,31 @@ fn interval_covers_the_harvest_over_seeds_and_three_blocks_predict_the_rest() {
         inside >= 10,
         "3 weighed blocks predict {inside} of the other 11 within their 95 % intervals"
     );
+}
+
+#[test]
+fn the_model_switched_off_leaves_the_whole_crop_columns_empty_and_says_so() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (synth, on) = orchard(tmp.path(), 4);
+    let cfg = tmp.path().join("off.toml");
+    std::fs::write(&cfg, "[unseen]\nenabled = false\n").unwrap();
+    let off = tmp.path().join("off");
+    let o = process(&synth, &off, &["--config", arg(&cfg)]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!stderr.contains("no whole-crop estimate"), "{stderr}");
+    let (a, b) = (
+        Csv::read(on.join("blocks.csv")),
+        Csv::read(off.join("blocks.csv")),
+    );
+    assert_eq!(
+        a.column("mass_kg"),
+        b.column("mass_kg"),
+        "detections unchanged"
+    );
+    assert!(a.column("mass_total_kg").iter().all(|v| !v.is_empty()));
+    assert!(b.column("mass_total_kg").iter().all(|v| v.is_empty()));
+    assert!(b
+        .column("mass_total_note")
+        .iter()
+        .all(|v| *v == "unseen model switched off"));
 }

@@ -343,6 +343,35 @@ mod tests {
     }
 
     #[test]
+    fn a_thinned_sample_gives_the_same_hedge_and_depths() {
+        let scene = hedge_scene(20.0);
+        let full_p = UnseenParams {
+            max_points: scene.len(),
+            ..Default::default()
+        };
+        let full = Hedge::from_sample(&scene, &full_p).expect("a hedge");
+        let thin_p = UnseenParams {
+            max_points: scene.len() / 4,
+            ..Default::default()
+        };
+        let thin = Hedge::from_sample(&scene, &thin_p).expect("a thinned hedge");
+        assert!(thin.point_depths.len() <= scene.len() / 4);
+        assert!(thin.point_depths.len() < full.point_depths.len() / 3);
+        assert!((thin.half_width_m - full.half_width_m).abs() < 0.01);
+        let q75 = |h: &Hedge| {
+            let mut d = h.point_depths.clone();
+            d.sort_by(|a, b| a.total_cmp(b));
+            d[(d.len() as f64 * 0.75) as usize]
+        };
+        assert!(
+            (q75(&thin) - q75(&full)).abs() < 0.01,
+            "{} {}",
+            q75(&thin),
+            q75(&full)
+        );
+    }
+
+    #[test]
     fn too_few_points_and_thin_or_wide_canopies_are_refused() {
         let p = UnseenParams::default();
         assert_eq!(

@@ -301,6 +301,12 @@ mod tests {
         );
         assert!(p.check().is_ok());
         assert!(UnseenParams {
+            max_points: 100,
+            ..Default::default()
+        }
+        .check()
+        .is_err());
+        assert!(UnseenParams {
             band_start: 1.0,
             ..Default::default()
         }
