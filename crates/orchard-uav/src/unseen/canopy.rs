@@ -163,12 +163,20 @@ fn principal_axis(xy: &[[f64; 2]]) -> [f64; 2] {
 }
 
 impl Hedge {
-    /// Builds the hedge of a block from its point sample; an error says why it cannot be
-    /// modelled.
+    /// Builds the hedge of a block from its point sample (every k-th point of it when it holds
+    /// more than `max_points`); an error says why it cannot be modelled.
     pub fn from_sample(xyz: &[[f64; 3]], p: &UnseenParams) -> Result<Hedge, CanopyProblem> {
         if xyz.len() < p.min_canopy_points {
             return Err(CanopyProblem::NoCanopy);
         }
+        let thinned: Vec<[f64; 3]>;
+        let xyz = if xyz.len() > p.max_points {
+            let step = xyz.len().div_ceil(p.max_points);
+            thinned = xyz.iter().step_by(step).copied().collect();
+            &thinned[..]
+        } else {
+            xyz
+        };
         let origin = xyz[0];
         let ground = ground_grid(xyz, origin);
         let height = |q: &[f64; 3]| {
@@ -332,6 +340,35 @@ mod tests {
         // an apple of radius 4 cm whose front is 10 cm inside the +y face, at 1.8 m
         let got = h.front_depth([3.0, 0.5 - 0.10 - 0.04, 11.8], 0.04).unwrap();
         assert!((got - (0.10 - offset)).abs() < 0.01, "front depth {got}");
+    }
+
+    #[test]
+    fn a_thinned_sample_gives_the_same_hedge_and_depths() {
+        let scene = hedge_scene(20.0);
+        let full_p = UnseenParams {
+            max_points: scene.len(),
+            ..Default::default()
+        };
+        let full = Hedge::from_sample(&scene, &full_p).expect("a hedge");
+        let thin_p = UnseenParams {
+            max_points: scene.len() / 4,
+            ..Default::default()
+        };
+        let thin = Hedge::from_sample(&scene, &thin_p).expect("a thinned hedge");
+        assert!(thin.point_depths.len() <= scene.len() / 4);
+        assert!(thin.point_depths.len() < full.point_depths.len() / 3);
+        assert!((thin.half_width_m - full.half_width_m).abs() < 0.01);
+        let q75 = |h: &Hedge| {
+            let mut d = h.point_depths.clone();
+            d.sort_by(|a, b| a.total_cmp(b));
+            d[(d.len() as f64 * 0.75) as usize]
+        };
+        assert!(
+            (q75(&thin) - q75(&full)).abs() < 0.01,
+            "{} {}",
+            q75(&thin),
+            q75(&full)
+        );
     }
 
     #[test]
