@@ -51,8 +51,8 @@ fn one_block_of_a_copc_is_clipped_and_processed_as_from_the_whole_file() {
     let from_copc = run_blocks("clip", &copc, Some("R1-B02"), &t("clip-copc"));
     assert_eq!(from_copc, from_laz);
     assert_eq!(from_copc.lines().count(), 2, "{from_copc}");
-    // process: the block's row equals its row in a whole run on the same COPC (detection
-    // depends on the order of points, which a COPC keeps by node, so the LAZ's order differs).
+    // process: the block's row equals its row in a whole run on the same COPC (and on the LAZ:
+    // tests/point_order.rs).
     let part = run_blocks("process", &copc, Some("R1-B02"), &t("part"));
     let whole = run_blocks("process", &copc, None, &t("whole"));
     let row = part.lines().nth(1).unwrap();

@@ -251,8 +251,11 @@ pub fn estimate_unseen(
 ) {
     results.par_iter_mut().for_each(|r| {
         let k = r.index;
+        // The canopy model sums over the sample in its order: the canonical order makes the
+        // estimate a function of the sampled points alone (a COPC delivers them by node).
+        let sample = orchard_core::point_order::sorted_points(&points[k].canopy.xyz);
         r.unseen = estimate_block(
-            &points[k].canopy.xyz,
+            &sample,
             &r.detection.apples,
             densities[k],
             params,

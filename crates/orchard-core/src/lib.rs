@@ -3,7 +3,8 @@
 //! Errors ([`Error`], [`Result`]), coordinate reference systems ([`crs`]), tree blocks and their
 //! polygon index ([`blocks`], [`block_index`]), their reprojection ([`reproject`]), point chunks as structure of arrays ([`cloud`]),
 //! the [`progress`] trait through which long work reports without drawing anything, the seeds
-//! and random draws of every seeded stage ([`random`]) and the parameter checks ([`check`]).
+//! and random draws of every seeded stage ([`random`]), the canonical point order of the
+//! order-sensitive stages ([`point_order`]) and the parameter checks ([`check`]).
 
 pub mod block_index;
 pub mod blocks;
@@ -11,6 +12,7 @@ pub mod check;
 pub mod cloud;
 pub mod crs;
 pub mod error;
+pub mod point_order;
 pub mod progress;
 pub mod random;
 pub mod reproject;

@@ -474,9 +474,12 @@ pub fn detect_block(
         input_points: points.len(),
         ..Default::default()
     };
-    let Some((origin, active)) = centred_finite_points(points, &mut out) else {
+    let Some((origin, mut active)) = centred_finite_points(points, &mut out) else {
         return Ok(out);
     };
+    // Clustering, k-means and RANSAC pick points by index: in the canonical order the result is
+    // a function of the point set, whatever order the file (LAS, COPC by node) delivered.
+    orchard_core::point_order::sort_points(&mut active);
     let mut detector = Detector::new(params, seed);
     detector.run(active, &mut out);
     out.doubling = doubling(&detector.accepted, detector.kept.len(), &params.doubling);
