@@ -1,0 +1,95 @@
+#!/usr/bin/env bash
+# Scale benchmarks of issue 19 (not tests): time and peak memory of `clip` and `process` against
+# the number of points and of blocks, and reading by block from COPC. One line per run on
+# stdout (wall, user + sys CPU, peak RSS); the figures go to BENCHMARKS.md by hand.
+#   scripts/bench-scale.sh points [PRESET...]  # tiny small medium paper big (big: paper × 16 rows,
+#                                              # 105 M points, 3.6 GB as LAS; delete it after)
+#   scripts/bench-scale.sh blocks [N...]       # the medium orchard's row cut into N blocks (1 10 100 1000)
+#   scripts/bench-scale.sh copc [PRESET] [ID]  # index PRESET (default big), then one block
+#                                              # (default R2-B07) from the COPC vs the LAS
+# Orchards are made once under $BENCH_DIR (default target/bench) as LAS, seed 1.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+[ -n "${BIN:-}" ] || cargo build --release --quiet
+BIN=${BIN:-target/release/orchard}
+WORK=${BENCH_DIR:-target/bench}
+mkdir -p "$WORK"
+part=${1:-points}
+shift || true
+
+timed() { # label, command...: wall time, CPU time and peak memory of one run (its own
+  # stderr goes to $WORK/last-stderr.txt, shown when it fails)
+  local label=$1; shift
+  if ! /usr/bin/time -o "$WORK/last-time.txt" -f "$label: %e s wall, %U s user + %S s sys, %M KB peak RSS" "$@" >/dev/null 2>"$WORK/last-stderr.txt"; then
+    cat "$WORK/last-stderr.txt" >&2; return 1
+  fi
+  cat "$WORK/last-time.txt"
+}
+
+orchard_las() { # preset -> folder holding cloud.las and blocks.geojson (made when missing)
+  local preset=$1 dir="$WORK/$1-las" args=(--preset "$1")
+  [ "$preset" = big ] && args=(--preset paper --rows 16)
+  if [ ! -f "$dir/cloud.las" ]; then
+    timed "synth $preset las" "$BIN" -q synth "${args[@]}" --seed 1 --format las --out "$dir" --force
+  fi
+  echo "$dir"
+}
+
+# The block polygons of DIR/blocks.geojson replaced by N equal slices of the row's oriented
+# bounding rectangle (every point of the old blocks inside exactly one new block).
+sliced_blocks() { # dir, n, out
+  python3 - "$1/blocks.geojson" "$2" "$3" <<'PY'
+import json, math, sys
+src, n, out = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+g = json.load(open(src))
+rings = [f["geometry"]["coordinates"][0][0] if f["geometry"]["type"] == "MultiPolygon"
+         else f["geometry"]["coordinates"][0] for f in g["features"]]
+p0, p1 = rings[0][0], rings[0][1]
+ux, uy = p1[0] - p0[0], p1[1] - p0[1]
+norm = math.hypot(ux, uy); ux, uy = ux / norm, uy / norm
+pts = [c for r in rings for c in r]
+u = [(c[0] - p0[0]) * ux + (c[1] - p0[1]) * uy for c in pts]
+v = [-(c[0] - p0[0]) * uy + (c[1] - p0[1]) * ux for c in pts]
+u0, u1, v0, v1 = min(u) - 0.01, max(u) + 0.01, min(v) - 0.01, max(v) + 0.01
+xy = lambda a, b: [p0[0] + a * ux - b * uy, p0[1] + a * uy + b * ux]
+feats = []
+for i in range(n):
+    a, b = u0 + (u1 - u0) * i / n, u0 + (u1 - u0) * (i + 1) / n
+    ring = [xy(a, v0), xy(b, v0), xy(b, v1), xy(a, v1), xy(a, v0)]
+    feats.append({"type": "Feature", "properties": {"block_id": f"S{i + 1:04d}", "cultivar": "Gala", "row": 1},
+                  "geometry": {"type": "Polygon", "coordinates": [ring]}})
+g["features"] = feats
+json.dump(g, open(out, "w"))
+PY
+}
+
+if [ "$part" = points ]; then
+  [ $# -gt 0 ] || set -- tiny small medium paper big
+  for preset in "$@"; do
+    dir=$(orchard_las "$preset")
+    n=$("$BIN" info --json "$dir/cloud.las" | python3 -c 'import json,sys; print(json.load(sys.stdin)[0]["point_count"])')
+    cat "$dir/cloud.las" > /dev/null # page cache warm
+    timed "clip $preset ($n points)" "$BIN" -q clip --cloud "$dir/cloud.las" --blocks "$dir/blocks.geojson" --out "$WORK/scale-out" --force
+    timed "process $preset ($n points)" "$BIN" -q process --cloud "$dir/cloud.las" --blocks "$dir/blocks.geojson" --out "$WORK/scale-out" --force
+  done
+fi
+if [ "$part" = blocks ]; then
+  [ $# -gt 0 ] || set -- 1 10 100 1000
+  dir=$(orchard_las medium)
+  for n in "$@"; do
+    sliced_blocks "$dir" "$n" "$WORK/blocks-$n.geojson"
+    timed "process medium, $n blocks" "$BIN" -q process --cloud "$dir/cloud.las" --blocks "$WORK/blocks-$n.geojson" --out "$WORK/scale-out" --force
+  done
+fi
+if [ "$part" = copc ]; then
+  preset=${1:-big} id=${2:-R2-B07}
+  dir=$(orchard_las "$preset")
+  if [ ! -f "$dir/cloud.copc.laz" ]; then
+    timed "index $preset" "$BIN" -q index --cloud "$dir/cloud.las" --out "$dir/cloud.copc.laz" --force
+  fi
+  for cloud in cloud.copc.laz cloud.las; do
+    for cmd in clip process; do
+      timed "$cmd $preset --only-blocks $id from $cloud" "$BIN" -q $cmd --cloud "$dir/$cloud" --blocks "$dir/blocks.geojson" --only-blocks "$id" --out "$WORK/scale-out" --force
+    done
+  done
+fi
