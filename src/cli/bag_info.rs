@@ -9,7 +9,7 @@ use std::path::Path;
 pub fn describe(path: &Path) -> orchard_core::Result<Value> {
     let s = bag::describe(path)?;
     for w in &s.stopped {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let mut v = serde_json::to_value(&s).unwrap_or(Value::Null);
     v["kind"] = json!("bag");

@@ -131,7 +131,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let mut warnings = Vec::new();
     let result = calibrate::calibrate_collecting(&params, &mut warnings);
     for w in &warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let outcome = result?;
     let written = calibrate::write_outputs(&outcome, &set.dir().dir, true)?;
@@ -165,17 +165,17 @@ fn apply(args: &Args, cal_path: &std::path::Path, common: &Common) -> anyhow::Re
     super::commit_outputs(set, &mut Vec::new())?;
     let out = args.out.join(name);
     if let Some(w) = s.pooled_warning() {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if s.negative > 0 {
-        eprintln!(
+        errln!(
             "warning: {} block(s) have a negative calibrated mass: their estimates lie outside \
              the range the calibration was fitted on",
             s.negative
         );
     }
     if s.missing > 0 {
-        eprintln!(
+        errln!(
             "warning: {} block(s) have no mass_total_kg (see their mass_total_note): their \
              calibrated columns are empty",
             s.missing

@@ -74,13 +74,13 @@ pub fn unique_file_stems<'a>(ids: impl IntoIterator<Item = &'a str>) -> Vec<Stri
 /// Prints the warnings a clip produced (overlaps, invalid points, empty blocks).
 pub fn report_clip_warnings(blocks: &BlockSet, out: &ClipOutput) {
     if out.points_invalid > 0 {
-        eprintln!(
+        errln!(
             "warning: dropped {} point(s) with NaN or infinite coordinates",
             out.points_invalid
         );
     }
     if out.points_in_overlaps > 0 {
-        eprintln!(
+        errln!(
             "warning: {} point(s) fall in two or more overlapping block polygons; each was counted in the first block (file order) only",
             out.points_in_overlaps
         );
@@ -93,7 +93,7 @@ pub fn report_clip_warnings(blocks: &BlockSet, out: &ClipOutput) {
         .map(|(b, _)| b.id.as_str())
         .collect();
     if !empty.is_empty() {
-        eprintln!(
+        errln!(
             "warning: {} block(s) contain no points: {}",
             empty.len(),
             empty.join(", ")
@@ -108,7 +108,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let (all_blocks, warnings, _) =
         orchard::process::read_blocks_matching(&args.flight.cloud, &args.flight.blocks, &cfg)?;
     for w in &warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let selected = all_blocks.select(&super::clean_ids(&args.only_blocks))?;
     let blocks = all_blocks.subset(&selected);
@@ -129,7 +129,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         .map(|(b, s)| format!("{} -> {s}.{ext}", b.id))
         .collect();
     if !renamed.is_empty() {
-        eprintln!(
+        errln!(
             "warning: {} block id(s) give the same file name as an earlier block once made safe for a file name; their files get a number (see the `file` column of blocks.csv): {}",
             renamed.len(),
             renamed.join(", ")
@@ -207,18 +207,20 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         csv.flush()
     })?;
     if let Some(w) = out_set.commit()? {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if !common.quiet {
         if let Some(g) = &clipped.ground {
-            eprintln!(
+            errln!(
                 "ground filter: removed {} ground and {} below-ground point(s); {} above ground",
-                g.ground, g.below_ground, g.above_ground
+                g.ground,
+                g.below_ground,
+                g.above_ground
             );
         }
         let red: usize = clipped.blocks.iter().map(|b| b.red.len()).sum();
         let inside: u64 = clipped.blocks.iter().map(|b| b.points_in_block).sum();
-        eprintln!(
+        errln!(
             "{} points read in {:.2} s ({:.1} M points/s); {} in {} blocks, {} red; outputs in {}",
             clipped.points_read,
             clipped.seconds_total,

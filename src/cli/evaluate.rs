@@ -37,11 +37,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let e = evaluate(&truth, &detected, blocks.as_deref());
     for n in &e.notes {
         if !common.quiet {
-            eprintln!("note: {n}");
+            errln!("note: {n}");
         }
     }
     for w in &e.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if args.json {
         outln!("{}", serde_json::to_string_pretty(&e)?);

@@ -44,9 +44,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         let mut v = serde_json::to_value(&summary)?;
         v["seconds"] = serde_json::json!(seconds);
         v["out"] = serde_json::json!(args.out.display().to_string());
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!(
+        outln!(
             "{}: {} points (format {} -> {}), {} nodes, levels 0..{}, {} bytes, {:.1} s",
             args.out.display(),
             summary.points,

@@ -89,7 +89,7 @@ fn describe_cloud(path: &Path, check: bool) -> orchard_core::Result<Value> {
         v["warnings"] = json!(warnings);
     }
     for w in warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     Ok(v)
 }
@@ -203,7 +203,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         let result = if is_polygon_file(f) {
             describe_polygons(f, cloud_crs.as_ref()).map(|(v, w)| {
                 for w in w {
-                    eprintln!("warning: {w}");
+                    errln!("warning: {w}");
                 }
                 v
             })
@@ -225,7 +225,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             }
             Err(e) => {
                 failed += 1;
-                eprintln!("error: {e}");
+                errln!("error: {e}");
                 all.push(json!({"path": f, "error": e.to_string()}));
             }
         }

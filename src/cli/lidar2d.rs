@@ -196,7 +196,7 @@ fn apply_overrides(
 
 fn warn(common: &Common, msgs: &[String]) {
     for m in msgs {
-        eprintln!("warning: {m}");
+        errln!("warning: {m}");
     }
     let _ = common;
 }
@@ -232,7 +232,7 @@ fn register_cmd(
         log.odometry = None;
     }
     if !common.quiet {
-        eprintln!("{}", scan::describe(&a.scans, log));
+        errln!("{}", scan::describe(&a.scans, log));
     }
     warn(common, &log.warnings);
     let odo = match a.odometry.as_deref().filter(|_| !odometry_none) {
@@ -259,11 +259,11 @@ fn register_cmd(
     let log = &input.log;
     let name = a.scans.display();
     for w in &warnings {
-        eprintln!("warning: {name}: {w}");
+        errln!("warning: {name}: {w}");
     }
     if let Some(t) = travel {
         if !common.quiet {
-            eprintln!("{}", lidar2d::direction::describe(&t));
+            errln!("{}", lidar2d::direction::describe(&t));
         }
         if frame == lidar2d::direction::OutputFrame::Row {
             let to = lidar2d::trees::into_row_frame(&t, &mut reg.poses, &mut reg.map, &mut trees);

@@ -79,10 +79,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         return Err(orchard_core::Error::io(out, e).into());
     }
     for w in &p.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if !common.quiet {
-        eprintln!(
+        errln!(
             "{} part(s), {} block(s), {} apples; outputs in {}",
             args.parts.len(),
             p.results.len(),

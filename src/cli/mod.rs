@@ -17,6 +17,16 @@ macro_rules! outln {
     }};
 }
 
+/// `eprintln!` that never panics: a warning or progress line that cannot be written (stderr
+/// closed, or its disk full) is dropped, as there is nowhere left to report it; the run goes
+/// on and its exit code still tells the outcome.
+macro_rules! errln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr().lock(), $($arg)*);
+    }};
+}
+
 /// `print!` with the same error handling as `outln!`.
 macro_rules! out {
     ($($arg:tt)*) => {{
@@ -198,7 +208,7 @@ pub fn commit_outputs(
         warnings.push(w);
     }
     for w in warnings.iter() {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     Ok(())
 }
@@ -248,7 +258,7 @@ pub fn main() -> ExitCode {
     if let Some(asked) = cli.common.threads {
         let n = capped_threads(asked, available_cores());
         if n != asked {
-            eprintln!(
+            errln!(
                 "warning: --threads {asked} is more than {MAX_THREADS_PER_CORE} per core ({} cores): using {n}",
                 available_cores()
             );
@@ -257,7 +267,7 @@ pub fn main() -> ExitCode {
             .num_threads(n)
             .build_global()
         {
-            eprintln!("error: cannot set {n} threads: {e}");
+            errln!("error: cannot set {n} threads: {e}");
             return ExitCode::from(2);
         }
     }
@@ -281,7 +291,7 @@ pub fn main() -> ExitCode {
         // The reader of our output went away (`| head`): not a failure.
         Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", error_text(&e));
+            errln!("error: {}", error_text(&e));
             ExitCode::from(1)
         }
     }

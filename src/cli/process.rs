@@ -149,10 +149,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         let summary = orchard::calibrate::apply_csv(cal, &path, &path, true)
             .with_context(|| "applying the calibration to blocks.csv")?;
         if let Some(w) = summary.pooled_warning() {
-            eprintln!("warning: {w}");
+            errln!("warning: {w}");
         }
         if summary.negative > 0 {
-            eprintln!(
+            errln!(
                 "warning: {} block(s) get a negative calibrated mass: their estimate lies outside the range the calibration was fitted on",
                 summary.negative
             );
@@ -163,11 +163,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     if !common.quiet {
         print_table(&processed)?;
         let t = &processed.timings;
-        eprintln!(
+        errln!(
             "time: blocks {:.2} s, ground {:.2} s, read+clip {:.2} s, detect {:.2} s (sum over blocks {:.2} s), write {:.2} s; total {:.2} s",
             t.read_blocks, t.ground, t.clip, t.detect, t.detect_block_sum, t.write, t.total
         );
-        eprintln!("outputs in {}", args.flight.out.display());
+        errln!("outputs in {}", args.flight.out.display());
     }
     Ok(())
 }

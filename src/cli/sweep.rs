@@ -46,7 +46,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         (None, Some(p), None) => {
             let (r, warnings) = Reference::harvest(p)?;
             for w in warnings {
-                eprintln!("warning: {w}");
+                errln!("warning: {w}");
             }
             r
         }
@@ -79,7 +79,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let n_blocks = plan.block_sets[0].selected.len() as u64;
     let n_settings = plan.settings.len();
     if !common.quiet {
-        eprintln!(
+        errln!(
             "sweep: {n_settings} setting(s) × {n_blocks} block(s), {} read(s) of the cloud, objective {}",
             plan.groups.len(),
             plan.objective.name()
@@ -118,11 +118,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     if !common.quiet {
         print_table(&swept)?;
         let t = &swept.timings;
-        eprintln!(
+        errln!(
             "time: ground {:.2} s, read+clip {:.2} s ({} read(s)), detect {:.2} s, write {:.2} s; total {:.2} s",
             t.ground, t.clip, swept.reads, t.detect, t.write, t.total + t.write
         );
-        eprintln!("outputs in {}", args.flight.out.display());
+        errln!("outputs in {}", args.flight.out.display());
     }
     Ok(())
 }

@@ -175,7 +175,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let secs = t0.elapsed().as_secs_f64();
     let m = &summary.meta;
     if !common.quiet {
-        eprintln!(
+        errln!(
             "{} blocks, {} points, {} apples in {:.1} s ({:.2} M points/s) → {}",
             m.blocks.len(),
             m.points,
@@ -184,12 +184,19 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             m.points as f64 / secs.max(1e-9) / 1e6,
             args.out.display()
         );
-        eprintln!(
+        errln!(
             "{:<8} {:>10} {:>6} {:>7} {:>9} {:>8} {:>8} {:>6}",
-            "block", "cultivar", "pts/cm2", "noise", "points", "apples", "vis25", "crab"
+            "block",
+            "cultivar",
+            "pts/cm2",
+            "noise",
+            "points",
+            "apples",
+            "vis25",
+            "crab"
         );
         for b in &m.blocks {
-            eprintln!(
+            errln!(
                 "{:<8} {:>10} {:>6.2} {:>5.1}mm {:>9} {:>8} {:>8} {:>6}",
                 b.block_id,
                 b.cultivar,
@@ -202,7 +209,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             );
         }
         let counts: Vec<String> = m.counts.iter().map(|(k, v)| format!("{k} {v}")).collect();
-        eprintln!("points per class: {}", counts.join(", "));
+        errln!("points per class: {}", counts.join(", "));
     }
     Ok(())
 }
