@@ -74,15 +74,26 @@ fn png_into(fig: &impl Figure, path: &Path) -> Result<()> {
     )
 }
 
-/// The figure as PNG bytes, drawn through a temporary file.
+/// The figure as PNG bytes, drawn and encoded in memory (no file is written: a run killed
+/// here leaves nothing behind). The bytes equal those [`write_png`] writes: plotters saves
+/// its bitmap with the same encoder.
 pub fn png_bytes(fig: &impl Figure) -> Result<Vec<u8>> {
-    let tmp = tempfile::Builder::new()
-        .prefix(".orchard-plot-")
-        .suffix(".png")
-        .tempfile()
-        .map_err(|e| Error::io(std::env::temp_dir(), e))?;
-    png_into(fig, tmp.path())?;
-    std::fs::read(tmp.path()).map_err(|e| Error::io(tmp.path(), e))
+    let (w, h) = fig.size();
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    draw_contained(
+        fig,
+        BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area(),
+    )?;
+    let mut png = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::png::PngEncoder::new(&mut png),
+        &rgb,
+        w,
+        h,
+        image::ColorType::Rgb8,
+    )
+    .map_err(|e| draw_error(&fig.name(), e))?;
+    Ok(png)
 }
 
 /// The figure as PNG bytes and SVG text, so that files can be written only once every figure
