@@ -1,6 +1,7 @@
 //! Every command that writes an output folder writes one output set per run, as `process` does
 //! (tests/output_set.rs): `synth`, `lidar2d simulate`, `lidar2d run` (register + trees),
-//! `lidar2d trees` and `calibrate`. For each, a run killed (`kill -9`) at several of its writes
+//! `lidar2d trees`, `calibrate`, `plan` and `ground` (whose `--out FILE --stats FILE` form a
+//! set of named files, orchard-io file_set.rs). For each, a run killed (`kill -9`) at several of its writes
 //! or at the swap, or out of disk (ENOSPC) at a write, leaves either the complete old set or the
 //! complete new one, never a mix, and the next run clears what the dead one left. Faults are
 //! injected with `strace -e inject` (the tests skip with a message where strace or ptrace is
@@ -21,6 +22,30 @@ struct Case {
     name: &'static str,
     args: ArgsOf,
     files: &'static [&'static str],
+    /// Kills at the step that makes the new set visible (the folder swap by default).
+    swap: &'static [&'static str],
+}
+
+/// The swap of an output folder.
+const FOLDER_SWAP: &[&str] = &["renameat2:signal=SIGKILL:when=1"];
+
+/// `bytes` of output `name` without the values that differ between two runs of one input
+/// (a creation time, run times), so that runs compare by what they computed.
+fn without_volatile(name: &str, bytes: Vec<u8>) -> Vec<u8> {
+    let volatile = |line: &str| match name.rsplit('.').next() {
+        Some("toml") => line.trim_start().starts_with("created_utc"),
+        Some("json") => line.trim_start().starts_with("\"seconds_"),
+        _ => false,
+    };
+    if !(name.ends_with(".toml") || name.ends_with(".json")) {
+        return bytes;
+    }
+    let text = String::from_utf8_lossy(&bytes);
+    text.lines()
+        .map(|l| if volatile(l) { "<volatile>" } else { l })
+        .collect::<Vec<_>>()
+        .join("\n")
+        .into_bytes()
 }
 
 fn s(p: &Path) -> String {
@@ -61,14 +86,20 @@ fn run(args: &[String], inject: Option<&str>) -> Option<i32> {
 fn snapshot(dir: &Path, files: &[&str]) -> Vec<Option<Vec<u8>>> {
     files
         .iter()
-        .map(|n| std::fs::read(dir.join(n)).ok())
+        .map(|n| {
+            std::fs::read(dir.join(n))
+                .ok()
+                .map(|b| without_volatile(n, b))
+        })
         .collect()
 }
 
-/// Names beside the output folder that a run left (staging folders, lock files).
-fn leftovers(dir: &Path) -> Vec<String> {
-    std::fs::read_dir(dir)
-        .unwrap()
+/// Names beside and in the output folder `out` that a run left (staging folders, lock files).
+fn leftovers(out: &Path) -> Vec<String> {
+    let parent = out.parent().unwrap();
+    [parent, out]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(d).into_iter().flatten())
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .filter(|n| n.contains(".orchard-"))
         .collect()
@@ -104,13 +135,16 @@ fn which(case: &Case, out: &Path, sets: &[Vec<Option<Vec<u8>>>; 2], fault: &str)
     );
 }
 
-/// Kills and disk-full errors at several writes of `case`, and at its swap.
+/// Kills and disk-full errors at several writes of `case`, and at its swap. The two variants'
+/// sets are made in the folder under test itself (some outputs name their folder).
 fn check(case: &Case, root: &Path) {
-    let sets = [1, 2].map(|v| {
-        let dir = root.join(format!("{}-set{v}", case.name));
-        let args = (case.args)(&dir, v);
+    let parent = root.join(format!("{}-runs", case.name));
+    std::fs::create_dir(&parent).unwrap();
+    let out = parent.join("out");
+    let sets = [2, 1].map(|v| {
+        let args = (case.args)(&out, v);
         assert_eq!(run(&args, None), Some(0), "{}: {args:?}", case.name);
-        let snap = snapshot(&dir, case.files);
+        let snap = snapshot(&out, case.files);
         assert!(
             snap.iter().all(Option::is_some),
             "{}: a file is missing",
@@ -118,23 +152,21 @@ fn check(case: &Case, root: &Path) {
         );
         snap
     });
+    let sets = [sets[1].clone(), sets[0].clone()];
     assert_ne!(sets[0], sets[1], "{}: the variants must differ", case.name);
-    let parent = root.join(format!("{}-runs", case.name));
-    std::fs::create_dir(&parent).unwrap();
-    let out = parent.join("out");
-    assert_eq!(run(&(case.args)(&out, 1), None), Some(0));
+    assert_eq!(run(&(case.args)(&out, 2), None), Some(0));
     assert_eq!(
         which(case, &out, &sets, "a clean run"),
-        1,
+        2,
         "{}: not deterministic",
         case.name
     );
-    let mut current = 1;
+    let mut current = 2;
     let mut kept_old = false;
     let kills = [1, 3, 6, 10, 20]
         .map(|n| format!("write:signal=SIGKILL:when={n}"))
         .into_iter()
-        .chain(["renameat2:signal=SIGKILL:when=1".to_string()]);
+        .chain(case.swap.iter().map(|f| f.to_string()));
     for fault in kills {
         let next = 3 - current;
         run(&(case.args)(&out, next), Some(&fault));
@@ -160,7 +192,7 @@ fn check(case: &Case, root: &Path) {
     // the next run clears what the dead ones left
     assert_eq!(run(&(case.args)(&out, 1), None), Some(0));
     assert_eq!(which(case, &out, &sets, "the last run"), 1);
-    assert_eq!(leftovers(&parent), Vec::<String>::new(), "{}", case.name);
+    assert_eq!(leftovers(&out), Vec::<String>::new(), "{}", case.name);
 }
 
 /// Simulated scans (100 beams a scan) of seed `v` in `root/scans-v`, and their map and poses
@@ -232,12 +264,12 @@ fn synth_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
             "truth_apples.csv",
             "harvest.csv",
         ],
+        swap: FOLDER_SWAP,
     };
     check(&case, root.path());
 }
 
 #[test]
-#[ignore = "fails: ENOSPC at the first write hits stderr, and eprintln! panics (open, issue 20)"]
 fn lidar2d_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
     if !strace_works() {
         return;
@@ -260,6 +292,7 @@ fn lidar2d_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
             "truth_trees.csv",
             "truth_poses.csv",
         ],
+        swap: FOLDER_SWAP,
     };
     check(&simulate, root.path());
     let scans = lidar2d_inputs(root.path(), &config);
@@ -274,6 +307,7 @@ fn lidar2d_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
             a.iter().chain(&b).map(|x| x.to_string()).collect()
         }),
         files: &["poses.csv", "map.csv", "map.png", "trees.csv", "rows.csv"],
+        swap: FOLDER_SWAP,
     };
     check(&run_case, root.path());
     let reg_root = root.path().to_path_buf();
@@ -289,12 +323,12 @@ fn lidar2d_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
             a.iter().chain(&b).map(|x| x.to_string()).collect()
         }),
         files: &["trees.csv", "rows.csv", "trees.png"],
+        swap: FOLDER_SWAP,
     };
     check(&trees, root.path());
 }
 
 #[test]
-#[ignore = "fails: SIGKILL at write 20 leaves calibration.toml neither old nor new (open, issue 20)"]
 fn calibrate_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
     if !strace_works() {
         return;
@@ -335,6 +369,84 @@ fn calibrate_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
             "pairs.csv",
             "calibration.png",
             "calibration.svg",
+        ],
+        swap: FOLDER_SWAP,
+    };
+    check(&case, root.path());
+}
+
+#[test]
+fn plan_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
+    if !strace_works() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let (cloud, blocks) = (
+        common::sample("cloud.laz"),
+        common::sample("blocks.geojson"),
+    );
+    let case = Case {
+        name: "plan",
+        args: Box::new(move |out, v| {
+            let a = [
+                "-q", "--force", "plan", "--cloud", &cloud, "--blocks", &blocks,
+            ];
+            let b = ["--tasks", &v.to_string(), "--out", &s(out)];
+            a.iter().chain(&b).map(|x| x.to_string()).collect()
+        }),
+        files: &["tasks.csv", "process.sbatch", "merge.sh"],
+        swap: FOLDER_SWAP,
+    };
+    check(&case, root.path());
+}
+
+#[test]
+fn ground_killed_or_out_of_disk_leaves_the_old_or_the_new_files() {
+    if !strace_works() {
+        return;
+    }
+    let root = tempfile::tempdir().unwrap();
+    let synth = root.path().join("orchard");
+    let args: Vec<String> = [
+        "-q",
+        "synth",
+        "--preset",
+        "tiny",
+        "--blocks-per-row",
+        "1",
+        "--trees-per-block",
+        "1",
+        "--out",
+    ]
+    .iter()
+    .map(|a| a.to_string())
+    .chain([s(&synth)])
+    .collect();
+    assert_eq!(run(&args, None), Some(0));
+    let cloud = s(&synth.join("cloud.laz"));
+    let case = Case {
+        name: "ground",
+        args: Box::new(move |out, v| {
+            let res = if v == 1 { "0.5" } else { "1.5" };
+            let (las, stats) = (s(&out.join("ground.las")), s(&out.join("stats.json")));
+            let a = [
+                "-q",
+                "--force",
+                "ground",
+                "--cloud",
+                &cloud,
+                "--resolution",
+                res,
+            ];
+            let b = ["--out", &las, "--stats", &stats];
+            a.iter().chain(&b).map(|x| x.to_string()).collect()
+        }),
+        files: &["ground.las", "stats.json"],
+        // `renameat` puts each file into its staging folder, `rename` into place: a kill
+        // between the two `rename`s would leave a new cloud beside old stats (file_set.rs)
+        swap: &[
+            "renameat:signal=SIGKILL:when=2",
+            "rename:signal=SIGKILL:when=1",
         ],
     };
     check(&case, root.path());

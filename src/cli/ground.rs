@@ -124,7 +124,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         Some(path) => {
             let (blocks, warnings) = orchard::io::polygons::read_blocks(path, &cfg.blocks)?;
             for w in &warnings {
-                eprintln!("warning: {w}");
+                errln!("warning: {w}");
             }
             let chosen = blocks.select(&super::clean_ids(&args.only_blocks))?;
             let mut selected = vec![false; blocks.blocks.len()];
@@ -141,12 +141,18 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
         None => None,
     };
-    if let Some(out) = &args.out {
-        orchard::io::atomic::check_writable(out, common.force)?;
-    }
-    if let Some(s) = &args.stats {
-        orchard::io::atomic::check_writable(s, common.force)?;
-    }
+    // Both outputs are written into staging folders and renamed in only when both are
+    // complete (see orchard::io::file_set): checked before any work.
+    let targets: Vec<&std::path::Path> = args
+        .out
+        .iter()
+        .chain(&args.stats)
+        .map(PathBuf::as_path)
+        .collect();
+    let mut inputs = vec![args.cloud.as_path()];
+    inputs.extend(args.blocks.as_deref());
+    let set = orchard::io::file_set::FileSet::begin(&targets, common.force, &inputs)?;
+    let staged_out = args.out.as_ref().map(|_| set.path(0).to_path_buf());
 
     let t0 = Instant::now();
     let model = ground::build_ground_model(
@@ -157,29 +163,23 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     .with_context(|| format!("ground filter of {}", args.cloud.display()))?;
     let t1 = t0.elapsed().as_secs_f64();
     for w in &model.warnings {
-        eprintln!("warning: {}: {w}", args.cloud.display());
+        errln!("warning: {}: {w}", args.cloud.display());
     }
     let t2 = Instant::now();
-    let counts = match (&args.out, &selection) {
+    let counts = match (staged_out.as_deref(), &selection) {
         (out, Some((index, selected, areas))) => {
             let filter = ground::subset::BlockFilter {
                 index,
                 selected,
                 areas,
             };
-            ground::subset::label_blocks(
-                &args.cloud,
-                out.as_deref(),
-                &model,
-                &filter,
-                common.force,
-            )?
+            ground::subset::label_blocks(&args.cloud, out, &model, &filter, true)?
         }
         (Some(out), None) => ground::write_labelled_las(
             &args.cloud,
             out,
             &model,
-            common.force,
+            true,
             &super::progress::Bars::new(common.quiet),
         )?,
         (None, None) => ground::label_las(
@@ -189,6 +189,23 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         )?,
     };
     let t3 = t2.elapsed().as_secs_f64();
+
+    if args.stats.is_some() {
+        let report = Report {
+            cloud: &args.cloud,
+            counts,
+            cloth: &model.stats,
+            params: &params,
+            seconds_pass1_and_cloth: t1,
+            seconds_pass2: t3,
+            warnings: &model.warnings,
+        };
+        orchard::io::atomic::write_with(set.path(targets.len() - 1), true, |w| {
+            serde_json::to_writer_pretty(&mut *w, &report)?;
+            writeln!(w)
+        })?;
+    }
+    set.commit()?;
 
     let total = counts.total().max(1) as f64;
     let pct = |n: u64| 100.0 * n as f64 / total;
@@ -221,20 +238,5 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         t1,
         t3
     );
-    if let Some(s) = &args.stats {
-        let report = Report {
-            cloud: &args.cloud,
-            counts,
-            cloth: &model.stats,
-            params: &params,
-            seconds_pass1_and_cloth: t1,
-            seconds_pass2: t3,
-            warnings: &model.warnings,
-        };
-        orchard::io::atomic::write_with(s, common.force, |w| {
-            serde_json::to_writer_pretty(&mut *w, &report)?;
-            writeln!(w)
-        })?;
-    }
     Ok(())
 }

@@ -5,7 +5,6 @@
 //! of every flight once the tasks ran).
 
 use super::Common;
-use orchard::io::atomic::OutputDir;
 use orchard::plan::{self, CommandTemplate, Flight};
 use std::path::{Path, PathBuf};
 
@@ -116,19 +115,35 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     };
     let tasks = plan::plan_tasks(&flights, args.tasks, &out, &cfg.blocks, &template)?;
 
-    let dir = OutputDir::create(&out, common.force)?;
-    dir.check(&["tasks.csv", "process.sbatch", "merge.sh"])?;
+    // One output set (see orchard::io::output_set): the three files appear together or not
+    // at all; what else the folder holds (parts/, logs/ of earlier runs) stays.
+    let mut inputs: Vec<&Path> = flights
+        .iter()
+        .flat_map(|f| [f.cloud.as_path(), f.blocks.as_path()])
+        .collect();
+    inputs.extend(args.flights.as_deref());
+    let set = super::begin_set(
+        &out,
+        common.force,
+        &inputs,
+        &["tasks.csv", "process.sbatch", "merge.sh"],
+    )?;
+    let dir = set.dir();
     dir.write_with("tasks.csv", |w| plan::write_tasks_csv(w, &tasks))?;
     let sbatch = plan::sbatch_script(&tasks, &out, args.cpus_per_task);
     dir.write_with("process.sbatch", |w| w.write_all(sbatch.as_bytes()))?;
     let merge = plan::merge_script(&tasks, &out, &program);
     dir.write_with("merge.sh", |w| w.write_all(merge.as_bytes()))?;
-    std::fs::create_dir_all(out.join("logs"))
-        .map_err(|e| orchard_core::Error::io(out.join("logs"), e))?;
+    // The job array writes its logs into DIR/logs: made with the set when the folder has none.
+    if !out.join("logs").exists() {
+        let logs = dir.path("logs");
+        std::fs::create_dir(&logs).map_err(|e| orchard_core::Error::io(&logs, e))?;
+    }
+    super::commit_outputs(set, &mut Vec::new())?;
     if !common.quiet {
         let max = tasks.iter().map(|t| t.points_estimate).max().unwrap_or(0);
         let min = tasks.iter().map(|t| t.points_estimate).min().unwrap_or(0);
-        eprintln!(
+        errln!(
             "{} task(s) over {} flight(s), {min}..{max} estimated points per task; run them with `sbatch {}` (or any engine, from tasks.csv), then `sh {}`",
             tasks.len(),
             flights.len(),

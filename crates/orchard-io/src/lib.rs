@@ -5,6 +5,7 @@ pub mod atomic;
 pub mod checksum;
 pub mod copc;
 pub mod copc_write;
+pub mod file_set;
 pub mod las;
 mod os;
 pub mod output_set;

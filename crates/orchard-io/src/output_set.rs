@@ -23,9 +23,9 @@ use std::fs::File;
 use std::path::{Path, PathBuf};
 
 /// Prefix (after `.NAME`) of staging folders beside the output folder.
-const STAGING_TAG: &str = ".orchard-new-";
+pub(crate) const STAGING_TAG: &str = ".orchard-new-";
 /// Suffix (after `.NAME`) of the lock file beside the output folder.
-const LOCK_TAG: &str = ".orchard-lock";
+pub(crate) const LOCK_TAG: &str = ".orchard-lock";
 /// Prefix of the per-file temporaries older versions wrote inside the output folder.
 const OLD_TEMP_PREFIX: &str = ".orchard-tmp-";
 
@@ -190,12 +190,12 @@ impl Drop for OutputSet {
 }
 
 /// `.NAME` + `tag`.
-fn tagged(name: &std::ffi::OsStr, tag: &str) -> String {
+pub(crate) fn tagged(name: &std::ffi::OsStr, tag: &str) -> String {
     format!(".{}{tag}", name.to_string_lossy())
 }
 
 /// The folder holding `out` (`.` for a bare name).
-fn parent_of(out: &Path) -> PathBuf {
+pub(crate) fn parent_of(out: &Path) -> PathBuf {
     match out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => PathBuf::from("."),
@@ -203,7 +203,7 @@ fn parent_of(out: &Path) -> PathBuf {
 }
 
 /// Creates `dir` and its missing parents; returns the folders created, outermost first.
-fn create_parents(dir: &Path) -> Result<Vec<PathBuf>> {
+pub(crate) fn create_parents(dir: &Path) -> Result<Vec<PathBuf>> {
     let mut missing = Vec::new();
     let mut p = Some(dir);
     while let Some(d) = p {
@@ -220,7 +220,7 @@ fn create_parents(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Removes staging folders of earlier runs into `out` (the caller holds the lock, so no live
 /// run owns them) and the per-file temporaries older versions left inside `out`.
-fn remove_stale(parent: &Path, name: &std::ffi::OsStr, out: &Path) {
+pub(crate) fn remove_stale(parent: &Path, name: &std::ffi::OsStr, out: &Path) {
     let prefix = tagged(name, STAGING_TAG);
     if let Ok(entries) = std::fs::read_dir(parent) {
         for e in entries.flatten() {
@@ -307,14 +307,14 @@ fn move_one_by_one(staging: &Path, out: &Path, ours: &[OsString]) -> Result<()> 
 }
 
 /// An exclusive `flock` on a lock file; the file is removed on release.
-struct RunLock {
+pub(crate) struct RunLock {
     path: PathBuf,
     file: File,
 }
 
 impl RunLock {
     /// Takes the lock at `path`, failing at once (naming `out`) when another run holds it.
-    fn acquire(path: &Path, out: &Path) -> Result<Self> {
+    pub(crate) fn acquire(path: &Path, out: &Path) -> Result<Self> {
         loop {
             let file = std::fs::OpenOptions::new()
                 .create(true)
@@ -326,7 +326,7 @@ impl RunLock {
                 return Err(Error::io(
                     out,
                     std::io::Error::other(format!(
-                        "another orchard run is writing into this folder (lock file {}); wait for it to finish",
+                        "another orchard run is writing this output (lock file {}); wait for it to finish",
                         path.display()
                     )),
                 ));
@@ -343,7 +343,7 @@ impl RunLock {
     }
 
     /// Removes the lock file, then unlocks it (by closing it).
-    fn release(self) {
+    pub(crate) fn release(self) {
         let _ = std::fs::remove_file(&self.path);
         drop(self.file);
     }
