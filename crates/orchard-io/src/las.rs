@@ -196,6 +196,21 @@ fn extra_records_warning(path: &Path, declared: u64, extra: u64) -> Option<Strin
     })
 }
 
+/// The warning for a LAZ file whose chunk table holds more points than its header declares.
+fn laz_points_beyond(path: &Path, h: &RawHeader) -> Option<String> {
+    if !h.compressed {
+        return None;
+    }
+    let layout = crate::laz_count::LazLayout {
+        header_size: h.header_size as u64,
+        n_vlrs: h.n_vlrs,
+        data_offset: h.offset_to_points as u64,
+        declared: h.n_points,
+    };
+    crate::laz_count::points_beyond_header(path, &layout)
+        .map(|b| crate::laz_count::warning(path, h.n_points, b))
+}
+
 /// Coordinates beyond this magnitude (cloud units) keep less than about 0.1 mm in f64.
 pub const MAX_COORDINATE: f64 = 1e11;
 
@@ -421,6 +436,7 @@ impl LasSource {
             offset: Some([t.x.offset, t.y.offset, t.z.offset]),
             warnings: extra_records_warning(path, raw.n_points, extra)
                 .into_iter()
+                .chain(laz_points_beyond(path, &raw))
                 .collect(),
         };
         let buffer = PointDataBuilder::new().for_header(&header).build();
@@ -695,6 +711,37 @@ mod tests {
         assert_eq!(info.warnings.len(), 1, "{:?}", info.warnings);
         let w = &info.warnings[0];
         assert!(w.contains("declares 7 points but 3 more"), "{w}");
+    }
+
+    #[test]
+    fn laz_points_beyond_the_header_count_are_left_unread_with_a_warning() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut pts = PointChunk::default();
+        for i in 0..120_000 {
+            let f = i as f64;
+            pts.push(f * 1e-3, 5.0 + (f * 0.37).sin(), f * 1e-4, Some([9, 8, 7]));
+        }
+        let path = dir.path().join("cloud.laz");
+        let opts = WriteOptions {
+            scale: [0.001; 3],
+            ..Default::default()
+        };
+        write_cloud(&path, &pts, &opts, false).unwrap();
+        let (info, _) = crate::CloudReader::read_all(&path).unwrap();
+        assert!(info.warnings.is_empty(), "{:?}", info.warnings);
+        // The legacy count (byte 107) says 10 of the 120 000 points.
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes[107..111].copy_from_slice(&10u32.to_le_bytes());
+        std::fs::write(&path, &bytes).unwrap();
+        let (info, read) = crate::CloudReader::read_all(&path).unwrap();
+        assert_eq!((info.point_count, read.len()), (10, 10));
+        assert_eq!(info.warnings.len(), 1, "{:?}", info.warnings);
+        let w = &info.warnings[0];
+        // fixed chunks of 50 000: three chunks hold more than 100 000 points
+        assert!(
+            w.contains("declares 10 points but its compressed data hold at least 99991 more"),
+            "{w}"
+        );
     }
 
     #[test]

@@ -7,6 +7,7 @@ pub mod copc;
 pub mod copc_write;
 pub mod file_set;
 pub mod las;
+mod laz_count;
 mod os;
 pub mod output_set;
 pub mod ply;

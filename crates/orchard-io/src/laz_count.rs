@@ -1,0 +1,126 @@
+//! The points a chunked LAZ file holds beyond its header's point count, from its chunk table
+//! (read without decompressing a point): laspy and PDAL read only the declared points, so a
+//! stale header silently drops the rest unless the reader says so.
+//!
+//! The chunk table (at the offset stored in the first 8 bytes of the point data) lists every
+//! chunk's byte size and, for variable-size chunks, its point count: the total is then exact.
+//! With fixed-size chunks of `c` points, `k` chunks hold more than `c·(k−1)` points, which is
+//! the bound checked. Files without a table (point-wise LAZ, streamed writers) are not checked.
+
+use std::io::{Read, Seek, SeekFrom};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::Path;
+
+/// Points found beyond the header's count.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Beyond {
+    /// How many more points the data hold (a lower bound unless `exact`).
+    pub more: u64,
+    /// The chunk table counts every point (variable-size chunks).
+    pub exact: bool,
+    /// Chunks in the table.
+    pub chunks: u64,
+}
+
+/// Where the LAZ header fields this check needs live.
+pub(crate) struct LazLayout {
+    /// Header size, bytes (the VLRs start there).
+    pub header_size: u64,
+    /// Number of VLRs.
+    pub n_vlrs: u32,
+    /// Start of the point data, bytes.
+    pub data_offset: u64,
+    /// The header's point count.
+    pub declared: u64,
+}
+
+/// The laszip VLR's data, if the file has one.
+fn laszip_vlr(f: &mut std::fs::File, l: &LazLayout) -> Option<Vec<u8>> {
+    let mut pos = l.header_size;
+    for _ in 0..l.n_vlrs {
+        let mut head = [0u8; 54];
+        f.seek(SeekFrom::Start(pos)).ok()?;
+        f.read_exact(&mut head).ok()?;
+        let user = String::from_utf8_lossy(&head[2..18]);
+        let record_id = u16::from_le_bytes([head[18], head[19]]);
+        let len = u16::from_le_bytes([head[20], head[21]]) as u64;
+        if user.trim_end_matches('\0') == "laszip encoded" && record_id == 22204 {
+            let mut data = vec![0u8; len as usize];
+            f.read_exact(&mut data).ok()?;
+            return Some(data);
+        }
+        pos += 54 + len;
+        if pos > l.data_offset {
+            return None;
+        }
+    }
+    None
+}
+
+/// The points beyond the header's count, or `None` when there are none or the file cannot
+/// tell (no chunk table, a corrupt one: reading the points reports those).
+pub(crate) fn points_beyond_header(path: &Path, l: &LazLayout) -> Option<Beyond> {
+    let mut f = std::fs::File::open(path).ok()?;
+    let file_len = f.metadata().ok()?.len();
+    let data = laszip_vlr(&mut f, l)?;
+    // compressor 2 (point-wise chunked) and 3 (layered chunked) have a chunk table
+    let compressor = u16::from_le_bytes([*data.first()?, *data.get(1)?]);
+    if !(compressor == 2 || compressor == 3) {
+        return None;
+    }
+    let vlr = laz::LazVlr::from_buffer(&data).ok()?;
+    f.seek(SeekFrom::Start(l.data_offset)).ok()?;
+    let mut word = [0u8; 8];
+    f.read_exact(&mut word).ok()?;
+    let table_at = i64::from_le_bytes(word);
+    let first_chunk = l.data_offset + 8;
+    if table_at <= first_chunk as i64 || table_at as u64 + 8 > file_len {
+        return None;
+    }
+    f.seek(SeekFrom::Start(table_at as u64 + 4)).ok()?;
+    let mut n = [0u8; 4];
+    f.read_exact(&mut n).ok()?;
+    let chunks = u32::from_le_bytes(n) as u64;
+    // every chunk takes at least one byte of point data: a larger count is corrupt (and would
+    // make the table reader allocate by it)
+    if chunks == 0 || chunks > table_at as u64 - first_chunk {
+        return None;
+    }
+    f.seek(SeekFrom::Start(l.data_offset)).ok()?;
+    let _quiet = crate::QuietPanics::new();
+    let table = catch_unwind(AssertUnwindSafe(|| {
+        laz::laszip::ChunkTable::read_from(&mut f, &vlr)
+    }))
+    .ok()?
+    .ok()?;
+    let entries = table.as_ref();
+    if entries.len() as u64 != chunks {
+        return None;
+    }
+    if vlr.uses_variable_size_chunks() {
+        let total: u64 = entries.iter().map(|e| e.point_count).sum();
+        (total > l.declared).then_some(Beyond {
+            more: total - l.declared,
+            exact: true,
+            chunks,
+        })
+    } else {
+        let at_least = u64::from(vlr.chunk_size()) * (chunks - 1) + 1;
+        (at_least > l.declared).then_some(Beyond {
+            more: at_least - l.declared,
+            exact: false,
+            chunks,
+        })
+    }
+}
+
+/// The warning for points beyond the header's count of LAZ file `path`.
+pub(crate) fn warning(path: &Path, declared: u64, b: Beyond) -> String {
+    format!(
+        "{}: the header declares {declared} points but its compressed data hold {}{} more ({} chunks in its chunk table); only the declared {declared} are read (as laspy and PDAL do); if the header is stale, rewrite it (e.g. las2las or PDAL)",
+        path.display(),
+        if b.exact { "" } else { "at least " },
+        b.more,
+        b.chunks
+    )
+}
