@@ -5,6 +5,7 @@ pub mod atomic;
 pub mod checksum;
 pub mod copc;
 pub mod copc_write;
+pub mod dbf_header;
 pub mod file_set;
 pub mod las;
 mod laz_count;

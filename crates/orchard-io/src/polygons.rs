@@ -327,8 +327,20 @@ fn shapefile_records_unguarded(
         Shape::PolygonM(p) => Some(shp_rings(p.into_inner())),
         _ => None,
     };
+    let dbf_header = if dbf.exists() {
+        crate::dbf_header::check_complete(dbf)?
+    } else {
+        None
+    };
     match read_shapes(path, dbf, warnings) {
-        Ok(r) => Ok(r.into_iter().map(|(s, rec)| (rings(s), rec)).collect()),
+        Ok(r) => {
+            if let Some(h) = &dbf_header {
+                let shapes = crate::dbf_header::shx_shape_count(path).unwrap_or(r.len() as u64);
+                crate::dbf_header::check_counts(dbf, h, shapes)?;
+                crate::dbf_header::check_counts(dbf, h, r.len() as u64)?;
+            }
+            Ok(r.into_iter().map(|(s, rec)| (rings(s), rec)).collect())
+        }
         Err(shapefile::Error::InvalidShapeRecordSize) => {
             let shapes = crate::shp_records::read_polygon_records(path)?;
             let records: Vec<Option<shapefile::dbase::Record>> = if dbf.exists() {
