@@ -301,27 +301,67 @@ pub fn check_usable_points(cloud: &Path, counts: &ClipCounts) -> Result<()> {
     Ok(())
 }
 
-/// Refuses a cloud whose coordinates are in feet (as its CRS states, or `--cloud-units`):
-/// every parameter of the detection (DBSCAN eps, sphere radii, densities per m³) is in metres,
-/// and a run in feet would silently misfit. Returns the unit the run takes.
+/// Refuses a cloud whose coordinates are in feet (as its CRS states, or `--cloud-units`), or in
+/// degrees (its own CRS is geographic, or its points' bounds look like longitude/latitude: see
+/// [`looks_like_degrees`]): every parameter of the detection (DBSCAN eps, sphere radii,
+/// densities per m³) is in metres, and such a run would silently misfit. The polygons' CRS
+/// gives the unit when the cloud states none. `--cloud-units metre` overrides both refusals.
+/// Returns the unit the run takes.
 pub fn check_metric(
-    cloud: &Path,
-    crs: Option<&orchard_core::crs::Crs>,
+    cloud: &orchard_core::cloud::CloudInfo,
+    points: &orchard_core::cloud::Bounds,
+    blocks_crs: Option<&orchard_core::crs::Crs>,
     given: Option<orchard_core::crs::LinearUnit>,
 ) -> Result<orchard_core::crs::Units> {
-    use orchard_core::crs::LinearUnit;
-    let units = orchard_core::crs::Units::of(crs, given);
+    use orchard_core::crs::{LinearUnit, Units};
+    let mut units = Units::of(cloud.crs.as_ref().or(blocks_crs), given);
+    let refuse = |msg: String| Err(orchard_core::Error::bad_input(&cloud.path, msg));
+    let b = points;
+    let degrees_like = looks_like_degrees(b);
+    if units.unit == LinearUnit::Degree && cloud.crs.is_none() && !degrees_like {
+        // polygons in longitude/latitude (RFC 7946 GeoJSON) over a cloud that states no CRS
+        // and whose coordinates are no degrees: the cloud's own coordinates decide
+        units = Units::of(None, None);
+    }
     match units.unit {
-        LinearUnit::Foot | LinearUnit::UsFoot => Err(orchard_core::Error::bad_input(
-            cloud,
-            format!(
-                "its coordinates are in {} feet ({}), but orchard's parameters (DBSCAN eps, sphere radii, densities per m³) are in metres: reproject the cloud and the polygons to a metre CRS first (e.g. PDAL filters.reprojection, QGIS); if the coordinates are in fact metres and the header is wrong, set --cloud-units metre",
-                if units.unit == LinearUnit::UsFoot { "US survey" } else { "international" },
-                units.source
-            ),
+        LinearUnit::Foot | LinearUnit::UsFoot => refuse(format!(
+            "its coordinates are in {} feet ({}), but orchard's parameters (DBSCAN eps, sphere radii, densities per m³) are in metres: reproject the cloud and the polygons to a metre CRS first (e.g. PDAL filters.reprojection, QGIS); if the coordinates are in fact metres and the header is wrong, set --cloud-units metre",
+            if units.unit == LinearUnit::UsFoot { "US survey" } else { "international" },
+            units.source
+        )),
+        LinearUnit::Degree => refuse(format!(
+            "its coordinates are longitude/latitude degrees ({}), but orchard's parameters (DBSCAN eps, sphere radii, densities per m³) are in metres: reproject the cloud and the polygons to a metre CRS first (e.g. UTM, with PDAL filters.reprojection or QGIS); if the coordinates are in fact metres, set --cloud-units metre",
+            units.source
+        )),
+        LinearUnit::Metre if given.is_none() && degrees_like => refuse(format!(
+            "its coordinates look like longitude/latitude degrees (x {:.6}..{:.6}, y {:.6}..{:.6}: {:.2e} units across but {:.2} high), not metres ({}), and orchard's parameters (DBSCAN eps, sphere radii, densities per m³) are in metres: reproject the cloud and the polygons to a metre CRS (e.g. UTM) first; if the coordinates are in fact metres (a local frame), set --cloud-units metre",
+            b.min[0],
+            b.max[0],
+            b.min[1],
+            b.max[1],
+            horizontal_span(b),
+            b.max[2] - b.min[2],
+            units.source
         )),
         _ => Ok(units),
     }
+}
+
+/// The larger of a box's x and y extents (cloud units).
+fn horizontal_span(b: &orchard_core::cloud::Bounds) -> f64 {
+    (b.max[0] - b.min[0]).max(b.max[1] - b.min[1])
+}
+
+/// True when a box looks like longitude/latitude in degrees with heights in metres: |x| ≤ 180
+/// and |y| ≤ 90, less than 0.5 units across (an orchard spans a few hundredths of a degree) and
+/// more than 10 times higher than wide (trees a few metres high over 0.001°). A local metre
+/// frame near the origin is wider than high, so it passes.
+pub fn looks_like_degrees(b: &orchard_core::cloud::Bounds) -> bool {
+    let finite = b.min.iter().chain(&b.max).all(|v| v.is_finite());
+    let inside = b.min[0] >= -180.0 && b.max[0] <= 180.0 && b.min[1] >= -90.0 && b.max[1] <= 90.0;
+    let across = horizontal_span(b);
+    let high = b.max[2] - b.min[2];
+    finite && inside && across > 0.0 && across < 0.5 && high > 10.0 * across
 }
 
 /// The warnings of single blocks (a doubled cloud, dropped red points), in block order.
@@ -441,8 +481,9 @@ pub fn process(
     };
     check_usable_points(cloud, &counts)?;
     let units = check_metric(
-        cloud,
-        clipped.cloud.crs.as_ref().or(blocks.crs.as_ref()),
+        &clipped.cloud,
+        &clipped.cloud_bounds,
+        blocks.crs.as_ref(),
         opts.cloud_units,
     )?;
     warnings.extend(clipped.cloud.warnings.iter().cloned());
