@@ -112,3 +112,40 @@ fn a_local_metre_frame_near_the_origin_is_not_taken_for_degrees() {
     assert!(o.status.success(), "{err}");
     assert!(!err.contains("degrees ("), "{err}");
 }
+
+#[test]
+fn sweep_refuses_a_cloud_in_degrees_as_process_does() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path();
+    let deg = cloud(d, "deg.ply", 13.5, 52.5, 1e-5);
+    let wgs84 = blocks(d, "wgs84.geojson", 13.5, 52.5, 1e-4, "");
+    let grid = d.join("grid.toml");
+    std::fs::write(&grid, "\"detect.dbscan.eps\" = [0.018]\n").unwrap();
+    let reference = d.join("counts.csv");
+    std::fs::write(&reference, "block_id,apples\nB1,3\n").unwrap();
+    let sweep = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "-q",
+            "sweep",
+            "--cloud",
+            arg(&deg),
+            "--blocks",
+            arg(&wgs84),
+            "--grid",
+            arg(&grid),
+            "--reference",
+            arg(&reference),
+        ];
+        let out = d.join(out);
+        args.extend(["--out", arg(&out)]);
+        args.extend_from_slice(extra);
+        run(args)
+    };
+    let o = sweep("a", &[]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("longitude/latitude degrees"), "{err}");
+    assert!(err.contains("--cloud-units metre"), "{err}");
+    let o = sweep("b", &["--cloud-units", "metre"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

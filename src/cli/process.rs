@@ -42,7 +42,7 @@ pub struct Args {
     pub checksum: String,
     /// The unit of the cloud's coordinates when its CRS states a wrong one or none (`metre`,
     /// `foot`, `us-foot`); default: as the CRS says, metres when it says nothing. A cloud in
-    /// feet is refused (every parameter is in metres).
+    /// feet or degrees is refused (every parameter is in metres).
     #[arg(long, value_name = "UNIT", value_parser = parse_units)]
     pub cloud_units: Option<orchard::crs::LinearUnit>,
     /// Polygon attribute columns.
@@ -50,8 +50,8 @@ pub struct Args {
     pub columns: super::BlockColumnArgs,
 }
 
-/// Parses `--cloud-units`.
-fn parse_units(s: &str) -> Result<orchard::crs::LinearUnit, String> {
+/// Parses `--cloud-units` (of `process` and `sweep`).
+pub fn parse_units(s: &str) -> Result<orchard::crs::LinearUnit, String> {
     orchard::crs::LinearUnit::parse(s)
         .filter(|u| *u != orchard::crs::LinearUnit::Degree)
         .ok_or_else(|| format!("`{s}` is not a unit: metre, foot (international) or us-foot"))

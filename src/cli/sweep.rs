@@ -36,6 +36,10 @@ pub struct Args {
     /// Remove ground first: `csf` (cloth simulation, `[ground]`) or `none`, as in `process`.
     #[arg(long, value_parser = ["none", "csf"], default_value = "none")]
     pub ground: String,
+    /// The unit of the cloud's coordinates when its CRS states a wrong one or none, as in
+    /// `process` (a cloud in feet or degrees is refused).
+    #[arg(long, value_name = "UNIT", value_parser = super::process::parse_units)]
+    pub cloud_units: Option<orchard::crs::LinearUnit>,
 }
 
 /// Runs `orchard sweep`.
@@ -64,6 +68,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         ground: args.ground == "csf",
         only_blocks: only,
         objective,
+        cloud_units: args.cloud_units,
     };
     let plan = sweep::plan(
         &args.flight.cloud,

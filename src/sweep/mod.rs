@@ -52,6 +52,9 @@ pub struct SweepOptions {
     pub only_blocks: Vec<String>,
     /// The objective; `None`: the default for the reference ([`Objective::default_for`]).
     pub objective: Option<Objective>,
+    /// The unit of the cloud's coordinates when its CRS is wrong or silent (`--cloud-units`);
+    /// clouds in feet or degrees are refused ([`crate::process::check_metric`]).
+    pub cloud_units: Option<orchard_core::crs::LinearUnit>,
 }
 
 /// One clip group: settings that share the read stage.
@@ -331,6 +334,14 @@ pub fn run(plan: Plan, progress: &Progress) -> Result<Swept> {
         )?;
         drop(model);
         timings.clip += t.elapsed().as_secs_f64();
+        if gi == 0 {
+            crate::process::check_metric(
+                &clipped.cloud,
+                &clipped.cloud_bounds,
+                pb.blocks.crs.as_ref(),
+                plan.options.cloud_units,
+            )?;
+        }
         if clipped.points_invalid > 0 && gi == 0 {
             warnings.push(format!(
                 "dropped {} point(s) with NaN or infinite coordinates",
