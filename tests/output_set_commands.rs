@@ -407,22 +407,7 @@ fn ground_killed_or_out_of_disk_leaves_the_old_or_the_new_files() {
     }
     let root = tempfile::tempdir().unwrap();
     let synth = root.path().join("orchard");
-    let args: Vec<String> = [
-        "-q",
-        "synth",
-        "--preset",
-        "tiny",
-        "--blocks-per-row",
-        "1",
-        "--trees-per-block",
-        "1",
-        "--out",
-    ]
-    .iter()
-    .map(|a| a.to_string())
-    .chain([s(&synth)])
-    .collect();
-    assert_eq!(run(&args, None), Some(0));
+    common::assert_success(&common::synth_tiny(&synth, 1, 1, &[]), "synth");
     let cloud = s(&synth.join("cloud.laz"));
     let case = Case {
         name: "ground",

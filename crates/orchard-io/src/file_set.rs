@@ -154,15 +154,7 @@ impl Drop for FileSet {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn names(dir: &Path) -> Vec<String> {
-        let mut v: Vec<String> = std::fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect();
-        v.sort();
-        v
-    }
+    use crate::output_set::tests::names;
 
     #[test]
     fn files_appear_only_on_commit_and_nothing_else_is_left() {
