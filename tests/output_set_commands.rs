@@ -9,9 +9,8 @@
 
 mod common;
 
-use common::{orchard, stderr};
+use common::{leftovers, orchard, stderr};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
 
 /// One command under test: its arguments for output folder `out` and variant `v` (1 or 2, two
 /// runs whose outputs differ), and the files of its set compared byte for byte.
@@ -52,33 +51,15 @@ fn s(p: &Path) -> String {
     p.to_string_lossy().into_owned()
 }
 
-fn strace_works() -> bool {
-    let ok = Command::new("strace")
-        .args(["-f", "-o", "/dev/null", "true"])
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        eprintln!("skipped: strace is not installed or ptrace is not permitted here");
-    }
-    ok
-}
-
 /// Runs `args` (with the fault `inject` under strace when given); returns the exit code (None
 /// when killed by a signal). A panic fails the test.
 fn run(args: &[String], inject: Option<&str>) -> Option<i32> {
-    let o = match inject {
-        Some(inject) => Command::new("strace")
-            .args(["-f", "-o", "/dev/null", "-e", &format!("inject={inject}")])
-            .arg(env!("CARGO_BIN_EXE_orchard"))
-            .args(args)
-            .output()
-            .expect("run strace"),
-        None => orchard().args(args).output().expect("run orchard"),
-    };
+    if let Some(inject) = inject {
+        return common::run_with_fault(args, inject);
+    }
+    let o = orchard().args(args).output().expect("run orchard");
     let err = stderr(&o);
     assert!(!err.contains("panicked"), "{inject:?}: panicked: {err}");
-    // strace exits with the traced program's code, or 128+signal
     o.status.code().filter(|c| *c < 128)
 }
 
@@ -95,14 +76,12 @@ fn snapshot(dir: &Path, files: &[&str]) -> Vec<Option<Vec<u8>>> {
 }
 
 /// Names beside and in the output folder `out` that a run left (staging folders, lock files).
-fn leftovers(out: &Path) -> Vec<String> {
-    let parent = out.parent().unwrap();
-    [parent, out]
-        .iter()
-        .flat_map(|d| std::fs::read_dir(d).into_iter().flatten())
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .filter(|n| n.contains(".orchard-"))
-        .collect()
+fn leftovers_around(out: &Path) -> Vec<String> {
+    let mut names = leftovers(out.parent().unwrap());
+    if out.is_dir() {
+        names.extend(leftovers(out));
+    }
+    names
 }
 
 /// Which complete set (1 or 2) `out` holds; fails on a mixed or partial one.
@@ -192,7 +171,7 @@ fn check(case: &Case, root: &Path) {
     // the next run clears what the dead ones left
     assert_eq!(run(&(case.args)(&out, 1), None), Some(0));
     assert_eq!(which(case, &out, &sets, "the last run"), 1);
-    assert_eq!(leftovers(&out), Vec::<String>::new(), "{}", case.name);
+    assert_eq!(leftovers_around(&out), Vec::<String>::new(), "{}", case.name);
 }
 
 /// Simulated scans (100 beams a scan) of seed `v` in `root/scans-v`, and their map and poses
@@ -227,7 +206,7 @@ fn lidar2d_inputs(root: &Path, config: &Path) -> [PathBuf; 2] {
 
 #[test]
 fn synth_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
-    if !strace_works() {
+    if !common::strace_works() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
@@ -271,7 +250,7 @@ fn synth_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
 
 #[test]
 fn lidar2d_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
-    if !strace_works() {
+    if !common::strace_works() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
@@ -330,7 +309,7 @@ fn lidar2d_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
 
 #[test]
 fn calibrate_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
-    if !strace_works() {
+    if !common::strace_works() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
@@ -377,7 +356,7 @@ fn calibrate_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
 
 #[test]
 fn plan_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
-    if !strace_works() {
+    if !common::strace_works() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
@@ -402,7 +381,7 @@ fn plan_killed_or_out_of_disk_leaves_the_old_or_the_new_set() {
 
 #[test]
 fn ground_killed_or_out_of_disk_leaves_the_old_or_the_new_files() {
-    if !strace_works() {
+    if !common::strace_works() {
         return;
     }
     let root = tempfile::tempdir().unwrap();
