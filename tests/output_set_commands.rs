@@ -171,7 +171,12 @@ fn check(case: &Case, root: &Path) {
     // the next run clears what the dead ones left
     assert_eq!(run(&(case.args)(&out, 1), None), Some(0));
     assert_eq!(which(case, &out, &sets, "the last run"), 1);
-    assert_eq!(leftovers_around(&out), Vec::<String>::new(), "{}", case.name);
+    assert_eq!(
+        leftovers_around(&out),
+        Vec::<String>::new(),
+        "{}",
+        case.name
+    );
 }
 
 /// Simulated scans (100 beams a scan) of seed `v` in `root/scans-v`, and their map and poses
