@@ -42,7 +42,7 @@ pub struct Args {
     pub checksum: String,
     /// The unit of the cloud's coordinates when its CRS states a wrong one or none (`metre`,
     /// `foot`, `us-foot`); default: as the CRS says, metres when it says nothing. A cloud in
-    /// feet is refused (every parameter is in metres).
+    /// feet or degrees is refused (every parameter is in metres).
     #[arg(long, value_name = "UNIT", value_parser = parse_units)]
     pub cloud_units: Option<orchard::crs::LinearUnit>,
     /// Polygon attribute columns.
@@ -50,8 +50,8 @@ pub struct Args {
     pub columns: super::BlockColumnArgs,
 }
 
-/// Parses `--cloud-units`.
-fn parse_units(s: &str) -> Result<orchard::crs::LinearUnit, String> {
+/// Parses `--cloud-units` (of `process` and `sweep`).
+pub fn parse_units(s: &str) -> Result<orchard::crs::LinearUnit, String> {
     orchard::crs::LinearUnit::parse(s)
         .filter(|u| *u != orchard::crs::LinearUnit::Degree)
         .ok_or_else(|| format!("`{s}` is not a unit: metre, foot (international) or us-foot"))
@@ -149,10 +149,10 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         let summary = orchard::calibrate::apply_csv(cal, &path, &path, true)
             .with_context(|| "applying the calibration to blocks.csv")?;
         if let Some(w) = summary.pooled_warning() {
-            eprintln!("warning: {w}");
+            errln!("warning: {w}");
         }
         if summary.negative > 0 {
-            eprintln!(
+            errln!(
                 "warning: {} block(s) get a negative calibrated mass: their estimate lies outside the range the calibration was fitted on",
                 summary.negative
             );
@@ -163,11 +163,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     if !common.quiet {
         print_table(&processed)?;
         let t = &processed.timings;
-        eprintln!(
+        errln!(
             "time: blocks {:.2} s, ground {:.2} s, read+clip {:.2} s, detect {:.2} s (sum over blocks {:.2} s), write {:.2} s; total {:.2} s",
             t.read_blocks, t.ground, t.clip, t.detect, t.detect_block_sum, t.write, t.total
         );
-        eprintln!("outputs in {}", args.flight.out.display());
+        errln!("outputs in {}", args.flight.out.display());
     }
     Ok(())
 }

@@ -36,6 +36,10 @@ pub struct Args {
     /// Remove ground first: `csf` (cloth simulation, `[ground]`) or `none`, as in `process`.
     #[arg(long, value_parser = ["none", "csf"], default_value = "none")]
     pub ground: String,
+    /// The unit of the cloud's coordinates when its CRS states a wrong one or none, as in
+    /// `process` (a cloud in feet or degrees is refused).
+    #[arg(long, value_name = "UNIT", value_parser = super::process::parse_units)]
+    pub cloud_units: Option<orchard::crs::LinearUnit>,
 }
 
 /// Runs `orchard sweep`.
@@ -46,7 +50,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         (None, Some(p), None) => {
             let (r, warnings) = Reference::harvest(p)?;
             for w in warnings {
-                eprintln!("warning: {w}");
+                errln!("warning: {w}");
             }
             r
         }
@@ -64,6 +68,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         ground: args.ground == "csf",
         only_blocks: only,
         objective,
+        cloud_units: args.cloud_units,
     };
     let plan = sweep::plan(
         &args.flight.cloud,
@@ -79,7 +84,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let n_blocks = plan.block_sets[0].selected.len() as u64;
     let n_settings = plan.settings.len();
     if !common.quiet {
-        eprintln!(
+        errln!(
             "sweep: {n_settings} setting(s) × {n_blocks} block(s), {} read(s) of the cloud, objective {}",
             plan.groups.len(),
             plan.objective.name()
@@ -118,11 +123,11 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     if !common.quiet {
         print_table(&swept)?;
         let t = &swept.timings;
-        eprintln!(
+        errln!(
             "time: ground {:.2} s, read+clip {:.2} s ({} read(s)), detect {:.2} s, write {:.2} s; total {:.2} s",
             t.ground, t.clip, swept.reads, t.detect, t.write, t.total + t.write
         );
-        eprintln!("outputs in {}", args.flight.out.display());
+        errln!("outputs in {}", args.flight.out.display());
     }
     Ok(())
 }
