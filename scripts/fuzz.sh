@@ -113,6 +113,7 @@ for t in "${run[@]}"; do
       # Saved under their hashes; inputs equal to a shared file are left out (never commit
       # copies of the shared data).
       for f in "fuzz/corpus/$t.new"/*; do
+        [ -f "$f" ] || continue
         [[ $(basename "$f") == *orig:shared-* ]] && continue
         cp "$f" "fuzz/corpus/$t/$(sha256sum "$f" | cut -c1-16)"
       done

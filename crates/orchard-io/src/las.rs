@@ -7,6 +7,8 @@
 //! never an attempt to allocate gigabytes. The LAZ decompressor panics on some corrupt files;
 //! every call into it is contained and turned into an error.
 
+mod laz_chunks;
+
 use crate::records::{PointRecords, RecordFile};
 use las::{PointData, PointDataBuilder, Reader};
 use orchard_core::cloud::{Bounds, CloudFormat, CloudInfo, ColourDepth, PointChunk};
@@ -181,6 +183,7 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<u64> {
         }
         return Ok(have - h.n_points);
     }
+    laz_chunks::check(path, h, file_len)?;
     Ok(0)
 }
 

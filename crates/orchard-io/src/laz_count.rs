@@ -35,7 +35,7 @@ pub(crate) struct LazLayout {
 }
 
 /// The laszip VLR's data, if the file has one.
-fn laszip_vlr(f: &mut std::fs::File, l: &LazLayout) -> Option<Vec<u8>> {
+pub(crate) fn laszip_vlr(f: &mut std::fs::File, l: &LazLayout) -> Option<Vec<u8>> {
     let mut pos = l.header_size;
     for _ in 0..l.n_vlrs {
         let mut head = [0u8; 54];
@@ -69,21 +69,12 @@ pub(crate) fn points_beyond_header(path: &Path, l: &LazLayout) -> Option<Beyond>
         return None;
     }
     let vlr = laz::LazVlr::from_buffer(&data).ok()?;
-    f.seek(SeekFrom::Start(l.data_offset)).ok()?;
-    let mut word = [0u8; 8];
-    f.read_exact(&mut word).ok()?;
-    let table_at = i64::from_le_bytes(word);
+    let table_at = chunk_table_at(&mut f, l.data_offset, file_len)?;
     let first_chunk = l.data_offset + 8;
-    if table_at <= first_chunk as i64 || table_at as u64 + 8 > file_len {
-        return None;
-    }
-    f.seek(SeekFrom::Start(table_at as u64 + 4)).ok()?;
-    let mut n = [0u8; 4];
-    f.read_exact(&mut n).ok()?;
-    let chunks = u32::from_le_bytes(n) as u64;
+    let chunks = declared_chunks(&mut f, table_at)?;
     // every chunk takes at least one byte of point data: a larger count is corrupt (and would
     // make the table reader allocate by it)
-    if chunks == 0 || chunks > table_at as u64 - first_chunk {
+    if chunks == 0 || chunks > table_at.saturating_sub(first_chunk) {
         return None;
     }
     f.seek(SeekFrom::Start(l.data_offset)).ok()?;
@@ -112,6 +103,35 @@ pub(crate) fn points_beyond_header(path: &Path, l: &LazLayout) -> Option<Beyond>
             chunks,
         })
     }
+}
+
+/// Where the chunk table starts, found as the laz crate finds it: the offset in the first 8
+/// bytes of the point data, else (a writer that could not go back) in the file's last 8 bytes;
+/// `None` when neither is a position after the point data's start inside the file.
+pub(crate) fn chunk_table_at(
+    f: &mut std::fs::File,
+    data_offset: u64,
+    file_len: u64,
+) -> Option<u64> {
+    let mut read_i64 = |at: u64| -> Option<i64> {
+        let mut word = [0u8; 8];
+        f.seek(SeekFrom::Start(at)).ok()?;
+        f.read_exact(&mut word).ok()?;
+        Some(i64::from_le_bytes(word))
+    };
+    let mut table_at = read_i64(data_offset)?;
+    if table_at <= data_offset as i64 {
+        table_at = read_i64(file_len.checked_sub(8)?)?;
+    }
+    (table_at > data_offset as i64 && table_at as u64 + 8 <= file_len).then_some(table_at as u64)
+}
+
+/// The number of chunks the chunk table at `table_at` declares (the u32 after its version).
+pub(crate) fn declared_chunks(f: &mut std::fs::File, table_at: u64) -> Option<u64> {
+    let mut n = [0u8; 4];
+    f.seek(SeekFrom::Start(table_at + 4)).ok()?;
+    f.read_exact(&mut n).ok()?;
+    Some(u32::from_le_bytes(n) as u64)
 }
 
 /// The warning for points beyond the header's count of LAZ file `path`.

@@ -1,0 +1,217 @@
+//! Checks of a LAZ file's laszip VLR and chunk table before the laz crate sees them.
+//!
+//! The laz decompressor allocates by what these say: a buffer of `chunk_size × point size` bytes
+//! for the last chunk, a table of `number_of_chunks` entries, a buffer for the largest chunk of a
+//! variable-size table. A corrupt or hostile file (a few hundred bytes with a chunk size of 4·10⁹
+//! points) would make it ask for tens of gigabytes and abort the process, or decode millions of
+//! points of garbage. Each number is checked here against the file's size and point count, and a
+//! file that cannot be right is an error naming the file and the number.
+
+use super::RawHeader;
+use crate::laz_count::{chunk_table_at, declared_chunks, laszip_vlr, LazLayout};
+use laz::laszip::ChunkTable;
+use laz::LazVlr;
+use orchard_core::{Error, Result};
+use std::fs::File;
+use std::io::{Seek, SeekFrom};
+use std::path::Path;
+
+/// The most a chunk larger than the whole file's point count may decompress to, bytes: the
+/// decompressor fills a buffer of the declared chunk size until the data ends, so beyond this a
+/// wrong chunk size costs memory and time out of all proportion to the file.
+const MAX_OVERSIZED_CHUNK_BYTES: u64 = 64 << 20;
+
+/// The most one chunk of a variable-size chunk table may decompress to, bytes (writers make
+/// chunks of 50 000 to a few hundred thousand points, a few MB).
+const MAX_CHUNK_BYTES: u64 = 1 << 30;
+
+/// The smallest a compressed chunk can be, bytes (a layered chunk starts with its 4-byte point
+/// count; a point-wise one with a raw first point).
+const MIN_CHUNK_BYTES: u64 = 4;
+
+/// Checks the laszip VLR and the chunk table of the compressed file at `path` (header `h`,
+/// `file_len` bytes). Returns nothing when they are plausible; the laz crate reads them again.
+pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
+    let mut f = File::open(path).map_err(|e| Error::io(path, e))?;
+    let layout = LazLayout {
+        header_size: h.header_size as u64,
+        n_vlrs: h.n_vlrs,
+        data_offset: h.offset_to_points as u64,
+        declared: h.n_points,
+    };
+    let Some(data) = laszip_vlr(&mut f, &layout) else {
+        // No laszip VLR: the las crate names the problem.
+        return Ok(());
+    };
+    let vlr = LazVlr::from_buffer(&data)
+        .map_err(|e| Error::bad_input(path, format!("corrupt laszip VLR: {e}")))?;
+    if vlr.items_size() != h.record_len as u64 {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "the laszip VLR's items make {}-byte points but the header says {} bytes: corrupt LAZ header",
+                vlr.items_size(),
+                h.record_len
+            ),
+        ));
+    }
+    // The compressor type, the VLR's first u16: 2 point-wise chunked, 3 layered chunked (0 and
+    // 1, uncompressed and the legacy point-wise coder, have no chunks).
+    let compressor = u16::from_le_bytes([data[0], data[1]]);
+    if !matches!(compressor, 2 | 3) {
+        return Ok(());
+    }
+    let record = h.record_len as u64;
+    let fixed = (!vlr.uses_variable_size_chunks()).then(|| vlr.chunk_size() as u64);
+    if let Some(size) = fixed {
+        if size > h.n_points && size * record > MAX_OVERSIZED_CHUNK_BYTES {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "the laszip VLR's chunk size of {size} points ({} MB decompressed) exceeds the \
+                     header's {} points: corrupt LAZ header",
+                    size * record / 1_000_000,
+                    h.n_points
+                ),
+            ));
+        }
+    }
+    let data_start = h.offset_to_points as u64;
+    let Some(chunks) =
+        chunk_table_at(&mut f, data_start, file_len).and_then(|at| declared_chunks(&mut f, at))
+    else {
+        // No chunk table offset: the laz crate reports the missing table.
+        return Ok(());
+    };
+    // The header's point count may be stale (a warning elsewhere), so only the data's size
+    // bounds the chunk count: the table reader allocates an entry per declared chunk.
+    let data_bytes = file_len.saturating_sub(data_start);
+    let most = data_bytes / MIN_CHUNK_BYTES;
+    if chunks > most {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "the LAZ chunk table lists {chunks} chunks but {data_bytes} bytes of point data \
+                 fit at most {most}: corrupt chunk table"
+            ),
+        ));
+    }
+    if fixed.is_none() {
+        f.seek(SeekFrom::Start(data_start))
+            .map_err(|e| Error::io(path, e))?;
+        let table = ChunkTable::read_from(&mut f, &vlr)
+            .map_err(|e| Error::bad_input(path, format!("corrupt LAZ chunk table: {e}")))?;
+        if let Some((k, e)) = table
+            .as_ref()
+            .iter()
+            .enumerate()
+            .find(|(_, e)| e.point_count.saturating_mul(record) > MAX_CHUNK_BYTES)
+        {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "LAZ chunk {k} declares {} points ({} MB decompressed): corrupt chunk table",
+                    e.point_count,
+                    e.point_count.saturating_mul(record) / 1_000_000
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::write::{write_cloud, WriteOptions};
+    use orchard_core::cloud::PointChunk;
+    use std::path::{Path, PathBuf};
+
+    /// A LAZ of `n` coloured points, written by our own writer.
+    fn small_laz(dir: &Path, n: usize) -> PathBuf {
+        let mut pts = PointChunk::default();
+        for i in 0..n {
+            let f = i as f64;
+            pts.push(f * 0.01, 5.0 - f * 0.02, f * 0.003, Some([i as u16, 7, 9]));
+        }
+        let path = dir.join("cloud.laz");
+        let opts = WriteOptions {
+            scale: [0.001; 3],
+            ..Default::default()
+        };
+        write_cloud(&path, &pts, &opts, false).unwrap();
+        path
+    }
+
+    /// The byte offset of the laszip VLR's payload in a LAS file's bytes.
+    fn laszip_payload(b: &[u8]) -> usize {
+        let u16_at = |o: usize| u16::from_le_bytes([b[o], b[o + 1]]) as usize;
+        let n_vlrs = u32::from_le_bytes(b[100..104].try_into().unwrap());
+        let mut at = u16_at(94);
+        for _ in 0..n_vlrs {
+            if &b[at + 2..at + 16] == b"laszip encoded" {
+                return at + 54;
+            }
+            at += 54 + u16_at(at + 20);
+        }
+        panic!("no laszip VLR");
+    }
+
+    fn open_error(path: &Path) -> String {
+        match crate::CloudReader::read_all(path) {
+            Ok(_) => panic!("{} was read", path.display()),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn a_sound_laz_reads_all_its_points() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz(dir.path(), 300);
+        let (info, pts) = crate::CloudReader::read_all(&path).unwrap();
+        assert_eq!(info.point_count, 300);
+        assert_eq!(pts.len(), 300);
+    }
+
+    #[test]
+    fn a_chunk_size_far_beyond_the_point_count_is_refused_before_allocating() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz(dir.path(), 300);
+        let mut b = std::fs::read(&path).unwrap();
+        let p = laszip_payload(&b);
+        b[p + 12..p + 16].copy_from_slice(&4_000_000_000u32.to_le_bytes());
+        std::fs::write(&path, &b).unwrap();
+        let e = open_error(&path);
+        assert!(e.contains("cloud.laz"), "{e}");
+        assert!(e.contains("chunk size of 4000000000 points"), "{e}");
+    }
+
+    #[test]
+    fn a_chunk_table_listing_more_chunks_than_the_data_holds_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz(dir.path(), 300);
+        let mut b = std::fs::read(&path).unwrap();
+        let data = u32::from_le_bytes(b[96..100].try_into().unwrap()) as usize;
+        let table = i64::from_le_bytes(b[data..data + 8].try_into().unwrap()) as usize;
+        b[table + 4..table + 8].copy_from_slice(&3_000_000_000u32.to_le_bytes());
+        std::fs::write(&path, &b).unwrap();
+        let e = open_error(&path);
+        assert!(e.contains("chunk table lists 3000000000 chunks"), "{e}");
+        assert!(e.contains("cloud.laz"), "{e}");
+    }
+
+    #[test]
+    fn point_sizes_that_disagree_with_the_header_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz(dir.path(), 300);
+        let mut b = std::fs::read(&path).unwrap();
+        let p = laszip_payload(&b);
+        // The first item's size: after the 32-byte fixed part and the u16 item count, each item
+        // is type u16, size u16, version u16.
+        let size = p + 34 + 2;
+        let old = u16::from_le_bytes([b[size], b[size + 1]]);
+        b[size..size + 2].copy_from_slice(&(old + 1000).to_le_bytes());
+        std::fs::write(&path, &b).unwrap();
+        let e = open_error(&path);
+        assert!(e.contains("corrupt LAZ header"), "{e}");
+    }
+}
