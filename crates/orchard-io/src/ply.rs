@@ -228,7 +228,7 @@ impl PlySource {
             let file_len = std::fs::metadata(path)
                 .map_err(|e| Error::io(path, e))?
                 .len();
-            let need = at + vertex.count as u64 * *rec as u64;
+            let need = at.saturating_add((vertex.count as u64).saturating_mul(*rec as u64));
             let extra = file_len.saturating_sub(need) / (*rec).max(1) as u64;
             info.warnings
                 .extend(extra_vertices_warning(path, vertex.count, extra));
@@ -311,7 +311,7 @@ impl PlySource {
             return Ok(None);
         };
         let file = RecordFile::open(&self.path, at, *rec, self.vertex.count as u64)?;
-        let need = at + self.vertex.count as u64 * *rec as u64;
+        let need = at.saturating_add((self.vertex.count as u64).saturating_mul(*rec as u64));
         if file.file_len()? < need {
             return Ok(None);
         }

@@ -336,6 +336,9 @@ fn shapefile_records_unguarded(
     } else {
         None
     };
+    // Every record's point and part counts are checked against its length first: the
+    // shapefile crate allocates by them before it reads (a 300-byte file asked it for 28 GB).
+    crate::shp_records::read_polygon_records(path)?;
     match read_shapes(path, dbf, warnings) {
         Ok(r) => {
             if let Some(h) = &dbf_header {

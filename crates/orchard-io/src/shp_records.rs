@@ -48,6 +48,7 @@ pub fn read_polygon_records(path: &Path) -> Result<Vec<Option<Vec<Ring>>>> {
 fn polygon_record(rec: &[u8]) -> std::result::Result<Option<Vec<Ring>>, String> {
     let shape_type = le_i32(rec, 0).ok_or("record shorter than its shape type")?;
     if !matches!(shape_type, 5 | 15 | 25) {
+        check_other_counts(shape_type, rec)?;
         return Ok(None);
     }
     let parts = le_i32(rec, 36).ok_or("polygon record shorter than its header")?;
@@ -82,6 +83,27 @@ fn polygon_record(rec: &[u8]) -> std::result::Result<Option<Vec<Ring>>, String> 
         rings.push((signed_area(&pts) < 0.0, pts));
     }
     Ok(Some(rings))
+}
+
+/// Checks that the point count of a polyline (3, 13, 23) or multipoint (8, 18, 28) record fits
+/// in the record, as a polygon's is checked: the shapefile crate allocates by it before reading.
+fn check_other_counts(shape_type: i32, rec: &[u8]) -> std::result::Result<(), String> {
+    let (points_at, first_point) = match shape_type {
+        3 | 13 | 23 => {
+            let parts = le_i32(rec, 36).ok_or("polyline record shorter than its header")?;
+            (40, 44 + 4 * parts.max(0) as usize)
+        }
+        8 | 18 | 28 => (36, 40),
+        _ => return Ok(()),
+    };
+    let points = le_i32(rec, points_at).ok_or("record shorter than its header")?;
+    if points < 0 {
+        return Err("negative point count".into());
+    }
+    if rec.len() < first_point + 16 * points as usize {
+        return Err(format!("{points} points do not fit in {} bytes", rec.len()));
+    }
+    Ok(())
 }
 
 /// Shoelace area, positive for counter-clockwise rings.
