@@ -7,7 +7,7 @@
 use super::source::{wanted_index, MessageSource, PassEnd, Storage, Topic, Visit};
 use super::types::normalise_type;
 use ::mcap::records::Record;
-use ::mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader};
+use ::mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use orchard_core::{Error, Result};
 use std::collections::HashMap;
 use std::io::{Read, Seek, SeekFrom};
@@ -134,7 +134,13 @@ fn read_summary(f: &mut std::fs::File) -> Option<Catalog> {
 /// stopped early, if it did.
 fn linear_pass(path: &Path, f: &mut dyn FnMut(&Record) -> Result<()>) -> Result<Option<String>> {
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut reader = LinearReader::new();
+    // No record is longer than the file: the limit keeps a corrupt length field from making
+    // the reader allocate by it (a fuzzed 8 kB bag asked for exabytes).
+    let file_len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    let limit = usize::try_from(file_len).unwrap_or(usize::MAX).max(1 << 16);
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default().with_record_length_limit(limit),
+    );
     let mut offset = 0u64;
     while let Some(event) = reader.next_event() {
         match event {
