@@ -14,24 +14,21 @@ use orchard::unseen::UnseenParams;
 use std::collections::HashMap;
 use std::path::Path;
 
+/// A detected apple: centre and radius (metres).
+type Sphere = ([f64; 3], f64);
+/// A truth apple: centre, radius (metres) and visible fraction.
+type TruthApple = ([f64; 3], f64, f64);
+
 fn main() -> anyhow::Result<()> {
     let a: Vec<String> = std::env::args().collect();
     anyhow::ensure!(
         a.len() >= 4,
         "usage: unseen_depths CLOUD BLOCKS TRUTH_APPLES.csv [APPLES.csv]"
     );
-    let mut detected: HashMap<String, Vec<([f64; 3], f64)>> = HashMap::new();
-    if let Some(path) = a.get(4) {
-        let mut rd = csv::Reader::from_path(path)?;
-        for rec in rd.records() {
-            let r = rec?;
-            let f = |i: usize| r[i].parse::<f64>().unwrap_or(f64::NAN);
-            detected
-                .entry(r[1].to_string())
-                .or_default()
-                .push(([f(2), f(3), f(4)], f(5)));
-        }
-    }
+    let detected = match a.get(4) {
+        Some(path) => read_detected(path)?,
+        None => HashMap::new(),
+    };
     let (blocks, _) = read_blocks(Path::new(&a[2]), &BlockColumns::default())?;
     let clipped = clip_cloud(
         Path::new(&a[1]),
@@ -40,30 +37,7 @@ fn main() -> anyhow::Result<()> {
         None,
         &|_| {},
     )?;
-    let mut truth: HashMap<String, Vec<([f64; 3], f64, f64)>> = HashMap::new();
-    let mut rd = csv::Reader::from_path(&a[3])?;
-    let hdr = rd.headers()?.clone();
-    let col = |n: &str| hdr.iter().position(|h| h == n);
-    let (ib, ix, iy, iz, ir, iv) = (
-        col("block_id").unwrap(),
-        col("x").unwrap(),
-        col("y").unwrap(),
-        col("z").unwrap(),
-        col("radius_m").unwrap(),
-        col("visible_fraction").unwrap(),
-    );
-    let ik = col("tree_kind");
-    for rec in rd.records() {
-        let r = rec?;
-        if ik.is_some_and(|k| &r[k] != "block") {
-            continue;
-        }
-        let f = |i: usize| r[i].parse::<f64>().unwrap_or(f64::NAN);
-        truth
-            .entry(r[ib].to_string())
-            .or_default()
-            .push(([f(ix), f(iy), f(iz)], f(ir), f(iv)));
-    }
+    let truth = read_truth(&a[3])?;
     // ORCHARD_MAX_POINTS overrides unseen.max_points (to see how the thinning moves the model)
     let mut p = UnseenParams::default();
     if let Some(n) = std::env::var("ORCHARD_MAX_POINTS")
@@ -140,4 +114,49 @@ fn main() -> anyhow::Result<()> {
         }
     }
     Ok(())
+}
+
+/// Detected apples per block (`apples.csv` of `orchard process`): centre and radius, metres.
+fn read_detected(path: &str) -> anyhow::Result<HashMap<String, Vec<Sphere>>> {
+    let mut detected: HashMap<String, Vec<Sphere>> = HashMap::new();
+    let mut rd = csv::Reader::from_path(path)?;
+    for rec in rd.records() {
+        let r = rec?;
+        let f = |i: usize| r[i].parse::<f64>().unwrap_or(f64::NAN);
+        detected
+            .entry(r[1].to_string())
+            .or_default()
+            .push(([f(2), f(3), f(4)], f(5)));
+    }
+    Ok(detected)
+}
+
+/// Truth apples of the block trees per block: centre, radius (metres) and visible fraction.
+fn read_truth(path: &str) -> anyhow::Result<HashMap<String, Vec<TruthApple>>> {
+    let mut truth: HashMap<String, Vec<TruthApple>> = HashMap::new();
+    let mut rd = csv::Reader::from_path(path)?;
+    let hdr = rd.headers()?.clone();
+    let col = |n: &str| hdr.iter().position(|h| h == n);
+    let need = |n: &str| col(n).ok_or_else(|| anyhow::anyhow!("{path}: no `{n}` column"));
+    let (ib, ix, iy, iz, ir, iv) = (
+        need("block_id")?,
+        need("x")?,
+        need("y")?,
+        need("z")?,
+        need("radius_m")?,
+        need("visible_fraction")?,
+    );
+    let ik = col("tree_kind");
+    for rec in rd.records() {
+        let r = rec?;
+        if ik.is_some_and(|k| &r[k] != "block") {
+            continue;
+        }
+        let f = |i: usize| r[i].parse::<f64>().unwrap_or(f64::NAN);
+        truth
+            .entry(r[ib].to_string())
+            .or_default()
+            .push(([f(ix), f(iy), f(iz)], f(ir), f(iv)));
+    }
+    Ok(truth)
 }

@@ -120,22 +120,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         },
     };
     let mut out_set = args.flight.begin_outputs(common.force, &[])?;
-    let stems = unique_file_stems(blocks.blocks.iter().map(|b| b.id.as_str()));
-    let renamed: Vec<String> = blocks
-        .blocks
-        .iter()
-        .zip(&stems)
-        .filter(|(b, s)| file_stem(&b.id) != **s)
-        .map(|(b, s)| format!("{} -> {s}.{ext}", b.id))
-        .collect();
-    if !renamed.is_empty() {
-        errln!(
-            "warning: {} block id(s) give the same file name as an earlier block once made safe for a file name; their files get a number (see the `file` column of blocks.csv): {}",
-            renamed.len(),
-            renamed.join(", ")
-        );
-    }
-    let names: Vec<String> = stems.iter().map(|s| format!("{s}.{ext}")).collect();
+    let names = block_file_names(&blocks, &ext);
     let mut all: Vec<&str> = names.iter().map(String::as_str).collect();
     all.push("blocks.csv");
     out_set.check(&all)?;
@@ -187,13 +172,51 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         })
         .collect();
     written.into_iter().collect::<anyhow::Result<Vec<u64>>>()?;
+    write_blocks_csv(out_dir, &blocks, &clipped, &names)?;
+    if let Some(w) = out_set.commit()? {
+        errln!("warning: {w}");
+    }
+    if !common.quiet {
+        print_summary(&clipped, blocks.blocks.len(), &args.flight.out);
+    }
+    Ok(())
+}
+
+/// The output file name of each block (`<safe id>.<ext>`): ids that give the same safe name get
+/// a number, with one warning that lists them.
+fn block_file_names(blocks: &BlockSet, ext: &str) -> Vec<String> {
+    let stems = unique_file_stems(blocks.blocks.iter().map(|b| b.id.as_str()));
+    let renamed: Vec<String> = blocks
+        .blocks
+        .iter()
+        .zip(&stems)
+        .filter(|(b, s)| file_stem(&b.id) != **s)
+        .map(|(b, s)| format!("{} -> {s}.{ext}", b.id))
+        .collect();
+    if !renamed.is_empty() {
+        errln!(
+            "warning: {} block id(s) give the same file name as an earlier block once made safe for a file name; their files get a number (see the `file` column of blocks.csv): {}",
+            renamed.len(),
+            renamed.join(", ")
+        );
+    }
+    stems.iter().map(|s| format!("{s}.{ext}")).collect()
+}
+
+/// Writes `blocks.csv`: one row per block with its area, point counts and file name.
+fn write_blocks_csv(
+    out_dir: &orchard::io::atomic::OutputDir,
+    blocks: &BlockSet,
+    clipped: &ClipOutput,
+    names: &[String],
+) -> anyhow::Result<()> {
     out_dir.write_with("blocks.csv", |w| {
         writeln!(
             w,
             "block_id,row,cultivar,area_m2,points_in_block,red_points,file"
         )?;
         let mut csv = csv::Writer::from_writer(w);
-        for ((b, p), file) in blocks.blocks.iter().zip(&clipped.blocks).zip(&names) {
+        for ((b, p), file) in blocks.blocks.iter().zip(&clipped.blocks).zip(names) {
             csv.write_record([
                 b.id.clone(),
                 b.row.clone().unwrap_or_default(),
@@ -206,32 +229,31 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
         csv.flush()
     })?;
-    if let Some(w) = out_set.commit()? {
-        errln!("warning: {w}");
-    }
-    if !common.quiet {
-        if let Some(g) = &clipped.ground {
-            errln!(
-                "ground filter: removed {} ground and {} below-ground point(s); {} above ground",
-                g.ground,
-                g.below_ground,
-                g.above_ground
-            );
-        }
-        let red: usize = clipped.blocks.iter().map(|b| b.red.len()).sum();
-        let inside: u64 = clipped.blocks.iter().map(|b| b.points_in_block).sum();
+    Ok(())
+}
+
+/// Prints the ground-filter counts and the read speed and totals of the run.
+fn print_summary(clipped: &ClipOutput, n_blocks: usize, out: &std::path::Path) {
+    if let Some(g) = &clipped.ground {
         errln!(
-            "{} points read in {:.2} s ({:.1} M points/s); {} in {} blocks, {} red; outputs in {}",
-            clipped.points_read,
-            clipped.seconds_total,
-            clipped.points_read as f64 / clipped.seconds_total.max(1e-9) / 1e6,
-            inside,
-            blocks.blocks.len(),
-            red,
-            args.flight.out.display()
+            "ground filter: removed {} ground and {} below-ground point(s); {} above ground",
+            g.ground,
+            g.below_ground,
+            g.above_ground
         );
     }
-    Ok(())
+    let red: usize = clipped.blocks.iter().map(|b| b.red.len()).sum();
+    let inside: u64 = clipped.blocks.iter().map(|b| b.points_in_block).sum();
+    errln!(
+        "{} points read in {:.2} s ({:.1} M points/s); {} in {} blocks, {} red; outputs in {}",
+        clipped.points_read,
+        clipped.seconds_total,
+        clipped.points_read as f64 / clipped.seconds_total.max(1e-9) / 1e6,
+        inside,
+        n_blocks,
+        red,
+        out.display()
+    );
 }
 
 #[cfg(test)]

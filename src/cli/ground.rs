@@ -120,27 +120,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     let params = args.params(cfg.ground.clone());
     params.check()?;
     // With --only-blocks: the polygons and the selection, checked before any work.
-    let selection = match &args.blocks {
-        Some(path) => {
-            let (blocks, warnings) = orchard::io::polygons::read_blocks(path, &cfg.blocks)?;
-            for w in &warnings {
-                errln!("warning: {w}");
-            }
-            let chosen = blocks.select(&super::clean_ids(&args.only_blocks))?;
-            let mut selected = vec![false; blocks.blocks.len()];
-            for &k in &chosen {
-                selected[k] = true;
-            }
-            let chosen_blocks = blocks.subset(&chosen);
-            let areas = orchard::clip::block_areas(&chosen_blocks, 0.0);
-            Some((
-                orchard::block_index::BlockIndex::new(&blocks),
-                selected,
-                areas,
-            ))
-        }
-        None => None,
-    };
+    let selection = block_selection(args, &cfg)?;
     // Both outputs are written into staging folders and renamed in only when both are
     // complete (see orchard::io::file_set): checked before any work.
     let targets: Vec<&std::path::Path> = args
@@ -207,11 +187,59 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
     }
     set.commit()?;
 
+    print_summary(&args.cloud, &counts, &model, &params, t1, t3)
+}
+
+/// The block polygons' index, a selected flag per polygon and the selected blocks' areas, when
+/// `--blocks` is given (the selection is `--only-blocks`, or every block).
+fn block_selection(
+    args: &Args,
+    cfg: &orchard::config::Config,
+) -> anyhow::Result<Option<BlockSelection>> {
+    Ok(match &args.blocks {
+        Some(path) => {
+            let (blocks, warnings) = orchard::io::polygons::read_blocks(path, &cfg.blocks)?;
+            for w in &warnings {
+                errln!("warning: {w}");
+            }
+            let chosen = blocks.select(&super::clean_ids(&args.only_blocks))?;
+            let mut selected = vec![false; blocks.blocks.len()];
+            for &k in &chosen {
+                selected[k] = true;
+            }
+            let chosen_blocks = blocks.subset(&chosen);
+            let areas = orchard::clip::block_areas(&chosen_blocks, 0.0);
+            Some((
+                orchard::block_index::BlockIndex::new(&blocks),
+                selected,
+                areas,
+            ))
+        }
+        None => None,
+    })
+}
+
+/// What `block_selection` returns: the polygon index, selected flags, selected areas.
+type BlockSelection = (
+    orchard::block_index::BlockIndex,
+    Vec<bool>,
+    Vec<orchard::io::copc::Area>,
+);
+
+/// Prints the class counts and the cloth's figures (size, iterations, pinned particles, times).
+fn print_summary(
+    cloud: &std::path::Path,
+    counts: &ground::GroundCounts,
+    model: &ground::GroundModel,
+    params: &CsfParams,
+    t1: f64,
+    t3: f64,
+) -> anyhow::Result<()> {
     let total = counts.total().max(1) as f64;
     let pct = |n: u64| 100.0 * n as f64 / total;
     outln!(
         "{}: {} points: ground {} ({:.1} %), below ground {} ({:.1} %), above ground {} ({:.1} %)",
-        args.cloud.display(),
+        cloud.display(),
         counts.total(),
         counts.ground,
         pct(counts.ground),

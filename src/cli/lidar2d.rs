@@ -280,24 +280,7 @@ fn register_cmd(
         output::write_objects(&out, &objects)?;
         output::write_rows(&out, &rows)?;
     }
-    let title = format!(
-        "{}: {} scans, {} trees",
-        a.scans
-            .file_name()
-            .and_then(|s| s.to_str())
-            .unwrap_or("scans"),
-        log.scans.len(),
-        trees.len()
-    );
-    plot::draw_map(
-        &out.path("map.png"),
-        common.force,
-        &reg.map,
-        &reg.poses,
-        &trees,
-        &rows,
-        &title,
-    )?;
+    draw_map_png(&out, a, common.force, log.scans.len(), &reg, &trees, &rows)?;
     let last = reg.poses.last().copied().unwrap_or_default();
     outln!(
         "{} scans registered ({} keyframes, {} kept the prediction, {:.1} ICP iterations per scan), {} map points, {:.3} ms per scan{}; end pose x {:.3} m, y {:.3} m, yaw {:.4} rad",
@@ -315,22 +298,59 @@ fn register_cmd(
     super::commit_outputs(set, &mut Vec::new())?;
     if with_trees {
         outln!("{} trees; outputs in {}", trees.len(), a.out.display());
-        for r in &rows {
-            outln!(
-                "  alley {} {} line{}: heading {:.4} rad, offset {:.3} m, {} trees, rms {:.3} m",
-                r.alley,
-                r.name,
-                if r.row > 0 {
-                    format!(" (row {})", r.row)
-                } else {
-                    String::new()
-                },
-                r.heading_rad,
-                r.offset_m,
-                r.trees,
-                r.rms_m
-            );
-        }
+        print_rows(&rows)?;
+    }
+    Ok(())
+}
+
+/// Draws `map.png`: the registered map, the trajectory, the trees and the row lines.
+fn draw_map_png(
+    out: &orchard::io::atomic::OutputDir,
+    a: &RegisterArgs,
+    force: bool,
+    n_scans: usize,
+    reg: &lidar2d::register::Registration,
+    trees: &[lidar2d::trees::Tree],
+    rows: &[lidar2d::rows::RowLine],
+) -> anyhow::Result<()> {
+    let title = format!(
+        "{}: {} scans, {} trees",
+        a.scans
+            .file_name()
+            .and_then(|s| s.to_str())
+            .unwrap_or("scans"),
+        n_scans,
+        trees.len()
+    );
+    plot::draw_map(
+        &out.path("map.png"),
+        force,
+        &reg.map,
+        &reg.poses,
+        trees,
+        rows,
+        &title,
+    )?;
+    Ok(())
+}
+
+/// Prints each alley's row lines (heading, offset, trees, rms).
+fn print_rows(rows: &[lidar2d::rows::RowLine]) -> anyhow::Result<()> {
+    for r in rows {
+        outln!(
+            "  alley {} {} line{}: heading {:.4} rad, offset {:.3} m, {} trees, rms {:.3} m",
+            r.alley,
+            r.name,
+            if r.row > 0 {
+                format!(" (row {})", r.row)
+            } else {
+                String::new()
+            },
+            r.heading_rad,
+            r.offset_m,
+            r.trees,
+            r.rms_m
+        );
     }
     Ok(())
 }

@@ -26,6 +26,7 @@ use orchard_core::Result;
 use orchard_io::polygons::read_blocks;
 use orchard_uav::clip::{
     block_areas, clip_cloud_with_low, clip_cloud_within, local_ground_margin, BlockPoints,
+    ClipOutput,
 };
 use orchard_uav::detect::{detect_block, stable_seed, BlockDetection, DetectParams};
 use orchard_uav::ground::local::LowRaster;
@@ -407,6 +408,32 @@ pub fn block_warnings(results: &[BlockResult]) -> Vec<String> {
     warnings
 }
 
+/// Drops the red points that lie too close to the local ground (when its raster was built) and
+/// counts the points of each kind that the clip saw.
+fn drop_low_and_count(clipped: &mut ClipOutput, min_height_m: f64) -> ClipCounts {
+    let red_points_low: u64 = match clipped.low.take() {
+        Some(low) => clipped
+            .blocks
+            .par_iter_mut()
+            .map(|b| drop_low_points(b, &low, min_height_m) as u64)
+            .sum(),
+        None => 0,
+    };
+    ClipCounts {
+        points_read: clipped.points_read,
+        points_invalid: clipped.points_invalid,
+        points_ground: clipped
+            .ground
+            .map(|g| g.ground + g.below_ground)
+            .unwrap_or(0),
+        points_outside: clipped.points_outside,
+        points_in_overlaps: clipped.points_in_overlaps,
+        points_in_blocks: clipped.blocks.iter().map(|b| b.points_in_block).sum(),
+        red_points: clipped.blocks.iter().map(|b| b.red.len() as u64).sum(),
+        red_points_low,
+    }
+}
+
 /// Runs the whole pipeline (no output written). `ground_progress` hears the ground filter's
 /// passes; `clip_progress` gets the points read so far;
 /// `block_progress` is called once per finished block with the number of blocks.
@@ -467,27 +494,7 @@ pub fn process(
     };
     timings.clip = t.elapsed().as_secs_f64();
     clipped.keep_blocks(&selected);
-    let red_points_low: u64 = match clipped.low.take() {
-        Some(low) => clipped
-            .blocks
-            .par_iter_mut()
-            .map(|b| drop_low_points(b, &low, cfg.local_ground.min_height_m) as u64)
-            .sum(),
-        None => 0,
-    };
-    let counts = ClipCounts {
-        points_read: clipped.points_read,
-        points_invalid: clipped.points_invalid,
-        points_ground: clipped
-            .ground
-            .map(|g| g.ground + g.below_ground)
-            .unwrap_or(0),
-        points_outside: clipped.points_outside,
-        points_in_overlaps: clipped.points_in_overlaps,
-        points_in_blocks: clipped.blocks.iter().map(|b| b.points_in_block).sum(),
-        red_points: clipped.blocks.iter().map(|b| b.red.len() as u64).sum(),
-        red_points_low,
-    };
+    let counts = drop_low_and_count(&mut clipped, cfg.local_ground.min_height_m);
     check_usable_points(cloud, &counts)?;
     let units = check_metric(
         &clipped.cloud,

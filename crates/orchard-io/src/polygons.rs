@@ -38,7 +38,7 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
         .unwrap_or("")
         .to_ascii_lowercase();
     let mut warnings = Vec::new();
-    let (features, fields, mut crs, skipped) = match ext.as_str() {
+    let (features, fields, crs, skipped) = match ext.as_str() {
         "shp" => read_shapefile(path, &mut warnings)?,
         "geojson" | "json" => read_geojson(path, &mut warnings)?,
         "gpkg" => read_gpkg(path, &columns.layer, &mut warnings)?,
@@ -58,26 +58,7 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
     if features.is_empty() {
         return Err(Error::bad_input(path, "holds no polygon features"));
     }
-    if !columns.crs.trim().is_empty() {
-        let given = Crs::from_user(&columns.crs).ok_or_else(|| {
-            Error::param(
-                "blocks.crs",
-                format!(
-                    "`{}` is not an EPSG code (`EPSG:2056`), an OGC URN or a PROJ string (`+proj=…`)",
-                    columns.crs
-                ),
-            )
-        })?;
-        if let Some(stated) = crs.as_ref().filter(|c| c.same_as(&given) != Some(true)) {
-            warnings.push(format!(
-                "{}: the file states {}; read as {} (blocks.crs)",
-                path.display(),
-                stated.label(),
-                given.label()
-            ));
-        }
-        crs = Some(given);
-    }
+    let crs = stated_or_configured_crs(path, columns, crs, &mut warnings)?;
     let ColumnUse {
         id: use_id,
         row: use_row,
@@ -153,6 +134,37 @@ pub fn read_blocks(path: &Path, columns: &BlockColumns) -> Result<(BlockSet, Vec
         },
         warnings,
     ))
+}
+
+/// The CRS of the polygons: `blocks.crs` when configured (a warning when it overrides a
+/// different CRS stated by the file), else the file's own.
+fn stated_or_configured_crs(
+    path: &Path,
+    columns: &BlockColumns,
+    crs: Option<Crs>,
+    warnings: &mut Vec<String>,
+) -> Result<Option<Crs>> {
+    if columns.crs.trim().is_empty() {
+        return Ok(crs);
+    }
+    let given = Crs::from_user(&columns.crs).ok_or_else(|| {
+        Error::param(
+            "blocks.crs",
+            format!(
+                "`{}` is not an EPSG code (`EPSG:2056`), an OGC URN or a PROJ string (`+proj=…`)",
+                columns.crs
+            ),
+        )
+    })?;
+    if let Some(stated) = crs.as_ref().filter(|c| c.same_as(&given) != Some(true)) {
+        warnings.push(format!(
+            "{}: the file states {}; read as {} (blocks.crs)",
+            path.display(),
+            stated.label(),
+            given.label()
+        ));
+    }
+    Ok(Some(given))
 }
 
 /// Reads the block polygons (as [`read_blocks`]) and moves them into `cloud_crs` when their

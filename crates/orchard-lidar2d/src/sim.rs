@@ -35,6 +35,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 mod dense;
+mod scenes;
 mod serpentine;
 
 /// The simulated scenes.
@@ -315,26 +316,6 @@ fn harmonics(rng: &mut ChaCha8Rng, max_amp: f64) -> Vec<(f64, f64, f64)> {
         .collect()
 }
 
-/// The paper's trees: (x, y) centres and outline lengths, left then right.
-const PAPER_LEFT: [(f64, f64, f64); 7] = [
-    (-2.34, 0.95, 3.83),
-    (-2.27, 4.08, 5.03),
-    (-2.23, 7.59, 4.08),
-    (-2.63, 10.57, 2.82),
-    (-2.71, 14.23, 2.67),
-    (-2.11, 17.84, 2.98),
-    (-2.55, 20.29, 3.92),
-];
-const PAPER_RIGHT: [(f64, f64, f64); 7] = [
-    (1.86, 1.61, 2.83),
-    (1.94, 4.51, 4.40),
-    (1.37, 7.18, 4.24),
-    (1.28, 11.16, 2.98),
-    (1.88, 15.32, 3.61),
-    (1.76, 18.05, 3.30),
-    (2.21, 20.68, 4.46),
-];
-
 /// A moving worker: start position, velocity (m/s), radius.
 struct Walker {
     start: [f64; 2],
@@ -421,177 +402,52 @@ fn behind_row(rng: &mut ChaCha8Rng, x: f64, y0: f64, y1: f64, out: &mut Vec<Obst
 
 fn build(scene: Scene, rng: &mut ChaCha8Rng) -> World {
     match scene {
-        Scene::Paper => paper_world(rng),
-        Scene::Long => long_world(rng),
-        Scene::Hard => hard_world(rng),
+        Scene::Paper => scenes::paper_world(rng),
+        Scene::Long => scenes::long_world(rng),
+        Scene::Hard => scenes::hard_world(rng),
         Scene::Dense => dense::dense_world(rng),
         Scene::Serpentine => serpentine::serpentine_world(rng),
     }
 }
 
-/// The paper's scene (Wang et al. 2022, Fig. 7): its 21 m of two rows at the measured
-/// positions and crown sizes, with the rows behind.
-fn paper_world(rng: &mut ChaCha8Rng) -> World {
-    let mut statics = Vec::new();
-    let mut truth = Vec::new();
-    let walkers = Vec::new();
-    for (list, side) in [(&PAPER_LEFT, Side::Left), (&PAPER_RIGHT, Side::Right)] {
-        for &(x, y, len) in list.iter() {
-            let r = len / TAU;
-            let h = harmonics(rng, 0.06);
-            statics.push(polygon([x, y], r, &h, 64));
-            truth.push(TruthTree {
-                side,
-                x,
-                y,
-                radius_m: r,
-                row: side_row(side),
-            });
-        }
-    }
-    behind_row(rng, -6.4, 0.5, 22.0, &mut statics);
-    behind_row(rng, 5.9, 1.0, 22.0, &mut statics);
-    World {
-        statics,
-        walkers,
-        truth,
-        lane_x: -0.3,
-        y0: -2.0,
-        y1: 23.0,
-        noise_scale: 1.0,
-        dropout: 0.01,
-        bumps: false,
-        pause: None,
-        vibration_scale: 1.0,
-        route: Route::Straight,
-    }
+/// How the robot sways about its route in one run: a slow wander across the direction of
+/// travel (0.1 m), a yaw wobble, and vibration (radians, metres, per scan).
+struct Sway {
+    wobble_rad: f64,
+    wob_period: f64,
+    wob_phase: f64,
+    wander_period: f64,
+    wander_phase: f64,
+    vib_rad: f64,
+    vib_m: f64,
 }
 
-/// A 100 m lane of 34 trees a side, one tree missing on the left and one forked crown on
-/// the right.
-fn long_world(rng: &mut ChaCha8Rng) -> World {
-    let mut statics = Vec::new();
-    let mut truth = Vec::new();
-    let walkers = Vec::new();
-    let n = 34;
-    let missing = rng.gen_range(3..n - 3);
-    let forked = rng.gen_range(3..n - 3);
-    for (side, x) in [(Side::Left, -2.0), (Side::Right, 2.0)] {
-        for i in 0..n {
-            let y = 1.0 + i as f64 * 3.0 + rng.gen_range(-0.15..0.15);
-            let x = x + rng.gen_range(-0.1..0.1);
-            if side == Side::Left && i == missing {
-                continue;
-            }
-            if side == Side::Right && i == forked {
-                // Two leaders: a two-lobed crown along the row.
-                let r = 0.68;
-                let o = polygon([x, y], r, &[(2.0, 0.22, 0.0), (4.0, 0.04, 0.3)], 64);
-                statics.push(o);
-                truth.push(TruthTree {
-                    side,
-                    x,
-                    y,
-                    radius_m: r,
-                    row: side_row(side),
-                });
-                continue;
-            }
-            let r = rng.gen_range(0.42..0.80);
-            let h = harmonics(rng, 0.06);
-            statics.push(polygon([x, y], r, &h, 64));
-            truth.push(TruthTree {
-                side,
-                x,
-                y,
-                radius_m: r,
-                row: side_row(side),
-            });
+impl Sway {
+    /// The true pose at route position `y` (metres along the route) after `tm` seconds of
+    /// driving.
+    fn pose(&self, world: &World, y: f64, tm: f64, rng: &mut ChaCha8Rng) -> Pose2 {
+        let wander = 0.1 * (TAU * tm / self.wander_period + self.wander_phase).sin();
+        if world.route == Route::Straight {
+            let yaw = FRAC_PI_2
+                + self.wobble_rad * (TAU * tm / self.wob_period + self.wob_phase).sin()
+                + self.vib_rad * gauss(rng);
+            Pose2::new(
+                world.lane_x + wander + self.vib_m * gauss(rng),
+                y + self.vib_m * gauss(rng),
+                wrap_angle(yaw),
+            )
+        } else {
+            // Wander across the direction of travel (to its right), wobble about it.
+            let ([cx, cy], h) = world.route.at(world, y);
+            let yaw = h
+                + self.wobble_rad * (TAU * tm / self.wob_period + self.wob_phase).sin()
+                + self.vib_rad * gauss(rng);
+            Pose2::new(
+                cx + wander * h.sin() + self.vib_m * gauss(rng),
+                cy - wander * h.cos() + self.vib_m * gauss(rng),
+                wrap_angle(yaw),
+            )
         }
-    }
-    behind_row(rng, -6.0, 0.5, 102.0, &mut statics);
-    behind_row(rng, 6.0, 1.0, 102.0, &mut statics);
-    World {
-        statics,
-        walkers,
-        truth,
-        lane_x: 0.0,
-        y0: -2.0,
-        y1: 102.0,
-        noise_scale: 1.0,
-        dropout: 0.01,
-        bumps: false,
-        pause: None,
-        vibration_scale: 1.0,
-        route: Route::Straight,
-    }
-}
-
-/// 21 m of touching, strongly lobed crowns with a fruit bin in a gap, posts, a standing and
-/// a walking worker, noisier beams and a bumpy ride.
-fn hard_world(rng: &mut ChaCha8Rng) -> World {
-    let mut statics = Vec::new();
-    let mut truth = Vec::new();
-    let mut walkers = Vec::new();
-    for (side, x) in [(Side::Left, -2.1), (Side::Right, 2.1)] {
-        let mut y = 1.0;
-        let mut prev_r = 0.0;
-        let mut i = 0;
-        let bin_at = 4;
-        while y < 22.0 {
-            let r = rng.gen_range(0.55..0.80);
-            if i > 0 {
-                y += prev_r + r + rng.gen_range(0.05..0.25);
-            }
-            if y >= 22.0 {
-                break;
-            }
-            if side == Side::Right && i == bin_at {
-                prev_r = fruit_bin([x, y], &mut statics);
-                i += 1;
-                continue;
-            }
-            let h = harmonics(rng, 0.14);
-            statics.push(polygon([x + rng.gen_range(-0.1..0.1), y], r, &h, 64));
-            truth.push(TruthTree {
-                side,
-                x,
-                y,
-                radius_m: r,
-                row: side_row(side),
-            });
-            // Posts in the row line, at the lane edge of every third gap.
-            if i % 3 == 1 {
-                let px = x + if side == Side::Left { 0.7 } else { -0.7 };
-                statics.push(solid_circle([px, y + r + 0.1], 0.05));
-            }
-            prev_r = r;
-            i += 1;
-        }
-        let _ = prev_r;
-    }
-    // A standing worker at the left row, a walking one along the right row (against us).
-    statics.push(solid_circle([-1.2, 9.5], 0.22));
-    walkers.push(Walker {
-        start: [1.1, 22.0],
-        vel: [0.0, -1.0],
-        r: 0.22,
-    });
-    behind_row(rng, -6.1, 0.5, 22.0, &mut statics);
-    behind_row(rng, 6.1, 1.0, 22.0, &mut statics);
-    World {
-        statics,
-        walkers,
-        truth,
-        lane_x: 0.0,
-        y0: -2.0,
-        y1: 23.0,
-        noise_scale: 1.7,
-        dropout: 0.05,
-        bumps: true,
-        pause: None,
-        vibration_scale: 1.0,
-        route: Route::Straight,
     }
 }
 
@@ -613,6 +469,15 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
     let wob_phase = rng.gen_range(0.0..TAU);
     let wander_period = rng.gen_range(8.0..15.0);
     let wander_phase = rng.gen_range(0.0..TAU);
+    let sway = Sway {
+        wobble_rad: params.wobble_rad,
+        wob_period,
+        wob_phase,
+        wander_period,
+        wander_phase,
+        vib_rad: params.vibration_rad * world.vibration_scale,
+        vib_m: params.vibration_m * world.vibration_scale,
+    };
     let speed_period = rng.gen_range(5.0..10.0);
     let odo_scale = 1.0 + params.odometry_scale_sigma * gauss(&mut rng);
     let odo_bias = params.odometry_yaw_sigma_rad * 0.2 * gauss(&mut rng);
@@ -636,38 +501,13 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
         noise_max,
         dropout: world.dropout,
     };
-    let (vib_rad, vib_m) = (
-        params.vibration_rad * world.vibration_scale,
-        params.vibration_m * world.vibration_scale,
-    );
     // Seconds stood still so far; wander and wobble follow the driving time only.
     let mut paused_s = 0.0;
     let mut pause = world.pause;
     let end = world.route.end(&world);
     while y <= end {
         let tm = t - paused_s;
-        let wander = 0.1 * (TAU * tm / wander_period + wander_phase).sin();
-        let pose = if world.route == Route::Straight {
-            let yaw = FRAC_PI_2
-                + params.wobble_rad * (TAU * tm / wob_period + wob_phase).sin()
-                + vib_rad * gauss(&mut rng);
-            Pose2::new(
-                world.lane_x + wander + vib_m * gauss(&mut rng),
-                y + vib_m * gauss(&mut rng),
-                wrap_angle(yaw),
-            )
-        } else {
-            // Wander across the direction of travel (to its right), wobble about it.
-            let ([cx, cy], h) = world.route.at(&world, y);
-            let yaw = h
-                + params.wobble_rad * (TAU * tm / wob_period + wob_phase).sin()
-                + vib_rad * gauss(&mut rng);
-            Pose2::new(
-                cx + wander * h.sin() + vib_m * gauss(&mut rng),
-                cy - wander * h.cos() + vib_m * gauss(&mut rng),
-                wrap_angle(yaw),
-            )
-        };
+        let pose = sway.pose(&world, y, tm, &mut rng);
         if let Some(p) = prev_true {
             let d = p.between(&pose);
             let noisy = Pose2::new(

@@ -1,5 +1,5 @@
 use super::*;
-use crate::copc::{Area, CopcFile, CopcSource};
+use crate::copc::{Area, CopcFile, CopcSource, ENTRY_LEN};
 use las::point::{Classification, ScanDirection};
 use las::{Builder, Color, Point, Reader, Transform, Vector, Writer};
 

@@ -58,41 +58,18 @@ pub(super) fn fit_part(
         st.rejected.inliers += 1;
         return None;
     }
-    if ctx.max_resultant.is_finite() {
-        let mut sum = [0.0; 3];
-        for &i in &s.inliers {
-            let p = &buf[i];
-            let d = [p[0] - s.centre[0], p[1] - s.centre[1], p[2] - s.centre[2]];
-            let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            if l > 0.0 {
-                for k in 0..3 {
-                    sum[k] += d[k] / l;
-                }
-            }
-        }
-        let rbar =
-            (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt() / s.inliers.len() as f64;
-        if rbar > ctx.max_resultant {
-            st.rejected.cap += 1;
-            return None;
-        }
+    if ctx.max_resultant.is_finite()
+        && mean_resultant(buf, &s.inliers, &s.centre) > ctx.max_resultant
+    {
+        st.rejected.cap += 1;
+        return None;
     }
     let mut twin = None;
     if params.max_interior_share < 1.0 {
         // Seen from outside, an apple has (almost) no points inside its sphere; the envelope
         // sphere of a bunch of small fruit (crabapples) has their sides inside it.
         let inner = s.radius - 1.5 * params.ransac.threshold;
-        let inner_sq = inner * inner;
-        let interior = if inner > 0.0 {
-            buf.iter()
-                .filter(|p| {
-                    let d = [p[0] - s.centre[0], p[1] - s.centre[1], p[2] - s.centre[2]];
-                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < inner_sq
-                })
-                .count()
-        } else {
-            0
-        };
+        let interior = count_within(buf, &s.centre, inner);
         if interior as f64 > params.max_interior_share * s.inliers.len() as f64 {
             // A doubled cloud also puts points inside the sphere: those of the shifted second
             // shell. If the points off this sphere form a sphere of about the same radius at a
@@ -107,26 +84,7 @@ pub(super) fn fit_part(
     if params.min_flatness_ratio > 0.0 {
         // A plane through the inliers (smallest principal axis) must fit clearly worse than
         // the sphere: red leaves, plates and tags are flat.
-        let n = s.inliers.len() as f64;
-        let mut mean = [0.0; 3];
-        for &i in &s.inliers {
-            for k in 0..3 {
-                mean[k] += buf[i][k] / n;
-            }
-        }
-        let mut cov = nalgebra::Matrix3::<f64>::zeros();
-        for &i in &s.inliers {
-            let d = nalgebra::Vector3::new(
-                buf[i][0] - mean[0],
-                buf[i][1] - mean[1],
-                buf[i][2] - mean[2],
-            );
-            cov += d * d.transpose();
-        }
-        cov /= n;
-        let eig = nalgebra::SymmetricEigen::new(cov);
-        let plane_rms = eig.eigenvalues.min().max(0.0).sqrt();
-        if plane_rms < params.min_flatness_ratio * s.rms {
+        if plane_rms(buf, &s.inliers) < params.min_flatness_ratio * s.rms {
             st.rejected.flat += 1;
             return None;
         }
@@ -165,6 +123,62 @@ pub(super) fn fit_part(
         information,
     });
     None
+}
+
+/// The length of the mean of the unit vectors from `centre` to the `inliers` of `buf`: near 0
+/// for points all round a sphere, near 1 for a small cap seen from one side.
+fn mean_resultant(buf: &[[f64; 3]], inliers: &[usize], centre: &[f64; 3]) -> f64 {
+    let mut sum = [0.0; 3];
+    for &i in inliers {
+        let p = &buf[i];
+        let d = [p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]];
+        let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if l > 0.0 {
+            for k in 0..3 {
+                sum[k] += d[k] / l;
+            }
+        }
+    }
+    (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt() / inliers.len() as f64
+}
+
+/// The number of points of `buf` closer than `radius` (metres) to `centre`; 0 when `radius`
+/// is not positive.
+fn count_within(buf: &[[f64; 3]], centre: &[f64; 3], radius: f64) -> usize {
+    if radius <= 0.0 {
+        return 0;
+    }
+    let r_sq = radius * radius;
+    buf.iter()
+        .filter(|p| {
+            let d = [p[0] - centre[0], p[1] - centre[1], p[2] - centre[2]];
+            d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r_sq
+        })
+        .count()
+}
+
+/// The rms distance (metres) of the `inliers` of `buf` from their best-fitting plane (the
+/// square root of the covariance's smallest eigenvalue).
+fn plane_rms(buf: &[[f64; 3]], inliers: &[usize]) -> f64 {
+    let n = inliers.len() as f64;
+    let mut mean = [0.0; 3];
+    for &i in inliers {
+        for k in 0..3 {
+            mean[k] += buf[i][k] / n;
+        }
+    }
+    let mut cov = nalgebra::Matrix3::<f64>::zeros();
+    for &i in inliers {
+        let d = nalgebra::Vector3::new(
+            buf[i][0] - mean[0],
+            buf[i][1] - mean[1],
+            buf[i][2] - mean[2],
+        );
+        cov += d * d.transpose();
+    }
+    cov /= n;
+    let eig = nalgebra::SymmetricEigen::new(cov);
+    eig.eigenvalues.min().max(0.0).sqrt()
 }
 
 /// The second shell of a doubled cloud behind a sphere `s` fitted to `buf`: a sphere fitted to
