@@ -347,6 +347,29 @@ fn las_header_numbers_that_would_give_wrong_points_are_errors() {
         e.contains("legacy point count (3)") && e.contains("(5)"),
         "{e}"
     );
+    // LAS 1.4: an extended VLR whose 64-bit length runs far past the end of the file (the las
+    // crate would allocate by it), and one whose offset lies past the end
+    let evlr = |length: u64| {
+        move |b: &mut Vec<u8>| {
+            let at = b.len() as u64;
+            b[235..243].copy_from_slice(&at.to_le_bytes());
+            b[243..247].copy_from_slice(&1u32.to_le_bytes());
+            let mut head = vec![0u8; 60];
+            head[20..28].copy_from_slice(&length.to_le_bytes());
+            b.extend(head);
+        }
+    };
+    for length in [1u64 << 40, u64::MAX] {
+        let (code, e) = info_patched(&las14, evlr(length));
+        assert_eq!(code, Some(1), "{e}");
+        assert!(e.contains("extended VLR 1 of 1"), "{e}");
+    }
+    let (code, e) = info_patched(&las14, |b| {
+        b[235..243].copy_from_slice(&(1u64 << 50).to_le_bytes());
+        b[243..247].copy_from_slice(&3u32.to_le_bytes());
+    });
+    assert_eq!(code, Some(1), "{e}");
+    assert!(e.contains("extended VLR 1 of 3"), "{e}");
     // the unpatched files read
     for p in [&las12, &las14] {
         let o = orchard(["info", p.to_str().unwrap()]);

@@ -495,7 +495,8 @@ fn outer_epsg(wkt: &str) -> Option<u32> {
             b'[' | b'(' => depth += 1,
             b']' | b')' => depth -= 1,
             _ => {
-                if depth == 1 {
+                // `i` walks bytes; a keyword can only start on a character boundary.
+                if depth == 1 && wkt.is_char_boundary(i) {
                     let rest = &wkt[i..];
                     let upper: String = rest
                         .chars()
@@ -597,6 +598,14 @@ const WKT_25833: &str = r#"PROJCS["ETRS89 / UTM zone 33N",GEOGCS["ETRS89",DATUM[
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn epsg_search_walks_past_multibyte_characters() {
+        // A WKT with non-ASCII names at depth 1 (é is two bytes in UTF-8).
+        let wkt = "PROJCS[\"Réseau géodésique é\",AUTHORITY[\"EPSG\",\"2154\"]]";
+        assert_eq!(outer_epsg(wkt), Some(2154));
+        assert_eq!(outer_epsg("PROJCS[\"ééé\"é]"), None);
+    }
     use super::*;
 
     #[test]

@@ -14,7 +14,7 @@ use las::{PointData, PointDataBuilder, Reader};
 use orchard_core::cloud::{Bounds, CloudFormat, CloudInfo, ColourDepth, PointChunk};
 use orchard_core::crs::{self, Crs};
 use orchard_core::{Error, Result};
-use std::io::Read;
+use std::io::{Read, Seek, SeekFrom};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
@@ -40,6 +40,8 @@ struct RawHeader {
     /// Scale and offset per axis.
     scale: [f64; 3],
     offset: [f64; 3],
+    /// From LAS 1.4: the start of the first extended VLR and their number.
+    evlrs: Option<(u64, u32)>,
 }
 
 fn read_raw_header(path: &Path) -> Result<(RawHeader, u64)> {
@@ -69,8 +71,10 @@ fn read_raw_header(path: &Path) -> Result<(RawHeader, u64)> {
     let legacy_points = u32_at(107);
     let mut n_points = legacy_points as u64;
     let mut big_points = None;
+    let u64_at = |o: usize| u64::from_le_bytes(buf[o..o + 8].try_into().unwrap_or([0; 8]));
+    let evlrs = (version >= (1, 4) && got >= 247).then(|| (u64_at(235), u32_at(243)));
     if version >= (1, 4) && got >= 255 && header_size >= 375 {
-        let big = u64::from_le_bytes(buf[247..255].try_into().unwrap_or([0; 8]));
+        let big = u64_at(247);
         big_points = Some(big);
         if big > 0 {
             n_points = big;
@@ -91,6 +95,7 @@ fn read_raw_header(path: &Path) -> Result<(RawHeader, u64)> {
             big_points,
             scale: [f64_at(131), f64_at(139), f64_at(147)],
             offset: [f64_at(155), f64_at(163), f64_at(171)],
+            evlrs,
         },
         file_len,
     ))
@@ -169,6 +174,7 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<u64> {
         ));
     }
     validate_numbers(path, h)?;
+    check_evlrs(path, h, file_len)?;
     if !h.compressed {
         let data = file_len - h.offset_to_points as u64;
         let have = data / h.record_len as u64;
@@ -185,6 +191,35 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<u64> {
     }
     laz_chunks::check(path, h, file_len)?;
     Ok(0)
+}
+
+/// Checks that every extended VLR (LAS 1.4) lies inside the file: the `las` crate allocates each
+/// one's data by its 64-bit length before reading it.
+fn check_evlrs(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
+    let Some((start, count)) = h.evlrs.filter(|&(_, n)| n > 0) else {
+        return Ok(());
+    };
+    let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut pos = start;
+    for k in 0..count {
+        let mut head = [0u8; 60];
+        let complete = pos.checked_add(60).is_some_and(|end| end <= file_len)
+            && f.seek(SeekFrom::Start(pos)).is_ok()
+            && f.read_exact(&mut head).is_ok();
+        let length = u64::from_le_bytes(head[20..28].try_into().unwrap_or([0; 8]));
+        let end = pos.checked_add(60).and_then(|p| p.checked_add(length));
+        if !complete || end.is_none_or(|e| e > file_len) {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "extended VLR {} of {count} (at byte {pos}) does not fit in the file ({file_len} bytes): truncated, or a corrupt EVLR offset, count or length in the header",
+                    k + 1
+                ),
+            ));
+        }
+        pos = end.unwrap_or(file_len);
+    }
+    Ok(())
 }
 
 /// The warning for `extra` point records beyond the header's count: they are not read, as

@@ -330,60 +330,49 @@ fn shapefile_records(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<ShpR
     }
 }
 
-/// [`shapefile_records`] without its guard against the crates' panics.
+/// [`shapefile_records`] without its guard against the crates' panics. The shapes are read by
+/// [`crate::shp_records`] (each record checked against its own length before anything is
+/// allocated), the attributes by the `dbase` crate once the DBF header is known to be complete.
 fn shapefile_records_unguarded(
     path: &Path,
     dbf: &Path,
     warnings: &mut Vec<String>,
 ) -> Result<Vec<ShpRecord>> {
-    use shapefile::Shape;
-    let rings = |shape: Shape| match shape {
-        Shape::Polygon(p) => Some(shp_rings(p.into_inner())),
-        Shape::PolygonZ(p) => Some(shp_rings(p.into_inner())),
-        Shape::PolygonM(p) => Some(shp_rings(p.into_inner())),
-        _ => None,
-    };
     let dbf_header = if dbf.exists() {
         crate::dbf_header::check_complete(dbf)?
     } else {
         None
     };
-    // Every record's point and part counts are checked against its length first: the
-    // shapefile crate allocates by them before it reads (a 300-byte file asked it for 28 GB).
-    crate::shp_records::read_polygon_records(path)?;
-    match read_shapes(path, dbf, warnings) {
-        Ok(r) => {
-            if let Some(h) = &dbf_header {
-                let shapes = crate::dbf_header::shx_shape_count(path).unwrap_or(r.len() as u64);
-                crate::dbf_header::check_counts(dbf, h, shapes)?;
-                crate::dbf_header::check_counts(dbf, h, r.len() as u64)?;
-            }
-            Ok(r.into_iter().map(|(s, rec)| (rings(s), rec)).collect())
-        }
-        Err(shapefile::Error::InvalidShapeRecordSize) => {
-            let shapes = crate::shp_records::read_polygon_records(path)?;
-            let records: Vec<Option<shapefile::dbase::Record>> = if dbf.exists() {
-                let recs = shapefile::dbase::Reader::from_path(dbf)
-                    .and_then(|mut r| r.read())
-                    .map_err(|e| shapefile_error(path, shapefile::Error::DbaseError(e)))?;
-                if recs.len() != shapes.len() {
-                    return Err(Error::bad_input(
-                        dbf,
-                        format!(
-                            "holds {} records but the .shp {} shapes",
-                            recs.len(),
-                            shapes.len()
-                        ),
-                    ));
-                }
-                recs.into_iter().map(Some).collect()
-            } else {
-                vec![None; shapes.len()]
-            };
-            Ok(shapes.into_iter().zip(records).collect())
-        }
-        Err(e) => Err(shapefile_error(path, e)),
+    let shapes = crate::shp_records::read_polygon_records(path)?;
+    if !dbf.exists() {
+        warnings.push(format!(
+            "{}: no .dbf beside it, so no attributes: blocks are numbered by feature order",
+            path.display()
+        ));
+        return Ok(shapes.into_iter().map(|s| (s, None)).collect());
     }
+    if let Some(h) = &dbf_header {
+        let indexed = crate::dbf_header::shx_shape_count(path).unwrap_or(shapes.len() as u64);
+        crate::dbf_header::check_counts(dbf, h, indexed)?;
+        crate::dbf_header::check_counts(dbf, h, shapes.len() as u64)?;
+    }
+    let records = shapefile::dbase::Reader::from_path(dbf)
+        .and_then(|mut r| r.read())
+        .map_err(|e| shapefile_error(path, shapefile::Error::DbaseError(e)))?;
+    if records.len() != shapes.len() {
+        return Err(Error::bad_input(
+            dbf,
+            format!(
+                "holds {} records but the .shp {} shapes",
+                records.len(),
+                shapes.len()
+            ),
+        ));
+    }
+    Ok(shapes
+        .into_iter()
+        .zip(records.into_iter().map(Some))
+        .collect())
 }
 
 fn read_shapefile(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
@@ -429,34 +418,6 @@ fn read_shapefile(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
     Ok((features, fields, crs, skipped))
 }
 
-/// The shapes of a shapefile with their DBF records (none when there is no `.dbf`), with the
-/// crates' own error (so that a padded record can be read again by [`crate::shp_records`]).
-#[allow(clippy::type_complexity)]
-fn read_shapes(
-    path: &Path,
-    dbf: &Path,
-    warnings: &mut Vec<String>,
-) -> std::result::Result<Vec<(shapefile::Shape, Option<shapefile::dbase::Record>)>, shapefile::Error>
-{
-    Ok(if dbf.exists() {
-        let mut reader = shapefile::Reader::from_path(path)?;
-        reader
-            .iter_shapes_and_records()
-            .map(|r| r.map(|(s, rec)| (s, Some(rec))))
-            .collect::<std::result::Result<_, _>>()?
-    } else {
-        warnings.push(format!(
-            "{}: no .dbf beside it, so no attributes: blocks are numbered by feature order",
-            path.display()
-        ));
-        let mut reader = shapefile::ShapeReader::from_path(path)?;
-        reader
-            .iter_shapes()
-            .map(|r| r.map(|s| (s, None)))
-            .collect::<std::result::Result<_, _>>()?
-    })
-}
-
 /// A shapefile reading error in words, naming the file at fault (the `.dbf` for attribute
 /// errors), instead of the crates' debug form.
 fn shapefile_error(shp: &Path, e: shapefile::Error) -> Error {
@@ -489,19 +450,6 @@ fn shapefile_error(shp: &Path, e: shapefile::Error) -> Error {
         }
         other => Error::bad_input(shp, format!("cannot read shapefile: {other}")),
     }
-}
-
-/// Shapefile rings as (is outer, x–y vertices), for any of the Polygon, PolygonZ, PolygonM types.
-fn shp_rings<P: shapefile::record::traits::HasXY>(
-    rings: Vec<shapefile::PolygonRing<P>>,
-) -> Vec<(bool, Vec<(f64, f64)>)> {
-    rings
-        .into_iter()
-        .map(|r| {
-            let outer = matches!(r, shapefile::PolygonRing::Outer(_));
-            (outer, r.points().iter().map(|p| (p.x(), p.y())).collect())
-        })
-        .collect()
 }
 
 fn dbf_text(v: &shapefile::dbase::FieldValue) -> String {

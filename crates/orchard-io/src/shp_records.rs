@@ -1,8 +1,9 @@
-//! A lenient reader of the polygon records of an ESRI .shp file, for files whose records are
-//! longer than their shape (padding after the points, as in Natural Earth's `ne_10m_lakes`):
-//! each record is read from its own header's content length, as GDAL reads it, where the
-//! `shapefile` crate refuses the file. Only Polygon, PolygonZ and PolygonM are decoded (their x
-//! and y); other shape types, and null shapes, come back as `None`.
+//! The reader of the polygon records of an ESRI .shp file: each record is read from its own
+//! header's content length, as GDAL reads it, so records longer than their shape (padding after
+//! the points, as in Natural Earth's `ne_10m_lakes`) read too, and every count is checked
+//! against the record's length before anything is allocated. Only Polygon, PolygonZ and
+//! PolygonM are decoded (their x and y); other shape types, and null shapes, come back as
+//! `None`.
 
 use orchard_core::{Error, Result};
 use std::path::Path;

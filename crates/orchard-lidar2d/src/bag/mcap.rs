@@ -123,6 +123,9 @@ fn read_summary(f: &mut std::fs::File) -> Option<Catalog> {
         let n = u64::from_le_bytes(buf[at + 1..at + 9].try_into().ok()?) as usize;
         let body = buf.get(at + 9..at + 9 + n)?;
         if op == ::mcap::records::op::SCHEMA || op == ::mcap::records::op::CHANNEL {
+            if !super::mcap_fields::prefixes_fit(op, body) {
+                return None;
+            }
             cat.add(&::mcap::parse_record(op, body).ok()?);
         }
         at += 9 + n;
@@ -152,6 +155,14 @@ fn linear_pass(path: &Path, f: &mut dyn FnMut(&Record) -> Result<()>) -> Result<
                 reader.notify_read(n);
             }
             Ok(LinearReadEvent::Record { opcode, data }) => {
+                if !super::mcap_fields::is_decoded(opcode) {
+                    continue;
+                }
+                if !super::mcap_fields::prefixes_fit(opcode, data) {
+                    return Ok(Some(format!(
+                        "a record (opcode 0x{opcode:02x}) near byte {offset} has a field longer than the record itself: corrupt"
+                    )));
+                }
                 match ::mcap::parse_record(opcode, data) {
                     Ok(rec) => f(&rec)?,
                     Err(e) => return Ok(Some(format!("bad record near byte {offset}: {e}"))),

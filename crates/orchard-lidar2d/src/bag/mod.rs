@@ -21,6 +21,7 @@ mod db3;
 pub mod decode;
 pub mod deskew;
 mod mcap;
+mod mcap_fields;
 mod read;
 mod replay;
 mod ros1;
