@@ -8,11 +8,13 @@
 # saved corpus (fuzz/corpus/TARGET) and, unless FUZZ_SHARED=0, the small files of
 # ../shared/data/real that the target reads (never copied into the repository). AFL's state goes
 # to fuzz/out/TARGET (not committed). Each crash or hang found is copied to
-# fuzz/regressions/TARGET/, named by its hash, where tests/fuzz_regressions.rs replays it.
+# fuzz/regressions/TARGET/, named by its hash, where tests/fuzz_regressions.rs replays it,
+# unless it was made from a shared file (fuzz/own_inputs.py): that one stays in fuzz/out, and
+# its cause gets a synthetic test instead.
 # FUZZ_NICE sets the fuzzer's niceness (default 19: it yields to everything else).
 # FUZZ_SAVE_CORPUS=1 replaces fuzz/corpus/TARGET by the run's queue, minimised with afl-cmin.
 # Prints one line per target: executions, coverage (AFL's bitmap share and edges), crashes,
-# hangs, and the fuzzer's CPU time. Exits 1 when a target found a crash or hang
+# hangs. Exits 1 when a target found a crash or hang
 # (FUZZ_HANGS_FAIL=0: a crash only; a hang is then reported and kept, as CI does, where a slow
 # machine can time out an input that is merely slow).
 set -euo pipefail
@@ -74,33 +76,14 @@ gather() {
 }
 
 # Replaces fuzz/corpus/$1 by the queue $2 minimised with afl-cmin, leaving out every input
-# made from a shared file (an `orig:shared-*` seed or any of its descendants, followed through
-# AFL's `src:` ids): the shared data is never copied into the repository.
+# made from a shared file (fuzz/own_inputs.py): the shared data is never copied into the
+# repository.
 save_corpus() {
   local t=$1 queue=$2 keep=fuzz/out/$1/cmin-in min=fuzz/out/$1/cmin-out cmin
   cmin=$(ls "$HOME"/.local/share/afl.rs/rustc-"$(rustc --version | awk '{print $2}')"-*/afl.rs-*/afl/bin/afl-cmin.bash 2>/dev/null | tail -1)
   [ -n "$cmin" ] || { echo "$t: afl-cmin.bash not found; corpus not saved" >&2; return 0; }
   mkdir -p "$keep"
-  python3 - "$queue" "$keep" <<'PY'
-import os, re, shutil, sys
-queue, keep = sys.argv[1], sys.argv[2]
-names = [n for n in os.listdir(queue) if n.startswith("id:")]
-by_id = {int(re.match(r"id:(\d+)", n).group(1)): n for n in names}
-memo = {}
-def shared(i):
-    if i not in memo:
-        n = by_id.get(i, "")
-        memo[i] = True  # a cycle or a missing parent counts as shared: leave it out
-        if "orig:" in n:
-            memo[i] = "orig:shared-" in n
-        else:
-            m = re.search(r"src:([\d+]+)", n)
-            memo[i] = m is None or any(shared(int(p)) for p in m.group(1).split("+"))
-    return memo[i]
-for i, n in by_id.items():
-    if not shared(i):
-        shutil.copy(os.path.join(queue, n), keep)
-PY
+  python3 fuzz/own_inputs.py "$queue" "$queue"/id:* | while read -r f; do cp "$f" "$keep/"; done
   rm -rf "$min"
   AFL_SKIP_BIN_CHECK=1 "$cmin" -i "$keep" -o "$min" -m 2048 -t 2000 -- "fuzz/target/release/$t" 2>&1 | tr "\r" "\n" | grep -v Processing > "fuzz/out/$t/cmin.log" || true
   if [ -d "$min" ] && [ -n "$(ls -A "$min")" ]; then
@@ -121,9 +104,8 @@ for t in "${run[@]}"; do
   rm -rf "$out"
   mkdir -p "$out"
   # nice: the fuzzer shares the machine with builds and tests (FUZZ_NICE, default 19).
-  # The fuzzer's CPU time (user, system seconds) goes to $out/cpu_s.
-  { TIMEFORMAT='%U %S'; time nice -n "${FUZZ_NICE:-19}" cargo afl fuzz -i "$in" -o "$out" -V "$secs" -m 2048 -t 2000 \
-    "fuzz/target/release/$t" > "$out/afl.log" 2>&1 || true; } 2> "$out/cpu_s"
+  nice -n "${FUZZ_NICE:-19}" cargo afl fuzz -i "$in" -o "$out" -V "$secs" -m 2048 -t 2000 \
+    "fuzz/target/release/$t" > "$out/afl.log" 2>&1 || true
   stats=$out/default/fuzzer_stats
   if [ ! -f "$stats" ]; then
     echo "$t: afl-fuzz did not start; see $out/afl.log" >&2
@@ -134,18 +116,22 @@ for t in "${run[@]}"; do
   get() { awk -F' *: *' -v k="$1" '$1 == k { print $2 }' "$stats"; }
   found=0
   failing=0
+  shared_only=0
   for kind in crashes hangs; do
     for f in "$out/default/$kind"/id:*; do
       [ -f "$f" ] || continue
-      mkdir -p "fuzz/regressions/$t"
-      cp "$f" "fuzz/regressions/$t/$kind-$(sha256sum "$f" | cut -c1-16)"
       found=$((found + 1))
       if [ "$kind" = crashes ] || [ "${FUZZ_HANGS_FAIL:-1}" = 1 ]; then failing=$((failing + 1)); fi
+      # Kept as a regression input only when made from the repository's own seeds (never a
+      # copy of shared data): make a synthetic test for the others.
+      [ -n "$(python3 fuzz/own_inputs.py "$out/default/queue" "$f")" ] || { shared_only=$((shared_only + 1)); continue; }
+      mkdir -p "fuzz/regressions/$t"
+      cp "$f" "fuzz/regressions/$t/$kind-$(sha256sum "$f" | cut -c1-16)"
     done
   done
-  echo "$t: $(get execs_done) execs in $(get run_time) s ($(get execs_per_sec)/s), coverage $(get bitmap_cvg) of the map ($(get edges_found) of $(get total_edges) edges), corpus $(get corpus_count), crashes $(get saved_crashes), hangs $(get saved_hangs), CPU $(awk '{ printf "%.0f s", $1 + $2 }' "$out/cpu_s")"
+  echo "$t: $(get execs_done) execs in $(get run_time) s ($(get execs_per_sec)/s), coverage $(get bitmap_cvg) of the map ($(get edges_found) of $(get total_edges) edges), corpus $(get corpus_count), crashes $(get saved_crashes), hangs $(get saved_hangs)"
   if [ "$found" -gt 0 ]; then
-    echo "$t: $found new crash/hang input(s) in fuzz/regressions/$t/" >&2
+    echo "$t: $found crash/hang input(s), $((found - shared_only)) copied to fuzz/regressions/$t/ ($shared_only made from shared files stay in $out only)" >&2
   fi
   [ "$failing" -gt 0 ] && status=1
   if [ "${FUZZ_SAVE_CORPUS:-0}" = 1 ]; then
