@@ -33,20 +33,41 @@ const AXIS_BIN_M: f64 = 0.1;
 /// Half window (arc length) of the per-position direction of motion, metres.
 const MOTION_HALF_WINDOW_M: f64 = 0.5;
 
-/// Sum of squared counts of the lateral offsets across direction `theta` (radians).
-fn peakiness(points: &[[f64; 2]], theta: f64, hist: &mut Vec<u32>) -> f64 {
-    let (s, c) = theta.sin_cos();
+/// Angles whose lateral histograms one pass over the points fills.
+const ANGLES_PER_PASS: usize = 4;
+
+/// Sum of squared counts of the lateral offsets across each direction of `thetas` (radians),
+/// into `out` (same length). The histograms of [`ANGLES_PER_PASS`] directions are filled in one
+/// pass over the points (each point read once for all of them); each sum is that of its own
+/// histogram, bin by bin, so the values do not depend on how the directions are grouped.
+fn peakiness(points: &[[f64; 2]], thetas: &[f64], out: &mut [f64], hist: &mut Vec<u32>) {
     let nb = (2.0 * AXIS_RANGE_M / AXIS_BIN_M).ceil() as usize + 1;
-    hist.clear();
-    hist.resize(nb, 0);
-    for p in points {
-        let lat = -s * p[0] + c * p[1];
-        let k = ((lat + AXIS_RANGE_M) / AXIS_BIN_M) as usize;
-        if k < nb {
-            hist[k] += 1;
+    for (ths, vals) in thetas
+        .chunks(ANGLES_PER_PASS)
+        .zip(out.chunks_mut(ANGLES_PER_PASS))
+    {
+        let mut sc = [(0.0, 1.0); ANGLES_PER_PASS];
+        for (t, th) in sc.iter_mut().zip(ths) {
+            *t = th.sin_cos();
+        }
+        hist.clear();
+        hist.resize(nb * ANGLES_PER_PASS, 0);
+        for p in points {
+            for (j, &(s, c)) in sc.iter().enumerate() {
+                let lat = -s * p[0] + c * p[1];
+                let k = ((lat + AXIS_RANGE_M) / AXIS_BIN_M) as usize;
+                if k < nb {
+                    hist[j * nb + k] += 1;
+                }
+            }
+        }
+        for (j, v) in vals.iter_mut().enumerate() {
+            *v = hist[j * nb..(j + 1) * nb]
+                .iter()
+                .map(|&n| (n as f64) * (n as f64))
+                .sum();
         }
     }
-    hist.iter().map(|&n| (n as f64) * (n as f64)).sum()
 }
 
 /// The dominant direction of parallel lines in `points` (metres, one frame), radians in [0, π),
@@ -62,17 +83,21 @@ pub fn row_axis_of_points(points: &[[f64; 2]]) -> Option<f64> {
     }
     let mut hist = Vec::new();
     let mut best = (f64::NEG_INFINITY, 0.0);
-    for k in 0..180 {
-        let th = (k as f64).to_radians();
-        let v = peakiness(&near, th, &mut hist);
+    let coarse: Vec<f64> = (0..180).map(|k| (k as f64).to_radians()).collect();
+    let mut vals = vec![0.0; coarse.len()];
+    peakiness(&near, &coarse, &mut vals, &mut hist);
+    for (&th, &v) in coarse.iter().zip(&vals) {
         if v > best.0 {
             best = (v, th);
         }
     }
     let centre = best.1;
-    for k in -20..=20 {
-        let th = centre + (k as f64 * 0.05).to_radians();
-        let v = peakiness(&near, th, &mut hist);
+    let fine: Vec<f64> = (-20..=20)
+        .map(|k| centre + (k as f64 * 0.05).to_radians())
+        .collect();
+    let mut vals = vec![0.0; fine.len()];
+    peakiness(&near, &fine, &mut vals, &mut hist);
+    for (&th, &v) in fine.iter().zip(&vals) {
         if v > best.0 {
             best = (v, th);
         }

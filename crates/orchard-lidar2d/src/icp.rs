@@ -693,7 +693,8 @@ pub fn align(
     let mut clearance = vec![0.0f64; source.len()];
     for it in 0..params.max_iterations {
         moved.clear();
-        moved.extend(source.iter().map(|p| pose.apply(*p)));
+        let motion = pose.transform();
+        moved.extend(source.iter().map(|p| motion.apply(*p)));
         pairs.clear();
         for (i, p) in moved.iter().enumerate() {
             // How far the answer of the last search still holds: its clearance less the move

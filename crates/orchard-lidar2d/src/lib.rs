@@ -112,8 +112,19 @@ impl Pose2 {
 
     /// Maps a point of this pose's frame into the parent frame.
     pub fn apply(&self, p: [f64; 2]) -> [f64; 2] {
+        self.transform().apply(p)
+    }
+
+    /// The pose as a [`Transform`]: its sine and cosine computed once, for moving many points
+    /// (each moved exactly as [`Pose2::apply`] moves it).
+    pub fn transform(&self) -> Transform {
         let (s, c) = self.yaw.sin_cos();
-        [c * p[0] - s * p[1] + self.x, s * p[0] + c * p[1] + self.y]
+        Transform {
+            s,
+            c,
+            x: self.x,
+            y: self.y,
+        }
     }
 
     /// `self ∘ other`: first `other`, then `self`.
@@ -144,6 +155,27 @@ impl Pose2 {
     /// Distance between the positions of two poses, metres.
     pub fn distance(&self, other: &Pose2) -> f64 {
         (self.x - other.x).hypot(self.y - other.y)
+    }
+}
+
+/// A rigid motion ready to move points: the sine and cosine of a [`Pose2`]'s yaw and its
+/// translation (metres).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transform {
+    s: f64,
+    c: f64,
+    x: f64,
+    y: f64,
+}
+
+impl Transform {
+    /// Maps a point of the pose's frame into the parent frame (as [`Pose2::apply`]).
+    #[inline(always)]
+    pub fn apply(&self, p: [f64; 2]) -> [f64; 2] {
+        [
+            self.c * p[0] - self.s * p[1] + self.x,
+            self.s * p[0] + self.c * p[1] + self.y,
+        ]
     }
 }
 

@@ -158,8 +158,9 @@ impl LateralHistogram {
     /// Counts one scan's points (sensor frame, metres).
     pub fn add(&mut self, points: &[[f64; 2]]) {
         let nb = self.left.len();
+        let turn = axis_turn(self.axis_rad);
         for p in points {
-            let p = to_axis(*p, self.axis_rad);
+            let p = to_axis(*p, turn);
             if p[0].abs() > self.params.forward_window_m {
                 continue;
             }
@@ -215,12 +216,20 @@ pub fn find_bands(
 }
 
 /// A sensor-frame point as (along, across) the row axis `axis_rad`, metres.
-fn to_axis(p: [f64; 2], axis_rad: f64) -> [f64; 2] {
-    if axis_rad == 0.0 {
-        return p;
+fn to_axis(p: [f64; 2], axis: AxisTurn) -> [f64; 2] {
+    match axis {
+        None => p,
+        Some((s, c)) => [c * p[0] + s * p[1], -s * p[0] + c * p[1]],
     }
-    let (s, c) = axis_rad.sin_cos();
-    [c * p[0] + s * p[1], -s * p[0] + c * p[1]]
+}
+
+/// The sine and cosine of a row axis (radians), or `None` for the axis 0 (no turn), computed
+/// once per scan rather than once per point.
+type AxisTurn = Option<(f64, f64)>;
+
+/// The [`AxisTurn`] of `axis_rad`.
+fn axis_turn(axis_rad: f64) -> AxisTurn {
+    (axis_rad != 0.0).then(|| axis_rad.sin_cos())
 }
 
 /// The lateral offset (|y|, metres) of the nearest row in one side's histogram.
@@ -260,10 +269,11 @@ pub fn apply(points: &[[f64; 2]], bands: &Bands, params: &PreprocessParams) -> V
     if bands.all {
         return points.to_vec();
     }
+    let turn = axis_turn(bands.axis_rad);
     points
         .iter()
         .filter(|p| {
-            let p = to_axis(**p, bands.axis_rad);
+            let p = to_axis(**p, turn);
             p[0].abs() <= params.forward_window_m
                 && (bands.left.is_some_and(|b| p[1] >= b[0] && p[1] <= b[1])
                     || bands.right.is_some_and(|b| p[1] >= b[0] && p[1] <= b[1]))
@@ -281,10 +291,11 @@ pub fn outside_lane(points: &[[f64; 2]], bands: &Bands) -> Vec<[f64; 2]> {
     if bands.all {
         return points.to_vec();
     }
+    let turn = axis_turn(bands.axis_rad);
     points
         .iter()
         .filter(|p| {
-            let p = to_axis(**p, bands.axis_rad);
+            let p = to_axis(**p, turn);
             bands.left.is_some_and(|b| p[1] >= b[0]) || bands.right.is_some_and(|b| p[1] <= b[1])
         })
         .copied()

@@ -67,7 +67,8 @@ pub fn register_source<S: ScanSource + ?Sized>(
         if axis == 0.0 {
             pts
         } else {
-            pts.into_iter().map(|p| canon.apply(p)).collect()
+            let t = canon.transform();
+            pts.into_iter().map(|p| t.apply(p)).collect()
         }
     };
     // Pass 2: the bands, from the scans turned onto the rows' axis.
@@ -121,8 +122,9 @@ pub fn register_source<S: ScanSource + ?Sized>(
         for p in reg.poses.iter_mut() {
             *p = back.compose(p).compose(&canon);
         }
+        let t = back.transform();
         for p in reg.map.iter_mut() {
-            *p = back.apply(*p);
+            *p = t.apply(*p);
         }
     }
     let mut bands = bands;

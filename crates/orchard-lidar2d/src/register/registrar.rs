@@ -171,10 +171,11 @@ impl<'a> Registrar<'a> {
         let is_key = since.x.hypot(since.y) >= params.keyframe_distance_m
             || since.yaw.abs() >= params.keyframe_angle_rad;
         if is_key {
-            self.map.add(pts.iter().map(|p| pose.apply(*p)));
+            let motion = pose.transform();
+            self.map.add(pts.iter().map(|p| motion.apply(*p)));
             let md = self.map_down(map_pts);
             if let (Some(om), Some(md)) = (self.out_map.as_mut(), md) {
-                om.add(md.iter().map(|p| pose.apply(*p)));
+                om.add(md.iter().map(|p| motion.apply(*p)));
             }
             self.last_key = pose;
             self.keyframes += 1;
