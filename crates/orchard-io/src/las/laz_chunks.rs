@@ -45,13 +45,15 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
     };
     let vlr = LazVlr::from_buffer(&data)
         .map_err(|e| Error::bad_input(path, format!("corrupt laszip VLR: {e}")))?;
-    if vlr.items_size() != h.record_len as u64 {
+    // Summed here in u64: the laz crate's `items_size` sums in u16, which overflows on a
+    // corrupt VLR (a panic where overflow checks are on, a wrong size where they are not).
+    let items_size: u64 = vlr.items().iter().map(|i| u64::from(i.size())).sum();
+    if items_size != h.record_len as u64 {
         return Err(Error::bad_input(
             path,
             format!(
                 "the laszip VLR's items make {}-byte points but the header says {} bytes: corrupt LAZ header",
-                vlr.items_size(),
-                h.record_len
+                items_size, h.record_len
             ),
         ));
     }

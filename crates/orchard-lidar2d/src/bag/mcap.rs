@@ -134,8 +134,27 @@ fn read_summary(f: &mut std::fs::File) -> Option<Catalog> {
 }
 
 /// Reads every record of the file in order (chunks opened), calling `f` on each. Returns why it
-/// stopped early, if it did.
+/// stopped early, if it did. A panic of the mcap reader (its chunk bookkeeping subtracts a
+/// record's length from what is left of the chunk without a check: a corrupt length overflows,
+/// which panics where overflow checks are on) stops the read like a corrupt record.
 fn linear_pass(path: &Path, f: &mut dyn FnMut(&Record) -> Result<()>) -> Result<Option<String>> {
+    let quiet = orchard_io::QuietPanics::new();
+    let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        linear_pass_unguarded(path, f)
+    }));
+    drop(quiet);
+    read.unwrap_or_else(|_| {
+        Ok(Some(
+            "the MCAP reader failed on a corrupt record (a record longer than its chunk)".into(),
+        ))
+    })
+}
+
+/// [`linear_pass`] without its guard against the mcap reader's panics.
+fn linear_pass_unguarded(
+    path: &Path,
+    f: &mut dyn FnMut(&Record) -> Result<()>,
+) -> Result<Option<String>> {
     let mut file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     // No record is longer than the file: the limit keeps a corrupt length field from making
     // the reader allocate by it (a fuzzed 8 kB bag asked for exabytes).

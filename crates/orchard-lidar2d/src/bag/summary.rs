@@ -158,9 +158,11 @@ pub fn describe(path: &Path) -> Result<BagSummary> {
             encoding: t.encoding.clone(),
             count: s.count,
             rate_hz: match s.first {
-                Some(f) if s.count > 1 && s.last > f => {
-                    Some((s.count - 1) as f64 / ((s.last - f) as f64 / 1e9))
-                }
+                // checked: corrupt stamps at both ends of i64 overflow the span
+                Some(f) if s.count > 1 && s.last > f => s
+                    .last
+                    .checked_sub(f)
+                    .map(|span| (s.count - 1) as f64 / (span as f64 / 1e9)),
                 _ => None,
             },
             laser: s.laser,
