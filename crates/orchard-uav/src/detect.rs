@@ -27,7 +27,9 @@
 //!    `min_cap_angle` half-angle. The cap test is our addition: it uses the mean resultant length
 //!    R̄ of the inliers' unit directions from the centre (a cap of half-angle θ, sampled uniformly
 //!    by area, has R̄ = (1 + cos θ)/2), and rejects small patches of flat red things (leaves,
-//!    plates, labels) whose fitted sphere is ill-determined.
+//!    plates, labels) whose fitted sphere is ill-determined. Then the flatness and interior
+//!    tests, and the curvature test (`detect/curvature.rs`, `max_anisotropy`): a sphere whose
+//!    inliers bend clearly more one way than the other sits on a limb or trunk, not an apple.
 //!    Optionally (`detect.refit`, off by default, `detect/refit.rs`) an accepted sphere is then
 //!    refitted on the points within a band of a few of its own noise widths, and its radius
 //!    freed of the noise inflation σ²/r (the RANSAC inliers are still the points it explains).
@@ -128,6 +130,10 @@ pub struct DetectParams {
     /// r − 1.5 × ransac.threshold), as a share of its inliers (1 disables the test); rejects envelope spheres
     /// of bunches of small fruit.
     pub max_interior_share: f64,
+    /// Largest curvature anisotropy of a kept sphere's inliers (0 sphere, about 1 a cylinder of
+    /// its radius), exceeded by 3 standard errors to reject (0 disables the test); rejects
+    /// spheres fitted to red-brown limbs and trunks (`detect/curvature.rs`).
+    pub max_anisotropy: f64,
     /// Largest allowed intersection volume over the smaller sphere's volume (0–1).
     pub max_overlap: f64,
     /// RANSAC candidate window: hypotheses with radius outside
@@ -160,6 +166,7 @@ impl Default for DetectParams {
             min_cap_angle: 0.5,
             min_flatness_ratio: 1.3,
             max_interior_share: 0.05,
+            max_anisotropy: 0.7,
             max_overlap: 0.10,
             hypothesis_slack: 1.25,
             // Wider than the paper's eps 1.5 cm / minPts 6 / 8 mm: chosen on our harder synth
@@ -221,6 +228,12 @@ impl DetectParams {
             return Err(Error::param(
                 "detect.max_interior_share",
                 format!("must be >= 0, got {}", self.max_interior_share),
+            ));
+        }
+        if !(self.max_anisotropy.is_finite() && self.max_anisotropy >= 0.0) {
+            return Err(Error::param(
+                "detect.max_anisotropy",
+                format!("must be >= 0, got {}", self.max_anisotropy),
             ));
         }
         if !(self.max_overlap.is_finite() && (0.0..=1.0).contains(&self.max_overlap)) {
@@ -308,6 +321,9 @@ pub struct Rejections {
     pub flat: usize,
     /// Too many points inside the sphere (bunches of small fruit).
     pub interior: usize,
+    /// The inliers bend clearly more in one direction than the other (limbs, trunks).
+    #[serde(default)]
+    pub cylinder: usize,
     /// Deleted by the overlap rule.
     pub overlap: usize,
 }
@@ -321,6 +337,7 @@ impl Rejections {
         self.cap += o.cap;
         self.flat += o.flat;
         self.interior += o.interior;
+        self.cylinder += o.cylinder;
         self.overlap += o.overlap;
     }
 }
@@ -540,6 +557,7 @@ fn centred_finite_points(
 }
 
 mod candidate;
+mod curvature;
 mod doubling;
 mod pass;
 mod prior;

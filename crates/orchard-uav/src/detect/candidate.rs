@@ -1,5 +1,5 @@
 //! One sphere candidate per (sub-)cluster: the RANSAC fit and the acceptance tests (radius,
-//! inliers, cap angle, interior points, flatness), with the second shell of a doubled cloud
+//! inliers, cap angle, interior points, flatness, curvature anisotropy), with the second shell of a doubled cloud
 //! found behind a sphere that has points inside it, then the final refit (`refit.rs`).
 
 use super::{DetectParams, PassStats};
@@ -86,6 +86,16 @@ pub(super) fn fit_part(
         // the sphere: red leaves, plates and tags are flat.
         if plane_rms(buf, &s.inliers) < params.min_flatness_ratio * s.rms {
             st.rejected.flat += 1;
+            return None;
+        }
+    }
+    if params.max_anisotropy > 0.0 {
+        // A sphere bends equally every way; a limb or trunk only across its axis.
+        let bent = super::curvature::anisotropy(buf, &s.inliers, &s.centre, s.radius);
+        if bent
+            .is_some_and(|(a, se)| super::curvature::is_cylinder_like(a, se, params.max_anisotropy))
+        {
+            st.rejected.cylinder += 1;
             return None;
         }
     }

@@ -181,3 +181,34 @@ fn sparse_noisy_caps_take_the_radius_of_the_well_seen_apples() {
         "sparse-cap radius MAE {e_on} with the prior, {e_off} without"
     );
 }
+
+#[test]
+fn red_brown_limb_beside_an_apple() {
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    // An apple (3.8 cm, 60° cap towards +y, 150 points, 3 mm noise) and 25 cm away the side of
+    // a red-brown limb towards +y: a bark cylinder of 2.5 cm radius along x, 5 cm of it, ±75°
+    // round, 150 points, 3 mm noise (what a reddish bark can leave after the colour rule).
+    let axis = [0.0, 1.0, 0.0];
+    let mut pts = cap(&mut rng, (C, 0.038), axis, 0.5, 150, 0.003);
+    let limb = [C[0] + 0.25, C[1], C[2]];
+    for _ in 0..150 {
+        let x: f64 = rng.gen_range(-0.025..0.025);
+        let a: f64 = rng.gen_range(-1.3..1.3f64);
+        pts.push([
+            limb[0] + x + 0.003 * gauss(&mut rng),
+            limb[1] + 0.025 * a.cos() + 0.003 * gauss(&mut rng),
+            limb[2] + 0.025 * a.sin() + 0.003 * gauss(&mut rng),
+        ]);
+    }
+    let d = detect_block(&pts, &DetectParams::default(), 5).unwrap();
+    assert_eq!(d.apples.len(), 1, "{:?}", d.apples);
+    assert!(near(d.apples[0].centre, C, 0.01), "{:?}", d.apples[0]);
+    assert!(d.rejected.cylinder >= 1, "{:?}", d.rejected);
+    // Without the curvature test the limb is taken for an apple.
+    let off = DetectParams {
+        max_anisotropy: 0.0,
+        ..DetectParams::default()
+    };
+    let d = detect_block(&pts, &off, 5).unwrap();
+    assert_eq!(d.apples.len(), 2, "{:?}", d.apples);
+}
