@@ -5,7 +5,7 @@
 //! `cargo run --release --example unseen_depths -- CLOUD BLOCKS TRUTH_APPLES.csv`
 
 use orchard::blocks::BlockColumns;
-use orchard::clip::clip_cloud;
+use orchard::clip::{clip_cloud_with, ClipStages};
 use orchard::colour::RedFilter;
 use orchard::io::polygons::read_blocks;
 use orchard::unseen::canopy::Hedge;
@@ -30,15 +30,8 @@ fn main() -> anyhow::Result<()> {
         None => HashMap::new(),
     };
     let (blocks, _) = read_blocks(Path::new(&a[2]), &BlockColumns::default())?;
-    let clipped = clip_cloud(
-        Path::new(&a[1]),
-        &blocks,
-        &RedFilter::default(),
-        None,
-        &|_| {},
-    )?;
-    let truth = read_truth(&a[3])?;
-    // ORCHARD_MAX_POINTS overrides unseen.max_points (to see how the thinning moves the model)
+    // ORCHARD_MAX_POINTS overrides unseen.max_points (to see how the sample size moves the
+    // model); the clip samples that many points per block, as `process` does
     let mut p = UnseenParams::default();
     if let Some(n) = std::env::var("ORCHARD_MAX_POINTS")
         .ok()
@@ -46,9 +39,22 @@ fn main() -> anyhow::Result<()> {
     {
         p.max_points = n;
     }
+    let stages = ClipStages {
+        canopy_cap: p.max_points,
+        ..Default::default()
+    };
+    let clipped = clip_cloud_with(
+        Path::new(&a[1]),
+        &blocks,
+        &RedFilter::default(),
+        &stages,
+        None,
+        &|_| {},
+    )?;
+    let truth = read_truth(&a[3])?;
     let edges = [0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 9.0];
     for (k, b) in blocks.blocks.iter().enumerate() {
-        let h = match Hedge::from_sample(&clipped.blocks[k].canopy.xyz, &p) {
+        let h = match Hedge::from_sample(&clipped.blocks[k].canopy.points(), &p) {
             Ok(h) => h,
             Err(e) => {
                 println!("{}: {}", b.id, e.note());

@@ -7,6 +7,9 @@
 #   scripts/bench-scale.sh blocks [N...]       # the medium orchard's row cut into N blocks (1 10 100 1000)
 #   scripts/bench-scale.sh copc [PRESET] [ID]  # index PRESET (default big), then one block
 #                                              # (default R2-B07) from the COPC vs the LAS
+#   scripts/bench-scale.sh stages [PRESET]     # CPU per stage of `process` (default medium):
+#                                              # perf record --call-graph dwarf, then
+#                                              # scripts/profile-stages.py
 # Orchards are made once under $BENCH_DIR (default target/bench) as LAS, seed 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -92,4 +95,12 @@ if [ "$part" = copc ]; then
       timed "$cmd $preset --only-blocks $id from $cloud" "$BIN" -q $cmd --cloud "$dir/$cloud" --blocks "$dir/blocks.geojson" --only-blocks "$id" --out "$WORK/scale-out" --force
     done
   done
+fi
+if [ "$part" = stages ]; then
+  preset=${1:-medium}
+  dir=$(orchard_las "$preset")
+  cat "$dir/cloud.las" > /dev/null # page cache warm
+  timed "process $preset" "$BIN" -q process --cloud "$dir/cloud.las" --blocks "$dir/blocks.geojson" --out "$WORK/scale-out" --force
+  perf record -q -F 700 --call-graph dwarf,16384 -o "$WORK/perf-stages.data" "$BIN" -q process --cloud "$dir/cloud.las" --blocks "$dir/blocks.geojson" --out "$WORK/scale-out" --force >/dev/null 2>&1
+  python3 scripts/profile-stages.py "$WORK/perf-stages.data"
 fi

@@ -25,8 +25,7 @@ use orchard_core::cloud::CloudInfo;
 use orchard_core::Result;
 use orchard_io::polygons::read_blocks;
 use orchard_uav::clip::{
-    block_areas, clip_cloud_with_low, clip_cloud_within, local_ground_margin, BlockPoints,
-    ClipOutput,
+    block_areas, clip_cloud_with, local_ground_margin, BlockPoints, ClipOutput, ClipStages,
 };
 use orchard_uav::detect::{detect_block, stable_seed, BlockDetection, DetectParams};
 use orchard_uav::ground::local::LowRaster;
@@ -258,9 +257,9 @@ pub fn estimate_unseen(
     }
     results.par_iter_mut().for_each(|r| {
         let k = r.index;
-        // The canopy model sums over the sample in its order: the canonical order makes the
-        // estimate a function of the sampled points alone (a COPC delivers them by node).
-        let sample = orchard_core::point_order::sorted_points(&points[k].canopy.xyz);
+        // The canopy model sums over the sample in its order: the sample comes in the canonical
+        // order, so the estimate is a function of the sampled points alone.
+        let sample = points[k].canopy.points();
         r.unseen = estimate_block(
             &sample,
             &r.detection.apples,
@@ -469,29 +468,28 @@ pub fn process(
     let low_cell = opts.local_ground.then_some(cfg.local_ground.cell_m);
     // Every polygon clips (and feeds the local ground raster), so a block's points and ground
     // are the same whichever blocks were asked for.
-    let mut clipped = if opts.only_blocks.is_empty() {
-        clip_cloud_with_low(
-            cloud,
-            &all_blocks,
-            &cfg.colour,
-            model.as_ref(),
-            low_cell,
-            clip_progress,
-        )?
-    } else {
-        // A COPC input: only the octree nodes over the selected blocks (and the local
-        // ground's reach around them) are read.
-        let areas = block_areas(&blocks, local_ground_margin(low_cell));
-        clip_cloud_within(
-            cloud,
-            &all_blocks,
-            &cfg.colour,
-            model.as_ref(),
-            low_cell,
-            &areas,
-            clip_progress,
-        )?
+    let stages = ClipStages {
+        ground: model.as_ref(),
+        low_cell_m: low_cell,
+        // the unseen-crop model uses at most `max_points` of a block's sample
+        canopy_cap: if cfg.unseen.enabled {
+            cfg.unseen.max_points
+        } else {
+            0
+        },
     };
+    // A COPC input: only the octree nodes over the selected blocks (and the local ground's
+    // reach around them) are read.
+    let areas =
+        (!opts.only_blocks.is_empty()).then(|| block_areas(&blocks, local_ground_margin(low_cell)));
+    let mut clipped = clip_cloud_with(
+        cloud,
+        &all_blocks,
+        &cfg.colour,
+        &stages,
+        areas.as_deref(),
+        clip_progress,
+    )?;
     timings.clip = t.elapsed().as_secs_f64();
     clipped.keep_blocks(&selected);
     let counts = drop_low_and_count(&mut clipped, cfg.local_ground.min_height_m);

@@ -32,7 +32,7 @@ pub struct BlockPoints {
     /// Bounds of all points in the block.
     pub bounds: Bounds,
     /// A bounded sample of all the block's points, for the canopy structure of the unseen-crop
-    /// model ([`crate::unseen`]).
+    /// model ([`crate::unseen`]; at most the cap the clip was given, see [`ClipStages`]).
     pub canopy: CanopySample,
 }
 
@@ -137,11 +137,14 @@ struct ClipContext<'a> {
 }
 
 impl Partial {
-    fn new(blocks: usize) -> Self {
+    /// An empty partial whose canopy samples start from `samples` (the run's samples so far,
+    /// one per block): a point those would refuse is not kept here either.
+    fn new(samples: &[CanopySample]) -> Self {
+        let blocks = samples.len();
         Partial {
             in_block: vec![0; blocks],
             red: vec![PointChunk::default(); blocks],
-            canopy: vec![CanopySample::default(); blocks],
+            canopy: samples.iter().map(CanopySample::empty_like).collect(),
             bounds: vec![Bounds::empty(); blocks],
             cloud_bounds: Bounds::empty(),
             ..Default::default()
@@ -182,8 +185,13 @@ impl Partial {
     }
 }
 
-fn clip_slice(chunk: &PointChunk, range: std::ops::Range<usize>, ctx: &ClipContext) -> Partial {
-    let mut p = Partial::new(ctx.index.block_count());
+fn clip_slice(
+    chunk: &PointChunk,
+    range: std::ops::Range<usize>,
+    ctx: &ClipContext,
+    samples: &[CanopySample],
+) -> Partial {
+    let mut p = Partial::new(samples);
     for i in range {
         p.add(ctx, chunk.x[i], chunk.y[i], chunk.z[i], chunk.rgb[i]);
     }
@@ -210,13 +218,14 @@ fn clip_records(
     let mut s0 = 0;
     while s0 < slices {
         let s1 = (s0 + SLICES_PER_ROUND).min(slices);
+        let samples = canopy_samples(out);
         let parts: Vec<Partial> = (s0..s1)
             .into_par_iter()
             .map_init(Vec::new, |buf, s| -> Result<Partial> {
                 let first = s * RECORD_SLICE;
                 let m = RECORD_SLICE.min(n - first) as usize;
                 records.with_slice(first, m, buf, |bytes| {
-                    let mut p = Partial::new(ctx.index.block_count());
+                    let mut p = Partial::new(&samples);
                     for (i, r) in bytes.chunks_exact(rec).enumerate() {
                         prefetch(bytes, i * rec + PREFETCH_AHEAD);
                         let [x, y, z] = records.xyz(r);
@@ -234,8 +243,15 @@ fn clip_records(
     Ok(())
 }
 
+/// Empty copies of the run's canopy samples so far, to start a round's partials from.
+fn canopy_samples(out: &ClipOutput) -> Vec<CanopySample> {
+    out.blocks.iter().map(|b| b.canopy.empty_like()).collect()
+}
+
+/// Adds a round's partials to `out`, in file order; the blocks are merged in parallel (each
+/// block takes the parts in file order, so the result is the same for any thread count).
 fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
-    for p in parts {
+    for p in &parts {
         if let Some(l) = &p.low {
             match out.low.as_mut() {
                 Some(m) => m.merge(l),
@@ -254,7 +270,14 @@ fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
             out.cloud_bounds.grow(p.cloud_bounds.min);
             out.cloud_bounds.grow(p.cloud_bounds.max);
         }
-        for (k, b) in out.blocks.iter_mut().enumerate() {
+    }
+    out.blocks.par_iter_mut().enumerate().for_each(|(k, b)| {
+        let red: usize = parts.iter().map(|p| p.red[k].len()).sum();
+        b.red.x.reserve(red);
+        b.red.y.reserve(red);
+        b.red.z.reserve(red);
+        b.red.rgb.reserve(red);
+        for p in &parts {
             b.points_in_block += p.in_block[k];
             if !p.bounds[k].is_empty() {
                 b.bounds.grow(p.bounds[k].min);
@@ -267,7 +290,7 @@ fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
             b.red.rgb.extend_from_slice(&r.rgb);
             b.canopy.merge(&p.canopy[k]);
         }
-    }
+    });
 }
 
 /// Clips any cloud through its chunked reader. The reader stays on this thread (the LAZ decoder
@@ -290,9 +313,13 @@ fn clip_chunks(
                     return Err(Error::bad_input(cloud, "colour missing on some points"));
                 }
                 const SLICE: usize = 1 << 16;
+                let samples = canopy_samples(&out);
                 let parts: Vec<Partial> = (0..n.div_ceil(SLICE))
                     .into_par_iter()
-                    .map(|s| clip_slice(&chunk, s * SLICE..((s + 1) * SLICE).min(n), &ctx))
+                    .map(|s| {
+                        let range = s * SLICE..((s + 1) * SLICE).min(n);
+                        clip_slice(&chunk, range, &ctx, &samples)
+                    })
                     .collect();
                 merge(&mut out, parts);
                 out.points_read += n as u64;
@@ -338,7 +365,11 @@ pub fn clip_cloud(
     ground: Option<&GroundModel>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ClipOutput> {
-    clip_cloud_via(cloud, blocks, colour, ground, None, None, progress, true)
+    let stages = ClipStages {
+        ground,
+        ..Default::default()
+    };
+    clip_cloud_via(cloud, blocks, colour, &stages, None, progress, true)
 }
 
 /// [`clip_cloud`] that also keeps the lowest point of every `low_cell_m` cell over the blocks
@@ -352,9 +383,12 @@ pub fn clip_cloud_with_low(
     low_cell_m: Option<f64>,
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ClipOutput> {
-    clip_cloud_via(
-        cloud, blocks, colour, ground, low_cell_m, None, progress, true,
-    )
+    let stages = ClipStages {
+        ground,
+        low_cell_m,
+        ..Default::default()
+    };
+    clip_cloud_via(cloud, blocks, colour, &stages, None, progress, true)
 }
 
 /// [`clip_cloud_with_low`] over the points inside `areas` only, when the cloud is a COPC file
@@ -370,16 +404,48 @@ pub fn clip_cloud_within(
     areas: &[orchard_io::copc::Area],
     progress: &(dyn Fn(u64) + Sync),
 ) -> Result<ClipOutput> {
-    clip_cloud_via(
-        cloud,
-        blocks,
-        colour,
+    let stages = ClipStages {
         ground,
         low_cell_m,
-        Some(areas),
-        progress,
-        true,
-    )
+        ..Default::default()
+    };
+    clip_cloud_via(cloud, blocks, colour, &stages, Some(areas), progress, true)
+}
+
+/// What the clipping pass does besides clipping and the red filter.
+#[derive(Debug, Clone, Copy)]
+pub struct ClipStages<'a> {
+    /// Drop ground and below-ground points of this model before clipping.
+    pub ground: Option<&'a GroundModel>,
+    /// Keep the lowest point of every cell of this size (metres) over the blocks, for the
+    /// local-ground test ([`ClipOutput::low`]).
+    pub low_cell_m: Option<f64>,
+    /// Most points of each block's canopy sample ([`BlockPoints::canopy`]; 0: none kept). The
+    /// unseen-crop model uses at most its `max_points`, so that is the cap `process` gives.
+    pub canopy_cap: usize,
+}
+
+impl Default for ClipStages<'_> {
+    fn default() -> Self {
+        ClipStages {
+            ground: None,
+            low_cell_m: None,
+            canopy_cap: crate::unseen::sample::DEFAULT_CAP,
+        }
+    }
+}
+
+/// The clipping pass with every stage chosen by `stages`, over the whole cloud (`areas`
+/// `None`) or, for a COPC file, the points inside `areas` only (see [`clip_cloud_within`]).
+pub fn clip_cloud_with(
+    cloud: &Path,
+    blocks: &BlockSet,
+    colour: &RedFilter,
+    stages: &ClipStages,
+    areas: Option<&[orchard_io::copc::Area]>,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Result<ClipOutput> {
+    clip_cloud_via(cloud, blocks, colour, stages, areas, progress, true)
 }
 
 /// The bounding box of every block, grown by `margin_m` (file units) on each side: what a
@@ -410,17 +476,16 @@ pub fn local_ground_margin(low_cell_m: Option<f64>) -> f64 {
 /// [`clip_cloud`], choosing whether an uncompressed LAS is read by position (`by_position`)
 /// or through the chunk reader like every other format (the tests compare the two), over the
 /// whole cloud or (`areas`, COPC) the points inside some rectangles.
-#[allow(clippy::too_many_arguments)] // the one private body behind the public variants
 fn clip_cloud_via(
     cloud: &Path,
     blocks: &BlockSet,
     colour: &RedFilter,
-    ground: Option<&GroundModel>,
-    low_cell_m: Option<f64>,
+    stages: &ClipStages,
     areas: Option<&[orchard_io::copc::Area]>,
     progress: &(dyn Fn(u64) + Sync),
     by_position: bool,
 ) -> Result<ClipOutput> {
+    let (ground, low_cell_m) = (stages.ground, stages.low_cell_m);
     colour.check()?;
     let start = Instant::now();
     let mut reader = match areas {
@@ -445,6 +510,7 @@ fn clip_cloud_via(
             .map(|b| BlockPoints {
                 area_m2: b.geometry.unsigned_area(),
                 bounds: Bounds::empty(),
+                canopy: CanopySample::with_cap(stages.canopy_cap),
                 ..Default::default()
             })
             .collect(),
@@ -588,7 +654,8 @@ mod tests {
                     .build()
                     .unwrap()
                     .install(|| {
-                        clip_cloud_via(path, &bs, &filter, None, None, None, &|_| {}, by_position)
+                        let stages = ClipStages::default();
+                        clip_cloud_via(path, &bs, &filter, &stages, None, &|_| {}, by_position)
                     })
                     .unwrap()
             };
@@ -611,6 +678,8 @@ mod tests {
                     assert_eq!(d.red.y, c.red.y);
                     assert_eq!(d.red.z, c.red.z);
                     assert_eq!(d.red.rgb, c.red.rgb);
+                    assert_eq!(d.canopy, c.canopy);
+                    assert!(d.canopy.len() == d.points_in_block.min(60_000) as usize);
                 }
             }
         }

@@ -1,25 +1,49 @@
 //! A bounded, order-free sample of a block's points, for the canopy structure.
 //!
 //! The unseen-crop model needs the shape of the canopy (its surface and how deep the camera saw
-//! into it), not every point. Each point gets a hash of its coordinates; the sample keeps the
-//! points whose hash is below a threshold, and halves the threshold whenever more than `cap`
-//! points are kept. The kept set is therefore "every point with hash < T" for the largest
-//! threshold of the ladder that fits the cap, whatever the order in which the points arrive or
-//! how the work was split, and merging partial samples in file order gives the same points in the
-//! same order for any thread count. Memory is bounded by `cap` points per block.
+//! into it), not every point. Each point gets a hash of its coordinates; the sample is the `cap`
+//! points with the smallest hashes (a bottom-k sample; ties broken by the coordinates' bits).
+//! That set is a function of the offered points alone: the same whatever the order in which they
+//! arrive, how the work was split into partial samples, or the thread count. [`points`] gives it
+//! in the canonical order of [`orchard_core::point_order`].
+//!
+//! The sample holds the points whose hash is at most a bound, and at most `cap` + `cap`/4 of
+//! them: when more come, it keeps the `cap` smallest and lowers the bound to the largest hash
+//! kept (a point above the bound can never be among the `cap` smallest). So memory is bounded
+//! by 1.25 × `cap` points per block however many are offered, and after the first few multiples
+//! of `cap` nearly every point costs only its hash. A partial sample started with
+//! [`CanopySample::empty_like`] inherits the bound of the sample it will be merged into.
+//!
+//! [`points`]: CanopySample::points
 
 use orchard_core::random::splitmix64;
 
-/// Points kept per block at most (≈ 6 MB per block).
-pub const DEFAULT_CAP: usize = 250_000;
+/// Points kept per block at most unless the caller says otherwise: the unseen-crop model's
+/// default `max_points` (≈ 1.9 MB per block, 2.4 MB while filling).
+pub const DEFAULT_CAP: usize = 60_000;
 
-/// A bottom-threshold hash sample of points (world coordinates, metres).
-#[derive(Debug, Clone, PartialEq)]
+/// A held point with its hash.
+#[derive(Debug, Clone, Copy)]
+struct Held {
+    hash: u64,
+    p: [f64; 3],
+}
+
+impl Held {
+    /// The total order of the sample: hash, then the coordinates' bits.
+    #[inline]
+    fn key(&self) -> (u64, [u64; 3]) {
+        (self.hash, self.p.map(f64::to_bits))
+    }
+}
+
+/// A bottom-k hash sample of points (world coordinates, metres).
+#[derive(Debug, Clone)]
 pub struct CanopySample {
-    /// Kept points.
-    pub xyz: Vec<[f64; 3]>,
-    hashes: Vec<u64>,
-    threshold: u64,
+    /// Every offered point with a hash at most `bound` (not yet cut to `cap`).
+    held: Vec<Held>,
+    /// No point with a larger hash can be among the `cap` smallest.
+    bound: u64,
     cap: usize,
     /// Points offered (before sampling).
     pub offered: u64,
@@ -31,6 +55,12 @@ impl Default for CanopySample {
     }
 }
 
+impl PartialEq for CanopySample {
+    fn eq(&self, other: &Self) -> bool {
+        self.offered == other.offered && self.cap == other.cap && self.points() == other.points()
+    }
+}
+
 /// Hash of a point's coordinates (bit patterns; the same point always gets the same hash).
 #[inline]
 fn point_hash(x: f64, y: f64, z: f64) -> u64 {
@@ -38,82 +68,120 @@ fn point_hash(x: f64, y: f64, z: f64) -> u64 {
 }
 
 impl CanopySample {
-    /// An empty sample that keeps at most `cap` points (at least 1).
+    /// An empty sample that keeps at most `cap` points (0: keeps nothing, only counts).
     pub fn with_cap(cap: usize) -> Self {
         CanopySample {
-            xyz: Vec::new(),
-            hashes: Vec::new(),
-            threshold: u64::MAX,
-            cap: cap.max(1),
+            held: Vec::new(),
+            bound: u64::MAX,
+            cap,
             offered: 0,
         }
     }
 
-    /// Share of the offered points that were kept by the threshold (1 = all).
+    /// An empty sample with this one's cap and bound, for a later part of the same stream that
+    /// will be [`merge`](Self::merge)d into this one: it drops at once the points this one
+    /// would refuse.
+    pub fn empty_like(&self) -> Self {
+        CanopySample {
+            held: Vec::new(),
+            bound: self.bound,
+            cap: self.cap,
+            offered: 0,
+        }
+    }
+
+    /// Share of the offered points that are kept (1 when none was offered).
     pub fn rate(&self) -> f64 {
-        self.threshold as f64 / u64::MAX as f64
+        if self.offered == 0 {
+            1.0
+        } else {
+            self.len() as f64 / self.offered as f64
+        }
     }
 
     /// Number of kept points.
     pub fn len(&self) -> usize {
-        self.xyz.len()
+        self.held.len().min(self.cap)
     }
 
     /// True when nothing is kept.
     pub fn is_empty(&self) -> bool {
-        self.xyz.is_empty()
+        self.len() == 0
+    }
+
+    /// The kept points in the canonical order of [`orchard_core::point_order::compare_points`]
+    /// (a sorted copy): a function of the offered point set alone.
+    pub fn points(&self) -> Vec<[f64; 3]> {
+        let mut held = self.held.clone();
+        cut_to_smallest(&mut held, self.cap);
+        let mut v: Vec<[f64; 3]> = held.iter().map(|h| h.p).collect();
+        orchard_core::point_order::sort_points(&mut v);
+        v
     }
 
     /// Offers one point.
     #[inline]
     pub fn offer(&mut self, x: f64, y: f64, z: f64) {
         self.offered += 1;
-        let h = point_hash(x, y, z);
-        if h < self.threshold {
-            self.xyz.push([x, y, z]);
-            self.hashes.push(h);
-            if self.xyz.len() > self.cap {
-                self.shrink();
+        if self.cap > 0 {
+            let hash = point_hash(x, y, z);
+            if hash <= self.bound {
+                self.hold(Held { hash, p: [x, y, z] });
             }
         }
     }
 
-    fn shrink(&mut self) {
-        while self.xyz.len() > self.cap {
-            self.threshold /= 2;
-            self.filter_to_threshold();
+    /// Holds `p` (its hash is within the bound), cutting back to the cap when over the limit.
+    #[inline]
+    fn hold(&mut self, p: Held) {
+        if self.held.len() == self.held.capacity() {
+            // grow by doubling, but never past the limit (a Vec would overshoot it)
+            let room = self.limit() + 1 - self.held.len();
+            self.held.reserve_exact(self.held.len().max(64).min(room));
+        }
+        self.held.push(p);
+        if self.held.len() > self.limit() {
+            self.compact();
         }
     }
 
-    /// Appends a later part of the same stream (file order), keeping the cap.
+    /// Adds another part of the same stream (any part, in any order), keeping the cap.
     pub fn merge(&mut self, other: &CanopySample) {
         self.offered += other.offered;
-        if other.threshold < self.threshold {
-            self.threshold = other.threshold;
-            self.filter_to_threshold();
+        if self.cap == 0 {
+            return;
         }
-        let t = self.threshold;
-        for (p, &h) in other.xyz.iter().zip(&other.hashes) {
-            if h < t {
-                self.xyz.push(*p);
-                self.hashes.push(h);
+        for h in &other.held {
+            if h.hash <= self.bound {
+                self.hold(*h);
             }
         }
-        self.shrink();
     }
 
-    fn filter_to_threshold(&mut self) {
-        let t = self.threshold;
-        let mut k = 0;
-        for i in 0..self.xyz.len() {
-            if self.hashes[i] < t {
-                self.xyz[k] = self.xyz[i];
-                self.hashes[k] = self.hashes[i];
-                k += 1;
-            }
+    /// Most points held before cutting back to the cap (each cut costs O(held), so the slack
+    /// spreads the cuts out).
+    fn limit(&self) -> usize {
+        self.cap + (self.cap / 4).max(16)
+    }
+
+    /// Keeps the `cap` smallest and lowers the bound to the largest hash kept.
+    fn compact(&mut self) {
+        cut_to_smallest(&mut self.held, self.cap);
+        if let Some(h) = self.held.iter().map(|h| h.hash).max() {
+            self.bound = self.bound.min(h);
         }
-        self.xyz.truncate(k);
-        self.hashes.truncate(k);
+    }
+}
+
+/// Cuts `v` to its `cap` smallest points in the sample's order (in no particular order).
+fn cut_to_smallest(v: &mut Vec<Held>, cap: usize) {
+    if v.len() > cap {
+        if cap > 0 {
+            v.select_nth_unstable_by(cap - 1, |a, b| {
+                a.hash.cmp(&b.hash).then_with(|| a.key().cmp(&b.key()))
+            });
+        }
+        v.truncate(cap);
     }
 }
 
@@ -121,36 +189,82 @@ impl CanopySample {
 mod tests {
     use super::*;
 
-    #[test]
-    fn sample_is_the_same_however_the_stream_is_split() {
-        let pts: Vec<[f64; 3]> = (0..20_000)
+    fn points(n: usize) -> Vec<[f64; 3]> {
+        (0..n)
             .map(|i| {
                 let t = i as f64;
                 [t * 0.001, (t * 0.37).sin(), (t * 0.11).cos()]
             })
-            .collect();
-        let mut whole = CanopySample::with_cap(1000);
-        for p in &pts {
-            whole.offer(p[0], p[1], p[2]);
+            .collect()
+    }
+
+    fn sample_of(pts: &[[f64; 3]], cap: usize) -> CanopySample {
+        let mut s = CanopySample::with_cap(cap);
+        for p in pts {
+            s.offer(p[0], p[1], p[2]);
         }
-        assert!(whole.len() <= 1000 && whole.len() > 400, "{}", whole.len());
+        s
+    }
+
+    #[test]
+    fn sample_is_the_same_however_the_stream_is_split_or_ordered() {
+        let pts = points(20_000);
+        let whole = sample_of(&pts, 1000);
+        assert_eq!(whole.len(), 1000, "exactly the cap is kept");
         assert_eq!(whole.offered, 20_000);
+        assert!((whole.rate() - 0.05).abs() < 1e-12);
+        let reference = whole.points();
+        // the kept points are the 1000 smallest hashes of all points
+        let mut hashes: Vec<u64> = pts.iter().map(|p| point_hash(p[0], p[1], p[2])).collect();
+        hashes.sort_unstable();
+        let mut kept: Vec<u64> = reference
+            .iter()
+            .map(|p| point_hash(p[0], p[1], p[2]))
+            .collect();
+        kept.sort_unstable();
+        assert_eq!(kept, hashes[..1000]);
         for parts in [2usize, 3, 7, 50] {
+            // parts merged in file order, through bounded partials, and in reverse order
             let mut merged = CanopySample::with_cap(1000);
             for chunk in pts.chunks(pts.len().div_ceil(parts)) {
-                let mut s = CanopySample::with_cap(1000);
+                let mut s = merged.empty_like();
                 for p in chunk {
                     s.offer(p[0], p[1], p[2]);
                 }
                 merged.merge(&s);
             }
-            assert_eq!(merged.xyz, whole.xyz, "{parts} parts");
-            assert_eq!(merged.rate(), whole.rate());
+            assert_eq!(merged.points(), reference, "{parts} parts");
+            assert_eq!(merged.offered, 20_000);
+            let mut backwards = CanopySample::with_cap(1000);
+            for chunk in pts.chunks(pts.len().div_ceil(parts)).rev() {
+                backwards.merge(&sample_of(chunk, 1000));
+            }
+            assert_eq!(backwards, merged, "{parts} parts, reversed");
         }
-        let mut small = CanopySample::with_cap(100_000);
-        for p in &pts[..50] {
-            small.offer(p[0], p[1], p[2]);
-        }
-        assert_eq!(small.len(), 50, "under the cap every point is kept");
+        let mut reversed = pts.clone();
+        reversed.reverse();
+        assert_eq!(sample_of(&reversed, 1000).points(), reference);
+    }
+
+    #[test]
+    fn under_the_cap_every_point_is_kept_and_cap_zero_keeps_none() {
+        let pts = points(50);
+        let small = sample_of(&pts, 100_000);
+        assert_eq!(small.len(), 50);
+        let mut sorted = pts.clone();
+        orchard_core::point_order::sort_points(&mut sorted);
+        assert_eq!(small.points(), sorted);
+        let none = sample_of(&pts, 0);
+        assert!(none.is_empty());
+        assert_eq!(none.offered, 50);
+        // duplicated points are kept as often as they come, within the cap
+        let twice: Vec<[f64; 3]> = pts.iter().chain(&pts).copied().collect();
+        assert_eq!(sample_of(&twice, 1000).len(), 100);
+        assert_eq!(sample_of(&twice, 30).len(), 30);
+        let backwards: Vec<[f64; 3]> = twice.iter().rev().copied().collect();
+        assert_eq!(
+            sample_of(&twice, 30).points(),
+            sample_of(&backwards, 30).points()
+        );
     }
 }
