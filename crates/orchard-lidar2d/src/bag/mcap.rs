@@ -121,14 +121,16 @@ fn read_summary(f: &mut std::fs::File) -> Option<Catalog> {
     while at + 9 <= buf.len() {
         let op = buf[at];
         let n = u64::from_le_bytes(buf[at + 1..at + 9].try_into().ok()?) as usize;
-        let body = buf.get(at + 9..at + 9 + n)?;
+        // checked: a corrupt length would overflow
+        let next = at.checked_add(9)?.checked_add(n)?;
+        let body = buf.get(at + 9..next)?;
         if op == ::mcap::records::op::SCHEMA || op == ::mcap::records::op::CHANNEL {
             if !super::mcap_fields::prefixes_fit(op, body) {
                 return None;
             }
             cat.add(&::mcap::parse_record(op, body).ok()?);
         }
-        at += 9 + n;
+        at = next;
     }
     Some(cat)
 }
