@@ -48,7 +48,9 @@ fn main() -> anyhow::Result<()> {
     }
     let edges = [0.0, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 9.0];
     for (k, b) in blocks.blocks.iter().enumerate() {
-        let h = match Hedge::from_sample(&clipped.blocks[k].canopy.xyz, &p) {
+        // the sample in the canonical order, as `process` models it
+        let sample = orchard_core::point_order::sorted_points(&clipped.blocks[k].canopy.xyz);
+        let h = match Hedge::from_sample(&sample, &p) {
             Ok(h) => h,
             Err(e) => {
                 println!("{}: {}", b.id, e.note());

@@ -92,10 +92,9 @@ fn interval_covers_the_harvest_over_seeds() {
 /// In each of the three orchards three blocks are weighed, chosen from the estimates alone
 /// (smallest, middle, largest whole mass), and the other eleven predicted. The eleven share one
 /// fitted line, so they miss together or not at all: the coverage is pooled over the orchards.
+/// The intervals are those of the weighted through-origin fit (`calibrate::weights`): the slope's
+/// uncertainty with t(2) and each block's own whole-mass uncertainty.
 #[test]
-#[ignore = "fails: 27 of 33 predictions (82 %) inside their 95 % intervals, 8/11/8 by seed, \
-            after this session's merge (order-free detection and unseen sample); the intervals from three \
-            weighed blocks are too narrow (open, issue 16)"]
 fn three_weighed_blocks_predict_the_rest_within_their_intervals() {
     let tmp = tempfile::tempdir().unwrap();
     let runs: Vec<_> = [1, 2, 3]

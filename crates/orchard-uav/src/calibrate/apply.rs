@@ -100,7 +100,8 @@ pub fn apply_csv(
                 format!("no `{}` column", source(*t)),
             ));
         }
-        for c in cal.required_covariates(*t) {
+        let interval = cal.required_interval_column(*t).map(str::to_string);
+        for c in cal.required_covariates(*t).into_iter().chain(interval) {
             if col(&c).is_none() {
                 return Err(Error::bad_input(
                     input_path,

@@ -53,6 +53,9 @@ pub fn compare_predictors(
             .map(|p| {
                 p.masses[k].map(|m| Pair {
                     estimate_kg: m,
+                    // the whole mass is fitted as its calibration would be: weighted by its
+                    // intervals
+                    estimate_hi_kg: if k == 1 { p.total_hi_kg } else { None },
                     ..(*p).clone()
                 })
             })

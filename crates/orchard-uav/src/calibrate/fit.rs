@@ -10,6 +10,13 @@
 //! again. A candidate whose LOOCV is undefined (leverage 1) cannot be validated and is not
 //! chosen.
 //!
+//! # Weights
+//! On the whole-crop estimate (`--predictor mass_total_kg`) every candidate is fitted by weighted
+//! least squares, each block's variance proportional to (estimate × its relative standard
+//! deviation)², read from its `mass_total_hi_kg` (see [`super::weights`]); the figures (R²,
+//! LOOCV) are in kg as for the unweighted fits. Without those intervals, and for `mass_kg` and
+//! counts, the fits are unweighted.
+//!
 //! When pooled estimate files share one harvest (or cover several years of the same trees), a
 //! block id occurs once per file; the cross-validation then leaves out a whole block (all its
 //! pairs) at a time, by refits, so that a block's twin from another flight cannot predict it.
@@ -97,7 +104,13 @@ fn fit_terms(
             x[(i, j)] = t.value(est, &cov)?;
         }
     }
-    let f = ols(&x, &y, level).map_err(|e| {
+    // on the whole-crop estimate with its intervals: weighted least squares (see `weights`)
+    let scales = super::weights::row_scales(pairs, target);
+    let (xw, yw) = match &scales {
+        Some(s) => super::weights::scale_rows(&x, &y, s),
+        None => (x.clone(), y.clone()),
+    };
+    let f = ols(&xw, &yw, level).map_err(|e| {
         let hint = if terms.iter().any(|t| t.covariate().is_some()) {
             " (is a covariate constant, or a multiple of another term?)"
         } else if terms.contains(&Term::Intercept) {
@@ -108,7 +121,15 @@ fn fit_terms(
         Error::Numeric(format!("model `{name}`: {e}{hint}"))
     })?;
     let mut f = f;
-    if let Some(cv) = leave_one_block_out(&x, &y, pairs, level) {
+    let mut cv = leave_one_block_out(&xw, &yw, pairs, level);
+    if let Some(s) = &scales {
+        // fitted values and leave-one-out predictions back in kg, and the figures from them
+        f.fitted = super::weights::unscale(&f.fitted, s);
+        f.loocv = f.loocv.map(|l| super::weights::unscale(&l, s));
+        cv = cv.map(|c| c.map(|l| super::weights::unscale(&l, s)));
+        f.metrics = super::stats::metrics(&y, &f.fitted, f.loocv.as_deref(), p);
+    }
+    if let Some(cv) = cv {
         f.metrics = super::stats::metrics(&y, &f.fitted, cv.as_deref(), p);
         f.loocv = cv;
     }
@@ -124,6 +145,9 @@ fn fit_terms(
         t_quantile: f.t_quantile,
         xtx_inv: f.xtx_inv,
         metrics: f.metrics,
+        variance: scales
+            .is_some()
+            .then(|| super::weights::UNSEEN_INTERVAL.to_string()),
     };
     Ok(Candidate {
         model,

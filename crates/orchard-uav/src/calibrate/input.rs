@@ -56,6 +56,8 @@ pub struct EstimateRow {
     pub mass_total_kg: Option<f64>,
     /// Why `mass_total_kg` is empty (the file's `mass_total_note`), when it is.
     pub mass_total_note: Option<String>,
+    /// Upper end of the 95 % interval of `mass_total_kg`, kg (None: no such column, or empty).
+    pub mass_total_hi_kg: Option<f64>,
     /// Estimated apple count, when the file has an `apples` column.
     pub apples: Option<f64>,
     /// The requested covariates, in the requested order.
@@ -145,8 +147,13 @@ pub struct Pair {
     pub cultivar: Option<String>,
     /// Estimated mass, kg: the predictor's value.
     pub estimate_kg: f64,
+    /// Upper end of the predictor's 95 % interval, kg: `mass_total_hi_kg` with the whole-mass
+    /// predictor (its calibration weighs blocks by it, see [`super::weights`]), else None.
+    pub estimate_hi_kg: Option<f64>,
     /// The block's `mass_kg` and `mass_total_kg` (when given), for the comparison of predictors.
     pub masses: [Option<f64>; 2],
+    /// The block's `mass_total_hi_kg`, when given, for the comparison of predictors.
+    pub total_hi_kg: Option<f64>,
     /// Harvested mass, kg.
     pub harvest_kg: f64,
     /// Estimated apple count, when both files give counts.
@@ -229,6 +236,7 @@ pub fn read_estimates(source: &EstimateSource, covariates: &[String]) -> Result<
     let c_apples = t.col("apples");
     let c_total = t.col("mass_total_kg");
     let c_note = t.col("mass_total_note");
+    let c_hi = t.col(super::weights::HI_COLUMN);
     let c_cov: Vec<usize> = covariates
         .iter()
         .map(|c| {
@@ -269,6 +277,10 @@ pub fn read_estimates(source: &EstimateSource, covariates: &[String]) -> Result<
                 _ => None,
             },
             mass_total_note: c_note.and_then(|c| opt_text(t.text(rec, c))),
+            mass_total_hi_kg: match c_hi {
+                Some(c) if !t.text(rec, c).is_empty() => Some(t.amount(*line, rec, c)?),
+                _ => None,
+            },
             apples: c_apples.map(|c| t.amount(*line, rec, c)).transpose()?,
             covariates: c_cov
                 .iter()
@@ -421,7 +433,12 @@ pub fn join(
             row: e.row.clone(),
             cultivar: e.cultivar.clone().or_else(|| h.cultivar.clone()),
             estimate_kg,
+            estimate_hi_kg: match predictor {
+                Predictor::MassKg => None,
+                Predictor::MassTotalKg => e.mass_total_hi_kg,
+            },
             masses: [Some(e.mass_kg), e.mass_total_kg],
+            total_hi_kg: e.mass_total_hi_kg,
             harvest_kg: h.mass_kg,
             estimate_apples: counts.0,
             harvest_apples: counts.1,
@@ -621,6 +638,7 @@ mod tests {
             mass_kg: 1.0,
             mass_total_kg: (id != "B").then_some(1.5),
             mass_total_note: (id == "B").then(|| "no detected apples".into()),
+            mass_total_hi_kg: (id != "B").then_some(2.5),
             apples: None,
             covariates: vec![],
         };

@@ -15,6 +15,8 @@
 //! - [`compare`]: the same blocks fitted from `mass_kg`, `mass_total_kg` and with covariates,
 //!   by leave-one-out error.
 //! - [`predict`]: a prediction with interval for every estimates block, harvested or not.
+//! - [`weights`]: on `mass_total_kg`, the per-block variance from the whole-mass interval, the
+//!   weighted fit and its prediction interval (honest from as few as 3 weighed blocks).
 //! - [`apply`]: a saved calibration applied to an estimates CSV.
 //!
 //! The mass models read one predictor column: `mass_kg` (the detected apples, default) or
@@ -56,6 +58,7 @@ pub mod plot;
 pub mod predict;
 pub mod stats;
 mod table;
+pub mod weights;
 
 pub use apply::{apply_csv, ApplySummary};
 pub use fit::CovariateTerms;
@@ -544,6 +547,9 @@ fn pair_results(
     let mut results = Vec::with_capacity(pairs.len());
     for (i, p) in pairs.iter().enumerate() {
         let cov = |c: &str| {
+            if c == weights::HI_COLUMN {
+                return p.estimate_hi_kg;
+            }
             covariates
                 .iter()
                 .position(|k| k == c)

@@ -7,6 +7,9 @@
 //! prediction interval at a new block with design row `x₀` is
 //! `ŷ ± t(1 − α/2, n − p) · sqrt(σ² (1 + x₀ᵀ(XᵀX)⁻¹x₀))`, the standard interval for one new
 //! observation of a linear model (it assumes the new block behaves like the calibration blocks).
+//! A model fitted on the whole-crop estimate with its per-block intervals (`variance =
+//! "mass_total_interval"`, see [`super::weights`]) replaces the 1 by the block's own variance
+//! factor v₀ = (estimate·s₀)², read from its `mass_total_hi_kg`, and its `(XᵀX)⁻¹` is `(XᵀWX)⁻¹`.
 //! Predictions are not clipped at zero: a negative calibrated mass means the estimate lies outside
 //! what the model was fitted on, which the caller should see.
 
@@ -117,16 +120,22 @@ pub struct Model {
     pub ci_lower: Vec<f64>,
     /// Upper ends of the coefficients' confidence intervals.
     pub ci_upper: Vec<f64>,
-    /// Residual variance `σ²` (response units squared).
+    /// Residual variance `σ²` (response units squared; for a weighted model the dimensionless
+    /// scale of the per-block variances, see `variance`).
     pub sigma2: f64,
     /// Residual degrees of freedom.
     pub df: usize,
     /// `t(1 − α/2, df)` used for every interval of this model.
     pub t_quantile: f64,
-    /// `(XᵀX)⁻¹`, row-major, for prediction intervals.
+    /// `(XᵀX)⁻¹` (`(XᵀWX)⁻¹` for a weighted model), row-major, for prediction intervals.
     pub xtx_inv: Vec<Vec<f64>>,
     /// Fit and leave-one-out figures.
     pub metrics: Metrics,
+    /// How the residual variance differs between blocks: absent for one variance for all
+    /// blocks; `mass_total_interval` ([`super::weights::UNSEEN_INTERVAL`]) for σ²·(estimate·s)²
+    /// with s the relative standard deviation of the block's whole-mass estimate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variance: Option<String>,
 }
 
 /// Metrics of the raw (uncalibrated) estimates against the harvest, for comparison.
@@ -297,8 +306,26 @@ impl Model {
                 q += xi * self.xtx_inv[i][j] * xj;
             }
         }
-        let half = self.t_quantile * (self.sigma2 * (1.0 + q.max(0.0))).sqrt();
+        let v0 = self.block_variance(estimate, cov)?;
+        let half = self.t_quantile * (self.sigma2 * (v0 + q.max(0.0))).sqrt();
         Ok((value, half))
+    }
+
+    /// The variance factor of one new block: 1, or for a weighted model (estimate·s)² from the
+    /// block's `mass_total_hi_kg` (an error when the block has no usable interval).
+    fn block_variance(&self, estimate: f64, cov: &dyn Fn(&str) -> Option<f64>) -> Result<f64> {
+        if self.variance.is_none() {
+            return Ok(1.0);
+        }
+        let hi = super::weights::HI_COLUMN;
+        cov(hi)
+            .and_then(|h| super::weights::block_variance(estimate, h))
+            .ok_or_else(|| {
+                Error::Numeric(format!(
+                    "the calibration weighs blocks by their whole-mass interval: `{hi}` must be \
+                     a number above the estimate {estimate}"
+                ))
+            })
     }
 
     /// Checks sizes and finiteness (a hand-edited file must not produce NaN predictions).
@@ -322,7 +349,13 @@ impl Model {
         if !finite || self.sigma2 < 0.0 || self.t_quantile < 0.0 {
             return Err(bad("non-finite or negative numbers"));
         }
-        Ok(())
+        match self.variance.as_deref() {
+            None | Some(super::weights::UNSEEN_INTERVAL) => Ok(()),
+            Some(v) => Err(bad(&format!(
+                "unknown variance `{v}` (known: {})",
+                super::weights::UNSEEN_INTERVAL
+            ))),
+        }
     }
 }
 
@@ -397,6 +430,18 @@ impl Calibration {
             }
         }
         out
+    }
+
+    /// The estimates column, beside the predictor and the covariates, that the chosen models of
+    /// `target` read: `mass_total_hi_kg` when one of them weighs blocks by their whole-mass
+    /// interval.
+    pub fn required_interval_column(&self, target: Target) -> Option<&'static str> {
+        let t = self.target(target)?;
+        t.groups
+            .iter()
+            .filter_map(|g| g.chosen_model().ok())
+            .any(|m| m.variance.is_some())
+            .then_some(super::weights::HI_COLUMN)
     }
 
     /// The group model that applies to a block of `cultivar`: its cultivar's (matched
@@ -505,10 +550,42 @@ mod tests {
             t_quantile: 4.302_652_729_911_275,
             xtx_inv,
             metrics: super::super::stats::metrics(&[1.0, 2.0], &[1.0, 2.0], None, 1),
+            variance: None,
         };
         let (v, half) = m.predict(5.0, &|_| None).unwrap();
         assert!((v - 17.0).abs() < 1e-12);
         let expect = 4.302_652_729_911_275 * (0.5_f64 * (1.0 + 1.5)).sqrt();
         assert!((half - expect).abs() < 1e-12);
+    }
+
+    #[test]
+    fn weighted_prediction_interval_carries_the_blocks_own_uncertainty() {
+        // through the origin, slope 1.1, (XᵀWX)⁻¹ = 1/Σ s⁻² = 0.0133 (three blocks of s = 0.2),
+        // σ² = 0.6: at an estimate of 300 kg whose interval says s₀ = 0.25,
+        // half = t(2) · sqrt(0.6 · ((300 · 0.25)² + 300² · 0.0133)).
+        let z = crate::unseen::INTERVAL_Z;
+        let t = 4.302_652_729_911_275;
+        let m = Model {
+            name: "origin".into(),
+            terms: vec!["estimate".into()],
+            coefficients: vec![1.1],
+            std_errors: vec![0.0],
+            ci_lower: vec![0.0],
+            ci_upper: vec![0.0],
+            sigma2: 0.6,
+            df: 2,
+            t_quantile: t,
+            xtx_inv: vec![vec![0.04 / 3.0]],
+            metrics: super::super::stats::metrics(&[1.0, 2.0], &[1.0, 2.0], None, 1),
+            variance: Some(super::super::weights::UNSEEN_INTERVAL.into()),
+        };
+        let hi = 300.0 * (z * 0.25f64).exp();
+        let cov = |c: &str| (c == "mass_total_hi_kg").then_some(hi);
+        let (v, half) = m.predict(300.0, &cov).unwrap();
+        assert!((v - 330.0).abs() < 1e-9);
+        let expect = t * (0.6 * (75.0f64.powi(2) + 300.0f64.powi(2) * 0.04 / 3.0)).sqrt();
+        assert!((half - expect).abs() < 1e-9, "{half} {expect}");
+        let e = m.predict(300.0, &|_| None).unwrap_err().to_string();
+        assert!(e.contains("mass_total_hi_kg"), "{e}");
     }
 }

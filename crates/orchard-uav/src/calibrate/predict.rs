@@ -3,7 +3,9 @@
 //! Growers weigh a few blocks (or hand-count a few trees) and want the rest: a calibration
 //! fitted on the harvested blocks predicts each other block from its predictor value, with the
 //! model's prediction interval for one new block (see [`super::model`]). With few calibration
-//! blocks the interval is wide (Student's t with n − p degrees of freedom), as it should be.
+//! blocks the interval is wide (Student's t with n − p degrees of freedom), as it should be. On
+//! `mass_total_kg` the interval also carries the block's own whole-mass uncertainty (from its
+//! `mass_total_hi_kg`, [`super::weights`]).
 
 use super::input::{EstimateRow, Pair, Predictor};
 use super::model::{Calibration, Target};
@@ -51,6 +53,9 @@ pub fn predict_blocks(
             None => "predicted",
         };
         let cov = |c: &str| {
+            if c == super::weights::HI_COLUMN {
+                return e.mass_total_hi_kg;
+            }
             covariates
                 .iter()
                 .position(|k| k == c)

@@ -140,6 +140,10 @@ impl UnseenParams {
     }
 }
 
+/// The normal quantile of the 95 % whole-mass interval: `mass_total_hi_kg` = total·exp(z·s) with
+/// s the log standard deviation, so a calibration can read s back (`calibrate::weights`).
+pub const INTERVAL_Z: f64 = 1.96;
+
 /// The note of every block when the model is switched off (`unseen.enabled = false`).
 pub const MODEL_OFF: &str = "unseen model switched off";
 
@@ -262,8 +266,8 @@ pub fn estimate_block(
     let sd_log = (cv * cv + p.model_sd * p.model_sd).sqrt();
     UnseenEstimate {
         mass_total_kg: Some(total),
-        mass_total_lo_kg: Some((total * (-1.96 * sd_log).exp()).max(seen)),
-        mass_total_hi_kg: Some(total * (1.96 * sd_log).exp()),
+        mass_total_lo_kg: Some((total * (-INTERVAL_Z * sd_log).exp()).max(seen)),
+        mass_total_hi_kg: Some(total * (INTERVAL_Z * sd_log).exp()),
         apples_total: Some(count.max(n as f64)),
         seen_share: Some(seen / total),
         ray_depth_m: Some(f.ray_depth_m(p.ray_quantile)),
