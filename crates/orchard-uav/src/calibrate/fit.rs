@@ -8,7 +8,9 @@
 //! per covariate (`scaled`: `c·estimate·z`, the hidden share of fruit grows with the diagnostic
 //! `z`; `additive`: `c·z`) and the extension is kept only if its LOOCV RMSE is strictly lower
 //! again. A candidate whose LOOCV is undefined (leverage 1) cannot be validated and is not
-//! chosen.
+//! chosen, nor is one whose leave-one-out refits keep no residual degree of freedom (the
+//! intercept model on 3 blocks: its 2-point refits fit exactly, and choosing it by chance of a
+//! small 1-df σ² made 74 % of its prediction intervals cover instead of 95 %).
 //!
 //! # Weights
 //! On the whole-crop estimate (`--predictor mass_total_kg`) every candidate is fitted by weighted
@@ -189,10 +191,22 @@ fn leave_one_block_out(
     Some(Some(pred))
 }
 
+/// Whether a model's leave-one-out refits keep a residual degree of freedom (n − 1 > p). When
+/// they do not (the intercept model on 3 blocks), every refit passes exactly through its points:
+/// its LOOCV error says nothing about the residual spread, and choosing the model by it picks it
+/// when its 1-df σ² happens to be small, which makes the prediction intervals too narrow.
+pub fn validated(m: &Model) -> bool {
+    m.metrics.n >= m.metrics.p + 2
+}
+
 /// Whether `a` has a lower LOOCV RMSE than `b`, by more than rounding: the margin is
 /// `max(1e-9·b, 1e-12·scale)` with `scale` the RMS of the response, so two exact fits
-/// (both LOOCV RMSE ≈ 0) do not pick the more complex one by floating-point noise.
+/// (both LOOCV RMSE ≈ 0) do not pick the more complex one by floating-point noise. A model that
+/// leave-one-out cannot validate ([`validated`]) never beats another.
 fn beats(a: &Model, b: &Model, scale: f64) -> bool {
+    if !validated(a) {
+        return false;
+    }
     match (a.metrics.loocv_rmse, b.metrics.loocv_rmse) {
         (Some(x), Some(y)) => x < y - (1e-9 * y).max(1e-12 * scale),
         (Some(_), None) => true,
@@ -264,10 +278,13 @@ pub fn fit_group(
         fmt_loocv(&base.model),
         other.model.name,
         fmt_loocv(&other.model),
-        if base.model.name == "origin" {
+        if base.model.name != "origin" {
+            ""
+        } else if validated(&other.model) {
             " (the simpler model is kept unless the other is better)"
         } else {
-            ""
+            " (too few blocks to validate the intercept model: its leave-one-out refits fit \
+             their points exactly)"
         }
     );
     let (cov_candidate, chosen_is_cov) = if covariates.is_empty() {
@@ -403,4 +420,67 @@ fn covariate_candidate(
         cov_candidate = Some(c);
     }
     Ok((cov_candidate, chosen_is_cov))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pair(id: &str, est: f64, harvest: f64) -> Pair {
+        Pair {
+            label: "f".into(),
+            block_id: id.into(),
+            row: None,
+            cultivar: None,
+            estimate_kg: est,
+            estimate_hi_kg: None,
+            masses: [Some(est), None],
+            total_hi_kg: None,
+            harvest_kg: harvest,
+            estimate_apples: None,
+            harvest_apples: None,
+            covariates: vec![],
+            excluded: None,
+        }
+    }
+
+    #[test]
+    fn three_blocks_cannot_choose_the_intercept_model() {
+        // harvest = 10 + estimate exactly: the intercept model's 2-point refits predict every
+        // left-out block without error, yet they validate nothing
+        let three: Vec<Pair> = [10.0, 20.0, 30.0]
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| pair(&format!("B{i}"), x, 10.0 + x))
+            .collect();
+        let refs: Vec<&Pair> = three.iter().collect();
+        let (g, _, _) = fit_group(
+            "all",
+            &refs,
+            Target::Mass,
+            &[],
+            CovariateTerms::Scaled,
+            0.95,
+        )
+        .unwrap();
+        assert_eq!(g.chosen, "origin", "{}", g.decision);
+        assert!(g.decision.contains("too few blocks"), "{}", g.decision);
+        // with a fourth block the same line is validated and chosen
+        let four: Vec<Pair> = [10.0, 20.0, 30.0, 45.0]
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| pair(&format!("B{i}"), x, 10.0 + x))
+            .collect();
+        let refs: Vec<&Pair> = four.iter().collect();
+        let (g, _, _) = fit_group(
+            "all",
+            &refs,
+            Target::Mass,
+            &[],
+            CovariateTerms::Scaled,
+            0.95,
+        )
+        .unwrap();
+        assert_eq!(g.chosen, "intercept", "{}", g.decision);
+    }
 }
