@@ -444,17 +444,15 @@ mod tests {
         }
     }
 
-    #[test]
-    fn three_blocks_cannot_choose_the_intercept_model() {
-        // harvest = 10 + estimate exactly: the intercept model's 2-point refits predict every
-        // left-out block without error, yet they validate nothing
-        let three: Vec<Pair> = [10.0, 20.0, 30.0]
+    /// The group models fitted to blocks whose harvest is exactly 10 kg + the estimate.
+    fn on_a_line_with_intercept(estimates: &[f64]) -> GroupModels {
+        let pairs: Vec<Pair> = estimates
             .iter()
             .enumerate()
             .map(|(i, &x)| pair(&format!("B{i}"), x, 10.0 + x))
             .collect();
-        let refs: Vec<&Pair> = three.iter().collect();
-        let (g, _, _) = fit_group(
+        let refs: Vec<&Pair> = pairs.iter().collect();
+        fit_group(
             "all",
             &refs,
             Target::Mass,
@@ -462,25 +460,19 @@ mod tests {
             CovariateTerms::Scaled,
             0.95,
         )
-        .unwrap();
+        .unwrap()
+        .0
+    }
+
+    #[test]
+    fn three_blocks_cannot_choose_the_intercept_model() {
+        // the intercept model's 2-point refits predict every left-out block without error, yet
+        // they validate nothing
+        let g = on_a_line_with_intercept(&[10.0, 20.0, 30.0]);
         assert_eq!(g.chosen, "origin", "{}", g.decision);
         assert!(g.decision.contains("too few blocks"), "{}", g.decision);
         // with a fourth block the same line is validated and chosen
-        let four: Vec<Pair> = [10.0, 20.0, 30.0, 45.0]
-            .iter()
-            .enumerate()
-            .map(|(i, &x)| pair(&format!("B{i}"), x, 10.0 + x))
-            .collect();
-        let refs: Vec<&Pair> = four.iter().collect();
-        let (g, _, _) = fit_group(
-            "all",
-            &refs,
-            Target::Mass,
-            &[],
-            CovariateTerms::Scaled,
-            0.95,
-        )
-        .unwrap();
+        let g = on_a_line_with_intercept(&[10.0, 20.0, 30.0, 45.0]);
         assert_eq!(g.chosen, "intercept", "{}", g.decision);
     }
 }
