@@ -14,9 +14,11 @@
 # FUZZ_NICE sets the fuzzer's niceness (default 19: it yields to everything else).
 # FUZZ_SAVE_CORPUS=1 replaces fuzz/corpus/TARGET by the run's queue, minimised with afl-cmin.
 # Prints one line per target: executions, coverage (AFL's bitmap share and edges), crashes,
-# hangs. Exits 1 when a target found a crash or hang
-# (FUZZ_HANGS_FAIL=0: a crash only; a hang is then reported and kept, as CI does, where a slow
-# machine can time out an input that is merely slow).
+# hangs. Before fuzzing, every saved input is replayed through the instrumented binary (overflow
+# checks on); one that fails makes the run fail. Exits 1 then, or when the fuzzing found a new
+# crash or hang (FUZZ_NEW_CRASHES_FAIL=0, FUZZ_HANGS_FAIL=0: reported and kept only, as CI does:
+# what a 30-s run finds differs from run to run, and a slow machine can time out an input that
+# is merely slow; the replay of the saved inputs is what CI holds fixed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 root=$PWD
@@ -103,6 +105,21 @@ for t in "${run[@]}"; do
   gather "$t" "$in"
   rm -rf "$out"
   mkdir -p "$out"
+  # Every saved input (seeds, corpus, regressions, small shared files) through the instrumented
+  # binary first, one process each, under the fuzzer's limits: this build has overflow checks
+  # and debug assertions, so it catches what the release replay (tests/fuzz_regressions.rs)
+  # cannot. A failure here is a regression and always fails the run.
+  replayed=0 replay_failed=0
+  for f in "$in"/*; do
+    [ -f "$f" ] || continue
+    replayed=$((replayed + 1))
+    if ! (ulimit -v 2097152; timeout 20 "fuzz/target/release/$t" < "$f" > /dev/null 2> "$out/replay.err"); then
+      replay_failed=$((replay_failed + 1))
+      echo "$t: saved input $(basename "$f") fails: $(grep -m1 -E 'panicked at|memory allocation' "$out/replay.err" || echo 'killed or timed out')" >&2
+    fi
+  done
+  echo "$t: $replayed saved inputs replayed, $replay_failed failed"
+  [ "$replay_failed" -gt 0 ] && status=1
   # nice: the fuzzer shares the machine with builds and tests (FUZZ_NICE, default 19).
   nice -n "${FUZZ_NICE:-19}" cargo afl fuzz -i "$in" -o "$out" -V "$secs" -m 2048 -t 2000 \
     "fuzz/target/release/$t" > "$out/afl.log" 2>&1 || true
@@ -121,7 +138,9 @@ for t in "${run[@]}"; do
     for f in "$out/default/$kind"/id:*; do
       [ -f "$f" ] || continue
       found=$((found + 1))
-      if [ "$kind" = crashes ] || [ "${FUZZ_HANGS_FAIL:-1}" = 1 ]; then failing=$((failing + 1)); fi
+      if { [ "$kind" = crashes ] && [ "${FUZZ_NEW_CRASHES_FAIL:-1}" = 1 ]; } || { [ "$kind" = hangs ] && [ "${FUZZ_HANGS_FAIL:-1}" = 1 ]; }; then
+        failing=$((failing + 1))
+      fi
       # Kept as a regression input only when made from the repository's own seeds (never a
       # copy of shared data): make a synthetic test for the others.
       [ -n "$(python3 fuzz/own_inputs.py "$out/default/queue" "$f")" ] || { shared_only=$((shared_only + 1)); continue; }

@@ -491,7 +491,7 @@ pub(super) fn finish(
         .enumerate()
         .map(|(k, (_, t, s))| Scan {
             frame: k,
-            t_s: (t - t0) as f64 / 1e9,
+            t_s: stamp_diff(t, t0) / 1e9,
             ..s
         })
         .collect();
@@ -547,7 +547,7 @@ pub fn poses_at(samples: &[(i64, Pose2)], stamps: &[i64]) -> (Vec<Pose2>, usize)
                 return samples[edge].1;
             }
             let ((t0, p0), (t1, p1)) = (samples[k - 1], samples[k]);
-            let w = (t - t0) as f64 / (t1 - t0) as f64;
+            let w = stamp_diff(t, t0) / stamp_diff(t1, t0);
             Pose2::new(
                 p0.x + w * (p1.x - p0.x),
                 p0.y + w * (p1.y - p0.y),
@@ -556,6 +556,12 @@ pub fn poses_at(samples: &[(i64, Pose2)], stamps: &[i64]) -> (Vec<Pose2>, usize)
         })
         .collect();
     (poses, outside)
+}
+
+/// `b - a` of two nanosecond stamps as f64: exact while the difference fits in i64, in f64
+/// when corrupt stamps at both ends of i64 would overflow it.
+fn stamp_diff(b: i64, a: i64) -> f64 {
+    b.checked_sub(a).map_or(b as f64 - a as f64, |d| d as f64)
 }
 
 #[cfg(test)]
