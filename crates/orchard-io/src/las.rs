@@ -249,6 +249,9 @@ fn laz_points_beyond(path: &Path, h: &RawHeader) -> Option<String> {
         .map(|b| crate::laz_count::warning(path, h.n_points, b))
 }
 
+/// The most bytes of point records one read asks the las crate for.
+const MAX_FILL_BYTES: usize = 1 << 28;
+
 /// Coordinates beyond this magnitude (cloud units) keep less than about 0.1 mm in f64.
 pub const MAX_COORDINATE: f64 = 1e11;
 
@@ -565,6 +568,9 @@ impl LasSource {
 
     /// Reads the next `max` raw records into the buffer; returns how many.
     fn fill_next(&mut self, max: usize) -> Result<u64> {
+        // At most 256 MB of records at a time, whatever the record length: the las crate sizes
+        // its buffer by points × record length before it reads.
+        let max = max.min(MAX_FILL_BYTES / self.record_len.max(1)).max(1);
         let n = (max as u64).min(self.remaining);
         if n == 0 {
             return Ok(0);

@@ -78,26 +78,35 @@ pub(crate) fn points_beyond_header(path: &Path, l: &LazLayout) -> Option<Beyond>
         return None;
     }
     f.seek(SeekFrom::Start(l.data_offset)).ok()?;
-    let _quiet = crate::QuietPanics::new();
+    let quiet = crate::QuietPanics::new();
     let table = catch_unwind(AssertUnwindSafe(|| {
         laz::laszip::ChunkTable::read_from(&mut f, &vlr)
-    }))
-    .ok()?
-    .ok()?;
+    }));
+    drop(quiet);
+    let table = table.ok()?.ok()?;
     let entries = table.as_ref();
     if entries.len() as u64 != chunks {
         return None;
     }
     if vlr.uses_variable_size_chunks() {
-        let total: u64 = entries.iter().map(|e| e.point_count).sum();
-        (total > l.declared).then_some(Beyond {
+        // A chunk of more than u32::MAX points is a corrupt count (the table stores i32
+        // differences): the table cannot tell then.
+        if entries.iter().any(|e| e.point_count > u64::from(u32::MAX)) {
+            return None;
+        }
+        let total = entries
+            .iter()
+            .fold(0u64, |t, e| t.saturating_add(e.point_count));
+        (total > l.declared).then(|| Beyond {
             more: total - l.declared,
             exact: true,
             chunks,
         })
     } else {
-        let at_least = u64::from(vlr.chunk_size()) * (chunks - 1) + 1;
-        (at_least > l.declared).then_some(Beyond {
+        let at_least = u64::from(vlr.chunk_size())
+            .saturating_mul(chunks - 1)
+            .saturating_add(1);
+        (at_least > l.declared).then(|| Beyond {
             more: at_least - l.declared,
             exact: false,
             chunks,

@@ -17,49 +17,7 @@ fn main() {
     let what = args[0].clone();
     let seed0: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(42);
     let runs: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(5);
-    let mut p = Lidar2dParams::default();
-    let mut odo = true;
-    let mut fb = false;
-    for kv in args
-        .get(3)
-        .map_or("", String::as_str)
-        .split(',')
-        .filter(|s| !s.is_empty())
-    {
-        let (k, v) = kv.split_once('=').expect("k=v");
-        let f: f64 = v.parse().expect("number");
-        match k {
-            "turn" => p.eval.sensor_turn_deg = f,
-            "speed" => p.sim.speed_mps = [f, f],
-            "rmax" => p.scan.max_range_m = f,
-            "noise" => p.sim.noise_sigma_m = f,
-            "noisemax" => p.sim.noise_max_m = f,
-            "gap" => p.sim.leaf_gap = f,
-            "vib" => p.sim.vibration_rad = f,
-            "vibm" => p.sim.vibration_m = f,
-            "wobble" => p.sim.wobble_rad = f,
-            "oyaw" => p.sim.odometry_yaw_sigma_rad = f,
-            "oscale" => p.sim.odometry_scale_sigma = f,
-            "odo" => odo = f != 0.0,
-            "fb" => fb = f != 0.0,
-            "outer" => p.register.align_outer = f != 0.0,
-            "p2l" => p.icp.point_to_line = f != 0.0,
-            "key_m" => p.register.keyframe_distance_m = f,
-            "key_rad" => p.register.keyframe_angle_rad = f,
-            "voxel" => p.register.voxel_m = f,
-            "svoxel" => p.register.scan_voxel_m = f,
-            "avoxel" => p.register.align_voxel_m = f,
-            "calib" => p.register.odometry_calibration_scans = f as usize,
-            "views" => p.register.align_min_keyframes = f as u32,
-            "trim" => p.icp.trim_fraction = f,
-            "gate" => p.icp.gate_m = f,
-            "radius" => p.register.local_map_radius_m = f,
-            "maxpts" => p.register.max_scan_points = f as usize,
-            "iters" => p.icp.max_iterations = f as usize,
-            "tol" => p.icp.tolerance_m = f,
-            _ => panic!("unknown key {k}"),
-        }
-    }
+    let (p, odo, fb) = options(args.get(3).map_or("", String::as_str));
     let folder = std::path::Path::new(&what).is_dir();
     let (mut sa, mut sc, mut sy, mut sd, mut worst) = (0.0, 0.0, 0.0, 0.0, 0.0f64);
     let n = if folder { 1 } else { runs };
@@ -86,26 +44,7 @@ fn main() {
         let t = std::time::Instant::now();
         let (mut reg, _, _) = register_log(&input.log, o, &p).unwrap();
         if fb {
-            // The same scans backwards, and the increments of both passes averaged.
-            let mut rev = input.log.clone();
-            rev.scans.reverse();
-            let ro: Option<Vec<orchard_lidar2d::Pose2>> =
-                o.map(|v| v.iter().rev().copied().collect());
-            let (back, _, _) = register_log(&rev, ro.as_deref(), &p).unwrap();
-            let n = reg.poses.len();
-            let bp: Vec<orchard_lidar2d::Pose2> = back.poses.iter().rev().copied().collect();
-            let mut fused = vec![orchard_lidar2d::Pose2::identity(); n];
-            for k in 1..n {
-                let a = reg.poses[k - 1].between(&reg.poses[k]);
-                let b = bp[k - 1].between(&bp[k]);
-                let m = orchard_lidar2d::Pose2::new(
-                    0.5 * (a.x + b.x),
-                    0.5 * (a.y + b.y),
-                    a.yaw + 0.5 * wrap_angle(b.yaw - a.yaw),
-                );
-                fused[k] = fused[k - 1].compose(&m);
-            }
-            reg.poses = fused;
+            reg.poses = fused_with_backward(&input.log, o, &p, &reg.poses);
         }
         let secs = t.elapsed().as_secs_f64();
         let cpu = thread_cpu_s() - cpu0;
@@ -160,6 +99,78 @@ fn main() {
         sd / nf,
         worst
     );
+}
+
+/// The parameters, odometry use and backward pass from the `k=v,...` options.
+fn options(spec: &str) -> (Lidar2dParams, bool, bool) {
+    let mut p = Lidar2dParams::default();
+    let mut odo = true;
+    let mut fb = false;
+    for kv in spec.split(',').filter(|s| !s.is_empty()) {
+        let (k, v) = kv.split_once('=').expect("k=v");
+        let f: f64 = v.parse().expect("number");
+        match k {
+            "turn" => p.eval.sensor_turn_deg = f,
+            "speed" => p.sim.speed_mps = [f, f],
+            "rmax" => p.scan.max_range_m = f,
+            "noise" => p.sim.noise_sigma_m = f,
+            "noisemax" => p.sim.noise_max_m = f,
+            "gap" => p.sim.leaf_gap = f,
+            "vib" => p.sim.vibration_rad = f,
+            "vibm" => p.sim.vibration_m = f,
+            "wobble" => p.sim.wobble_rad = f,
+            "oyaw" => p.sim.odometry_yaw_sigma_rad = f,
+            "oscale" => p.sim.odometry_scale_sigma = f,
+            "odo" => odo = f != 0.0,
+            "fb" => fb = f != 0.0,
+            "outer" => p.register.align_outer = f != 0.0,
+            "p2l" => p.icp.point_to_line = f != 0.0,
+            "key_m" => p.register.keyframe_distance_m = f,
+            "key_rad" => p.register.keyframe_angle_rad = f,
+            "voxel" => p.register.voxel_m = f,
+            "svoxel" => p.register.scan_voxel_m = f,
+            "avoxel" => p.register.align_voxel_m = f,
+            "calib" => p.register.odometry_calibration_scans = f as usize,
+            "views" => p.register.align_min_keyframes = f as u32,
+            "trim" => p.icp.trim_fraction = f,
+            "gate" => p.icp.gate_m = f,
+            "radius" => p.register.local_map_radius_m = f,
+            "maxpts" => p.register.max_scan_points = f as usize,
+            "iters" => p.icp.max_iterations = f as usize,
+            "tol" => p.icp.tolerance_m = f,
+            _ => panic!("unknown key {k}"),
+        }
+    }
+    (p, odo, fb)
+}
+
+/// The poses of a pass over the same scans backwards, fused with the `forward` poses by
+/// averaging each step's increment of both passes.
+fn fused_with_backward(
+    log: &scan::ScanLog,
+    o: Option<&[orchard_lidar2d::Pose2]>,
+    p: &Lidar2dParams,
+    forward: &[orchard_lidar2d::Pose2],
+) -> Vec<orchard_lidar2d::Pose2> {
+    // The same scans backwards, and the increments of both passes averaged.
+    let mut rev = log.clone();
+    rev.scans.reverse();
+    let ro: Option<Vec<orchard_lidar2d::Pose2>> = o.map(|v| v.iter().rev().copied().collect());
+    let (back, _, _) = register_log(&rev, ro.as_deref(), p).unwrap();
+    let n = forward.len();
+    let bp: Vec<orchard_lidar2d::Pose2> = back.poses.iter().rev().copied().collect();
+    let mut fused = vec![orchard_lidar2d::Pose2::identity(); n];
+    for k in 1..n {
+        let a = forward[k - 1].between(&forward[k]);
+        let b = bp[k - 1].between(&bp[k]);
+        let m = orchard_lidar2d::Pose2::new(
+            0.5 * (a.x + b.x),
+            0.5 * (a.y + b.y),
+            a.yaw + 0.5 * wrap_angle(b.yaw - a.yaw),
+        );
+        fused[k] = fused[k - 1].compose(&m);
+    }
+    fused
 }
 
 /// CPU time of this thread so far, seconds (Linux schedstat; 0 elsewhere).
