@@ -134,6 +134,8 @@ for t in "${run[@]}"; do
   found=0
   failing=0
   shared_only=0
+  # the crashes and hangs made from our own seeds, in one pass over the queue's lineage
+  own=$(python3 fuzz/own_inputs.py "$out/default/queue" "$out/default"/crashes/id:* "$out/default"/hangs/id:* 2>/dev/null || true)
   for kind in crashes hangs; do
     for f in "$out/default/$kind"/id:*; do
       [ -f "$f" ] || continue
@@ -143,7 +145,7 @@ for t in "${run[@]}"; do
       fi
       # Kept as a regression input only when made from the repository's own seeds (never a
       # copy of shared data): make a synthetic test for the others.
-      [ -n "$(python3 fuzz/own_inputs.py "$out/default/queue" "$f")" ] || { shared_only=$((shared_only + 1)); continue; }
+      grep -qxF "$f" <<<"$own" || { shared_only=$((shared_only + 1)); continue; }
       mkdir -p "fuzz/regressions/$t"
       cp "$f" "fuzz/regressions/$t/$kind-$(sha256sum "$f" | cut -c1-16)"
     done

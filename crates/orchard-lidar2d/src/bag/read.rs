@@ -560,7 +560,7 @@ pub fn poses_at(samples: &[(i64, Pose2)], stamps: &[i64]) -> (Vec<Pose2>, usize)
 
 /// `b - a` of two nanosecond stamps as f64: exact while the difference fits in i64, in f64
 /// when corrupt stamps at both ends of i64 would overflow it.
-fn stamp_diff(b: i64, a: i64) -> f64 {
+pub(super) fn stamp_diff(b: i64, a: i64) -> f64 {
     b.checked_sub(a).map_or(b as f64 - a as f64, |d| d as f64)
 }
 

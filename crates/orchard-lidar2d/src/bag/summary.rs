@@ -175,8 +175,7 @@ pub fn describe(path: &Path) -> Result<BagSummary> {
         messages,
         start_s: start.map(|s| s as f64 / 1e9),
         duration_s: match (start, end) {
-            // in f64 when corrupt stamps at both ends of i64 overflow the difference
-            (Some(a), Some(b)) => b.checked_sub(a).map_or(b as f64 - a as f64, |d| d as f64) / 1e9,
+            (Some(a), Some(b)) => super::read::stamp_diff(b, a) / 1e9,
             _ => 0.0,
         },
         topics,
