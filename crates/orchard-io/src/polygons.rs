@@ -306,10 +306,12 @@ type ShpRecord = (
     Option<shapefile::dbase::Record>,
 );
 
-/// The records of a shapefile through the `shapefile` crate; where it refuses a record whose
-/// length exceeds its shape (padded records, which GDAL reads), through
-/// [`crate::shp_records`].
-fn shapefile_records(path: &Path, warnings: &mut Vec<String>) -> Result<Vec<ShpRecord>> {
+/// The records of a shapefile, and the DBF's column names in the file's order (a record's
+/// fields come out of the dbase crate in hash order, which differs from run to run).
+fn shapefile_records(
+    path: &Path,
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<ShpRecord>, Vec<String>)> {
     let dbf = path.with_extension("dbf");
     // The shapefile and dbase crates panic on some corrupt headers (a DBF header length of 0
     // overflows a capacity): contained, and reported as a corrupt file.
@@ -337,7 +339,7 @@ fn shapefile_records_unguarded(
     path: &Path,
     dbf: &Path,
     warnings: &mut Vec<String>,
-) -> Result<Vec<ShpRecord>> {
+) -> Result<(Vec<ShpRecord>, Vec<String>)> {
     let dbf_header = if dbf.exists() {
         crate::dbf_header::check_complete(dbf)?
     } else {
@@ -349,15 +351,18 @@ fn shapefile_records_unguarded(
             "{}: no .dbf beside it, so no attributes: blocks are numbered by feature order",
             path.display()
         ));
-        return Ok(shapes.into_iter().map(|s| (s, None)).collect());
+        return Ok((shapes.into_iter().map(|s| (s, None)).collect(), Vec::new()));
     }
     if let Some(h) = &dbf_header {
         let indexed = crate::dbf_header::shx_shape_count(path).unwrap_or(shapes.len() as u64);
         crate::dbf_header::check_counts(dbf, h, indexed)?;
         crate::dbf_header::check_counts(dbf, h, shapes.len() as u64)?;
     }
-    let records = shapefile::dbase::Reader::from_path(dbf)
-        .and_then(|mut r| r.read())
+    let (records, names) = shapefile::dbase::Reader::from_path(dbf)
+        .and_then(|mut r| {
+            let names: Vec<String> = r.fields().iter().map(|f| f.name().to_string()).collect();
+            Ok((r.read()?, names))
+        })
         .map_err(|e| shapefile_error(path, shapefile::Error::DbaseError(e)))?;
     if records.len() != shapes.len() {
         return Err(Error::bad_input(
@@ -369,15 +374,15 @@ fn shapefile_records_unguarded(
             ),
         ));
     }
-    Ok(shapes
+    let records = shapes
         .into_iter()
         .zip(records.into_iter().map(Some))
-        .collect())
+        .collect();
+    Ok((records, names))
 }
 
 fn read_shapefile(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
-    let shapes_records = shapefile_records(path, warnings)?;
-    let mut fields: Vec<String> = Vec::new();
+    let (shapes_records, fields) = shapefile_records(path, warnings)?;
     let mut features = Vec::new();
     let mut skipped = 0;
     for (rings, record) in shapes_records {
@@ -399,9 +404,6 @@ fn read_shapefile(path: &Path, warnings: &mut Vec<String>) -> Result<Parsed> {
         let mut attributes = BTreeMap::new();
         if let Some(rec) = record {
             for (name, value) in rec.into_iter() {
-                if !fields.contains(&name) {
-                    fields.push(name.clone());
-                }
                 attributes.insert(name, dbf_text(&value));
             }
         }
@@ -619,6 +621,41 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("corrupt shapefile or attribute table"), "{e}");
+    }
+
+    #[test]
+    fn the_missing_id_warning_lists_the_dbf_columns_in_file_order() {
+        use shapefile::dbase::{FieldValue, Record, TableWriterBuilder};
+        let dir = tempfile::tempdir().unwrap();
+        let shp = dir.path().join("no_id.shp");
+        let names = ["zeta", "alpha", "mid", "beta", "omega", "kappa"];
+        let mut table = TableWriterBuilder::new();
+        for n in names {
+            table = table.add_character_field(n.try_into().unwrap(), 8);
+        }
+        let mut w = shapefile::Writer::from_path(&shp, table).unwrap();
+        let ring = vec![
+            shapefile::Point::new(0.0, 0.0),
+            shapefile::Point::new(0.0, 1.0),
+            shapefile::Point::new(1.0, 1.0),
+            shapefile::Point::new(0.0, 0.0),
+        ];
+        let square = shapefile::Polygon::new(shapefile::PolygonRing::Outer(ring));
+        let mut record = Record::default();
+        for n in names {
+            record.insert(n.to_string(), FieldValue::Character(Some("x".into())));
+        }
+        w.write_shape_and_record(&square, &record).unwrap();
+        drop(w);
+        let (_, warnings) = read_blocks(&shp, &BlockColumns::default()).unwrap();
+        let warning = warnings
+            .iter()
+            .find(|w| w.contains("no `block_id` column"))
+            .expect("a warning about the missing id column");
+        assert!(
+            warning.ends_with("columns present: zeta, alpha, mid, beta, omega, kappa"),
+            "{warning}"
+        );
     }
 
     #[test]
