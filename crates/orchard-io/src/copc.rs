@@ -248,11 +248,12 @@ fn i32_at(b: &[u8], o: usize) -> i32 {
     i32::from_le_bytes(b[o..o + 4].try_into().unwrap_or([0; 4]))
 }
 
-/// A NUL-padded fixed-width text field as a string.
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b)
-        .trim_end_matches('\0')
-        .to_string()
+/// A NUL-padded fixed-width text field (a VLR's user id, a system identifier) as a string: the
+/// bytes before the first NUL, as the las crate and LASlib read it (bytes after a NUL are not
+/// part of the text, whatever they hold).
+pub(crate) fn text(b: &[u8]) -> String {
+    let end = b.iter().position(|&c| c == 0).unwrap_or(b.len());
+    String::from_utf8_lossy(&b[..end]).into_owned()
 }
 
 impl CopcFile {

@@ -117,6 +117,23 @@ fn validate(path: &Path, h: &RawHeader, file_len: u64) -> Result<u64> {
             format!("unsupported LAS version {}.{}", h.version.0, h.version.1),
         ));
     }
+    // The las crate reads the whole header of the version before it looks for VLRs, whatever
+    // the header size says; a smaller size would make it and our own checks (which start at
+    // the header size) look at different bytes.
+    let full = match h.version.1 {
+        0..=2 => 227,
+        3 => 235,
+        _ => 375,
+    };
+    if h.header_size < full {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "header size {} is smaller than the {full} bytes of a LAS {}.{} header: corrupt header",
+                h.header_size, h.version.0, h.version.1
+            ),
+        ));
+    }
     if h.format > 10 {
         // Bits 6 and 7 mark LAZ compression; a byte with them set reads as a compressed format.
         let how = if h.compressed {

@@ -41,10 +41,10 @@ pub(crate) fn laszip_vlr(f: &mut std::fs::File, l: &LazLayout) -> Option<Vec<u8>
         let mut head = [0u8; 54];
         f.seek(SeekFrom::Start(pos)).ok()?;
         f.read_exact(&mut head).ok()?;
-        let user = String::from_utf8_lossy(&head[2..18]);
+        let user = crate::copc::text(&head[2..18]);
         let record_id = u16::from_le_bytes([head[18], head[19]]);
         let len = u16::from_le_bytes([head[20], head[21]]) as u64;
-        if user.trim_end_matches('\0') == "laszip encoded" && record_id == 22204 {
+        if user == "laszip encoded" && record_id == 22204 {
             let mut data = vec![0u8; len as usize];
             f.read_exact(&mut data).ok()?;
             return Some(data);

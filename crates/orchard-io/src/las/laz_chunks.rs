@@ -202,6 +202,46 @@ mod tests {
     }
 
     #[test]
+    fn a_laszip_user_id_with_bytes_after_its_nul_is_still_checked() {
+        // The las crate reads a user id up to its first NUL, so the VLR below is the laszip
+        // VLR to it; the checks must find it too, or the table reader allocates by the count.
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz(dir.path(), 300);
+        let mut b = std::fs::read(&path).unwrap();
+        let vlr = laszip_payload(&b) - 54;
+        b[vlr + 2 + 15] = 1;
+        let data = u32::from_le_bytes(b[96..100].try_into().unwrap()) as usize;
+        let table = i64::from_le_bytes(b[data..data + 8].try_into().unwrap()) as usize;
+        b[table + 4..table + 8].copy_from_slice(&3_000_000_000u32.to_le_bytes());
+        std::fs::write(&path, &b).unwrap();
+        let e = open_error(&path);
+        assert!(e.contains("chunk table lists 3000000000 chunks"), "{e}");
+    }
+
+    #[test]
+    fn a_header_size_below_the_versions_header_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz(dir.path(), 300);
+        let mut b = std::fs::read(&path).unwrap();
+        let (major, minor) = (b[24], b[25]);
+        let full: u16 = match minor {
+            0..=2 => 227,
+            3 => 235,
+            _ => 375,
+        };
+        b[94..96].copy_from_slice(&(full - 48).to_le_bytes());
+        std::fs::write(&path, &b).unwrap();
+        let e = open_error(&path);
+        assert!(
+            e.contains(&format!(
+                "header size {} is smaller than the {full} bytes of a LAS {major}.{minor} header",
+                full - 48
+            )),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn point_sizes_that_disagree_with_the_header_are_refused() {
         let dir = tempfile::tempdir().unwrap();
         let path = small_laz(dir.path(), 300);
