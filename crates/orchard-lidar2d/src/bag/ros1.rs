@@ -105,10 +105,10 @@ impl<R: Read> RecordReader<R> {
             } else {
                 &mut self.data
             };
-            b.resize(n, 0);
-            let got = read_full(&mut self.r, b)?;
+            // Read as the bytes arrive: a length the file does not hold costs no allocation.
+            b.clear();
+            let got = (&mut self.r).take(n as u64).read_to_end(b)?;
             if got < n {
-                b.truncate(got);
                 return Ok(Next::Broken(format!(
                     "the file ends inside a record's {what} ({got} of {n} bytes)"
                 )));
@@ -209,7 +209,13 @@ impl Ros1Source {
                     .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
                     .unwrap_or(0)
             }
-            _ => return Err(Error::bad_input(path, "the bag header record is cut off")),
+            Next::End => return Err(Error::bad_input(path, "the bag ends after its first line")),
+            Next::Broken(why) => {
+                return Err(Error::bad_input(
+                    path,
+                    format!("the bag header record is cut off: {why}"),
+                ))
+            }
         };
         let mut src = Ros1Source {
             path: path.to_path_buf(),
@@ -418,5 +424,28 @@ impl MessageSource for Ros1Source {
             Ok(())
         })?;
         Ok(PassEnd { messages, stopped })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_record_longer_than_the_file_is_cut_off_without_allocating_its_length() {
+        // A header length of 1 GB followed by 20 bytes.
+        let mut bytes = (1u32 << 30).to_le_bytes().to_vec();
+        bytes.extend_from_slice(&[7u8; 20]);
+        let mut rr = RecordReader {
+            r: &bytes[..],
+            header: Vec::new(),
+            data: Vec::new(),
+        };
+        match rr.next().unwrap() {
+            Next::Broken(why) => assert!(why.contains("(20 of 1073741824 bytes)"), "{why}"),
+            _ => panic!("a cut record was read"),
+        }
+        assert_eq!(rr.header, [7u8; 20]);
+        assert!(rr.header.capacity() < 1 << 20, "{}", rr.header.capacity());
     }
 }
