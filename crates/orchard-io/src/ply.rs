@@ -445,10 +445,15 @@ impl PlySource {
                         let s = scalar_size(ti);
                         read_exact_or(&mut self.reader, &mut buf[..s])
                             .map_err(|_| self.truncated(done))?;
-                        let len = decode_scalar(ti, &buf, big).max(0.0) as usize;
-                        let mut skip = vec![0u8; len * scalar_size(t)];
-                        read_exact_or(&mut self.reader, &mut skip)
-                            .map_err(|_| self.truncated(done))?;
+                        let len = decode_scalar(ti, &buf, big).max(0.0) as u64;
+                        // Skipped as the bytes arrive: a corrupt length costs no allocation.
+                        let want = len.saturating_mul(scalar_size(t) as u64);
+                        let skipped =
+                            std::io::copy(&mut (&mut self.reader).take(want), &mut std::io::sink())
+                                .unwrap_or(0);
+                        if skipped < want {
+                            return Err(self.truncated(done));
+                        }
                     }
                 }
             }
@@ -744,6 +749,34 @@ fn skip_element(
 #[cfg(test)]
 mod tests {
     use crate::CloudReader;
+
+    #[test]
+    fn list_properties_of_vertices_are_skipped_and_a_corrupt_length_is_a_truncation() {
+        let dir = tempfile::tempdir().unwrap();
+        let head = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty list uint double extra\nproperty float y\nproperty float z\nend_header\n";
+        let body = |lens: [u32; 3]| {
+            let mut b = head.as_bytes().to_vec();
+            for (i, n) in lens.into_iter().enumerate() {
+                b.extend_from_slice(&(i as f32).to_le_bytes());
+                b.extend_from_slice(&n.to_le_bytes());
+                for _ in 0..n.min(4) {
+                    b.extend_from_slice(&9.5f64.to_le_bytes());
+                }
+                b.extend_from_slice(&(10.0 + i as f32).to_le_bytes());
+                b.extend_from_slice(&2.0f32.to_le_bytes());
+            }
+            b
+        };
+        let p = dir.path().join("lists.ply");
+        std::fs::write(&p, body([2, 0, 1])).unwrap();
+        let (_, pts) = CloudReader::read_all(&p).unwrap();
+        assert_eq!(pts.x, [0.0, 1.0, 2.0]);
+        assert_eq!(pts.y, [10.0, 11.0, 12.0]);
+        // The second vertex's list claims 4·10⁹ doubles (32 GB) in a file of a few bytes.
+        std::fs::write(&p, body([2, 4_000_000_000, 1])).unwrap();
+        let e = CloudReader::read_all(&p).unwrap_err().to_string();
+        assert!(e.contains("lists.ply") && e.contains("truncated"), "{e}");
+    }
 
     #[test]
     fn vertices_beyond_the_header_count_are_left_unread_with_a_warning() {
