@@ -51,6 +51,12 @@
 //!    the block's well-determined spheres, by one Gauss–Newton step of the posterior (see
 //!    [`RadiusPrior`] and `detect/prior.rs`). The paper keeps every least-squares radius.
 //!
+//! 8. **Small-fruit neighbourhoods** (after the last pass, before the prior; ours, on by
+//!    default; `detect.small_fruit`): a kept sphere below 0.7 × the block's median radius with
+//!    another such small fitted sphere (kept or not) within 30 cm is removed: it
+//!    sits in a bunch of small fruit (a pollinator tree) or on a limb cut into parts
+//!    (`detect/small_fruit.rs`).
+//!
 //! # Doubled clouds
 //! A failed photogrammetric reconstruction can hold two copies of the surface shifted by a few
 //! centimetres (the paper's 7.5 m flight of 2020). Each apple then yields two spheres of about the
@@ -151,6 +157,8 @@ pub struct DetectParams {
     pub radius_prior: RadiusPrior,
     /// The final refit of accepted spheres in a band of their own noise width (see [`Refit`]).
     pub refit: Refit,
+    /// The small-fruit neighbourhood test after the last pass (see [`SmallFruit`]).
+    pub small_fruit: SmallFruit,
 }
 
 impl Default for DetectParams {
@@ -184,6 +192,7 @@ impl Default for DetectParams {
             doubling: DoublingParams::default(),
             radius_prior: RadiusPrior::default(),
             refit: Refit::default(),
+            small_fruit: SmallFruit::default(),
         }
     }
 }
@@ -263,6 +272,7 @@ impl DetectParams {
         })?;
         self.radius_prior.check()?;
         self.refit.check()?;
+        self.small_fruit.check()?;
         let d = &self.doubling;
         positive("detect.doubling.min_shift", d.min_shift)?;
         positive("detect.doubling.max_shift", d.max_shift)?;
@@ -326,6 +336,10 @@ pub struct Rejections {
     pub cylinder: usize,
     /// Deleted by the overlap rule.
     pub overlap: usize,
+    /// Removed after the last pass: small for the block, among small fitted spheres
+    /// (crabapple bunches, limbs; `detect/small_fruit.rs`).
+    #[serde(default)]
+    pub small_fruit: usize,
 }
 
 impl Rejections {
@@ -339,6 +353,7 @@ impl Rejections {
         self.interior += o.interior;
         self.cylinder += o.cylinder;
         self.overlap += o.overlap;
+        self.small_fruit += o.small_fruit;
     }
 }
 
@@ -507,6 +522,12 @@ pub fn detect_block(
     let mut detector = Detector::new(params, seed);
     detector.run(active, &mut out);
     out.doubling = doubling(&detector.accepted, detector.kept.len(), &params.doubling);
+    out.rejected.small_fruit = small_fruit::apply(
+        &mut detector.kept,
+        &mut detector.kept_information,
+        &detector.fits,
+        &params.small_fruit,
+    );
     prior::apply(
         &mut detector.kept,
         &detector.kept_information,
@@ -562,11 +583,13 @@ mod doubling;
 mod pass;
 mod prior;
 mod refit;
+mod small_fruit;
 
 pub use doubling::{doubling, DoublingSphere};
 use pass::Detector;
 pub use prior::RadiusPrior;
 pub use refit::Refit;
+pub use small_fruit::SmallFruit;
 
 #[cfg(any(test, feature = "testkit"))]
 pub mod scene;

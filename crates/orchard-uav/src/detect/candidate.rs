@@ -19,6 +19,21 @@ pub(super) struct Candidate {
     pub(super) information: super::prior::Information,
 }
 
+/// One pass's statistics, its accepted candidates and every sphere fitted in it.
+pub(super) struct PassWork {
+    pub(super) st: PassStats,
+    pub(super) cands: Vec<Candidate>,
+    pub(super) fits: Vec<Fit>,
+}
+
+/// A sphere fitted to a (sub-)cluster, whatever the acceptance tests made of it (centred
+/// frame, metres): what the neighbourhood of a kept apple looks like to the detector.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Fit {
+    pub(super) centre: [f64; 3],
+    pub(super) radius: f64,
+}
+
 /// What [`fit_part`] needs from the detector's set-up.
 pub(super) struct FitContext<'a> {
     pub(super) params: &'a DetectParams,
@@ -35,10 +50,10 @@ pub(super) fn fit_part(
     pm: &[usize],
     fit_seed: u64,
     buf: &mut Vec<[f64; 3]>,
-    st: &mut PassStats,
-    cands: &mut Vec<Candidate>,
+    work: &mut PassWork,
 ) -> Option<f64> {
     let params = ctx.params;
+    let (st, cands) = (&mut work.st, &mut work.cands);
     if pm.len() < ctx.min_points {
         st.rejected.small_cluster += 1;
         return None;
@@ -50,6 +65,10 @@ pub(super) fn fit_part(
         st.rejected.no_fit += 1;
         return None;
     };
+    work.fits.push(Fit {
+        centre: s.centre,
+        radius: s.radius,
+    });
     if s.radius < params.radius_min || s.radius > params.radius_max {
         st.rejected.radius += 1;
         return Some(s.radius);

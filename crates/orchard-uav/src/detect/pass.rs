@@ -1,7 +1,7 @@
 //! The detector's passes over one block's centred points: cluster, split, fit, keep by the
 //! overlap rule, and carry the remaining points of touched clusters into the next pass.
 
-use super::candidate::{fit_part, Candidate, FitContext};
+use super::candidate::{fit_part, Fit, FitContext, PassWork};
 use super::{
     overlap_fraction, stable_seed, Apple, BlockDetection, CentreGrid, DetectParams, DoublingSphere,
     PassStats,
@@ -25,14 +25,10 @@ pub(super) struct Detector<'a> {
     grid: CentreGrid,
     /// Every accepted candidate (kept or deleted by overlap), for the doubling diagnostic.
     pub(super) accepted: Vec<DoublingSphere>,
+    /// Every sphere fitted in any pass (centred frame), for the neighbourhood tests.
+    pub(super) fits: Vec<Fit>,
     buf: Vec<[f64; 3]>,
     removed: Vec<bool>,
-}
-
-/// One pass's statistics and candidates.
-struct PassWork {
-    st: PassStats,
-    cands: Vec<Candidate>,
 }
 
 impl<'a> Detector<'a> {
@@ -65,6 +61,7 @@ impl<'a> Detector<'a> {
             kept_information: Vec::new(),
             grid: CentreGrid::new(2.0 * params.radius_max),
             accepted: Vec::new(),
+            fits: Vec::new(),
             buf: Vec::new(),
             removed: Vec::new(),
         }
@@ -82,6 +79,7 @@ impl<'a> Detector<'a> {
                     ..Default::default()
                 },
                 cands: Vec::new(),
+                fits: Vec::new(),
             };
             if active.len() < self.ctx.min_points {
                 out.passes.push(work.st);
@@ -94,6 +92,7 @@ impl<'a> Detector<'a> {
                 self.fit_cluster(&active, pass, cid, m, &mut work);
             }
             self.keep_by_overlap(active.len(), pass, &mut work);
+            self.fits.append(&mut work.fits);
             let st = work.st;
             out.explained_points += st.explained_points;
             out.rejected.add(&st.rejected);
@@ -133,15 +132,7 @@ impl<'a> Detector<'a> {
                 "detect.ransac",
                 ((pass as u64) << 40) | ((cid as u64) << 8) | (sub as u64 & 0xff),
             );
-            let rejected = fit_part(
-                &self.ctx,
-                active,
-                pm,
-                fit_seed,
-                &mut self.buf,
-                &mut work.st,
-                &mut work.cands,
-            );
+            let rejected = fit_part(&self.ctx, active, pm, fit_seed, &mut self.buf, work);
             too_big |= rejected.is_some_and(|r| r > params.radius_max);
         }
         // An unsplit cluster whose sphere is too big may be two touching apples that stay
@@ -224,15 +215,7 @@ impl<'a> Detector<'a> {
                     "detect.ransac2",
                     ((pass as u64) << 40) | ((cid as u64) << 8) | sub as u64,
                 );
-                fit_part(
-                    &self.ctx,
-                    active,
-                    pm,
-                    fit_seed,
-                    &mut self.buf,
-                    &mut work.st,
-                    &mut work.cands,
-                );
+                fit_part(&self.ctx, active, pm, fit_seed, &mut self.buf, work);
             }
         }
     }
