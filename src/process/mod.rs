@@ -477,6 +477,10 @@ pub fn process(
         } else {
             0
         },
+        // the detector uses the red points' coordinates only
+        red_colour: false,
+        // a run limited to some blocks keeps the red points and samples of those alone
+        kept: (!opts.only_blocks.is_empty()).then_some(selected.as_slice()),
     };
     // A COPC input: only the octree nodes over the selected blocks (and the local ground's
     // reach around them) are read.

@@ -134,6 +134,10 @@ struct ClipContext<'a> {
     ground: Option<&'a GroundModel>,
     /// An empty low raster over the blocks when the local-ground test was asked for.
     low: Option<&'a LowRaster>,
+    /// Keep the red points' raw colour ([`ClipStages::red_colour`]).
+    red_colour: bool,
+    /// Per block: keep its red points and canopy sample (`None`: every block's).
+    kept: Option<&'a [bool]>,
 }
 
 impl Partial {
@@ -178,9 +182,12 @@ impl Partial {
         }
         self.in_block[k] += 1;
         self.bounds[k].grow([x, y, z]);
+        if ctx.kept.is_some_and(|kept| !kept[k]) {
+            return;
+        }
         self.canopy[k].offer(x, y, z);
         if ctx.colour.is_red(ctx.depth.normalise(c)) {
-            self.red[k].push(x, y, z, Some(c));
+            self.red[k].push(x, y, z, ctx.red_colour.then_some(c));
         }
     }
 }
@@ -200,8 +207,10 @@ fn clip_slice(
 
 /// Records per parallel task when reading an uncompressed LAS by position (≈ 2 MB of records).
 const RECORD_SLICE: u64 = 1 << 16;
-/// Tasks between merges and progress updates (≈ 4 M points).
-const SLICES_PER_ROUND: u64 = 64;
+/// Tasks between merges and progress updates (≈ 1 M points): the round's partials are held
+/// until they are merged, and a block's first round keeps nearly every point of it in its
+/// partial canopy samples (≈ 24 MB for a round of 1 M points).
+const SLICES_PER_ROUND: u64 = 16;
 
 /// Clips a file of fixed-size records (uncompressed LAS, binary PLY) in one pass: every task
 /// reads its own records by position and decodes and clips them at once, on all cores. Tasks
@@ -273,10 +282,11 @@ fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
     }
     out.blocks.par_iter_mut().enumerate().for_each(|(k, b)| {
         let red: usize = parts.iter().map(|p| p.red[k].len()).sum();
-        b.red.x.reserve(red);
-        b.red.y.reserve(red);
-        b.red.z.reserve(red);
-        b.red.rgb.reserve(red);
+        let colours: usize = parts.iter().map(|p| p.red[k].rgb.len()).sum();
+        grow(&mut b.red.x, red);
+        grow(&mut b.red.y, red);
+        grow(&mut b.red.z, red);
+        grow(&mut b.red.rgb, colours);
         for p in &parts {
             b.points_in_block += p.in_block[k];
             if !p.bounds[k].is_empty() {
@@ -291,6 +301,14 @@ fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
             b.canopy.merge(&p.canopy[k]);
         }
     });
+}
+
+/// Makes room in `v` for `more` elements, growing by at most a quarter beyond what is needed
+/// (a Vec's own reserve doubles, which can leave half of the red points' memory unused).
+fn grow<T>(v: &mut Vec<T>, more: usize) {
+    if v.capacity() - v.len() < more {
+        v.reserve_exact(more.max(v.len() / 4));
+    }
 }
 
 /// Clips any cloud through its chunked reader. The reader stays on this thread (the LAZ decoder
@@ -423,6 +441,14 @@ pub struct ClipStages<'a> {
     /// Most points of each block's canopy sample ([`BlockPoints::canopy`]; 0: none kept). The
     /// unseen-crop model uses at most its `max_points`, so that is the cap `process` gives.
     pub canopy_cap: usize,
+    /// Keep the raw colour of the red points (`clip` writes it; the detector needs only the
+    /// coordinates, so `process` saves 6 of every 30 bytes of them).
+    pub red_colour: bool,
+    /// Keep red points and canopy samples only for these blocks (indices into the block set;
+    /// `None`: every block). The other blocks still clip (a point in two overlapping polygons
+    /// goes where a whole run puts it) and count their points, so a run limited to some blocks
+    /// holds memory for those alone.
+    pub kept: Option<&'a [usize]>,
 }
 
 impl Default for ClipStages<'_> {
@@ -431,6 +457,8 @@ impl Default for ClipStages<'_> {
             ground: None,
             low_cell_m: None,
             canopy_cap: crate::unseen::sample::DEFAULT_CAP,
+            red_colour: true,
+            kept: None,
         }
     }
 }
@@ -538,12 +566,23 @@ fn clip_cloud_via(
             z0,
         )
     });
+    let kept: Option<Vec<bool>> = stages.kept.map(|sel| {
+        let mut mask = vec![false; blocks.blocks.len()];
+        for &i in sel {
+            if let Some(m) = mask.get_mut(i) {
+                *m = true;
+            }
+        }
+        mask
+    });
     let ctx = ClipContext {
         index: &index,
         colour,
         depth,
         ground,
         low: low.as_ref(),
+        red_colour: stages.red_colour,
+        kept: kept.as_deref(),
     };
     // Fixed-size records (uncompressed LAS, binary PLY): read by position on every core;
     // anything else through the chunk reader.
@@ -683,5 +722,80 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_run_keeping_some_blocks_gives_them_the_points_of_a_whole_run() {
+        use orchard_io::write::{write_cloud, WriteOptions};
+        let mut pts = PointChunk::default();
+        for i in 0..40_000u32 {
+            let t = i as f64;
+            let (x, y, z) = (
+                (t * 0.618).fract() * 10.0,
+                (t * 0.377).fract() * 4.0,
+                t * 1e-4,
+            );
+            let c = if i % 4 == 0 {
+                [40_000, 8_000, 9_000]
+            } else {
+                [20_000, 40_000, 10_000]
+            };
+            pts.push(x, y, z, Some(c));
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("cloud.las");
+        let opts = WriteOptions {
+            scale: [0.001; 3],
+            ..Default::default()
+        };
+        write_cloud(&path, &pts, &opts, false).unwrap();
+        // three blocks, the middle one overlapping both others
+        let a = polygon![(x: 0.0, y: 0.0), (x: 4.0, y: 0.0), (x: 4.0, y: 4.0), (x: 0.0, y: 4.0)];
+        let b = polygon![(x: 3.0, y: 0.0), (x: 7.0, y: 0.0), (x: 7.0, y: 4.0), (x: 3.0, y: 4.0)];
+        let c = polygon![(x: 6.0, y: 0.0), (x: 10.0, y: 0.0), (x: 10.0, y: 4.0), (x: 6.0, y: 4.0)];
+        let bs = BlockSet::from_blocks(vec![
+            Block::new("A", MultiPolygon(vec![a])),
+            Block::new("B", MultiPolygon(vec![b])),
+            Block::new("C", MultiPolygon(vec![c])),
+        ]);
+        let filter = RedFilter::default();
+        let stages = ClipStages {
+            canopy_cap: 500,
+            ..Default::default()
+        };
+        let whole = clip_cloud_with(&path, &bs, &filter, &stages, None, &|_| {}).unwrap();
+        let kept = [1usize];
+        let limited = ClipStages {
+            kept: Some(&kept),
+            ..stages
+        };
+        let part = clip_cloud_with(&path, &bs, &filter, &limited, None, &|_| {}).unwrap();
+        assert_eq!(part.points_in_overlaps, whole.points_in_overlaps);
+        assert!(whole.points_in_overlaps > 0);
+        for (k, (p, w)) in part.blocks.iter().zip(&whole.blocks).enumerate() {
+            assert_eq!(p.points_in_block, w.points_in_block, "block {k}");
+            assert!(w.red.len() > 100 && w.canopy.len() == 500, "block {k}");
+            if k == 1 {
+                assert_eq!(
+                    (&p.red.x, &p.red.y, &p.red.z),
+                    (&w.red.x, &w.red.y, &w.red.z)
+                );
+                assert_eq!(p.red.rgb, w.red.rgb);
+                assert_eq!(p.canopy, w.canopy);
+            } else {
+                assert!(
+                    p.red.is_empty() && p.canopy.is_empty(),
+                    "block {k} not kept"
+                );
+            }
+        }
+        // without the colour, the same coordinates
+        let plain = ClipStages {
+            red_colour: false,
+            ..limited
+        };
+        let grey = clip_cloud_with(&path, &bs, &filter, &plain, None, &|_| {}).unwrap();
+        assert_eq!(grey.blocks[1].red.x, whole.blocks[1].red.x);
+        assert!(grey.blocks[1].red.rgb.is_empty());
     }
 }

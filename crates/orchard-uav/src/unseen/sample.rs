@@ -19,29 +19,21 @@
 use orchard_core::random::splitmix64;
 
 /// Points kept per block at most unless the caller says otherwise: the unseen-crop model's
-/// default `max_points` (≈ 1.9 MB per block, 2.4 MB while filling).
+/// default `max_points` (≈ 1.4 MB per block, 1.8 MB while filling).
 pub const DEFAULT_CAP: usize = 60_000;
 
-/// A held point with its hash.
-#[derive(Debug, Clone, Copy)]
-struct Held {
-    hash: u64,
-    p: [f64; 3],
-}
-
-impl Held {
-    /// The total order of the sample: hash, then the coordinates' bits.
-    #[inline]
-    fn key(&self) -> (u64, [u64; 3]) {
-        (self.hash, self.p.map(f64::to_bits))
-    }
+/// The tie-break of the sample's order among equal hashes: the coordinates' bits.
+#[inline]
+fn bits(p: &[f64; 3]) -> [u64; 3] {
+    p.map(f64::to_bits)
 }
 
 /// A bottom-k hash sample of points (world coordinates, metres).
 #[derive(Debug, Clone)]
 pub struct CanopySample {
-    /// Every offered point with a hash at most `bound` (not yet cut to `cap`).
-    held: Vec<Held>,
+    /// Every offered point with a hash at most `bound` (not yet cut to `cap`). The hashes are
+    /// not stored (24 rather than 32 bytes a point): they are recomputed when the sample is cut.
+    held: Vec<[f64; 3]>,
     /// No point with a larger hash can be among the `cap` smallest.
     bound: u64,
     cap: usize,
@@ -114,9 +106,8 @@ impl CanopySample {
     pub fn points(&self) -> Vec<[f64; 3]> {
         let mut held = self.held.clone();
         cut_to_smallest(&mut held, self.cap);
-        let mut v: Vec<[f64; 3]> = held.iter().map(|h| h.p).collect();
-        orchard_core::point_order::sort_points(&mut v);
-        v
+        orchard_core::point_order::sort_points(&mut held);
+        held
     }
 
     /// Offers one point.
@@ -126,14 +117,14 @@ impl CanopySample {
         if self.cap > 0 {
             let hash = point_hash(x, y, z);
             if hash <= self.bound {
-                self.hold(Held { hash, p: [x, y, z] });
+                self.hold([x, y, z]);
             }
         }
     }
 
     /// Holds `p` (its hash is within the bound), cutting back to the cap when over the limit.
     #[inline]
-    fn hold(&mut self, p: Held) {
+    fn hold(&mut self, p: [f64; 3]) {
         if self.held.len() == self.held.capacity() {
             // grow by doubling, but never past the limit (a Vec would overshoot it)
             let room = self.limit() + 1 - self.held.len();
@@ -151,9 +142,9 @@ impl CanopySample {
         if self.cap == 0 {
             return;
         }
-        for h in &other.held {
-            if h.hash <= self.bound {
-                self.hold(*h);
+        for p in &other.held {
+            if point_hash(p[0], p[1], p[2]) <= self.bound {
+                self.hold(*p);
             }
         }
     }
@@ -166,23 +157,46 @@ impl CanopySample {
 
     /// Keeps the `cap` smallest and lowers the bound to the largest hash kept.
     fn compact(&mut self) {
-        cut_to_smallest(&mut self.held, self.cap);
-        if let Some(h) = self.held.iter().map(|h| h.hash).max() {
+        if let Some(h) = cut_to_smallest(&mut self.held, self.cap) {
             self.bound = self.bound.min(h);
         }
     }
 }
 
-/// Cuts `v` to its `cap` smallest points in the sample's order (in no particular order).
-fn cut_to_smallest(v: &mut Vec<Held>, cap: usize) {
-    if v.len() > cap {
-        if cap > 0 {
-            v.select_nth_unstable_by(cap - 1, |a, b| {
-                a.hash.cmp(&b.hash).then_with(|| a.key().cmp(&b.key()))
-            });
-        }
-        v.truncate(cap);
+/// Cuts `v` to its `cap` smallest points in the sample's order (in no particular order);
+/// returns the largest hash kept when it cut anything.
+fn cut_to_smallest(v: &mut Vec<[f64; 3]>, cap: usize) -> Option<u64> {
+    if v.len() <= cap {
+        return None;
     }
+    if cap == 0 {
+        v.clear();
+        return None;
+    }
+    // The keys are computed once per cut (16 bytes a point, only while cutting).
+    let mut keyed: Vec<(u64, usize)> = v
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (point_hash(p[0], p[1], p[2]), i))
+        .collect();
+    let order = |a: &(u64, usize), b: &(u64, usize)| {
+        a.0.cmp(&b.0)
+            .then_with(|| bits(&v[a.1]).cmp(&bits(&v[b.1])))
+    };
+    keyed.select_nth_unstable_by(cap - 1, order);
+    keyed.truncate(cap);
+    // after the selection, the element at cap - 1 is the largest kept
+    let largest = keyed[cap - 1].0;
+    let mut keep = vec![false; v.len()];
+    for k in &keyed {
+        keep[k.1] = true;
+    }
+    let mut i = 0;
+    v.retain(|_| {
+        i += 1;
+        keep[i - 1]
+    });
+    Some(largest)
 }
 
 #[cfg(test)]
