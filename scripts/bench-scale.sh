@@ -10,6 +10,10 @@
 #   scripts/bench-scale.sh stages [PRESET]     # CPU per stage of `process` (default medium):
 #                                              # perf record --call-graph dwarf, then
 #                                              # scripts/profile-stages.py
+#   scripts/bench-scale.sh tiled [N]           # the big orchard tiled N times (default 10: 1.05·10⁹
+#                                              # points) side by side in x, as LAS point format 2
+#                                              # (26 bytes a point: 27 GB for 10 tiles), then
+#                                              # `process` on it; the tiled files are deleted after
 # Orchards are made once under $BENCH_DIR (default target/bench) as LAS, seed 1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -103,4 +107,62 @@ if [ "$part" = stages ]; then
   timed "process $preset" "$BIN" -q process --cloud "$dir/cloud.las" --blocks "$dir/blocks.geojson" --out "$WORK/scale-out" --force
   perf record -q -F 700 --call-graph dwarf,16384 -o "$WORK/perf-stages.data" "$BIN" -q process --cloud "$dir/cloud.las" --blocks "$dir/blocks.geojson" --out "$WORK/scale-out" --force >/dev/null 2>&1
   python3 scripts/profile-stages.py "$WORK/perf-stages.data"
+fi
+if [ "$part" = tiled ]; then
+  n=${1:-10}
+  dir=$(orchard_las big)
+  out="$WORK/tiled-$n"
+  mkdir -p "$out"
+  trap 'rm -rf "$out"' EXIT
+  # Each tile is the big orchard shifted by 130 m in x (its extent is 120 m), block ids
+  # prefixed with the tile; GPS time (bytes 20..28 of a format 3 record) is dropped.
+  python3 - "$dir" "$out" "$n" <<'PY'
+import json, struct, sys
+import numpy as np
+src, out, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
+shift_m = 130.0
+with open(f"{src}/cloud.las", "rb") as f:
+    head = bytearray(f.read(375))
+    (data_at,) = struct.unpack_from("<I", head, 96)
+    assert head[104] == 3 and struct.unpack_from("<H", head, 105)[0] == 34, "expects LAS point format 3"
+    f.seek(0)
+    prefix = bytearray(f.read(data_at))
+count = struct.unpack_from("<I", prefix, 107)[0]
+scale_x = struct.unpack_from("<d", prefix, 131)[0]
+prefix[104] = 2
+struct.pack_into("<H", prefix, 105, 26)
+struct.pack_into("<I", prefix, 107, count * n)
+by_return = struct.unpack_from("<5I", prefix, 111)
+struct.pack_into("<5I", prefix, 111, *[c * n for c in by_return])
+max_x = struct.unpack_from("<d", prefix, 179)[0]
+struct.pack_into("<d", prefix, 179, max_x + (n - 1) * shift_m)
+step = int(round(shift_m / scale_x))
+keep = np.r_[0:20, 28:34]
+with open(f"{out}/cloud.las", "wb") as w:
+    w.write(prefix)
+    for t in range(n):
+        with open(f"{src}/cloud.las", "rb") as f:
+            f.seek(data_at)
+            while True:
+                buf = f.read(34 * (1 << 22))
+                if not buf:
+                    break
+                rec = np.frombuffer(buf, dtype=np.uint8).reshape(-1, 34)[:, keep].copy()
+                rec[:, 0:4].view("<i4")[:, 0] += t * step
+                w.write(rec.tobytes())
+g = json.load(open(f"{src}/blocks.geojson"))
+def moved(c, dx):
+    return [moved(v, dx) for v in c] if isinstance(c[0], list) else [c[0] + dx, *c[1:]]
+feats = []
+for t in range(n):
+    for f in g["features"]:
+        f2 = json.loads(json.dumps(f))
+        f2["properties"]["block_id"] = f"T{t + 1:02d}-{f['properties']['block_id']}"
+        f2["geometry"]["coordinates"] = moved(f["geometry"]["coordinates"], t * shift_m)
+        feats.append(f2)
+g["features"] = feats
+json.dump(g, open(f"{out}/blocks.geojson", "w"))
+PY
+  ls -l "$out/cloud.las"
+  timed "process big tiled x$n" "$BIN" -q process --cloud "$out/cloud.las" --blocks "$out/blocks.geojson" --out "$WORK/scale-out" --force
 fi

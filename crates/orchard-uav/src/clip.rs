@@ -617,6 +617,27 @@ mod tests {
     use geo::{polygon, MultiPolygon};
     use orchard_core::blocks::Block;
 
+    /// An apple red colour when `red`, else a leaf green (16-bit channels).
+    fn red_if(red: bool) -> [u16; 3] {
+        if red {
+            [40_000, 8_000, 9_000]
+        } else {
+            [20_000, 40_000, 10_000]
+        }
+    }
+
+    /// `pts` written as `dir/cloud.las` with millimetre coordinates.
+    fn write_mm_las(dir: &Path, pts: &PointChunk) -> std::path::PathBuf {
+        use orchard_io::write::{write_cloud, WriteOptions};
+        let path = dir.join("cloud.las");
+        let opts = WriteOptions {
+            scale: [0.001; 3],
+            ..Default::default()
+        };
+        write_cloud(&path, pts, &opts, false).unwrap();
+        path
+    }
+
     #[test]
     fn reading_by_position_equals_the_chunk_reader_for_any_thread_count() {
         use orchard_io::write::{write_cloud, WriteOptions};
@@ -632,20 +653,10 @@ mod tests {
         };
         for i in 0..300_000 {
             let (x, y, z) = (next() * 12.0 - 1.0, next() * 6.0 - 1.0, next() * 3.0);
-            let c = if i % 3 == 0 {
-                [40_000, 8_000, 9_000]
-            } else {
-                [20_000, 40_000, 10_000]
-            };
-            pts.push(x, y, z, Some(c));
+            pts.push(x, y, z, Some(red_if(i % 3 == 0)));
         }
         let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("cloud.las");
-        let opts = WriteOptions {
-            scale: [0.001; 3],
-            ..Default::default()
-        };
-        write_cloud(&path, &pts, &opts, false).unwrap();
+        let path = write_mm_las(dir.path(), &pts);
         // The same points as the writer's binary PLY, and as a big-endian PLY with an element
         // before the vertices, an extra vertex property and faces after them.
         let ply = dir.path().join("cloud.ply");
@@ -726,7 +737,6 @@ mod tests {
 
     #[test]
     fn a_run_keeping_some_blocks_gives_them_the_points_of_a_whole_run() {
-        use orchard_io::write::{write_cloud, WriteOptions};
         let mut pts = PointChunk::default();
         for i in 0..40_000u32 {
             let t = i as f64;
@@ -735,20 +745,10 @@ mod tests {
                 (t * 0.377).fract() * 4.0,
                 t * 1e-4,
             );
-            let c = if i % 4 == 0 {
-                [40_000, 8_000, 9_000]
-            } else {
-                [20_000, 40_000, 10_000]
-            };
-            pts.push(x, y, z, Some(c));
+            pts.push(x, y, z, Some(red_if(i % 4 == 0)));
         }
         let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("cloud.las");
-        let opts = WriteOptions {
-            scale: [0.001; 3],
-            ..Default::default()
-        };
-        write_cloud(&path, &pts, &opts, false).unwrap();
+        let path = write_mm_las(dir.path(), &pts);
         // three blocks, the middle one overlapping both others
         let a = polygon![(x: 0.0, y: 0.0), (x: 4.0, y: 0.0), (x: 4.0, y: 4.0), (x: 0.0, y: 4.0)];
         let b = polygon![(x: 3.0, y: 0.0), (x: 7.0, y: 0.0), (x: 7.0, y: 4.0), (x: 3.0, y: 4.0)];
