@@ -1,24 +1,75 @@
 //! The detection function of one block: the probability that an apple whose front lies `d`
-//! metres below the canopy surface is detected, with its scale read from how deep the camera
-//! saw into this block's canopy.
+//! metres below the canopy surface is detected, read from how deep the camera saw into this
+//! block's canopy.
 //!
 //! A photogrammetric point is the first surface a camera ray meets, so the depths of the canopy
-//! points below the outer surface are the depths at which rays stopped. Their upper quantile
-//! (the depth that a quarter of the rays passed, by default) is the block's ray depth ℓ: deep in a
-//! sparse canopy, shallow in a leafy one. The detection function is a distance-sampling key
-//! function of depth (Buckland et al.), p(d) = exp(−(d/σ)^b) with scale σ = c·ℓ; c and b are set
-//! on synthetic orchards, not fitted to the block (its detections alone cannot tell how much fruit
-//! they miss).
+//! points below the outer surface are the depths at which rays stopped: their survival S(d), the
+//! share of points deeper than d, is the chance that a ray of the reconstruction got through the
+//! leaves to depth d (Beer–Lambert gap probability, measured rather than assumed).
+//!
+//! Two key functions of depth (distance sampling, Buckland et al.):
+//!
+//! - **views**: a point of the cloud needs several images that see it, so an apple
+//!   is detected when at least m of the N oblique views from the alleys have a clear slant path
+//!   to it. A slant path to depth d crosses as many leaves as a reconstruction ray to depth k·d
+//!   (k, the path factor, > 1: the views are more oblique than the average ray), so each view is
+//!   clear with probability g = S(k·d), and p(d) = P(Binomial(N, g) ≥ m). Where g falls below
+//!   about m/N, p falls off a cliff, and the cliff sits wherever this block's survival curve puts
+//!   it: shallow in a leafy canopy, deep in an open one.
+//! - **depth** (the default): p(d) = exp(−(d/σ)^b) with scale σ = c·ℓ, ℓ the block's ray depth (an upper
+//!   quantile of the point depths). Its shape is the same in every block, only its scale moves.
+//!
+//! N, m, k (or c, b) are set on synthetic orchards, not fitted to the block: its detections alone
+//! cannot tell how much fruit they miss.
+
+use serde::{Deserialize, Serialize};
+
+/// Which key function of depth a block's detection follows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum DetectionModel {
+    /// At least m of N slant views clear: p(d) = P(Binomial(N, S(k·d)) ≥ m).
+    Views,
+    /// p(d) = exp(−(d/σ)^b), σ = c × the ray depth.
+    #[default]
+    Depth,
+}
+
+/// The key function with its block-level constants.
+#[derive(Debug, Clone, Copy)]
+enum Key {
+    /// Scale σ (metres) and shape b.
+    Depth { scale_m: f64, shape: f64 },
+    /// Views N, views needed m, path factor k.
+    Views { views: u32, needed: u32, path: f64 },
+}
 
 /// A block's detection function.
 #[derive(Debug, Clone)]
 pub struct DetectionFunction {
     /// Canopy point depths below the surface, sorted ascending, metres.
     depths: Vec<f64>,
-    /// Scale σ, metres.
-    pub scale_m: f64,
-    /// Shape b.
-    pub shape: f64,
+    key: Key,
+}
+
+/// P(Binomial(n, g) ≥ m), the chance that at least m of n views, each clear with probability
+/// g, are clear.
+pub fn at_least(n: u32, m: u32, g: f64) -> f64 {
+    let g = g.clamp(0.0, 1.0);
+    if m == 0 {
+        return 1.0;
+    }
+    if m > n {
+        return 0.0;
+    }
+    // 1 − Σ_{i<m} C(n, i) gⁱ (1 − g)ⁿ⁻ⁱ
+    let mut below = 0.0;
+    let mut choose = 1.0;
+    for i in 0..m {
+        below += choose * g.powi(i as i32) * (1.0 - g).powi((n - i) as i32);
+        choose *= (n - i) as f64 / (i + 1) as f64;
+    }
+    (1.0 - below).clamp(0.0, 1.0)
 }
 
 impl DetectionFunction {
@@ -29,11 +80,40 @@ impl DetectionFunction {
         depths.sort_by(|a, b| a.total_cmp(b));
         let mut f = DetectionFunction {
             depths,
-            scale_m: 0.0,
+            key: Key::Depth {
+                scale_m: 0.0,
+                shape,
+            },
+        };
+        f.key = Key::Depth {
+            scale_m: scale_factor * f.ray_depth_m(ray_quantile),
             shape,
         };
-        f.scale_m = scale_factor * f.ray_depth_m(ray_quantile);
         f
+    }
+
+    /// The "m of N views clear" detection function of a block from its canopy point depths
+    /// (metres, any order): `views` slant views, `needed` of them clear, path factor `path`.
+    pub fn views(mut depths: Vec<f64>, views: u32, needed: u32, path: f64) -> Self {
+        depths.retain(|d| d.is_finite());
+        depths.sort_by(|a, b| a.total_cmp(b));
+        DetectionFunction {
+            depths,
+            key: Key::Views {
+                views,
+                needed,
+                path,
+            },
+        }
+    }
+
+    /// True when the function cannot tell depths apart (no canopy depth to read): every apple
+    /// below the surface would count as unseeable.
+    pub fn is_degenerate(&self) -> bool {
+        match self.key {
+            Key::Depth { scale_m, .. } => scale_m <= 0.0,
+            Key::Views { .. } => self.depths.last().is_none_or(|&d| d <= 0.0),
+        }
     }
 
     /// Share of canopy points deeper than `d` metres (1 at d ≤ 0; 0 with no points).
@@ -59,15 +139,42 @@ impl DetectionFunction {
 
     /// Detection probability of an apple whose front is `d` metres below the surface.
     pub fn p(&self, d: f64) -> f64 {
-        if self.scale_m <= 0.0 {
-            return if d <= 0.0 { 1.0 } else { 0.0 };
+        match self.key {
+            Key::Depth { scale_m, shape } => {
+                if scale_m <= 0.0 {
+                    return if d <= 0.0 { 1.0 } else { 0.0 };
+                }
+                (-(d.max(0.0) / scale_m).powf(shape)).exp()
+            }
+            Key::Views {
+                views,
+                needed,
+                path,
+            } => at_least(views, needed, self.survival(path * d.max(0.0))),
         }
-        (-(d.max(0.0) / self.scale_m).powf(self.shape)).exp()
     }
 
     /// Depth where p falls to one half, metres: the deepest depth whose detections are trusted.
     pub fn half_depth_m(&self) -> f64 {
-        self.scale_m * std::f64::consts::LN_2.powf(1.0 / self.shape)
+        match self.key {
+            Key::Depth { scale_m, shape } => scale_m * std::f64::consts::LN_2.powf(1.0 / shape),
+            Key::Views { path, .. } => {
+                // p falls with depth: bisect between the surface and where no ray got through
+                let (mut lo, mut hi) = (0.0, self.depths.last().map_or(0.0, |d| d / path));
+                if self.p(hi) >= 0.5 {
+                    return hi;
+                }
+                for _ in 0..50 {
+                    let mid = 0.5 * (lo + hi);
+                    if self.p(mid) >= 0.5 {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                    }
+                }
+                lo
+            }
+        }
     }
 }
 
@@ -88,10 +195,69 @@ mod tests {
         }
         // the 75 % quantile of Exp(20) is ln 4 / 20 = 0.0693 m; σ = 0.5 × that
         let sigma = 0.5 * 4f64.ln() / 20.0;
-        assert!((f.scale_m - sigma).abs() < 1e-3, "{}", f.scale_m);
+        let half = sigma * std::f64::consts::LN_2;
+        assert!(
+            (f.half_depth_m() - half).abs() < 1e-3,
+            "{}",
+            f.half_depth_m()
+        );
         assert!((f.p(0.05) - (-0.05 / sigma).exp()).abs() < 0.01);
         assert!((f.p(f.half_depth_m()) - 0.5).abs() < 1e-9);
         assert_eq!(f.p(-0.01), 1.0);
         assert_eq!(DetectionFunction::new(vec![], 0.75, 1.0, 1.0).p(0.1), 0.0);
+    }
+
+    #[test]
+    fn at_least_m_of_n_is_the_binomial_tail() {
+        for g in [0.0, 0.1, 0.37, 0.8, 1.0] {
+            // 2 of 3: 3g²(1 − g) + g³
+            let want = 3.0 * g * g * (1.0 - g) + g * g * g;
+            assert!((at_least(3, 2, g) - want).abs() < 1e-12, "g {g}");
+            assert!((at_least(4, 1, g) - (1.0 - (1.0f64 - g).powi(4))).abs() < 1e-12);
+        }
+        assert_eq!(at_least(5, 0, 0.2), 1.0);
+        assert_eq!(at_least(2, 3, 0.9), 0.0);
+    }
+
+    #[test]
+    fn views_through_a_known_leaf_layer_give_the_known_detection_function() {
+        // a uniform leaf layer of extinction 20 /m: S(d) = exp(−20 d)
+        let kappa = 20.0;
+        let n = 20_000;
+        let depths: Vec<f64> = (0..n)
+            .map(|i| -(1.0 - (i as f64 + 0.5) / n as f64).ln() / kappa)
+            .collect();
+        let (views, needed, path) = (18, 2, 2.0);
+        let f = DetectionFunction::views(depths, views, needed, path);
+        assert!(!f.is_degenerate());
+        for d in [0.0, 0.01, 0.02, 0.04, 0.08] {
+            let want = at_least(views, needed, (-kappa * path * d).exp());
+            assert!(
+                (f.p(d) - want).abs() < 0.01,
+                "p({d}) {} want {want}",
+                f.p(d)
+            );
+        }
+        // a cliff: near 1 at the surface, near 0 a few centimetres deeper
+        assert!(
+            f.p(0.02) > 0.9 && f.p(0.12) < 0.05,
+            "{} {}",
+            f.p(0.02),
+            f.p(0.12)
+        );
+        // the half depth solves P(Bin(18, e^(−κkd)) ≥ 2) = 1/2
+        let half = f.half_depth_m();
+        let g = (-kappa * path * half).exp();
+        assert!(
+            (at_least(views, needed, g) - 0.5).abs() < 0.01,
+            "half {half}, g {g}"
+        );
+        // a leafier layer (twice the extinction) puts the cliff at half the depth
+        let leafy: Vec<f64> = (0..n)
+            .map(|i| -(1.0 - (i as f64 + 0.5) / n as f64).ln() / (2.0 * kappa))
+            .collect();
+        let g2 = DetectionFunction::views(leafy, views, needed, path).half_depth_m();
+        assert!((g2 - 0.5 * half).abs() < 0.002, "{g2} vs {half}");
+        assert!(DetectionFunction::views(vec![], 18, 2, 2.0).is_degenerate());
     }
 }

@@ -25,7 +25,7 @@ pub mod sample;
 
 use crate::detect::Apple;
 use canopy::Hedge;
-use detection::DetectionFunction;
+use detection::{DetectionFunction, DetectionModel};
 use orchard_core::{check, Error, Result};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -43,11 +43,22 @@ pub struct UnseenParams {
     /// Most canopy points of a block's sample that model its canopy (an even, deterministic
     /// thinning of the sample beyond this), bounding the cost per block.
     pub max_points: usize,
-    /// Quantile of the canopy points' depths below the surface taken as the block's ray depth.
+    /// Key function of the detection function: `views` (m of N slant views clear) or `depth`
+    /// (exp(−(d/σ)^b)).
+    pub detection: DetectionModel,
+    /// Slant views from the alleys that could see an apple (N of the `views` function).
+    pub views: u32,
+    /// Views that must see an apple for it to be detected (m of the `views` function).
+    pub views_needed: u32,
+    /// Slant path to depth d as a multiple of a reconstruction ray's path to it (k of the
+    /// `views` function: each view is clear with probability S(k·d)).
+    pub path_factor: f64,
+    /// Quantile of the canopy points' depths below the surface taken as the block's ray depth
+    /// (the `ray_depth_m` column; the scale of the `depth` function).
     pub ray_quantile: f64,
-    /// Scale of the detection function as a multiple of the ray depth (σ = c·ℓ).
+    /// Scale of the `depth` detection function as a multiple of the ray depth (σ = c·ℓ).
     pub scale_factor: f64,
-    /// Shape b of the detection function p(d) = exp(−(d/σ)^b).
+    /// Shape b of the `depth` detection function p(d) = exp(−(d/σ)^b).
     pub shape: f64,
     /// Where the band that measures the deep fruit starts, as a share of the half-detection
     /// depth (the band ends there).
@@ -78,6 +89,10 @@ impl Default for UnseenParams {
         UnseenParams {
             enabled: true,
             max_points: 60_000,
+            detection: DetectionModel::Depth,
+            views: 18,
+            views_needed: 2,
+            path_factor: 2.0,
             ray_quantile: 0.75,
             scale_factor: 0.75,
             shape: 1.0,
@@ -101,6 +116,16 @@ impl UnseenParams {
         let pos = check::positive;
         pos("unseen.scale_factor", self.scale_factor)?;
         pos("unseen.shape", self.shape)?;
+        pos("unseen.path_factor", self.path_factor)?;
+        if self.views_needed == 0 || self.views_needed > self.views {
+            return Err(Error::param(
+                "unseen.views_needed",
+                format!(
+                    "must be in 1..=unseen.views ({}), got {}",
+                    self.views, self.views_needed
+                ),
+            ));
+        }
         pos("unseen.cell_m", self.cell_m)?;
         pos("unseen.min_half_width_m", self.min_half_width_m)?;
         pos("unseen.max_half_width_m", self.max_half_width_m)?;
@@ -207,6 +232,18 @@ fn whole(items: &[Seen], half: f64, deep_m: f64, p: &UnseenParams) -> (f64, f64)
     (mass + deep * band_mass, count + deep * band_count)
 }
 
+/// The block's detection function of the configured kind from its canopy point depths.
+fn detection_function(depths: Vec<f64>, p: &UnseenParams) -> DetectionFunction {
+    match p.detection {
+        DetectionModel::Views => {
+            DetectionFunction::views(depths, p.views, p.views_needed, p.path_factor)
+        }
+        DetectionModel::Depth => {
+            DetectionFunction::new(depths, p.ray_quantile, p.scale_factor, p.shape)
+        }
+    }
+}
+
 /// Estimates a block's whole crop from its point sample and detected apples (`density` in
 /// kg/m³; `seed` seeds the bootstrap).
 pub fn estimate_block(
@@ -223,13 +260,8 @@ pub fn estimate_block(
     if apples.is_empty() {
         return UnseenEstimate::none("no detected apples");
     }
-    let f = DetectionFunction::new(
-        hedge.point_depths.clone(),
-        p.ray_quantile,
-        p.scale_factor,
-        p.shape,
-    );
-    if f.scale_m <= 0.0 {
+    let f = detection_function(hedge.point_depths.clone(), p);
+    if f.is_degenerate() {
         return UnseenEstimate::none("canopy too thin to model");
     }
     // apples outside every surface cell count as at the surface
@@ -306,6 +338,12 @@ mod tests {
         assert!(p.check().is_ok());
         assert!(UnseenParams {
             max_points: 100,
+            ..Default::default()
+        }
+        .check()
+        .is_err());
+        assert!(UnseenParams {
+            views_needed: 19,
             ..Default::default()
         }
         .check()
