@@ -10,16 +10,11 @@ follows l50 and l75 (R² and mean ratio).
     scripts/unseen_cliff.py DUMP.txt [DUMP.txt ...]
 
 Plain Python 3, no packages."""
+import os
 import sys
 
-
-def r2(x, y):
-    n = len(x)
-    mx, my = sum(x) / n, sum(y) / n
-    sxy = sum((a - mx) * (b - my) for a, b in zip(x, y))
-    sxx = sum((a - mx) ** 2 for a in x)
-    syy = sum((b - my) ** 2 for b in y)
-    return sxy * sxy / (sxx * syy) if sxx > 0 and syy > 0 else float("nan")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from unseen_score import r2  # noqa: E402
 
 
 def parse(path):
