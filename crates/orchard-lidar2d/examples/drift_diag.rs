@@ -3,7 +3,7 @@
 //! along the direction of travel, the part across it and the heading error.
 //! `cargo run --release -p orchard-lidar2d --example drift_diag -- SCENE|DIR SEED0 RUNS [k=v,...]`
 //! (keys: turn (degrees); the simulator's speed, noise, noisemax, gap, vib, vibm, wobble, oyaw,
-//! oscale; odo=0|1, fb=0|1 (a backward pass too, increments averaged), rmax; the registration's
+//! oscale, tilt (degrees), height; odo=0|1, fb=0|1 (a backward pass too, increments averaged), rmax; the registration's
 //! outer=0|1, key_m, key_rad, voxel, svoxel, avoxel, calib, views, radius, maxpts; ICP's p2l=0|1,
 //! trim, gate, iters, tol). `PROFILE=N` prints the error at N points of the run. The registration
 //! time is the calling thread's CPU time (Linux).
@@ -39,6 +39,13 @@ fn main() {
                 distance_m,
             }
         };
+        let mut input = input;
+        if let Ok(f) = std::env::var("RANGE_FACTOR") {
+            let f: f64 = f.parse().unwrap();
+            for sc in &mut input.log.scans {
+                sc.ranges_m.iter_mut().for_each(|r| *r *= f);
+            }
+        }
         let o = if odo { input.odometry.as_deref() } else { None };
         let cpu0 = thread_cpu_s();
         let t = std::time::Instant::now();
@@ -121,6 +128,8 @@ fn options(spec: &str) -> (Lidar2dParams, bool, bool) {
             "wobble" => p.sim.wobble_rad = f,
             "oyaw" => p.sim.odometry_yaw_sigma_rad = f,
             "oscale" => p.sim.odometry_scale_sigma = f,
+            "tilt" => p.sim.tilt_rad = f.to_radians(),
+            "height" => p.sim.sensor_height_m = f,
             "odo" => odo = f != 0.0,
             "fb" => fb = f != 0.0,
             "outer" => p.register.align_outer = f != 0.0,
@@ -138,6 +147,7 @@ fn options(spec: &str) -> (Lidar2dParams, bool, bool) {
             "maxpts" => p.register.max_scan_points = f as usize,
             "iters" => p.icp.max_iterations = f as usize,
             "tol" => p.icp.tolerance_m = f,
+            "rscale" => p.icp.range_scale_m = f,
             _ => panic!("unknown key {k}"),
         }
     }

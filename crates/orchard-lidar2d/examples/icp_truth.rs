@@ -2,7 +2,7 @@
 //! its true pose (the noise of a single alignment, without any drift of the map).
 //! `cargo run --release -p orchard-lidar2d --example icp_truth -- SCENE|DIR SEED [k=v,...]`
 //! (keys: p2l=0|1, voxel, avoxel, key_m (keyframe spacing of the true map), rmax (beams beyond
-//! it dropped)).
+//! it dropped), tilt (the simulator's scan-plane tilt, degrees)).
 
 #![allow(unused_crate_dependencies)]
 
@@ -28,6 +28,8 @@ fn main() {
             "avoxel" => p.register.align_voxel_m = f,
             "key_m" => p.register.keyframe_distance_m = f,
             "rmax" => p.scan.max_range_m = f,
+            "rscale" => p.icp.range_scale_m = f,
+            "tilt" => p.sim.tilt_rad = f.to_radians(),
             _ => panic!("{k}"),
         }
     }

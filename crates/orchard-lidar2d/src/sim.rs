@@ -37,6 +37,7 @@ use std::f64::consts::{FRAC_PI_2, PI, TAU};
 mod dense;
 mod scenes;
 mod serpentine;
+mod tilt;
 
 /// The simulated scenes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -111,6 +112,13 @@ pub struct SimParams {
     pub odometry_scale_sigma: f64,
     /// Odometry yaw noise per scan, radians.
     pub odometry_yaw_sigma_rad: f64,
+    /// Tilt of the scan plane (our option, 0: level): the pitch and roll of every scan are a
+    /// slowly varying series of this standard deviation, radians, and the crowns get a height
+    /// (foliage from a base height of 0.4–0.6 m, a trunk below), so a tilted plane cuts the far
+    /// crowns at other heights (module `tilt`).
+    pub tilt_rad: f64,
+    /// Height of the scan plane above the ground, metres (with [`SimParams::tilt_rad`]).
+    pub sensor_height_m: f64,
 }
 
 impl Default for SimParams {
@@ -128,6 +136,8 @@ impl Default for SimParams {
             leaf_gap: 0.05,
             odometry_scale_sigma: 0.02,
             odometry_yaw_sigma_rad: 0.002,
+            tilt_rad: 0.0,
+            sensor_height_m: 0.65,
         }
     }
 }
@@ -142,6 +152,13 @@ impl SimParams {
         }
         super::positive("lidar2d.sim.rate_hz", self.rate_hz)?;
         super::positive("lidar2d.sim.max_range_m", self.max_range_m)?;
+        if !(0.0..0.2).contains(&self.tilt_rad) {
+            return Err(Error::param(
+                "lidar2d.sim.tilt_rad",
+                "must be in [0, 0.2) radians",
+            ));
+        }
+        super::positive("lidar2d.sim.sensor_height_m", self.sensor_height_m)?;
         if !(0.0..1.0).contains(&self.leaf_gap) {
             return Err(Error::param("lidar2d.sim.leaf_gap", "must be in [0, 1)"));
         }
@@ -242,6 +259,9 @@ struct Obstacle {
     /// Foliage gaps: bearings (from the centre, radians) and half widths where beams pass
     /// through with [`FOLIAGE_GAP_PASS`].
     gaps: Vec<(f64, f64)>,
+    /// A crown's base height and trunk (only with a tilting scan plane; `None`: a vertical
+    /// prism).
+    base: Option<tilt::CrownBase>,
 }
 
 /// The chance that a beam passes through a crown's foliage gap.
@@ -271,6 +291,7 @@ fn polygon(centre: [f64; 2], r0: f64, harm: &[(f64, f64, f64)], n: usize) -> Obs
         porous: true,
         depth_m: 0.06,
         gaps: Vec::new(),
+        base: None,
     }
 }
 
@@ -294,6 +315,7 @@ fn solid_box(centre: [f64; 2], hx: f64, hy: f64) -> Obstacle {
         porous: false,
         depth_m: 0.0,
         gaps: Vec::new(),
+        base: None,
     }
 }
 
@@ -462,7 +484,14 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
         Scene::Serpentine => 5,
     };
     let mut rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, scene_id));
-    let world = build(scene, &mut rng);
+    let mut world = build(scene, &mut rng);
+    // The tilt draws from a stream of its own: without it the run is unchanged.
+    let mut tilt_rng = ChaCha8Rng::seed_from_u64(mix_seed(seed, 100 + scene_id));
+    let tilting = params.tilt_rad > 0.0;
+    if tilting {
+        tilt::raise_crowns(&mut world.statics, &mut tilt_rng);
+    }
+    let mut plane = tilt::Tilt::level(params.sensor_height_m);
     let speed = rng.gen_range(params.speed_mps[0]..=params.speed_mps[1]);
     let dt = 1.0 / params.rate_hz;
     let wob_period = rng.gen_range(4.0..9.0);
@@ -525,16 +554,22 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
             next_bump = t + rng.gen_range(2.0..5.0);
         }
         let pitch = if t < bump_until { bump_pitch } else { 0.0 };
+        let tilt = if tilting {
+            plane = plane.next(params.tilt_rad, &mut tilt_rng);
+            Some(plane)
+        } else {
+            None
+        };
         let mut ranges = vec![f64::INFINITY; params.beams];
         for o in &world.statics {
-            beams.cast(o, pose, &mut ranges, &mut rng);
+            beams.cast(o, pose, tilt, &mut ranges, &mut rng);
         }
         for w in &world.walkers {
             let c = [w.start[0] + w.vel[0] * t, w.start[1] + w.vel[1] * t];
             let o = solid_circle(c, w.r);
-            beams.cast(&o, pose, &mut ranges, &mut rng);
+            beams.cast(&o, pose, tilt, &mut ranges, &mut rng);
         }
-        let angles = beams.finish(&mut ranges, pitch, &mut rng);
+        let angles = beams.finish(&mut ranges, pitch, tilt, &mut rng);
         scans.push(Scan {
             frame: scans.len(),
             t_s: t,
@@ -578,8 +613,16 @@ struct Beams<'a> {
 
 impl Beams<'_> {
     /// Shortens the ranges of the beams from `pose` that hit obstacle `o` (a porous crown lets
-    /// some through and is hit somewhat inside its outline).
-    fn cast(&self, o: &Obstacle, pose: Pose2, ranges: &mut [f64], rng: &mut ChaCha8Rng) {
+    /// some through and is hit somewhat inside its outline); with a `tilt`, the crowns are cut
+    /// at the height each beam is at and the ranges are slant ranges.
+    fn cast(
+        &self,
+        o: &Obstacle,
+        pose: Pose2,
+        tilt: Option<tilt::Tilt>,
+        ranges: &mut [f64],
+        rng: &mut ChaCha8Rng,
+    ) {
         let (params, inc) = (self.params, self.inc);
         let (dx, dy) = (o.centre[0] - pose.x, o.centre[1] - pose.y);
         let d = dx.hypot(dy);
@@ -593,8 +636,19 @@ impl Beams<'_> {
         for kk in k0..=k1 {
             let k = kk.rem_euclid(params.beams as i64) as usize;
             let a = -PI + k as f64 * inc + pose.yaw;
-            if let Some(tt) = ray_polygon([pose.x, pose.y], [a.cos(), a.sin()], &o.verts) {
-                let tt = if o.porous {
+            let (origin, dir) = ([pose.x, pose.y], [a.cos(), a.sin()]);
+            let (found, elevation) = match tilt {
+                None => (
+                    ray_polygon(origin, dir, &o.verts).map(|t| (t, !o.porous)),
+                    0.0,
+                ),
+                Some(tl) => {
+                    let e = tl.elevation(-PI + k as f64 * inc);
+                    (tilt::hit(o, origin, dir, e, tl.height_m), e)
+                }
+            };
+            if let Some((tt, solid)) = found {
+                let tt = if !solid {
                     let pass = if o.gaps.is_empty() {
                         params.leaf_gap
                     } else {
@@ -618,6 +672,11 @@ impl Beams<'_> {
                 } else {
                     tt
                 };
+                let tt = if tilt.is_some() {
+                    tt / elevation.cos()
+                } else {
+                    tt
+                };
                 if tt < ranges[k] {
                     ranges[k] = tt;
                 }
@@ -627,7 +686,13 @@ impl Beams<'_> {
 
     /// The beam angles of a scan; the ranges get the ground seen when the sensor pitches, the
     /// mount behind the sensor, the dropouts (0) and the range noise.
-    fn finish(&self, ranges: &mut [f64], pitch: f64, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    fn finish(
+        &self,
+        ranges: &mut [f64],
+        pitch: f64,
+        tilt: Option<tilt::Tilt>,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<f64> {
         let (params, inc) = (self.params, self.inc);
         let (noise_sigma, noise_max) = (self.noise_sigma, self.noise_max);
         let mut angles = Vec::with_capacity(params.beams);
@@ -639,6 +704,9 @@ impl Beams<'_> {
                 if rg < *r {
                     *r = rg;
                 }
+            }
+            if let Some(rg) = tilt.and_then(|t| t.ground_range(t.elevation(a))) {
+                *r = r.min(rg);
             }
             if a.abs() > 170f64.to_radians() {
                 *r = 0.05; // the mount behind the sensor
