@@ -147,7 +147,6 @@ fn options(spec: &str) -> (Lidar2dParams, bool, bool) {
             "maxpts" => p.register.max_scan_points = f as usize,
             "iters" => p.icp.max_iterations = f as usize,
             "tol" => p.icp.tolerance_m = f,
-            "rscale" => p.icp.range_scale_m = f,
             _ => panic!("unknown key {k}"),
         }
     }

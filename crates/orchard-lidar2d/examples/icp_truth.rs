@@ -28,7 +28,6 @@ fn main() {
             "avoxel" => p.register.align_voxel_m = f,
             "key_m" => p.register.keyframe_distance_m = f,
             "rmax" => p.scan.max_range_m = f,
-            "rscale" => p.icp.range_scale_m = f,
             "tilt" => p.sim.tilt_rad = f.to_radians(),
             _ => panic!("{k}"),
         }

@@ -61,9 +61,6 @@ pub struct IcpParams {
     /// Pair a source point with its projection onto the local line through the target's nearest
     /// points (where the target is locally line-like) instead of the nearest point itself.
     pub point_to_line: bool,
-    /// Range weighting (our addition; 0: every pair weighs the same): a pair whose source point
-    /// lies `r` metres from the sensor weighs `1 / (1 + (r / range_scale_m)²)` in the solve.
-    pub range_scale_m: f64,
 }
 
 impl Default for IcpParams {
@@ -76,7 +73,6 @@ impl Default for IcpParams {
             trim_fraction: 0.9,
             min_pairs: 20,
             point_to_line: true,
-            range_scale_m: 0.0,
         }
     }
 }
@@ -144,42 +140,6 @@ pub fn solve_pairs(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Option<Pose2> {
         let (xt, yt) = (dst[i][0] - ct[0], dst[i][1] - ct[1]);
         num += xs * yt - ys * xt;
         den += xs * xt + ys * yt;
-    }
-    if !(num.is_finite() && den.is_finite()) || (num == 0.0 && den == 0.0) {
-        return None;
-    }
-    let theta = num.atan2(den);
-    let (s, c) = theta.sin_cos();
-    let tx = ct[0] - (c * cs[0] - s * cs[1]);
-    let ty = ct[1] - (s * cs[0] + c * cs[1]);
-    Some(Pose2::new(tx, ty, theta))
-}
-
-/// [`solve_pairs`] with a weight per pair (weighted centroids and sums).
-pub fn solve_weighted(src: &[[f64; 2]], dst: &[[f64; 2]], w: &[f64]) -> Option<Pose2> {
-    let n = src.len().min(dst.len()).min(w.len());
-    if n < 2 {
-        return None;
-    }
-    let (mut cs, mut ct, mut sw) = ([0.0; 2], [0.0; 2], 0.0);
-    for i in 0..n {
-        cs[0] += w[i] * src[i][0];
-        cs[1] += w[i] * src[i][1];
-        ct[0] += w[i] * dst[i][0];
-        ct[1] += w[i] * dst[i][1];
-        sw += w[i];
-    }
-    if !(sw > 0.0) {
-        return None;
-    }
-    cs = [cs[0] / sw, cs[1] / sw];
-    ct = [ct[0] / sw, ct[1] / sw];
-    let (mut num, mut den) = (0.0, 0.0);
-    for i in 0..n {
-        let (xs, ys) = (src[i][0] - cs[0], src[i][1] - cs[1]);
-        let (xt, yt) = (dst[i][0] - ct[0], dst[i][1] - ct[1]);
-        num += w[i] * (xs * yt - ys * xt);
-        den += w[i] * (xs * xt + ys * yt);
     }
     if !(num.is_finite() && den.is_finite()) || (num == 0.0 && den == 0.0) {
         return None;
@@ -717,7 +677,6 @@ pub fn align(
     let mut pairs: Vec<(f64, usize, usize)> = Vec::with_capacity(source.len());
     let mut src = Vec::with_capacity(source.len());
     let mut dst = Vec::with_capacity(source.len());
-    let mut weights = Vec::new();
     let gate_sq = params.gate_m * params.gate_m;
     let mut result = IcpResult {
         pose,
@@ -798,18 +757,7 @@ pub fn align(
             }
             sum_sq += d2;
         }
-        let solved = if params.range_scale_m > 0.0 {
-            let inv = 1.0 / (params.range_scale_m * params.range_scale_m);
-            weights.clear();
-            weights.extend(pairs.iter().map(|&(_, i, _)| {
-                let q = source[i];
-                1.0 / (1.0 + (q[0] * q[0] + q[1] * q[1]) * inv)
-            }));
-            solve_weighted(&src, &dst, &weights)
-        } else {
-            solve_pairs(&src, &dst)
-        };
-        let Some(delta) = solved else {
+        let Some(delta) = solve_pairs(&src, &dst) else {
             return Err(Error::Numeric("ICP: degenerate point pairs".into()));
         };
         pose = delta.compose(&pose);
