@@ -100,6 +100,10 @@ pub struct SimulateArgs {
     /// forward; truth and odometry are then in that frame too).
     #[arg(long, default_value = "x-forward")]
     pub sensor_frame: String,
+    /// Tilt the scan plane: pitch and roll vary from scan to scan with this standard deviation,
+    /// degrees, and the crowns get a height (lidar2d.sim.tilt_rad).
+    #[arg(long, value_name = "DEG")]
+    pub tilt_deg: Option<f64>,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -133,6 +137,9 @@ pub struct EvaluateArgs {
     /// Turn the sensor frame by this many degrees first (lidar2d.eval.sensor_turn_deg).
     #[arg(long, value_name = "DEG", allow_hyphen_values = true)]
     pub turn_deg: Option<f64>,
+    /// Simulate a tilting scan plane, degrees (standard deviation; lidar2d.sim.tilt_rad).
+    #[arg(long, value_name = "DEG")]
+    pub tilt_deg: Option<f64>,
 }
 
 /// Runs `orchard lidar2d`.
@@ -155,7 +162,13 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             apply_overrides(&mut params, None, None, a.method.as_deref())?;
             trees_cmd(a, &params, common, seed)
         }
-        Lidar2dCommand::Simulate(a) => simulate_cmd(a, &params, common, seed),
+        Lidar2dCommand::Simulate(a) => {
+            if let Some(t) = a.tilt_deg {
+                params.sim.tilt_rad = t.to_radians();
+            }
+            params.check()?;
+            simulate_cmd(a, &params, common, seed)
+        }
         Lidar2dCommand::Evaluate(a) => {
             apply_overrides(&mut params, a.mode.as_deref(), None, a.method.as_deref())?;
             if a.no_odometry {
@@ -163,6 +176,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             }
             if let Some(t) = a.turn_deg {
                 params.eval.sensor_turn_deg = t;
+            }
+            if let Some(t) = a.tilt_deg {
+                params.sim.tilt_rad = t.to_radians();
             }
             params.check()?;
             evaluate_cmd(a, &params, common, seed)

@@ -35,10 +35,8 @@ impl Moments {
     /// sum of squared residuals (m²), mean lateral offset).
     fn fit(&self, a: usize, b: usize) -> Option<([f64; 2], f64, f64, f64)> {
         let (pa, pb) = (&self.pre[a], &self.pre[b]);
-        let m: Vec<f64> = (0..11).map(|k| pb[k] - pa[k]).collect();
-        let [n, sx, sy, sxx, sxy, syy, sxz, syz, sz, szz, sl] = [
-            m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], m[8], m[9], m[10],
-        ];
+        let m: [f64; 11] = std::array::from_fn(|k| pb[k] - pa[k]);
+        let [n, sx, sy, sxx, sxy, syy, sxz, syz, sz, szz, sl] = m;
         if n < 3.0 {
             return None;
         }
@@ -66,21 +64,19 @@ impl Moments {
 /// the piece along the path; cost: the sum of squared radial residuals plus
 /// [`TreeParams::arc_tree_cost_m2`]) or clutter (cost [`TreeParams::arc_clutter_cost_m2`] per
 /// point). The cheapest chain is returned, crowns and clutter pieces alike (the clutter fails
-/// the dynamic test later).
-fn arc_chain(cpts: Vec<[f64; 2]>, frame: &PathFrame, params: &TreeParams) -> Vec<Vec<[f64; 2]>> {
+/// the dynamic test later). `sl` holds each point with its arc length and absolute lateral
+/// offset in `frame`.
+fn arc_chain(
+    mut sl: Vec<(f64, f64, [f64; 2])>,
+    frame: &PathFrame,
+    params: &TreeParams,
+) -> Vec<Vec<[f64; 2]>> {
     let bin = 0.1;
-    let mut sl: Vec<(f64, f64, [f64; 2])> = cpts
-        .iter()
-        .map(|p| {
-            let (s, l) = frame.project(*p);
-            (s, l.abs(), *p)
-        })
-        .collect();
-    sl.sort_by(|a, b| a.0.total_cmp(&b.0));
     let n = sl.len();
     if n < 2 * params.dyn_pts[0].max(3) {
-        return vec![cpts];
+        return vec![sl.into_iter().map(|v| v.2).collect()];
     }
+    sl.sort_by(|a, b| a.0.total_cmp(&b.0));
     let s0 = sl[0].0;
     let nb = ((sl[n - 1].0 - s0) / bin).floor() as usize + 1;
     // start[k]: index of the first point in bin k or later.
@@ -169,22 +165,28 @@ pub(super) fn runs(
     frame: &PathFrame,
     params: &TreeParams,
 ) -> Vec<Vec<[f64; 2]>> {
-    let mut ranged: Vec<(f64, f64, Vec<[f64; 2]>)> = clusters
+    // Each point with its arc length and absolute lateral offset, projected once.
+    type Projected = Vec<(f64, f64, [f64; 2])>;
+    let mut ranged: Vec<(f64, f64, Projected)> = clusters
         .into_iter()
         .filter(|c| !c.is_empty())
         .map(|c| {
             let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for p in &c {
-                let s = frame.project(*p).0;
-                lo = lo.min(s);
-                hi = hi.max(s);
-            }
-            (lo, hi, c)
+            let sl: Projected = c
+                .iter()
+                .map(|p| {
+                    let (s, l) = frame.project(*p);
+                    lo = lo.min(s);
+                    hi = hi.max(s);
+                    (s, l.abs(), *p)
+                })
+                .collect();
+            (lo, hi, sl)
         })
         .collect();
     ranged.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut out = Vec::new();
-    let mut run: Vec<[f64; 2]> = Vec::new();
+    let mut run: Projected = Vec::new();
     let mut run_hi = f64::NEG_INFINITY;
     for (lo, hi, c) in ranged {
         if !run.is_empty() && lo > run_hi + params.eps_m {

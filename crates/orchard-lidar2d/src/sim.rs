@@ -137,7 +137,7 @@ impl Default for SimParams {
             odometry_scale_sigma: 0.02,
             odometry_yaw_sigma_rad: 0.002,
             tilt_rad: 0.0,
-            sensor_height_m: 0.65,
+            sensor_height_m: 0.9,
         }
     }
 }
