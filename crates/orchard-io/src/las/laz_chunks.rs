@@ -98,11 +98,18 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
             ),
         ));
     }
-    if fixed.is_none() {
+    let layered = compressor == 3;
+    if fixed.is_none() || layered {
         f.seek(SeekFrom::Start(data_start))
             .map_err(|e| Error::io(path, e))?;
         let table = ChunkTable::read_from(&mut f, &vlr)
             .map_err(|e| Error::bad_input(path, format!("corrupt LAZ chunk table: {e}")))?;
+        if layered {
+            check_layers(&mut f, path, &vlr, record, data_start, file_len, &table)?;
+        }
+        if fixed.is_some() {
+            return Ok(());
+        }
         if let Some((k, e)) = table
             .as_ref()
             .iter()
@@ -122,6 +129,72 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
     Ok(())
 }
 
+/// The layers of one item of a layered (LAS 1.4) laszip VLR, `None` for an item the layered
+/// coder does not have.
+fn item_layers(item: &laz::LazItem) -> Option<u64> {
+    use laz::LazItemType as T;
+    match item.item_type() {
+        T::Point14 => Some(9),
+        T::RGB14 | T::WavePacket14 => Some(1),
+        T::RGBNIR14 => Some(2),
+        T::Byte14(n) => Some(u64::from(n)),
+        _ => None,
+    }
+}
+
+/// Checks each chunk of a layered LAZ file: a chunk starts with one raw point, its point count
+/// and the byte size of every layer (u32 each), which the laz crate allocates before reading
+/// them. Their sum must fit in the chunk (its byte count in `table`, and the file).
+fn check_layers(
+    f: &mut File,
+    path: &Path,
+    vlr: &LazVlr,
+    record: u64,
+    data_start: u64,
+    file_len: u64,
+    table: &ChunkTable,
+) -> Result<()> {
+    use std::io::Read;
+    let Some(layers) = vlr
+        .items()
+        .iter()
+        .map(item_layers)
+        .try_fold(0u64, |t, n| Some(t + n?))
+    else {
+        return Ok(());
+    };
+    let head = record + 4 + 4 * layers;
+    let mut sizes = vec![0u8; (4 * layers) as usize];
+    // The first chunk follows the 8-byte chunk-table offset.
+    let mut at = data_start + 8;
+    for (k, entry) in table.as_ref().iter().enumerate() {
+        let room = entry.byte_count.min(file_len.saturating_sub(at));
+        if room < head {
+            // A chunk too short for its own head: the laz crate reports the read.
+            break;
+        }
+        f.seek(SeekFrom::Start(at + record + 4))
+            .map_err(|e| Error::io(path, e))?;
+        f.read_exact(&mut sizes).map_err(|e| Error::io(path, e))?;
+        let claimed: u64 = sizes
+            .chunks_exact(4)
+            .map(|b| u64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
+            .sum();
+        if claimed > room - head {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "LAZ chunk {k}'s layers claim {claimed} bytes but the chunk holds {} after \
+                     its first point and layer sizes: corrupt chunk",
+                    room - head
+                ),
+            ));
+        }
+        at = at.saturating_add(entry.byte_count);
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use crate::write::{write_cloud, WriteOptions};
@@ -130,6 +203,11 @@ mod tests {
 
     /// A LAZ of `n` coloured points, written by our own writer.
     fn small_laz(dir: &Path, n: usize) -> PathBuf {
+        small_laz_as(dir, n, WriteOptions::default().point_format)
+    }
+
+    /// The same in point format `format` (7: LAS 1.4, layered compression).
+    fn small_laz_as(dir: &Path, n: usize, format: crate::write::LasPointFormat) -> PathBuf {
         let mut pts = PointChunk::default();
         for i in 0..n {
             let f = i as f64;
@@ -138,6 +216,7 @@ mod tests {
         let path = dir.join("cloud.laz");
         let opts = WriteOptions {
             scale: [0.001; 3],
+            point_format: format,
             ..Default::default()
         };
         write_cloud(&path, &pts, &opts, false).unwrap();
@@ -239,6 +318,24 @@ mod tests {
             )),
             "{e}"
         );
+    }
+
+    #[test]
+    fn layer_sizes_beyond_their_chunk_are_refused_before_allocating() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz_as(dir.path(), 300, crate::write::LasPointFormat::Las14Format7);
+        let (_, pts) = crate::CloudReader::read_all(&path).unwrap();
+        assert_eq!(pts.len(), 300);
+        let mut b = std::fs::read(&path).unwrap();
+        // The first chunk: the 8-byte table offset, one raw 36-byte point, the u32 count, then
+        // the layer sizes; the first of them is set to 2 GB.
+        let data = u32::from_le_bytes(b[96..100].try_into().unwrap()) as usize;
+        let first_size = data + 8 + 36 + 4;
+        b[first_size..first_size + 4].copy_from_slice(&(1u32 << 31).to_le_bytes());
+        std::fs::write(&path, &b).unwrap();
+        let e = open_error(&path);
+        assert!(e.contains("cloud.laz"), "{e}");
+        assert!(e.contains("LAZ chunk 0's layers claim 2147"), "{e}");
     }
 
     #[test]
