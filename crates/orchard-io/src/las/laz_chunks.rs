@@ -237,6 +237,18 @@ mod tests {
         panic!("no laszip VLR");
     }
 
+    /// The start of the point data in a LAS file's bytes.
+    fn data_offset(b: &[u8]) -> usize {
+        u32::from_le_bytes(b[96..100].try_into().unwrap()) as usize
+    }
+
+    /// Sets the number of chunks the chunk table of a LAZ file's bytes declares.
+    fn set_chunk_count(b: &mut [u8], n: u32) {
+        let data = data_offset(b);
+        let table = i64::from_le_bytes(b[data..data + 8].try_into().unwrap()) as usize;
+        b[table + 4..table + 8].copy_from_slice(&n.to_le_bytes());
+    }
+
     fn open_error(path: &Path) -> String {
         match crate::CloudReader::read_all(path) {
             Ok(_) => panic!("{} was read", path.display()),
@@ -271,9 +283,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = small_laz(dir.path(), 300);
         let mut b = std::fs::read(&path).unwrap();
-        let data = u32::from_le_bytes(b[96..100].try_into().unwrap()) as usize;
-        let table = i64::from_le_bytes(b[data..data + 8].try_into().unwrap()) as usize;
-        b[table + 4..table + 8].copy_from_slice(&3_000_000_000u32.to_le_bytes());
+        set_chunk_count(&mut b, 3_000_000_000);
         std::fs::write(&path, &b).unwrap();
         let e = open_error(&path);
         assert!(e.contains("chunk table lists 3000000000 chunks"), "{e}");
@@ -289,9 +299,7 @@ mod tests {
         let mut b = std::fs::read(&path).unwrap();
         let vlr = laszip_payload(&b) - 54;
         b[vlr + 2 + 15] = 1;
-        let data = u32::from_le_bytes(b[96..100].try_into().unwrap()) as usize;
-        let table = i64::from_le_bytes(b[data..data + 8].try_into().unwrap()) as usize;
-        b[table + 4..table + 8].copy_from_slice(&3_000_000_000u32.to_le_bytes());
+        set_chunk_count(&mut b, 3_000_000_000);
         std::fs::write(&path, &b).unwrap();
         let e = open_error(&path);
         assert!(e.contains("chunk table lists 3000000000 chunks"), "{e}");
@@ -329,8 +337,7 @@ mod tests {
         let mut b = std::fs::read(&path).unwrap();
         // The first chunk: the 8-byte table offset, one raw 36-byte point, the u32 count, then
         // the layer sizes; the first of them is set to 2 GB.
-        let data = u32::from_le_bytes(b[96..100].try_into().unwrap()) as usize;
-        let first_size = data + 8 + 36 + 4;
+        let first_size = data_offset(&b) + 8 + 36 + 4;
         b[first_size..first_size + 4].copy_from_slice(&(1u32 << 31).to_le_bytes());
         std::fs::write(&path, &b).unwrap();
         let e = open_error(&path);
