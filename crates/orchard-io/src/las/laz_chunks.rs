@@ -98,18 +98,15 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
             ),
         ));
     }
-    let layered = compressor == 3;
-    if fixed.is_none() || layered {
-        f.seek(SeekFrom::Start(data_start))
-            .map_err(|e| Error::io(path, e))?;
-        let table = ChunkTable::read_from(&mut f, &vlr)
-            .map_err(|e| Error::bad_input(path, format!("corrupt LAZ chunk table: {e}")))?;
-        if layered {
-            check_layers(&mut f, path, &vlr, record, data_start, file_len, &table)?;
-        }
-        if fixed.is_some() {
-            return Ok(());
-        }
+    f.seek(SeekFrom::Start(data_start))
+        .map_err(|e| Error::io(path, e))?;
+    let table = ChunkTable::read_from(&mut f, &vlr)
+        .map_err(|e| Error::bad_input(path, format!("corrupt LAZ chunk table: {e}")))?;
+    check_byte_counts(path, data_bytes, &table)?;
+    if compressor == 3 {
+        check_layers(&mut f, path, &vlr, record, data_start, file_len, &table)?;
+    }
+    if fixed.is_none() {
         if let Some((k, e)) = table
             .as_ref()
             .iter()
@@ -125,6 +122,30 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
                 ),
             ));
         }
+    }
+    Ok(())
+}
+
+/// Checks that the chunks' compressed sizes in `table` fit in the `data_bytes` bytes of the
+/// file after the header and VLRs: the parallel decompressor reads the chunks it decodes in one
+/// buffer of their summed byte counts, so a corrupt count (up to 4 GB each) is an allocation of
+/// that size from a file of a few hundred bytes.
+fn check_byte_counts(path: &Path, data_bytes: u64, table: &ChunkTable) -> Result<()> {
+    // The chunks follow the 8-byte chunk-table offset.
+    let room = data_bytes.saturating_sub(8);
+    let claimed = table
+        .as_ref()
+        .iter()
+        .fold(0u64, |t, e| t.saturating_add(e.byte_count));
+    if claimed > room {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "the LAZ chunk table's {} chunks claim {claimed} compressed bytes but the file \
+                 holds {room} bytes of point data: corrupt chunk table",
+                table.as_ref().len()
+            ),
+        ));
     }
     Ok(())
 }
@@ -263,6 +284,31 @@ mod tests {
         let (info, pts) = crate::CloudReader::read_all(&path).unwrap();
         assert_eq!(info.point_count, 300);
         assert_eq!(pts.len(), 300);
+    }
+
+    #[test]
+    fn chunk_byte_counts_beyond_the_file_are_refused_before_allocating() {
+        use laz::laszip::ChunkTable;
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz(dir.path(), 300);
+        let b = std::fs::read(&path).unwrap();
+        let vlr = laz::LazVlr::from_buffer(&b[laszip_payload(&b)..data_offset(&b)]).unwrap();
+        let data = data_offset(&b);
+        let mut cursor = std::io::Cursor::new(&b);
+        cursor.set_position(data as u64);
+        let mut table = ChunkTable::read_from(&mut cursor, &vlr).unwrap();
+        let mut entries: Vec<_> = table.as_ref().to_vec();
+        entries[0].byte_count = 2_000_000_000;
+        table.truncate(0);
+        entries.into_iter().for_each(|e| table.push(e));
+        let at = i64::from_le_bytes(b[data..data + 8].try_into().unwrap()) as usize;
+        let mut patched = b[..at].to_vec();
+        table.write_to(&mut patched, &vlr).unwrap();
+        std::fs::write(&path, &patched).unwrap();
+        let e = open_error(&path);
+        assert!(e.contains("cloud.laz"), "{e}");
+        assert!(e.contains("claim 2000000000 compressed bytes"), "{e}");
+        assert!(e.contains("corrupt chunk table"), "{e}");
     }
 
     #[test]
