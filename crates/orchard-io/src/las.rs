@@ -313,7 +313,9 @@ fn contained<T>(path: &Path, what: &str, f: impl FnOnce() -> las::Result<T>) -> 
     let _quiet = crate::QuietPanics::new();
     match catch_unwind(AssertUnwindSafe(f)) {
         Ok(Ok(v)) => Ok(v),
-        Ok(Err(las::Error::Io(e))) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
+        Ok(Err(
+            las::Error::Io(e) | las::Error::LasZipError(laz::LasZipError::IoError(e)),
+        )) if e.kind() == std::io::ErrorKind::UnexpectedEof => {
             Err(Error::bad_input(
                 path,
                 format!("{what}: the file ends early ({e}): truncated, corrupt compressed data, or a count in its header (VLRs, points) larger than what it holds"),

@@ -82,8 +82,7 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
     let Some(chunks) =
         chunk_table_at(&mut f, data_start, file_len).and_then(|at| declared_chunks(&mut f, at))
     else {
-        // No chunk table offset: the laz crate reports the missing table.
-        return Ok(());
+        return truncated_table(&mut f, path, data_start, file_len);
     };
     // The header's point count may be stale (a warning elsewhere), so only the data's size
     // bounds the chunk count: the table reader allocates an entry per declared chunk.
@@ -122,6 +121,29 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
                 ),
             ));
         }
+    }
+    Ok(())
+}
+
+/// Explains a chunk table that [`chunk_table_at`] did not find: when the offset at the start of
+/// the point data lies past the end of the file, the file was cut short (an incomplete download
+/// or copy), which the laz crate would report only as "failed to fill whole buffer". Any other
+/// case is left to the laz crate.
+fn truncated_table(f: &mut File, path: &Path, data_start: u64, file_len: u64) -> Result<()> {
+    use std::io::Read;
+    let mut word = [0u8; 8];
+    let read = f
+        .seek(SeekFrom::Start(data_start))
+        .and_then(|_| f.read_exact(&mut word));
+    let at = i64::from_le_bytes(word);
+    if read.is_ok() && at > data_start as i64 && (at as u64).saturating_add(8) > file_len {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "truncated: the LAZ chunk table should start at byte {at} but the file ends at \
+                 byte {file_len} (an incomplete download or copy?)"
+            ),
+        ));
     }
     Ok(())
 }
@@ -309,6 +331,20 @@ mod tests {
         assert!(e.contains("cloud.laz"), "{e}");
         assert!(e.contains("claim 2000000000 compressed bytes"), "{e}");
         assert!(e.contains("corrupt chunk table"), "{e}");
+    }
+
+    #[test]
+    fn a_laz_cut_short_is_reported_as_truncated() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz(dir.path(), 300);
+        let b = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &b[..b.len() * 2 / 3]).unwrap();
+        let e = open_error(&path);
+        assert!(e.contains("cloud.laz"), "{e}");
+        assert!(
+            e.contains("truncated: the LAZ chunk table should start at byte"),
+            "{e}"
+        );
     }
 
     #[test]
