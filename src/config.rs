@@ -69,6 +69,18 @@ impl Config {
         }
     }
 
+    /// Checks every section's parameters (each stage's own `check`), so that `orchard config`
+    /// can vouch for a file before a long run reads it; errors name the config key.
+    pub fn check(&self) -> Result<()> {
+        self.colour.check()?;
+        self.detect.check()?;
+        self.yields.check()?;
+        self.ground.check()?;
+        self.local_ground.check()?;
+        self.unseen.check()?;
+        self.lidar2d.check()
+    }
+
     /// The configuration as TOML, as `orchard config` prints it; a value TOML cannot hold (an
     /// integer of 2⁶³ or more, such as a large seed) becomes a comment line instead.
     pub fn to_toml(&self) -> String {
@@ -86,6 +98,16 @@ impl Config {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn the_defaults_pass_every_check_and_a_bad_value_is_named() {
+        Config::default().check().unwrap();
+        let cfg = Config::from_toml("[detect.small_fruit]\nshare = nan\n").unwrap();
+        let e = cfg.check().unwrap_err().to_string();
+        assert!(e.contains("detect.small_fruit.share"), "{e}");
+        let cfg = Config::from_toml("[unseen]\nviews = 0\n").unwrap();
+        assert!(cfg.check().is_err());
+    }
 
     #[test]
     fn a_seed_beyond_toml_integers_is_an_error_not_a_silent_comment() {

@@ -152,6 +152,24 @@ fn thread_count_beyond_the_cap_is_capped_with_a_warning() {
     );
 }
 
+#[test]
+fn config_names_a_value_no_stage_accepts_and_exits_nonzero() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("bad.toml");
+    std::fs::write(&cfg, "[detect.small_fruit]\nshare = nan\n").unwrap();
+    let o = orchard(["--config", cfg.to_str().unwrap(), "config"]);
+    no_panic(&o);
+    assert!(
+        !o.status.success(),
+        "an invalid config passed `orchard config`"
+    );
+    assert!(
+        stderr(&o).contains("detect.small_fruit.share"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 /// A LAS file of `n` points around the sample's first block (red ones), in `format`.
 fn small_las(path: &Path, n: usize, format: orchard::io::write::LasPointFormat) {
     let mut chunk = orchard::cloud::PointChunk::default();
