@@ -218,8 +218,11 @@ impl<const K: usize> RadiusGrid<K> {
         };
         // Only the runs after each run (in key order) are searched: lead offsets that are
         // lexicographically positive with the whole last-axis range, and the run's own column
-        // above it; the pairs found are then mirrored.
-        let spans: Vec<(u64, u64)> = offsets
+        // above it; the pairs found are then mirrored. Each span also carries the key of its
+        // lead offset alone and whether that offset is adjacent (at most one away on every
+        // lead axis), so a pair's last-axis step, and whether the two cells are adjacent, come
+        // from the two keys without unpacking them.
+        let spans: Vec<(u64, u64, u64, bool)> = offsets
             .iter()
             .filter(|d| d[..K - 1].iter().find(|&&v| v != 0).is_none_or(|&v| v > 0))
             .map(|d| {
@@ -227,52 +230,54 @@ impl<const K: usize> RadiusGrid<K> {
                 let own = d[..K - 1].iter().all(|&v| v == 0);
                 lo[K - 1] = if own { 1 } else { -reach };
                 hi[K - 1] = reach;
-                (delta(&lo), delta(&hi))
+                let lead_adjacent = d[..K - 1].iter().all(|v| v.abs() <= 1);
+                (delta(&lo), delta(&hi), delta(d), lead_adjacent)
             })
             .collect();
         let n = self.runs.len();
         let mut cursor = vec![0usize; spans.len()];
-        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        // Each list holds the adjacent cells first, so that a search that stops early
+        // (counting neighbours up to min_pts) looks there first: the pairs of adjacent cells
+        // and the others are kept apart, each in the order found.
+        let mut near: Vec<(u32, u32)> = Vec::new();
+        let mut far: Vec<(u32, u32)> = Vec::new();
         let keys = &self.keys;
         for (r, &key) in keys.iter().enumerate() {
-            for (o, &(dlo, dhi)) in spans.iter().enumerate() {
+            for (o, &(dlo, dhi, dlead, lead_adjacent)) in spans.iter().enumerate() {
                 let (klo, khi) = (key.wrapping_add(dlo), key.wrapping_add(dhi));
                 let c = &mut cursor[o];
                 while *c < n && keys[*c] < klo {
                     *c += 1;
                 }
+                // the last-axis step of a cell in this span is its key minus the lead's
+                let base = key.wrapping_add(dlead);
                 let mut q = *c;
                 while q < n && keys[q] <= khi {
-                    pairs.push((r as u32, q as u32));
+                    let step = keys[q].wrapping_sub(base) as i64;
+                    if lead_adjacent && step.abs() <= 1 {
+                        near.push((r as u32, q as u32));
+                    } else {
+                        far.push((r as u32, q as u32));
+                    }
                     q += 1;
                 }
             }
         }
         let mut starts = vec![0u32; n + 1];
-        for &(r, q) in &pairs {
+        for &(r, q) in near.iter().chain(&far) {
             starts[r as usize + 1] += 1;
             starts[q as usize + 1] += 1;
         }
         for r in 0..n {
             starts[r + 1] += starts[r];
         }
-        // Each list holds the adjacent cells (at most one away on every axis) first, so that a
-        // search that stops early (counting neighbours up to min_pts) looks there first.
-        let coord =
-            |key: u64, k: usize| (key >> (KEY_BITS as usize * (K - 1 - k))) & ((1 << KEY_BITS) - 1);
-        let adjacent = |a: u64, b: u64| (0..K).all(|k| coord(a, k).abs_diff(coord(b, k)) <= 1);
         let mut fill: Vec<u32> = starts[..n].to_vec();
-        let mut list = vec![0u32; pairs.len() * 2];
-        for near in [true, false] {
-            for &(r, q) in &pairs {
-                if adjacent(keys[r as usize], keys[q as usize]) != near {
-                    continue;
-                }
-                list[fill[r as usize] as usize] = q;
-                fill[r as usize] += 1;
-                list[fill[q as usize] as usize] = r;
-                fill[q as usize] += 1;
-            }
+        let mut list = vec![0u32; (near.len() + far.len()) * 2];
+        for &(r, q) in near.iter().chain(&far) {
+            list[fill[r as usize] as usize] = q;
+            fill[r as usize] += 1;
+            list[fill[q as usize] as usize] = r;
+            fill[q as usize] += 1;
         }
         (starts, list)
     }
@@ -399,6 +404,60 @@ mod tests {
         let outside = [-0.02, 0.1, 0.1];
         assert_eq!(found(&grid, &outside, 0.05), brute(&pts, &outside, 0.05));
         assert!(found(&grid, &[f64::NAN, 0.0, 0.0], 1.0).is_empty());
+    }
+
+    /// The cell coordinates of a run's key.
+    fn cell_of<const K: usize>(key: u64) -> [i64; K] {
+        std::array::from_fn(|k| {
+            ((key >> (KEY_BITS as usize * (K - 1 - k))) & ((1 << KEY_BITS) - 1)) as i64
+        })
+    }
+
+    /// Every run's list holds exactly the other runs within `reach` cells on every axis, the
+    /// adjacent ones (at most one away) first.
+    fn check_neighbour_runs<const K: usize>(grid: &RadiusGrid<K>, reach: i64) {
+        let (starts, list) = grid.neighbour_runs(reach);
+        let n = grid.runs.len();
+        assert_eq!(starts.len(), n + 1);
+        let cells: Vec<[i64; K]> = grid.keys.iter().map(|&k| cell_of::<K>(k)).collect();
+        let far = |a: &[i64; K], b: &[i64; K]| (0..K).map(|k| (a[k] - b[k]).abs()).max().unwrap();
+        for r in 0..n {
+            let got = &list[starts[r] as usize..starts[r + 1] as usize];
+            let mut want: Vec<u32> = (0..n as u32)
+                .filter(|&q| q as usize != r && far(&cells[r], &cells[q as usize]) <= reach)
+                .collect();
+            let mut sorted = got.to_vec();
+            sorted.sort_unstable();
+            want.sort_unstable();
+            assert_eq!(sorted, want, "run {r}: the runs within reach");
+            let near: Vec<bool> = got
+                .iter()
+                .map(|&q| far(&cells[r], &cells[q as usize]) <= 1)
+                .collect();
+            assert!(
+                near.windows(2).all(|w| w[0] || !w[1]),
+                "run {r}: adjacent runs first"
+            );
+        }
+    }
+
+    #[test]
+    fn neighbour_runs_list_the_runs_within_reach_adjacent_first() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let pts3: Vec<[f64; 3]> = (0..1500)
+            .map(|_| {
+                [
+                    rng.gen_range(0.0..0.12),
+                    rng.gen_range(0.0..0.12),
+                    rng.gen_range(0.0..0.12),
+                ]
+            })
+            .collect();
+        let grid3 = RadiusGrid::with_cell(&pts3, 0.01);
+        check_neighbour_runs(&grid3, 2);
+        check_neighbour_runs(&grid3, 1);
+        let pts2: Vec<[f64; 2]> = pts3.iter().map(|p| [p[0], p[1]]).collect();
+        check_neighbour_runs(&RadiusGrid::with_cell(&pts2, 0.004), 2);
     }
 
     #[test]

@@ -165,6 +165,10 @@ impl CanopySample {
 
 /// Cuts `v` to its `cap` smallest points in the sample's order (in no particular order);
 /// returns the largest hash kept when it cut anything.
+///
+/// The cut hash `t` is the `cap`-th smallest of the hashes (a selection over plain integers):
+/// every point below it is kept, and of the points at it (duplicates of one point, but for a
+/// 64-bit collision) the smallest by their bits fill the rest.
 fn cut_to_smallest(v: &mut Vec<[f64; 3]>, cap: usize) -> Option<u64> {
     if v.len() <= cap {
         return None;
@@ -173,30 +177,45 @@ fn cut_to_smallest(v: &mut Vec<[f64; 3]>, cap: usize) -> Option<u64> {
         v.clear();
         return None;
     }
-    // The keys are computed once per cut (16 bytes a point, only while cutting).
-    let mut keyed: Vec<(u64, usize)> = v
+    // The hashes are computed once per cut (8 bytes a point, only while cutting).
+    let hashes: Vec<u64> = v.iter().map(|p| point_hash(p[0], p[1], p[2])).collect();
+    let mut scratch = hashes.clone();
+    let (_, &mut t, _) = scratch.select_nth_unstable(cap - 1);
+    drop(scratch);
+    let below = hashes.iter().filter(|&&h| h < t).count();
+    // the points at the cut hash, smallest bits first, as many as there is room for
+    let mut at: Vec<[u64; 3]> = v
         .iter()
-        .enumerate()
-        .map(|(i, p)| (point_hash(p[0], p[1], p[2]), i))
+        .zip(&hashes)
+        .filter(|(_, &h)| h == t)
+        .map(|(p, _)| bits(p))
         .collect();
-    let order = |a: &(u64, usize), b: &(u64, usize)| {
-        a.0.cmp(&b.0)
-            .then_with(|| bits(&v[a.1]).cmp(&bits(&v[b.1])))
-    };
-    keyed.select_nth_unstable_by(cap - 1, order);
-    keyed.truncate(cap);
-    // after the selection, the element at cap - 1 is the largest kept
-    let largest = keyed[cap - 1].0;
-    let mut keep = vec![false; v.len()];
-    for k in &keyed {
-        keep[k.1] = true;
-    }
+    at.sort_unstable();
+    // below < cap, and at least cap - below points sit at the cut: room ≥ 1
+    let room = cap - below;
+    let last = at[room - 1];
+    let mut last_left = at[..room].iter().filter(|&&b| b == last).count();
     let mut i = 0;
-    v.retain(|_| {
+    v.retain(|p| {
+        let h = hashes[i];
         i += 1;
-        keep[i - 1]
+        match h.cmp(&t) {
+            std::cmp::Ordering::Less => true,
+            std::cmp::Ordering::Greater => false,
+            std::cmp::Ordering::Equal => {
+                let b = bits(p);
+                if b < last {
+                    true
+                } else if b == last && last_left > 0 {
+                    last_left -= 1;
+                    true
+                } else {
+                    false
+                }
+            }
+        }
     });
-    Some(largest)
+    Some(t)
 }
 
 #[cfg(test)]
