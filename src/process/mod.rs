@@ -131,11 +131,13 @@ pub struct Timings {
     pub ground: f64,
     /// Reading, clipping and colour-filtering the cloud.
     pub clip: f64,
-    /// Detection + yield over all blocks (wall time, blocks in parallel).
+    /// Detection + yield + the unseen-crop model over all blocks (wall time, blocks in
+    /// parallel; each block's model runs right after its detection).
     pub detect: f64,
     /// Sum of the per-block detection times (CPU-side view of the detect stage).
     pub detect_block_sum: f64,
-    /// Unseen-crop model over all blocks (wall time).
+    /// Unseen-crop model: the sum of the blocks' model times (it runs inside the detect
+    /// stage, block by block).
     pub unseen: f64,
     /// Writing outputs (filled by the writer).
     pub write: f64,
@@ -203,9 +205,25 @@ pub fn detect_blocks(
     seed: u64,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<BlockResult>> {
+    detect_blocks_then(blocks, points, densities, detect, seed, progress, &|_| {})
+}
+
+/// [`detect_blocks`], and `then` on each block's result, by the worker that detected it, right
+/// after the detection (so `process` runs a block's unseen-crop model without waiting for the
+/// other blocks). The blocks with the most red points start first ([`LargestFirst`]), so the
+/// last block to finish is a small one.
+fn detect_blocks_then(
+    blocks: &BlockSet,
+    points: &[BlockPoints],
+    densities: &[f64],
+    detect: &DetectParams,
+    seed: u64,
+    progress: &(dyn Fn(usize) + Sync),
+    then: &(dyn Fn(&mut BlockResult) + Sync),
+) -> Result<Vec<BlockResult>> {
     detect.check()?;
-    (0..blocks.blocks.len())
-        .into_par_iter()
+    let sizes: Vec<usize> = points.iter().map(|p| p.red.len()).collect();
+    LargestFirst::new(&sizes)
         .map(|k| {
             let start = Instant::now();
             let b = &blocks.blocks[k];
@@ -218,7 +236,7 @@ pub fn detect_blocks(
             let yields = block_yield(detection.apples.iter().map(|a| a.radius), densities[k]);
             let canopy = p.points_in_block;
             let frac = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
-            let res = BlockResult {
+            let mut res = BlockResult {
                 index: k,
                 block_id: b.id.clone(),
                 points_in_block: p.points_in_block,
@@ -233,10 +251,82 @@ pub fn detect_blocks(
                 unseen: UnseenEstimate::default(),
                 seconds: start.elapsed().as_secs_f64(),
             };
+            then(&mut res);
             progress(blocks.blocks.len());
             Ok(res)
         })
         .collect()
+}
+
+/// Jobs `0..n` of known sizes run on rayon's workers, the largest first (equal sizes by
+/// index), each job taken by the next free worker: unlike a parallel iterator, which splits
+/// the jobs into halves up front, no worker ends up with a large job at the end while the
+/// others are idle. Results come back in job order.
+struct LargestFirst {
+    /// The jobs, largest first.
+    order: Vec<usize>,
+}
+
+impl LargestFirst {
+    /// The jobs `0..sizes.len()`; `sizes[k]` is job `k`'s size (any unit: only the order
+    /// counts).
+    fn new(sizes: &[usize]) -> Self {
+        let mut order: Vec<usize> = (0..sizes.len()).collect();
+        order.sort_by_key(|&k| (std::cmp::Reverse(sizes[k]), k));
+        LargestFirst { order }
+    }
+
+    /// Runs `f` on every job; after a job fails no job is started (those running finish).
+    fn map<T: Send>(self, f: impl Fn(usize) -> Result<T> + Sync) -> JobResults<T> {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        use std::sync::Mutex;
+        let n = self.order.len();
+        let next = AtomicUsize::new(0);
+        let done: Mutex<Vec<Option<Result<T>>>> = Mutex::new((0..n).map(|_| None).collect());
+        let work = || {
+            while let Some(&k) = self.order.get(next.fetch_add(1, Ordering::Relaxed)) {
+                let res = f(k);
+                let failed = res.is_err();
+                done.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(res);
+                if failed {
+                    next.store(n, Ordering::Relaxed);
+                }
+            }
+        };
+        let workers = rayon::current_num_threads().clamp(1, n.max(1));
+        rayon::scope(|s| {
+            for _ in 1..workers {
+                s.spawn(|_| work());
+            }
+            work();
+        });
+        JobResults(done.into_inner().unwrap_or_else(|e| e.into_inner()))
+    }
+}
+
+/// The results of [`LargestFirst::map`] in job order (`None`: not started after a failure).
+struct JobResults<T>(Vec<Option<Result<T>>>);
+
+impl<T> JobResults<T> {
+    /// All the results, or the error of the first failed job (in job order).
+    fn collect(self) -> Result<Vec<T>> {
+        let mut all = Vec::with_capacity(self.0.len());
+        let mut skipped = false;
+        for slot in self.0 {
+            match slot {
+                Some(Ok(t)) => all.push(t),
+                Some(Err(e)) => return Err(e),
+                None => skipped = true,
+            }
+        }
+        if skipped {
+            // a job is only skipped after another failed, whose error was returned above
+            return Err(orchard_core::Error::Numeric(
+                "a block was left undone without an error".into(),
+            ));
+        }
+        Ok(all)
+    }
 }
 
 /// The whole-crop estimate of every block (in parallel), from its point sample and detected
@@ -249,25 +339,62 @@ pub fn estimate_unseen(
     params: &UnseenParams,
     seed: u64,
 ) {
+    results
+        .par_iter_mut()
+        .for_each(|r| estimate_one(r, points, densities, params, seed));
+}
+
+/// The whole-crop estimate of one block's result `r` (see [`estimate_unseen`]).
+fn estimate_one(
+    r: &mut BlockResult,
+    points: &[BlockPoints],
+    densities: &[f64],
+    params: &UnseenParams,
+    seed: u64,
+) {
     if !params.enabled {
-        for r in results.iter_mut() {
-            r.unseen = UnseenEstimate::none(orchard_uav::unseen::MODEL_OFF);
-        }
+        r.unseen = UnseenEstimate::none(orchard_uav::unseen::MODEL_OFF);
         return;
     }
-    results.par_iter_mut().for_each(|r| {
-        let k = r.index;
-        // The canopy model sums over the sample in its order: the sample comes in the canonical
-        // order, so the estimate is a function of the sampled points alone.
-        let sample = points[k].canopy.points();
-        r.unseen = estimate_block(
-            &sample,
-            &r.detection.apples,
-            densities[k],
-            params,
-            stable_seed(seed, &r.block_id, 2),
-        );
-    });
+    let k = r.index;
+    // The canopy model sums over the sample in its order: the sample comes in the canonical
+    // order, so the estimate is a function of the sampled points alone.
+    let sample = points[k].canopy.points();
+    r.unseen = estimate_block(
+        &sample,
+        &r.detection.apples,
+        densities[k],
+        params,
+        stable_seed(seed, &r.block_id, 2),
+    );
+}
+
+/// [`detect_blocks`] and then [`estimate_unseen`] of each block in one go, by the worker that
+/// detected it (the same results, but no worker waits for the others between the two
+/// stages). Returns the results and the sum of the blocks' unseen-model times (seconds).
+pub fn detect_and_estimate(
+    blocks: &BlockSet,
+    points: &[BlockPoints],
+    densities: &[f64],
+    cfg: &Config,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<(Vec<BlockResult>, f64)> {
+    let unseen_ns = std::sync::atomic::AtomicU64::new(0);
+    let results = detect_blocks_then(
+        blocks,
+        points,
+        densities,
+        &cfg.detect,
+        cfg.run.seed,
+        progress,
+        &|r| {
+            let t = Instant::now();
+            estimate_one(r, points, densities, &cfg.unseen, cfg.run.seed);
+            let ns = t.elapsed().as_nanos() as u64;
+            unseen_ns.fetch_add(ns, std::sync::atomic::Ordering::Relaxed);
+        },
+    )?;
+    Ok((results, unseen_ns.into_inner() as f64 * 1e-9))
 }
 
 /// The input files of a run: the cloud, the polygon file and its sidecars (.dbf, .shx, .prj,
@@ -508,25 +635,11 @@ pub fn process(
     warnings.extend(clip_warnings(&counts));
 
     let t = Instant::now();
-    let mut results = detect_blocks(
-        &blocks,
-        &clipped.blocks,
-        &densities,
-        &cfg.detect,
-        cfg.run.seed,
-        block_progress,
-    )?;
+    let (results, unseen_seconds) =
+        detect_and_estimate(&blocks, &clipped.blocks, &densities, cfg, block_progress)?;
     timings.detect = t.elapsed().as_secs_f64();
     timings.detect_block_sum = results.iter().map(|r| r.seconds).sum();
-    let t = Instant::now();
-    estimate_unseen(
-        &mut results,
-        &clipped.blocks,
-        &densities,
-        &cfg.unseen,
-        cfg.run.seed,
-    );
-    timings.unseen = t.elapsed().as_secs_f64();
+    timings.unseen = unseen_seconds;
     warnings.extend(block_warnings(&results));
     timings.total = t0.elapsed().as_secs_f64();
     Ok(Processed {
