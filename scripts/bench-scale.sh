@@ -20,6 +20,7 @@
 #                                              # another, `merge`, and the merged blocks.csv
 #                                              # checked against the untiled run; deleted after
 # Orchards are made once under $BENCH_DIR (default target/bench) as LAS, seed 1.
+# `tiled` and `tiled-plan` need python3 with numpy (Debian: apt-get install python3-numpy).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ -n "${BIN:-}" ] || cargo build --release --quiet
@@ -120,6 +121,7 @@ fi
 # 3 record) is dropped.
 tile_orchard() { # preset, n, out
   local dir
+  python3 -c 'import numpy' 2>/dev/null || { echo "tiling needs python3 with numpy (Debian: apt-get install python3-numpy)" >&2; return 1; }
   dir=$(orchard_las "$1")
   mkdir -p "$3"
   python3 - "$dir" "$3" "$2" <<'PY'
