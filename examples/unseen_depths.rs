@@ -14,8 +14,8 @@ use orchard::unseen::UnseenParams;
 use std::collections::HashMap;
 use std::path::Path;
 
-/// A detected apple: centre and radius (metres).
-type Sphere = ([f64; 3], f64);
+/// A detected apple: centre and radius (metres), RANSAC inliers.
+type Sphere = ([f64; 3], f64, f64);
 /// A truth apple: centre, radius (metres) and visible fraction.
 type TruthApple = ([f64; 3], f64, f64);
 
@@ -110,7 +110,9 @@ fn main() -> anyhow::Result<()> {
         if let Some(det) = detected.get(&b.id) {
             let d: Vec<String> = det
                 .iter()
-                .map(|(c, r)| format!("{:.4}:{:.5}", h.front_depth(*c, *r).unwrap_or(0.0), r))
+                .map(|(c, r, n)| {
+                    format!("{:.4}:{:.5}:{}", h.front_depth(*c, *r).unwrap_or(0.0), r, n)
+                })
                 .collect();
             println!("DET {} {}", b.id, d.join(" "));
             let qs: Vec<String> = (1..100)
@@ -132,7 +134,7 @@ fn read_detected(path: &str) -> anyhow::Result<HashMap<String, Vec<Sphere>>> {
         detected
             .entry(r[1].to_string())
             .or_default()
-            .push(([f(2), f(3), f(4)], f(5)));
+            .push(([f(2), f(3), f(4)], f(5), f(7)));
     }
     Ok(detected)
 }

@@ -18,6 +18,10 @@
 //!   it: shallow in a leafy canopy, deep in an open one.
 //! - **depth** (the default): p(d) = exp(−(d/σ)^b) with scale σ = c·ℓ, ℓ the block's ray depth (an upper
 //!   quantile of the point depths). Its shape is the same in every block, only its scale moves.
+//! - **detections**: the same key exp(−(d/σ)^b), with its scale read from the detected apples
+//!   instead of the leaves: σ = c·q, q an upper quantile of the detected apples' front depths
+//!   (where the count of detections with depth falls off). The canopy then only says how deep the
+//!   fruit zone reaches.
 //!
 //! N, m, k (or c, b) are set on synthetic orchards, not fitted to the block: its detections alone
 //! cannot tell how much fruit they miss.
@@ -33,7 +37,13 @@ pub enum DetectionModel {
     /// p(d) = exp(−(d/σ)^b), σ = c × the ray depth.
     #[default]
     Depth,
+    /// p(d) = exp(−(d/σ)^b), σ = c × an upper quantile of the detected apples' depths.
+    Detections,
 }
+
+/// Smallest scale of the `detections` function, metres: when nearly every detected apple sits at
+/// the surface, depths below this resolution say nothing about the fall-off.
+pub const MIN_DETECTED_SCALE_M: f64 = 0.005;
 
 /// The key function with its block-level constants.
 #[derive(Debug, Clone, Copy)]
@@ -87,6 +97,40 @@ impl DetectionFunction {
         };
         f.key = Key::Depth {
             scale_m: scale_factor * f.ray_depth_m(ray_quantile),
+            shape,
+        };
+        f
+    }
+
+    /// The detection function of a block whose scale comes from its detected apples: the canopy
+    /// point depths (metres, any order; for the ray depth and survival), the detected apples'
+    /// front depths (metres), scale `scale_factor` × their `quantile` quantile (at least
+    /// [`MIN_DETECTED_SCALE_M`]), shape `shape`.
+    pub fn from_detections(
+        canopy_depths: Vec<f64>,
+        apple_depths: &[f64],
+        quantile: f64,
+        scale_factor: f64,
+        shape: f64,
+    ) -> Self {
+        let mut f = DetectionFunction::new(canopy_depths, 0.0, scale_factor, shape);
+        let mut d: Vec<f64> = apple_depths
+            .iter()
+            .copied()
+            .filter(|x| x.is_finite())
+            .collect();
+        d.sort_by(|a, b| a.total_cmp(b));
+        let q = match d.len() {
+            0 => 0.0,
+            n => {
+                // linear interpolation between order statistics (numpy's default quantile)
+                let pos = (n - 1) as f64 * quantile.clamp(0.0, 1.0);
+                let (i, t) = (pos.floor() as usize, pos.fract());
+                d[i] + t * (d[(i + 1).min(n - 1)] - d[i])
+            }
+        };
+        f.key = Key::Depth {
+            scale_m: (scale_factor * q).max(MIN_DETECTED_SCALE_M),
             shape,
         };
         f
@@ -259,5 +303,29 @@ mod tests {
         let g2 = DetectionFunction::views(leafy, views, needed, path).half_depth_m();
         assert!((g2 - 0.5 * half).abs() < 0.002, "{g2} vs {half}");
         assert!(DetectionFunction::views(vec![], 18, 2, 2.0).is_degenerate());
+    }
+
+    #[test]
+    fn detections_set_the_scale_from_their_own_depths() {
+        // detected fronts evenly from 0 to 10 cm: the 80 % quantile is 8 cm, σ = 1.25 × 8 cm
+        let apples: Vec<f64> = (0..=100).map(|i| i as f64 * 0.001).collect();
+        let leaves: Vec<f64> = (0..1000).map(|i| i as f64 * 0.0003).collect();
+        let f = DetectionFunction::from_detections(leaves.clone(), &apples, 0.8, 1.25, 1.5);
+        let sigma = 0.1;
+        assert!((f.p(sigma) - (-1f64).exp()).abs() < 1e-9, "{}", f.p(sigma));
+        let half = sigma * std::f64::consts::LN_2.powf(1.0 / 1.5);
+        assert!((f.half_depth_m() - half).abs() < 1e-9);
+        assert!((f.p(half) - 0.5).abs() < 1e-9);
+        assert_eq!(f.p(0.0), 1.0);
+        // the leaves still give the ray depth
+        assert!((f.ray_depth_m(0.5) - leaves[500]).abs() < 1e-12);
+        // twice as deep detections: twice the scale, whatever the leaves
+        let deeper: Vec<f64> = apples.iter().map(|d| 2.0 * d).collect();
+        let g = DetectionFunction::from_detections(leaves, &deeper, 0.8, 1.25, 1.5);
+        assert!((g.half_depth_m() - 2.0 * half).abs() < 1e-9);
+        // every apple at the surface: the scale stops at the depth resolution
+        let flat = DetectionFunction::from_detections(vec![0.1], &[0.0; 20], 0.8, 1.25, 1.5);
+        assert!(!flat.is_degenerate());
+        assert!((flat.p(MIN_DETECTED_SCALE_M) - (-1f64).exp()).abs() < 1e-9);
     }
 }

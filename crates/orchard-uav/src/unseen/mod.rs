@@ -43,8 +43,9 @@ pub struct UnseenParams {
     /// Most canopy points of a block's sample that model its canopy (an even, deterministic
     /// thinning of the sample beyond this), bounding the cost per block.
     pub max_points: usize,
-    /// Key function of the detection function: `views` (m of N slant views clear) or `depth`
-    /// (exp(−(d/σ)^b)).
+    /// Key function of the detection function: `views` (m of N slant views clear), `depth`
+    /// (exp(−(d/σ)^b), σ from the leaves) or `detections` (the same key, σ from the detected
+    /// apples' depths).
     pub detection: DetectionModel,
     /// Slant views from the alleys that could see an apple (N of the `views` function).
     pub views: u32,
@@ -60,6 +61,13 @@ pub struct UnseenParams {
     pub scale_factor: f64,
     /// Shape b of the `depth` detection function p(d) = exp(−(d/σ)^b).
     pub shape: f64,
+    /// Quantile (0–1] of the detected apples' front depths that scales the `detections`
+    /// function.
+    pub detected_quantile: f64,
+    /// Scale of the `detections` function as a multiple of that quantile (σ = c·q).
+    pub detected_scale: f64,
+    /// Shape b of the `detections` function p(d) = exp(−(d/σ)^b).
+    pub detected_shape: f64,
     /// Where the band that measures the deep fruit starts, as a share of the half-detection
     /// depth (the band ends there).
     pub band_start: f64,
@@ -96,9 +104,12 @@ impl Default for UnseenParams {
             ray_quantile: 0.75,
             scale_factor: 0.75,
             shape: 1.0,
+            detected_quantile: 0.8,
+            detected_scale: 1.25,
+            detected_shape: 1.5,
             band_start: 0.5,
             deep_weight: 0.2,
-            model_sd: 0.2,
+            model_sd: 0.25,
             bootstrap: 200,
             cell_m: 0.2,
             surface_quantile: 0.9,
@@ -117,6 +128,14 @@ impl UnseenParams {
         pos("unseen.scale_factor", self.scale_factor)?;
         pos("unseen.shape", self.shape)?;
         pos("unseen.path_factor", self.path_factor)?;
+        pos("unseen.detected_scale", self.detected_scale)?;
+        pos("unseen.detected_shape", self.detected_shape)?;
+        if !(self.detected_quantile > 0.0 && self.detected_quantile <= 1.0) {
+            return Err(Error::param(
+                "unseen.detected_quantile",
+                "must be in (0, 1]",
+            ));
+        }
         if self.views_needed == 0 || self.views_needed > self.views {
             return Err(Error::param(
                 "unseen.views_needed",
@@ -232,9 +251,21 @@ fn whole(items: &[Seen], half: f64, deep_m: f64, p: &UnseenParams) -> (f64, f64)
     (mass + deep * band_mass, count + deep * band_count)
 }
 
-/// The block's detection function of the configured kind from its canopy point depths.
-fn detection_function(depths: Vec<f64>, p: &UnseenParams) -> DetectionFunction {
+/// The block's detection function of the configured kind from its canopy point depths and the
+/// detected apples' front depths.
+fn detection_function(
+    depths: Vec<f64>,
+    apple_depths: &[f64],
+    p: &UnseenParams,
+) -> DetectionFunction {
     match p.detection {
+        DetectionModel::Detections => DetectionFunction::from_detections(
+            depths,
+            apple_depths,
+            p.detected_quantile,
+            p.detected_scale,
+            p.detected_shape,
+        ),
         DetectionModel::Views => {
             DetectionFunction::views(depths, p.views, p.views_needed, p.path_factor)
         }
@@ -260,20 +291,22 @@ pub fn estimate_block(
     if apples.is_empty() {
         return UnseenEstimate::none("no detected apples");
     }
-    let f = detection_function(hedge.point_depths.clone(), p);
+    // apples outside every surface cell count as at the surface
+    let depths: Vec<f64> = apples
+        .iter()
+        .map(|a| hedge.front_depth(a.centre, a.radius).unwrap_or(0.0))
+        .collect();
+    let f = detection_function(hedge.point_depths.clone(), &depths, p);
     if f.is_degenerate() {
         return UnseenEstimate::none("canopy too thin to model");
     }
-    // apples outside every surface cell count as at the surface
     let items: Vec<Seen> = apples
         .iter()
-        .map(|a| {
-            let d = hedge.front_depth(a.centre, a.radius).unwrap_or(0.0);
-            Seen {
-                mass_kg: 4.0 / 3.0 * std::f64::consts::PI * a.radius.powi(3) * density_kg_m3,
-                depth_m: d,
-                p: f.p(d),
-            }
+        .zip(&depths)
+        .map(|(a, &d)| Seen {
+            mass_kg: 4.0 / 3.0 * std::f64::consts::PI * a.radius.powi(3) * density_kg_m3,
+            depth_m: d,
+            p: f.p(d),
         })
         .collect();
     let mean_r = apples.iter().map(|a| a.radius).sum::<f64>() / apples.len() as f64;
@@ -350,6 +383,20 @@ mod tests {
         .is_err());
         assert!(UnseenParams {
             band_start: 1.0,
+            ..Default::default()
+        }
+        .check()
+        .is_err());
+        for q in [0.0, 1.5, f64::NAN] {
+            assert!(UnseenParams {
+                detected_quantile: q,
+                ..Default::default()
+            }
+            .check()
+            .is_err());
+        }
+        assert!(UnseenParams {
+            detected_scale: 0.0,
             ..Default::default()
         }
         .check()
