@@ -51,6 +51,10 @@
 //!   the scan along the row. Each such line is in one keyframe only, so the two-view filter
 //!   removes it.
 //!
+//! - *Free space* ([`RegisterParams::free_space_margin_m`], `register/free_space.rs`): output-map
+//!   cells that more keyframes' beams passed through than hit them are dropped: the trail of a
+//!   person walking along the row at the robot's pace, which two keyframes see.
+//!
 //! The outer alignment costs about twice the ICP time per scan (more points to pair, a larger
 //! local map to index) for about half the end drift.
 
@@ -60,6 +64,7 @@ use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
+mod free_space;
 pub mod passes;
 mod registrar;
 pub(crate) use registrar::Registrar;
@@ -149,6 +154,11 @@ pub struct RegisterParams {
     /// indoor log) aligns to every cell: there, after a turn, much of what a scan sees is in
     /// one keyframe only, and the filter bent the real exp2.dat log's second loop.
     pub align_min_keyframes: u32,
+    /// Free space (our addition, `register/free_space.rs`): an output-map cell that beams of
+    /// more keyframes passed through (returning from at least this far beyond it, metres) than
+    /// hit it, and at least two, held something that moved (a person walking along the row
+    /// leaves a trail the two-view filter keeps); it is dropped. 0 turns it off.
+    pub free_space_margin_m: f64,
 }
 
 impl Default for RegisterParams {
@@ -170,6 +180,7 @@ impl Default for RegisterParams {
             align_outer: true,
             align_voxel_m: 0.05,
             align_min_keyframes: 2,
+            free_space_margin_m: 0.2,
         }
     }
 }
@@ -205,6 +216,12 @@ impl RegisterParams {
             return Err(Error::param(
                 "lidar2d.register.align_voxel_m",
                 "must be >= 0",
+            ));
+        }
+        if !(self.free_space_margin_m >= 0.0 && self.free_space_margin_m.is_finite()) {
+            return Err(Error::param(
+                "lidar2d.register.free_space_margin_m",
+                "must be >= 0 (0 turns the free-space filter off)",
             ));
         }
         if self.min_points < 3 {
@@ -356,6 +373,9 @@ pub struct Registration {
     pub keyframes: usize,
     /// ICP iterations over all scans.
     pub icp_iterations: usize,
+    /// Map cells dropped as free space (something moved there; see
+    /// [`RegisterParams::free_space_margin_m`]).
+    pub moving_cells: usize,
 }
 
 /// Registers `scans` (points in each scan's sensor frame, already preprocessed): ICP aligns

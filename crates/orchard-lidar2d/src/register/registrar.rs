@@ -2,6 +2,7 @@
 //! or from the last step), corrected by ICP against the local map or the previous scan, and the
 //! keyframes added to the map.
 
+use super::free_space::FreeSpace;
 use super::{
     icp, reduce, wrap_angle, IcpParams, Pose2, RegisterMode, RegisterParams, Registration, VoxelMap,
 };
@@ -56,6 +57,8 @@ pub(crate) struct Registrar<'a> {
     target_centre: [f64; 2],
     map_dirty: bool,
     odo: OdometryCalibration,
+    /// The keyframes' beams, for the free-space filter (`None`: off).
+    free: Option<FreeSpace>,
 }
 
 impl<'a> Registrar<'a> {
@@ -103,6 +106,8 @@ impl<'a> Registrar<'a> {
                 scale: 1.0,
                 rate,
             },
+            free: (params.free_space_margin_m > 0.0)
+                .then(|| FreeSpace::new(params.free_space_margin_m)),
         }
     }
 
@@ -140,6 +145,9 @@ impl<'a> Registrar<'a> {
                 om.add(md.iter().copied());
             }
             self.keyframes += 1;
+            if let Some(f) = self.free.as_mut() {
+                f.add(Pose2::identity(), full);
+            }
             if params.mode == RegisterMode::Frame {
                 self.target.rebuild(down.clone(), params.voxel_m);
             }
@@ -179,6 +187,9 @@ impl<'a> Registrar<'a> {
             }
             self.last_key = pose;
             self.keyframes += 1;
+            if let Some(f) = self.free.as_mut() {
+                f.add(pose, full);
+            }
             self.map_dirty = true;
         }
         if params.mode == RegisterMode::Frame {
@@ -270,11 +281,14 @@ impl<'a> Registrar<'a> {
             .params
             .min_keyframes
             .clamp(1, u32::try_from(self.keyframes).unwrap_or(u32::MAX).max(1));
-        let (pts, hits) = self
-            .out_map
-            .as_ref()
-            .unwrap_or(&self.map)
-            .points_seen(None, views);
+        let map = self.out_map.as_ref().unwrap_or(&self.map);
+        let (pts, hits, moving_cells) = match &self.free {
+            Some(f) => f.static_points(map, views),
+            None => {
+                let (p, h) = map.points_seen(None, views);
+                (p, h, 0)
+            }
+        };
         Registration {
             poses: self.poses,
             map: pts,
@@ -283,6 +297,7 @@ impl<'a> Registrar<'a> {
             unconverged_frames: self.unconverged,
             keyframes: self.keyframes,
             icp_iterations: self.iterations,
+            moving_cells,
         }
     }
 }
