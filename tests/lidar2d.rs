@@ -440,3 +440,112 @@ fn angles_in_degrees_and_all_zero_ranges_are_clear_errors() {
         assert!(!err.contains("panicked"), "{err}");
     }
 }
+
+/// The simulated level scans of `level` (a long CSV) as a sensor pitched by `pitch` radians
+/// (right-hand rule about y: the forward beams look down) measures them off vertical surfaces:
+/// each beam's angle in the tilted plane and its slant range.
+fn pitch_scans(level: &Path, pitch: f64, out: &Path) {
+    let text = std::fs::read_to_string(level).unwrap();
+    let mut lines = text.lines();
+    let mut w = String::from(lines.next().unwrap());
+    w.push('\n');
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        let (a, r): (f64, f64) = (f[3].parse().unwrap(), f[4].parse().unwrap());
+        // A level angle a' is seen at tan a = tan a'·cos p; the beam's run over the ground is
+        // (cos a·cos p, sin a) long per metre of slant range.
+        let t = (a.sin() * pitch.cos()).atan2(a.cos());
+        let slant = if r > 0.0 {
+            r / (t.cos() * pitch.cos()).hypot(t.sin())
+        } else {
+            0.0
+        };
+        w.push_str(&format!("{},{},{},{t:.9},{slant:.6}\n", f[0], f[1], f[2]));
+    }
+    std::fs::write(out, w).unwrap();
+}
+
+#[test]
+fn a_known_mount_pitch_puts_a_pitched_run_back_on_the_level_trees() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = dir.path().join("sim");
+    common::lidar2d_simulate(&sim, &["--scene", "paper", "--seed", "7"]);
+    let pitch = 8f64.to_radians();
+    let pitched = dir.path().join("pitched.csv");
+    pitch_scans(&sim.join("scans.csv"), pitch, &pitched);
+    let config = dir.path().join("pitch.toml");
+    std::fs::write(
+        &config,
+        format!("[lidar2d.scan]\nmount_pitch_rad = {pitch}\n"),
+    )
+    .unwrap();
+    let odometry = sim.join("odometry.csv");
+    let trees = |scans: &Path, name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["-q", "--seed", "7", "--odometry", common::arg(&odometry)];
+        args.extend_from_slice(extra);
+        assert_ok(&common::lidar2d("run", scans, &args, &out));
+        let t = Csv::read(out.join("trees.csv"));
+        let xy: Vec<(f64, f64)> = t
+            .rows
+            .iter()
+            .map(|r| (t.number(r, "x"), t.number(r, "y")))
+            .collect();
+        xy
+    };
+    let level = trees(&sim.join("scans.csv"), "level", &[]);
+    let levelled = trees(&pitched, "levelled", &["--config", common::arg(&config)]);
+    let raw = trees(&pitched, "raw", &[]);
+    // The largest distance from a tree of `a` to the nearest of `b`.
+    let worst = |a: &[(f64, f64)], b: &[(f64, f64)]| {
+        a.iter()
+            .map(|p| {
+                b.iter()
+                    .map(|q| (p.0 - q.0).hypot(p.1 - q.1))
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .fold(0.0, f64::max)
+    };
+    assert!(level.len() >= 13, "{} trees on the level run", level.len());
+    assert_eq!(levelled.len(), level.len());
+    // Measured: 12 mm at most (registration and the seeded search are not exact under
+    // rounding), against 229 mm without the key.
+    let w = worst(&level, &levelled).max(worst(&levelled, &level));
+    assert!(w < 0.02, "levelled trees up to {w} m from the level ones");
+    // Without the key the pitched run's map is stretched along the row (the slant ranges ahead
+    // and behind are 1 % long): the far trees move by centimetres.
+    let w_raw = worst(&level, &raw).max(worst(&raw, &level));
+    eprintln!("levelled: {w} m, unlevelled: {w_raw} m");
+    assert!(
+        w_raw > 0.03 && w_raw > 2.0 * w,
+        "the pitch moved no tree ({w_raw} m, levelled {w} m): the test has no teeth"
+    );
+}
+
+#[test]
+fn a_tilt_out_of_range_is_refused_in_the_flags_unit_and_a_bad_mount_key_by_name() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = bin()
+        .args(["-q", "lidar2d", "simulate", "--tilt-deg", "90", "--out"])
+        .arg(tmp.path().join("sim"))
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("--tilt-deg 90") && err.contains("degrees") && !err.contains("tilt_rad"),
+        "{err}"
+    );
+    let config = tmp.path().join("tilt.toml");
+    std::fs::write(&config, "[lidar2d.scan]\nmount_roll_rad = 5.0\n").unwrap();
+    let o = bin()
+        .arg("--config")
+        .arg(&config)
+        .args(["-q", "lidar2d", "evaluate", "--runs", "1"])
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("lidar2d.scan.mount_roll_rad"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

@@ -164,7 +164,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         }
         Lidar2dCommand::Simulate(a) => {
             if let Some(t) = a.tilt_deg {
-                params.sim.tilt_rad = t.to_radians();
+                params.sim.tilt_rad = tilt_from_degrees(t)?;
             }
             params.check()?;
             simulate_cmd(a, &params, common, seed)
@@ -178,12 +178,24 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 params.eval.sensor_turn_deg = t;
             }
             if let Some(t) = a.tilt_deg {
-                params.sim.tilt_rad = t.to_radians();
+                params.sim.tilt_rad = tilt_from_degrees(t)?;
             }
             params.check()?;
             evaluate_cmd(a, &params, common, seed)
         }
     }
+}
+
+/// `--tilt-deg D` as `lidar2d.sim.tilt_rad`, with an error in the flag's own unit (the config
+/// check names the key in radians).
+fn tilt_from_degrees(deg: f64) -> anyhow::Result<f64> {
+    let max_deg = lidar2d::sim::MAX_TILT_RAD.to_degrees();
+    if !(0.0..max_deg).contains(&deg) {
+        anyhow::bail!(
+            "--tilt-deg {deg}: must be at least 0 and below {max_deg:.1} degrees (the standard deviation of the scan plane's pitch and roll)"
+        );
+    }
+    Ok(deg.to_radians())
 }
 
 fn apply_overrides(

@@ -40,6 +40,7 @@ pub mod eval;
 pub mod icp;
 pub mod input;
 pub mod lapo;
+pub mod mount_tilt;
 pub mod output;
 mod path_frame;
 pub mod plot;

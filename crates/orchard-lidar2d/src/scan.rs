@@ -54,6 +54,16 @@ pub struct ScanParams {
     /// looks forward to get outputs in an x-forward frame; the pipeline itself finds the rows and
     /// the direction of travel from the data.
     pub angle_offset_rad: f64,
+    /// A known pitch of the scan plane about the y axis of the frame after the mounting yaw
+    /// (right-hand rule: positive tips the +x beam down), radians: beams are put on the
+    /// horizontal plane ([`super::mount_tilt`]). 0: level.
+    pub mount_pitch_rad: f64,
+    /// A known roll of the scan plane about the x axis of that frame, applied before the pitch
+    /// (right-hand rule: positive tips the +y beam up), radians. 0: level.
+    pub mount_roll_rad: f64,
+    /// A known range scale: every valid range is multiplied by it (after the range window).
+    /// 1: as measured.
+    pub range_scale: f64,
 }
 
 /// Unit of the beam angles in a scan file.
@@ -75,6 +85,9 @@ impl Default for ScanParams {
             clockwise: false,
             upside_down: false,
             angle_offset_rad: 0.0,
+            mount_pitch_rad: 0.0,
+            mount_roll_rad: 0.0,
+            range_scale: 1.0,
         }
     }
 }
@@ -91,6 +104,23 @@ impl ScanParams {
             return Err(Error::param(
                 "lidar2d.scan.angle_offset_rad",
                 "must be a finite number of radians",
+            ));
+        }
+        for (key, v) in [
+            ("lidar2d.scan.mount_pitch_rad", self.mount_pitch_rad),
+            ("lidar2d.scan.mount_roll_rad", self.mount_roll_rad),
+        ] {
+            if !(v.is_finite() && v.abs() < 1.0) {
+                return Err(Error::param(
+                    key,
+                    "must be a tilt in radians below 1 (57°) in size",
+                ));
+            }
+        }
+        if !(self.range_scale.is_finite() && self.range_scale > 0.5 && self.range_scale < 2.0) {
+            return Err(Error::param(
+                "lidar2d.scan.range_scale",
+                "must be a factor between 0.5 and 2 (1: ranges as measured)",
             ));
         }
         Ok(())
@@ -311,6 +341,7 @@ fn finish(
     if !conv.degrees {
         check_not_degrees(path, &raw)?;
     }
+    let level = !super::mount_tilt::is_level(params);
     let odometry = odometry.map(|o| convert_odometry(params, o));
     let mut log = ScanLog {
         odometry,
@@ -319,7 +350,10 @@ fn finish(
     let mut counts = BeamCounts::default();
     log.raw_beams_per_scan = [usize::MAX, 0];
     for r in raw {
-        let s = valid_beams(r, &conv, (lo, hi), &mut log, &mut counts);
+        let mut s = valid_beams(r, &conv, (lo, hi), &mut log, &mut counts);
+        if level {
+            level_scan(&mut s, params);
+        }
         log.scans.push(s);
     }
     counts.warn(&mut warnings);
@@ -346,6 +380,14 @@ fn finish(
     }
     log.warnings = warnings;
     Ok(log)
+}
+
+/// Puts the beams of `s` on the horizontal plane with the known tilt and range scale of
+/// `params` ([`super::mount_tilt`]).
+pub(crate) fn level_scan(s: &mut Scan, params: &ScanParams) {
+    for (a, r) in s.angles_rad.iter_mut().zip(s.ranges_m.iter_mut()) {
+        (*a, *r) = super::mount_tilt::level_beam(params, *a, *r);
+    }
 }
 
 /// An error when beam angles said to be radians reach beyond ±2π (they look like degrees).

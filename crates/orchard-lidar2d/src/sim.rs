@@ -121,6 +121,9 @@ pub struct SimParams {
     pub sensor_height_m: f64,
 }
 
+/// The largest [`SimParams::tilt_rad`] accepted is just below this, radians (about 11.5°).
+pub const MAX_TILT_RAD: f64 = 0.2;
+
 impl Default for SimParams {
     fn default() -> Self {
         SimParams {
@@ -152,7 +155,7 @@ impl SimParams {
         }
         super::positive("lidar2d.sim.rate_hz", self.rate_hz)?;
         super::positive("lidar2d.sim.max_range_m", self.max_range_m)?;
-        if !(0.0..0.2).contains(&self.tilt_rad) {
+        if !(0.0..MAX_TILT_RAD).contains(&self.tilt_rad) {
             return Err(Error::param(
                 "lidar2d.sim.tilt_rad",
                 "must be in [0, 0.2) radians",

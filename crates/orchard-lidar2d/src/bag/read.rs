@@ -320,15 +320,19 @@ pub fn read_bag(path: &Path, opts: &BagOptions, params: &ScanParams) -> Result<S
 }
 
 /// Applies the sensor convention (`lidar2d.scan.clockwise`, `upside_down`, `angle_offset_rad`)
-/// to the scans and odometry of a bag, as [`crate::scan::read_scan_file`] does to files.
+/// and a known tilt or range scale (`mount_pitch_rad`, `mount_roll_rad`, `range_scale`) to the scans and odometry of a bag, as [`crate::scan::read_scan_file`] does to files.
 pub(super) fn apply_convention(log: &mut ScanLog, params: &ScanParams) {
     let conv = params.convention();
-    if conv.is_identity() {
+    let tilted = !crate::mount_tilt::is_level(params);
+    if conv.is_identity() && !tilted {
         return;
     }
     for s in &mut log.scans {
         for a in &mut s.angles_rad {
             *a = conv.beam_angle(*a);
+        }
+        if tilted {
+            crate::scan::level_scan(s, params);
         }
     }
     if let Some(o) = log.odometry.take() {
