@@ -300,9 +300,11 @@ fn detect_in_row_frame(
     let (map, _) = grid.points(None);
     let map = map.as_slice();
     let frame = PathFrame::new(path, 0.0);
+    // Every map point projected once, for both sides.
+    let projected: Vec<(f64, f64)> = map.iter().map(|p| frame.project(*p)).collect();
     let mut result = TreeResult::default();
     for side in [Side::Left, Side::Right] {
-        let (pts, s_of) = side_points(map, &frame, side, params);
+        let (pts, s_of) = side_points(map, &projected, side, params);
         if pts.is_empty() {
             continue;
         }
@@ -347,17 +349,16 @@ fn detect_in_row_frame(
 }
 
 /// The map points on `side` of the path within [`TreeParams::max_lateral_m`], with their arc
-/// length along it.
+/// length along it (`projected`: each map point's arc length and lateral offset).
 fn side_points(
     map: &[[f64; 2]],
-    frame: &PathFrame,
+    projected: &[(f64, f64)],
     side: Side,
     params: &TreeParams,
 ) -> (Vec<[f64; 2]>, Vec<f64>) {
     let mut pts = Vec::new();
     let mut s_of = Vec::new();
-    for p in map {
-        let (s, lat) = frame.project(*p);
+    for (p, &(s, lat)) in map.iter().zip(projected) {
         let on_side = match side {
             Side::Left => lat > 0.0,
             Side::Right => lat < 0.0,
