@@ -21,13 +21,15 @@ pub use fingerprint::{describe_input, ChecksumMode, InputFile};
 
 use crate::config::Config;
 use orchard_core::blocks::BlockSet;
-use orchard_core::cloud::CloudInfo;
+use orchard_core::cloud::{CloudInfo, PointChunk};
 use orchard_core::Result;
 use orchard_io::polygons::read_blocks;
 use orchard_uav::clip::{
     block_areas, clip_cloud_with, local_ground_margin, BlockPoints, ClipOutput, ClipStages,
 };
-use orchard_uav::detect::{detect_block, stable_seed, BlockDetection, DetectParams};
+use orchard_uav::detect::{
+    detect_block_grown, saturation, stable_seed, BlockDetection, DetectParams,
+};
 use orchard_uav::ground::local::LowRaster;
 use orchard_uav::unseen::{estimate_block, UnseenEstimate, UnseenParams};
 use orchard_uav::yields::{block_yield, BlockYield, YieldParams};
@@ -214,7 +216,21 @@ pub fn detect_blocks(
             let xyz: Vec<[f64; 3]> = (0..red.len())
                 .map(|i| [red.x[i], red.y[i], red.z[i]])
                 .collect();
-            let detection = detect_block(&xyz, detect, stable_seed(seed, &b.id, 0))?;
+            let near = &p.near;
+            let near_xyz: Vec<[f64; 3]> = (0..near.len())
+                .map(|i| [near.x[i], near.y[i], near.z[i]])
+                .collect();
+            let sat: Vec<f32> = if detect.saturation.share > 0.0 {
+                red.rgb
+                    .iter()
+                    .chain(&near.rgb)
+                    .map(|&c| saturation(c))
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            let detection =
+                detect_block_grown(&xyz, &near_xyz, &sat, detect, stable_seed(seed, &b.id, 0))?;
             let yields = block_yield(detection.apples.iter().map(|a| a.radius), densities[k]);
             let canopy = p.points_in_block;
             let frac = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
@@ -477,8 +493,10 @@ pub fn process(
         } else {
             0
         },
-        // the detector uses the red points' coordinates only
-        red_colour: false,
+        // the detector's saturation test uses the red (and near-red) points' colour
+        red_colour: cfg.detect.saturation.share > 0.0,
+        // the detector's growth passes use the near-red points' coordinates
+        near_red: cfg.detect.grow.enabled.then_some(&cfg.detect.grow),
         // a run limited to some blocks keeps the red points and samples of those alone
         kept: (!opts.only_blocks.is_empty()).then_some(selected.as_slice()),
     };
@@ -612,7 +630,13 @@ fn clip_warnings(counts: &ClipCounts) -> Vec<String> {
 /// Drops the red points of `block` that lie less than `min_height_m` above the local ground of
 /// `low`; returns how many were dropped.
 fn drop_low_points(block: &mut BlockPoints, low: &LowRaster, min_height_m: f64) -> usize {
-    let red = &mut block.red;
+    drop_low(&mut block.near, low, min_height_m);
+    drop_low(&mut block.red, low, min_height_m)
+}
+
+/// Drops the points of `red` less than `min_height_m` above the local ground of `low`; returns
+/// how many were dropped.
+fn drop_low(red: &mut PointChunk, low: &LowRaster, min_height_m: f64) -> usize {
     let n = red.len();
     let mut w = 0;
     for i in 0..n {

@@ -3,7 +3,8 @@
 //!
 //! # Work is shared, not repeated
 //! Settings are grouped by what the read stage depends on: the red filter (`colour.*`), the
-//! polygon columns (`blocks.*`) and, with the ground filter, `ground.*`. Each group's cloud is
+//! polygon columns (`blocks.*`), the near-red band of the growth (`detect.grow.hue_max` and
+//! `saturation_min`, when it is on) and, with the ground filter, `ground.*`. Each group's cloud is
 //! read, (ground-filtered,) clipped and colour-filtered once ([`orchard_uav::clip::clip_cloud`]) and
 //! its red points held in memory while all its settings run in parallel (rayon, settings ×
 //! blocks), each through the very function `process` uses
@@ -37,7 +38,7 @@ pub use objective::{Errors, Objective, Reference, TruthScores};
 use orchard_core::blocks::BlockColumns;
 use orchard_core::blocks::BlockSet;
 use orchard_core::{Error, Result};
-use orchard_uav::clip::{clip_cloud, BlockPoints};
+use orchard_uav::clip::{clip_cloud_with, BlockPoints, ClipStages};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -183,8 +184,15 @@ fn group_key(cfg: &Config, ground: bool) -> String {
     } else {
         String::new()
     };
+    // the growth's near-red band decides which non-red points the clip keeps
+    let grow = &cfg.detect.grow;
+    let near = if grow.enabled {
+        format!("{}|{}", grow.hue_max, grow.saturation_min)
+    } else {
+        String::new()
+    };
     format!(
-        "{}|{}|{g}",
+        "{}|{}|{g}|{near}",
         serde_json::to_string(&cfg.colour).unwrap_or_default(),
         serde_json::to_string(&cfg.blocks).unwrap_or_default()
     )
@@ -325,11 +333,19 @@ pub fn run(plan: Plan, progress: &Progress) -> Result<Swept> {
         };
         timings.ground += t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let clipped = clip_cloud(
+        // the group's settings share the near-red band (`group_key`), and keep the red points'
+        // colour for the saturation test of those that run it
+        let stages = ClipStages {
+            ground: model.as_ref(),
+            near_red: first.detect.grow.enabled.then_some(&first.detect.grow),
+            ..Default::default()
+        };
+        let clipped = clip_cloud_with(
             &plan.cloud,
             &pb.blocks,
             &first.colour,
-            model.as_ref(),
+            &stages,
+            None,
             progress.points,
         )?;
         drop(model);

@@ -29,6 +29,9 @@ pub struct BlockPoints {
     pub area_m2: f64,
     /// The red points, world coordinates and raw colour.
     pub red: PointChunk,
+    /// The near-red points (fruit-coloured but not red; [`crate::detect::Grow`]), world
+    /// coordinates and (as for the red points) raw colour; empty unless the clip was asked for them ([`ClipStages::near_red`]).
+    pub near: PointChunk,
     /// Bounds of all points in the block.
     pub bounds: Bounds,
     /// A bounded sample of all the block's points, for the canopy structure of the unseen-crop
@@ -115,6 +118,7 @@ fn no_overlap(cloud: &CloudInfo, blocks: &BlockSet, cb: &Bounds, pb: &Bounds) ->
 struct Partial {
     in_block: Vec<u64>,
     red: Vec<PointChunk>,
+    near: Vec<PointChunk>,
     canopy: Vec<CanopySample>,
     bounds: Vec<Bounds>,
     invalid: u64,
@@ -136,6 +140,8 @@ struct ClipContext<'a> {
     low: Option<&'a LowRaster>,
     /// Keep the red points' raw colour ([`ClipStages::red_colour`]).
     red_colour: bool,
+    /// Keep the near-red points of this band ([`ClipStages::near_red`]).
+    near_red: Option<&'a crate::detect::Grow>,
     /// Per block: keep its red points and canopy sample (`None`: every block's).
     kept: Option<&'a [bool]>,
 }
@@ -148,6 +154,7 @@ impl Partial {
         Partial {
             in_block: vec![0; blocks],
             red: vec![PointChunk::default(); blocks],
+            near: vec![PointChunk::default(); blocks],
             canopy: samples.iter().map(CanopySample::empty_like).collect(),
             bounds: vec![Bounds::empty(); blocks],
             cloud_bounds: Bounds::empty(),
@@ -186,8 +193,11 @@ impl Partial {
             return;
         }
         self.canopy[k].offer(x, y, z);
-        if ctx.colour.is_red(ctx.depth.normalise(c)) {
+        let rgb = ctx.depth.normalise(c);
+        if ctx.colour.is_red(rgb) {
             self.red[k].push(x, y, z, ctx.red_colour.then_some(c));
+        } else if ctx.near_red.is_some_and(|g| g.is_near_red(ctx.colour, rgb)) {
+            self.near[k].push(x, y, z, ctx.red_colour.then_some(c));
         }
     }
 }
@@ -287,6 +297,14 @@ fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
         grow(&mut b.red.y, red);
         grow(&mut b.red.z, red);
         grow(&mut b.red.rgb, colours);
+        let near: usize = parts.iter().map(|p| p.near[k].len()).sum();
+        grow(&mut b.near.x, near);
+        grow(&mut b.near.y, near);
+        grow(&mut b.near.z, near);
+        grow(
+            &mut b.near.rgb,
+            parts.iter().map(|p| p.near[k].rgb.len()).sum(),
+        );
         for p in &parts {
             b.points_in_block += p.in_block[k];
             if !p.bounds[k].is_empty() {
@@ -298,6 +316,11 @@ fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
             b.red.y.extend_from_slice(&r.y);
             b.red.z.extend_from_slice(&r.z);
             b.red.rgb.extend_from_slice(&r.rgb);
+            let q = &p.near[k];
+            b.near.x.extend_from_slice(&q.x);
+            b.near.y.extend_from_slice(&q.y);
+            b.near.z.extend_from_slice(&q.z);
+            b.near.rgb.extend_from_slice(&q.rgb);
             b.canopy.merge(&p.canopy[k]);
         }
     });
@@ -441,9 +464,13 @@ pub struct ClipStages<'a> {
     /// Most points of each block's canopy sample ([`BlockPoints::canopy`]; 0: none kept). The
     /// unseen-crop model uses at most its `max_points`, so that is the cap `process` gives.
     pub canopy_cap: usize,
-    /// Keep the raw colour of the red points (`clip` writes it; the detector needs only the
-    /// coordinates, so `process` saves 6 of every 30 bytes of them).
+    /// Keep the raw colour of the red (and near-red) points (`clip` writes it; the detector
+    /// needs it only for its saturation test, so `process` without that test saves 6 of every
+    /// 30 bytes of them).
     pub red_colour: bool,
+    /// Keep the near-red points of this band too ([`BlockPoints::near`], for the detector's
+    /// growth passes; `None`: not kept).
+    pub near_red: Option<&'a crate::detect::Grow>,
     /// Keep red points and canopy samples only for these blocks (indices into the block set;
     /// `None`: every block). The other blocks still clip (a point in two overlapping polygons
     /// goes where a whole run puts it) and count their points, so a run limited to some blocks
@@ -458,6 +485,7 @@ impl Default for ClipStages<'_> {
             low_cell_m: None,
             canopy_cap: crate::unseen::sample::DEFAULT_CAP,
             red_colour: true,
+            near_red: None,
             kept: None,
         }
     }
@@ -582,6 +610,7 @@ fn clip_cloud_via(
         ground,
         low: low.as_ref(),
         red_colour: stages.red_colour,
+        near_red: stages.near_red,
         kept: kept.as_deref(),
     };
     // Fixed-size records (uncompressed LAS, binary PLY): read by position on every core;
@@ -797,5 +826,55 @@ mod tests {
         let grey = clip_cloud_with(&path, &bs, &filter, &plain, None, &|_| {}).unwrap();
         assert_eq!(grey.blocks[1].red.x, whole.blocks[1].red.x);
         assert!(grey.blocks[1].red.rgb.is_empty());
+    }
+
+    #[test]
+    fn near_red_points_are_kept_apart_only_when_asked() {
+        // every third point red, every third orange (a blush the red rule misses), the rest
+        // leaf green
+        let orange = [150 * 257, 60 * 257, 20 * 257];
+        let mut pts = PointChunk::default();
+        for i in 0..3_000u32 {
+            let t = i as f64;
+            let c = match i % 3 {
+                0 => red_if(true),
+                1 => orange,
+                _ => red_if(false),
+            };
+            pts.push(
+                (t * 0.618).fract() * 4.0,
+                (t * 0.377).fract() * 4.0,
+                1.0,
+                Some(c),
+            );
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = write_mm_las(dir.path(), &pts);
+        let a = polygon![(x: 0.0, y: 0.0), (x: 4.0, y: 0.0), (x: 4.0, y: 4.0), (x: 0.0, y: 4.0)];
+        let bs = BlockSet::from_blocks(vec![Block::new("A", MultiPolygon(vec![a]))]);
+        let filter = RedFilter::default();
+        let grow = crate::detect::Grow::default();
+        let stages = ClipStages {
+            near_red: Some(&grow),
+            ..Default::default()
+        };
+        let with = clip_cloud_with(&path, &bs, &filter, &stages, None, &|_| {}).unwrap();
+        let b = &with.blocks[0];
+        assert_eq!((b.red.len(), b.near.len()), (1_000, 1_000));
+        assert!(b.near.rgb.iter().all(|&c| c == orange));
+        assert!(b.red.rgb.iter().all(|&c| c == red_if(true)));
+        // the colour is dropped for both when not asked for
+        let plain = ClipStages {
+            red_colour: false,
+            ..stages
+        };
+        let grey = clip_cloud_with(&path, &bs, &filter, &plain, None, &|_| {}).unwrap();
+        assert_eq!(grey.blocks[0].near.x, b.near.x);
+        assert!(grey.blocks[0].near.rgb.is_empty() && grey.blocks[0].red.rgb.is_empty());
+        // without the band, no near-red point is kept and the red ones are the same
+        let off =
+            clip_cloud_with(&path, &bs, &filter, &ClipStages::default(), None, &|_| {}).unwrap();
+        assert!(off.blocks[0].near.is_empty());
+        assert_eq!(off.blocks[0].red.x, b.red.x);
     }
 }

@@ -159,6 +159,10 @@ pub struct DetectParams {
     pub refit: Refit,
     /// The small-fruit neighbourhood test after the last pass (see [`SmallFruit`]).
     pub small_fruit: SmallFruit,
+    /// The growth from red seeds with near-red points after the red passes (see [`Grow`]).
+    pub grow: Grow,
+    /// The saturation test against the block's own apples (see [`SaturationTest`]).
+    pub saturation: SaturationTest,
 }
 
 impl Default for DetectParams {
@@ -193,6 +197,8 @@ impl Default for DetectParams {
             radius_prior: RadiusPrior::default(),
             refit: Refit::default(),
             small_fruit: SmallFruit::default(),
+            grow: Grow::default(),
+            saturation: SaturationTest::default(),
         }
     }
 }
@@ -273,6 +279,8 @@ impl DetectParams {
         self.radius_prior.check()?;
         self.refit.check()?;
         self.small_fruit.check()?;
+        self.grow.check()?;
+        self.saturation.check()?;
         let d = &self.doubling;
         positive("detect.doubling.min_shift", d.min_shift)?;
         positive("detect.doubling.max_shift", d.max_shift)?;
@@ -340,6 +348,12 @@ pub struct Rejections {
     /// (crabapple bunches, limbs; `detect/small_fruit.rs`).
     #[serde(default)]
     pub small_fruit: usize,
+    /// Spheres of the growth passes with too few red inliers (`detect/grow.rs`).
+    #[serde(default)]
+    pub few_red: usize,
+    /// Removed after the growth: much paler than the block's apples (`detect/saturation.rs`).
+    #[serde(default)]
+    pub pale: usize,
 }
 
 impl Rejections {
@@ -354,6 +368,8 @@ impl Rejections {
         self.cylinder += o.cylinder;
         self.overlap += o.overlap;
         self.small_fruit += o.small_fruit;
+        self.few_red += o.few_red;
+        self.pale += o.pale;
     }
 }
 
@@ -508,6 +524,20 @@ pub fn detect_block(
     params: &DetectParams,
     seed: u64,
 ) -> Result<BlockDetection> {
+    detect_block_grown(points, &[], &[], params, seed)
+}
+
+/// [`detect_block`] with the block's near-red points (world coordinates; see [`Grow`]) for the
+/// growth passes, which run when `params.grow.enabled` and there are near-red points, and the
+/// saturation (0–1) of every red then every near-red point for the saturation test (see
+/// [`SaturationTest`]; skipped when `saturation` does not hold one value per point).
+pub fn detect_block_grown(
+    points: &[[f64; 3]],
+    near: &[[f64; 3]],
+    saturation: &[f32],
+    params: &DetectParams,
+    seed: u64,
+) -> Result<BlockDetection> {
     params.check()?;
     let mut out = BlockDetection {
         input_points: points.len(),
@@ -520,7 +550,43 @@ pub fn detect_block(
     // a function of the point set, whatever order the file (LAS, COPC by node) delivered.
     orchard_core::point_order::sort_points(&mut active);
     let mut detector = Detector::new(params, seed);
+    let grow = params.grow.enabled && !near.is_empty();
+    let red = if grow { active.clone() } else { Vec::new() };
     detector.run(active, &mut out);
+    if grow {
+        let near: Vec<[f64; 3]> = near
+            .iter()
+            .filter(|p| p.iter().all(|x| x.is_finite()))
+            .map(|p| [p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]])
+            .collect();
+        let (points, is_red) = grow::seeded_points(
+            &red,
+            &near,
+            &detector.kept,
+            params.ransac.threshold,
+            params.grow.reach_m,
+            params.radius_max,
+        );
+        detector.run_grown(points, is_red, params.grow.min_red_inliers, &mut out);
+    }
+    if saturation.len() == points.len() + near.len() && params.saturation.share > 0.0 {
+        let coloured: Vec<([f64; 3], f32)> = points
+            .iter()
+            .chain(near)
+            .zip(saturation)
+            .filter(|(p, _)| p.iter().all(|x| x.is_finite()))
+            .map(|(p, &s)| ([p[0] - origin[0], p[1] - origin[1], p[2] - origin[2]], s))
+            .collect();
+        out.rejected.pale = saturation::apply(
+            &mut detector.kept,
+            &mut detector.kept_information,
+            &coloured,
+            &params.saturation,
+            params.ransac.threshold,
+            params.radius_max,
+            params.passes,
+        );
+    }
     out.doubling = doubling(&detector.accepted, detector.kept.len(), &params.doubling);
     out.rejected.small_fruit = small_fruit::apply(
         &mut detector.kept,
@@ -580,15 +646,19 @@ fn centred_finite_points(
 mod candidate;
 mod curvature;
 mod doubling;
+mod grow;
 mod pass;
 mod prior;
 mod refit;
+mod saturation;
 mod small_fruit;
 
 pub use doubling::{doubling, DoublingSphere};
+pub use grow::Grow;
 use pass::Detector;
 pub use prior::RadiusPrior;
 pub use refit::Refit;
+pub use saturation::{saturation, SaturationTest};
 pub use small_fruit::SmallFruit;
 
 #[cfg(any(test, feature = "testkit"))]

@@ -40,13 +40,17 @@ pub(super) struct FitContext<'a> {
     pub(super) window: (f64, f64),
     pub(super) max_resultant: f64,
     pub(super) min_points: usize,
+    /// Fewest red inliers of a kept sphere (growth passes; 0: not tested).
+    pub(super) min_red: usize,
 }
 
-/// Fits one (sub-)cluster `pm` (indices into `active`) and pushes an accepted candidate, or
-/// counts why there is none. Returns the radius of a sphere rejected for its radius.
+/// Fits one (sub-)cluster `pm` (indices into `active`; `is_red` flags the red ones, empty when
+/// all are) and pushes an accepted candidate, or counts why there is none. Returns the radius
+/// of a sphere rejected for its radius.
 pub(super) fn fit_part(
     ctx: &FitContext,
     active: &[[f64; 3]],
+    is_red: &[bool],
     pm: &[usize],
     fit_seed: u64,
     buf: &mut Vec<[f64; 3]>,
@@ -75,6 +79,13 @@ pub(super) fn fit_part(
     }
     if s.inliers.len() < params.min_inliers {
         st.rejected.inliers += 1;
+        return None;
+    }
+    if ctx.min_red > 0
+        && !is_red.is_empty()
+        && s.inliers.iter().filter(|&&i| is_red[pm[i]]).count() < ctx.min_red
+    {
+        st.rejected.few_red += 1;
         return None;
     }
     if ctx.max_resultant.is_finite()

@@ -212,3 +212,42 @@ fn red_brown_limb_beside_an_apple() {
     let d = detect_block(&pts, &off, 5).unwrap();
     assert_eq!(d.apples.len(), 2, "{:?}", d.apples);
 }
+
+#[test]
+fn orange_apple_with_few_red_points_is_found_by_the_growth() {
+    // an immature apple: 8 red points at the reddest spot of its cap, 120 orange (near-red)
+    // points over the rest of its visible side
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let axis = [0.0, 1.0, 0.0];
+    let red = cap(&mut rng, (C, 0.04), axis, 0.9, 8, 0.002);
+    let orange = cap(&mut rng, (C, 0.04), axis, 0.0, 120, 0.002);
+    let params = DetectParams {
+        grow: super::Grow {
+            enabled: true,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    assert!(detect_block(&red, &params, 3).unwrap().apples.is_empty());
+    let d = super::detect_block_grown(&red, &orange, &[], &params, 3).unwrap();
+    assert_eq!(d.apples.len(), 1, "{:?}", d.apples);
+    let a = &d.apples[0];
+    assert!(a.pass > params.passes, "pass {}", a.pass);
+    assert!(near(a.centre, C, 0.006), "{:?}", a.centre);
+    assert!((a.radius - 0.04).abs() < 0.004, "radius {}", a.radius);
+    // orange points alone, with no red point beside them (bark, soil): nothing
+    let d = super::detect_block_grown(&[], &orange, &[], &params, 3).unwrap();
+    assert!(d.apples.is_empty());
+    // the paper's detector (no growth) does not use them
+    let off = DetectParams {
+        grow: super::Grow {
+            enabled: false,
+            ..params.grow
+        },
+        ..params.clone()
+    };
+    assert!(super::detect_block_grown(&red, &orange, &[], &off, 3)
+        .unwrap()
+        .apples
+        .is_empty());
+}

@@ -29,6 +29,9 @@ pub(super) struct Detector<'a> {
     pub(super) fits: Vec<Fit>,
     buf: Vec<[f64; 3]>,
     removed: Vec<bool>,
+    /// Which active points are red, in the growth passes (`detect/grow.rs`); empty in the red
+    /// passes, where every point is.
+    is_red: Vec<bool>,
 }
 
 impl<'a> Detector<'a> {
@@ -53,6 +56,7 @@ impl<'a> Detector<'a> {
                 window,
                 max_resultant,
                 min_points,
+                min_red: 0,
             },
             seed,
             diameter,
@@ -64,14 +68,50 @@ impl<'a> Detector<'a> {
             fits: Vec::new(),
             buf: Vec::new(),
             removed: Vec::new(),
+            is_red: Vec::new(),
         }
     }
 
-    /// Runs up to `passes` passes over `active` (centred points), recording each in `out`;
+    /// Runs up to `passes` passes over `active` (centred red points), recording each in `out`;
     /// stops early when too few points remain or a pass keeps nothing.
-    pub(super) fn run(&mut self, mut active: Vec<[f64; 3]>, out: &mut BlockDetection) {
+    pub(super) fn run(&mut self, active: Vec<[f64; 3]>, out: &mut BlockDetection) {
+        self.run_passes(active, 1..=self.ctx.params.passes, out);
+    }
+
+    /// The growth passes (`detect/grow.rs`) over `active`, of which the points flagged in
+    /// `is_red` are red: numbered after the red passes, each kept sphere holding at least
+    /// `min_red` red inliers. `out.passes` is first padded to one entry per red pass, so
+    /// entry k is always pass k + 1.
+    pub(super) fn run_grown(
+        &mut self,
+        active: Vec<[f64; 3]>,
+        is_red: Vec<bool>,
+        min_red: usize,
+        out: &mut BlockDetection,
+    ) {
+        let passes = self.ctx.params.passes;
+        while out.passes.len() < passes as usize {
+            let pass = out.passes.len() as u32 + 1;
+            out.passes.push(PassStats {
+                pass,
+                ..Default::default()
+            });
+        }
+        self.is_red = is_red;
+        self.ctx.min_red = min_red;
+        self.run_passes(active, passes + 1..=2 * passes, out);
+        self.is_red = Vec::new();
+        self.ctx.min_red = 0;
+    }
+
+    fn run_passes(
+        &mut self,
+        mut active: Vec<[f64; 3]>,
+        passes: std::ops::RangeInclusive<u32>,
+        out: &mut BlockDetection,
+    ) {
         let params = self.ctx.params;
-        for pass in 1..=params.passes {
+        for pass in passes {
             let mut work = PassWork {
                 st: PassStats {
                     pass,
@@ -132,7 +172,15 @@ impl<'a> Detector<'a> {
                 "detect.ransac",
                 ((pass as u64) << 40) | ((cid as u64) << 8) | (sub as u64 & 0xff),
             );
-            let rejected = fit_part(&self.ctx, active, pm, fit_seed, &mut self.buf, work);
+            let rejected = fit_part(
+                &self.ctx,
+                active,
+                &self.is_red,
+                pm,
+                fit_seed,
+                &mut self.buf,
+                work,
+            );
             too_big |= rejected.is_some_and(|r| r > params.radius_max);
         }
         // An unsplit cluster whose sphere is too big may be two touching apples that stay
@@ -215,7 +263,15 @@ impl<'a> Detector<'a> {
                     "detect.ransac2",
                     ((pass as u64) << 40) | ((cid as u64) << 8) | sub as u64,
                 );
-                fit_part(&self.ctx, active, pm, fit_seed, &mut self.buf, work);
+                fit_part(
+                    &self.ctx,
+                    active,
+                    &self.is_red,
+                    pm,
+                    fit_seed,
+                    &mut self.buf,
+                    work,
+                );
             }
         }
     }
@@ -234,6 +290,7 @@ impl<'a> Detector<'a> {
         });
         let (kept_local, grid, removed) = (&mut self.kept, &mut self.grid, &mut self.removed);
         let kept_information = &mut self.kept_information;
+        let is_red = &self.is_red;
         removed.clear();
         removed.resize(n_active, false);
         for c in cands.iter() {
@@ -276,7 +333,10 @@ impl<'a> Detector<'a> {
             for &i in &c.inliers {
                 if !removed[i] {
                     removed[i] = true;
-                    st.explained_points += 1;
+                    // explained_points counts red points only
+                    if is_red.is_empty() || is_red[i] {
+                        st.explained_points += 1;
+                    }
                 }
             }
         }
@@ -287,7 +347,7 @@ impl<'a> Detector<'a> {
     /// Only clusters that lost points can change: noise stays noise when points are removed
     /// (densities only drop), and an untouched cluster would be clustered and fitted again to
     /// the same effect. So the next pass sees the remaining points of touched clusters.
-    fn retain_touched(&self, active: &mut Vec<[f64; 3]>, clustering: &Clustering) {
+    fn retain_touched(&mut self, active: &mut Vec<[f64; 3]>, clustering: &Clustering) {
         let removed = &self.removed;
         let mut touched = vec![false; clustering.n_clusters as usize];
         for (i, l) in clustering.labels.iter().enumerate() {
@@ -295,11 +355,19 @@ impl<'a> Detector<'a> {
                 touched[*c as usize] = true;
             }
         }
+        let keep =
+            |j: usize| !removed[j] && clustering.labels[j].is_some_and(|c| touched[c as usize]);
         let mut j = 0;
         active.retain(|_| {
-            let keep = !removed[j] && clustering.labels[j].is_some_and(|c| touched[c as usize]);
             j += 1;
-            keep
+            keep(j - 1)
         });
+        if !self.is_red.is_empty() {
+            let mut j = 0;
+            self.is_red.retain(|_| {
+                j += 1;
+                keep(j - 1)
+            });
+        }
     }
 }
