@@ -348,12 +348,18 @@ pub struct Rejections {
     /// (crabapple bunches, limbs; `detect/small_fruit.rs`).
     #[serde(default)]
     pub small_fruit: usize,
-    /// Spheres of the growth passes with too few red inliers (`detect/grow.rs`).
-    #[serde(default)]
+    /// Spheres of the growth passes with too few red inliers (`detect/grow.rs`; not written
+    /// when 0, so a run without the growth writes what it did before).
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub few_red: usize,
-    /// Removed after the growth: much paler than the block's apples (`detect/saturation.rs`).
-    #[serde(default)]
+    /// Removed after the growth: much paler than the block's apples (`detect/saturation.rs`;
+    /// not written when 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
     pub pale: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 impl Rejections {
