@@ -57,6 +57,25 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
             ),
         ));
     }
+    // The laz crate decodes each item by its type's own size, whatever size the VLR declares, so
+    // a mismatch would put every later field (a layered chunk's layer sizes among them) at the
+    // wrong bytes.
+    if let Some(item) = vlr
+        .items()
+        .iter()
+        .find(|i| item_type_size(i).is_some_and(|n| n != i.size()))
+    {
+        return Err(Error::bad_input(
+            path,
+            format!(
+                "the laszip VLR declares a {:?} item of {} bytes, but that item is {} bytes: \
+                 corrupt laszip VLR",
+                item.item_type(),
+                item.size(),
+                item_type_size(item).unwrap_or(0)
+            ),
+        ));
+    }
     // The compressor type, the VLR's first u16: 2 point-wise chunked, 3 layered chunked (0 and
     // 1, uncompressed and the legacy point-wise coder, have no chunks).
     let compressor = u16::from_le_bytes([data[0], data[1]]);
@@ -170,6 +189,21 @@ fn check_byte_counts(path: &Path, data_bytes: u64, table: &ChunkTable) -> Result
         ));
     }
     Ok(())
+}
+
+/// The size every item of this type has, bytes (LAS 1.4 R15 and the laszip format); `None` for
+/// the byte items, whose size is their declared one.
+fn item_type_size(item: &laz::LazItem) -> Option<u16> {
+    use laz::LazItemType as T;
+    match item.item_type() {
+        T::Point10 => Some(20),
+        T::GpsTime => Some(8),
+        T::RGB12 | T::RGB14 => Some(6),
+        T::WavePacket13 | T::WavePacket14 => Some(29),
+        T::Point14 => Some(30),
+        T::RGBNIR14 => Some(8),
+        T::Byte(_) | T::Byte14(_) => None,
+    }
 }
 
 /// The layers of one item of a layered (LAS 1.4) laszip VLR, `None` for an item the layered
@@ -425,6 +459,29 @@ mod tests {
         let e = open_error(&path);
         assert!(e.contains("cloud.laz"), "{e}");
         assert!(e.contains("LAZ chunk 0's layers claim 2147"), "{e}");
+    }
+
+    #[test]
+    fn an_item_whose_declared_size_is_not_its_types_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz_as(dir.path(), 300, crate::write::LasPointFormat::Las14Format7);
+        let mut b = std::fs::read(&path).unwrap();
+        let p = laszip_payload(&b);
+        // Swap the sizes of the first two items (Point14 30 bytes, RGB14 6): the total still
+        // matches the header's record length, but each item is read at its type's own size.
+        let (a, c) = (p + 34 + 2, p + 34 + 6 + 2);
+        let (sa, sc) = ([b[a], b[a + 1]], [b[c], b[c + 1]]);
+        assert_eq!(
+            u16::from_le_bytes(sa),
+            30,
+            "the first item is not a Point14"
+        );
+        b[a..a + 2].copy_from_slice(&sc);
+        b[c..c + 2].copy_from_slice(&sa);
+        std::fs::write(&path, &b).unwrap();
+        let e = open_error(&path);
+        assert!(e.contains("corrupt laszip VLR"), "{e}");
+        assert!(e.contains("Point14 item of 6 bytes"), "{e}");
     }
 
     #[test]

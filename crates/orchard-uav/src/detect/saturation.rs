@@ -157,10 +157,12 @@ mod tests {
         let mut info = vec![Information::default(); kept.len()];
         let mut points = Vec::new();
         for a in &kept {
-            let s = match a.centre[0] {
-                x if x == 10.0 => 0.35,
-                x if x == 11.0 => 0.5,
-                _ => 0.7,
+            let s = if a.centre[0] == 10.0 {
+                0.35
+            } else if a.centre[0] == 11.0 {
+                0.5
+            } else {
+                0.7
             };
             for k in 0..3 {
                 let mut p = a.centre;
