@@ -4,7 +4,7 @@
 //! # Work is shared, not repeated
 //! Settings are grouped by what the read stage depends on: the red filter (`colour.*`), the
 //! polygon columns (`blocks.*`), the near-red band of the growth (`detect.grow.hue_max` and
-//! `saturation_min`, when it is on) and, with the ground filter, `ground.*`. Each group's cloud is
+//! `near_saturation_min`, when it is on) and, with the ground filter, `ground.*`. Each group's cloud is
 //! read, (ground-filtered,) clipped and colour-filtered once ([`orchard_uav::clip::clip_cloud`]) and
 //! its red points held in memory while all its settings run in parallel (rayon, settings ×
 //! blocks), each through the very function `process` uses
@@ -187,7 +187,7 @@ fn group_key(cfg: &Config, ground: bool) -> String {
     // the growth's near-red band decides which non-red points the clip keeps
     let grow = &cfg.detect.grow;
     let near = if grow.enabled {
-        format!("{}|{}", grow.hue_max, grow.saturation_min)
+        format!("{}|{}", grow.hue_max, grow.near_saturation_min)
     } else {
         String::new()
     };

@@ -13,7 +13,7 @@
 //! # Method
 //! The clip keeps, besides the red points, the *near-red* points of each block: not red, but of
 //! a fruit colour (hue ≤ `hue_max` or in the red rule's high band, saturation ≥
-//! `saturation_min`, value ≤ the red rule's `value_max`). After the red passes, the red points
+//! `near_saturation_min`, value ≤ the red rule's `value_max`). After the red passes, the red points
 //! no kept sphere explains (farther than r + the RANSAC threshold from every kept centre) are
 //! seeds; the near-red points within `reach_m` of a seed and explained by no kept sphere join
 //! them, and the detector's passes run once more on that set (pass numbers after the red
@@ -43,7 +43,7 @@ pub struct Grow {
     /// Largest hue of a near-red point (0–1; orange is about 0.08, yellow 1/6).
     pub hue_max: f64,
     /// Smallest saturation of a near-red point (0–1).
-    pub saturation_min: f64,
+    pub near_saturation_min: f64,
     /// Near-red points this close to an unexplained red point join the growth, metres.
     pub reach_m: f64,
     /// Fewest red inliers of a sphere found by the growth.
@@ -55,7 +55,7 @@ impl Default for Grow {
         Grow {
             enabled: false,
             hue_max: 0.08,
-            saturation_min: 0.3,
+            near_saturation_min: 0.3,
             reach_m: 0.04,
             min_red_inliers: 3,
         }
@@ -67,7 +67,7 @@ impl Grow {
     pub fn check(&self) -> Result<()> {
         for (name, v) in [
             ("detect.grow.hue_max", self.hue_max),
-            ("detect.grow.saturation_min", self.saturation_min),
+            ("detect.grow.near_saturation_min", self.near_saturation_min),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return Err(Error::param(name, format!("must be in [0, 1], got {v}")));
@@ -95,7 +95,7 @@ impl Grow {
         }
         let c = rgb_to_hsv(rgb[0] as f64, rgb[1] as f64, rgb[2] as f64);
         (c.h <= self.hue_max || c.h >= red.hue_high_min)
-            && c.s >= self.saturation_min
+            && c.s >= self.near_saturation_min
             && c.v <= red.value_max
             && !red.is_red_hsv(c)
     }
