@@ -231,13 +231,9 @@ fn detect_blocks_then(
             let b = &blocks.blocks[k];
             let p = &points[k];
             let red = &p.red;
-            let xyz: Vec<[f64; 3]> = (0..red.len())
-                .map(|i| [red.x[i], red.y[i], red.z[i]])
-                .collect();
+            let xyz = red.positions();
             let near = &p.near;
-            let near_xyz: Vec<[f64; 3]> = (0..near.len())
-                .map(|i| [near.x[i], near.y[i], near.z[i]])
-                .collect();
+            let near_xyz = near.positions();
             let sat: Vec<f32> = if detect.saturation.share > 0.0 {
                 red.rgb
                     .iter()

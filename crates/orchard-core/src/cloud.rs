@@ -48,6 +48,14 @@ impl PointChunk {
         }
     }
 
+    /// The points' positions as `[x, y, z]` rows (metres), for code that takes points as arrays
+    /// (the detector, kd-trees).
+    pub fn positions(&self) -> Vec<[f64; 3]> {
+        (0..self.len())
+            .map(|i| [self.x[i], self.y[i], self.z[i]])
+            .collect()
+    }
+
     /// True when the chunk carries one colour per point.
     pub fn has_colour(&self) -> bool {
         !self.rgb.is_empty() && self.rgb.len() == self.x.len()
