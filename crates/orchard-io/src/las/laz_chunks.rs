@@ -14,6 +14,7 @@ use laz::LazVlr;
 use orchard_core::{Error, Result};
 use std::fs::File;
 use std::io::{Seek, SeekFrom};
+use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
 /// The most a chunk larger than the whole file's point count may decompress to, bytes: the
@@ -118,8 +119,23 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
     }
     f.seek(SeekFrom::Start(data_start))
         .map_err(|e| Error::io(path, e))?;
-    let table = ChunkTable::read_from(&mut f, &vlr)
-        .map_err(|e| Error::bad_input(path, format!("corrupt LAZ chunk table: {e}")))?;
+    // The table's entries are arithmetic-coded: garbage there makes the laz crate's decoder
+    // index past its symbol tables and panic, which is contained here as a corrupt table.
+    let read = {
+        let _quiet = crate::QuietPanics::new();
+        catch_unwind(AssertUnwindSafe(|| ChunkTable::read_from(&mut f, &vlr)))
+    };
+    let table = match read {
+        Ok(table) => {
+            table.map_err(|e| Error::bad_input(path, format!("corrupt LAZ chunk table: {e}")))?
+        }
+        Err(_) => {
+            return Err(Error::bad_input(
+                path,
+                "corrupt LAZ chunk table: its compressed entries do not decode",
+            ))
+        }
+    };
     check_byte_counts(path, data_bytes, &table)?;
     if compressor == 3 {
         check_layers(&mut f, path, &vlr, record, data_start, file_len, &table)?;
@@ -365,6 +381,30 @@ mod tests {
         assert!(e.contains("cloud.laz"), "{e}");
         assert!(e.contains("claim 2000000000 compressed bytes"), "{e}");
         assert!(e.contains("corrupt chunk table"), "{e}");
+    }
+
+    #[test]
+    fn a_chunk_table_whose_compressed_entries_are_garbage_is_an_error_not_a_panic() {
+        // The laz crate's arithmetic decoder indexes its symbol tables by what it decodes, so
+        // garbage in the compressed table made it panic (index out of bounds); found by the
+        // las fuzz target from a shared LAZ file.
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz(dir.path(), 300);
+        let mut b = std::fs::read(&path).unwrap();
+        let data = data_offset(&b);
+        let table = i64::from_le_bytes(b[data..data + 8].try_into().unwrap()) as usize;
+        // 20 chunks whose entries are four 0xFF, four zeros, then the bytes 0, 1, 2, …
+        let mut garbage = vec![0xFF; 4];
+        garbage.extend([0; 4]);
+        garbage.extend(0..42u8);
+        b.truncate(table + 8);
+        b.extend(garbage);
+        std::fs::write(&path, &b).unwrap();
+        set_chunk_count(&mut b, 20);
+        std::fs::write(&path, &b).unwrap();
+        let e = open_error(&path);
+        assert!(e.contains("cloud.laz"), "{e}");
+        assert!(e.contains("corrupt LAZ chunk table"), "{e}");
     }
 
     #[test]
