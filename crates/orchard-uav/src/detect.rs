@@ -479,17 +479,61 @@ pub fn overlap_fraction(c1: &[f64; 3], r1: f64, c2: &[f64; 3], r2: f64) -> f64 {
     (v / crate::yields::sphere_volume(rs)).clamp(0.0, 1.0)
 }
 
+/// A hasher for grid cell keys (the multiply-rotate hash of rustc's `FxHasher`): a key is three
+/// small integers, and the grid is queried once per point in the growth and the saturation test,
+/// where the standard SipHash cost more than everything else those steps do (BENCHMARKS.md,
+/// "Detector accuracy, session 13"). Only the bucket layout depends on it, never a result.
+#[derive(Default, Clone, Copy)]
+pub(crate) struct CellHasher(u64);
+
+impl CellHasher {
+    #[inline]
+    fn add(&mut self, w: u64) {
+        self.0 = (self.0.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+}
+
+impl std::hash::Hasher for CellHasher {
+    #[inline]
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) {
+        for chunk in bytes.chunks(8) {
+            let mut b = [0u8; 8];
+            b[..chunk.len()].copy_from_slice(chunk);
+            self.add(u64::from_le_bytes(b));
+        }
+    }
+    #[inline]
+    fn write_u64(&mut self, i: u64) {
+        self.add(i);
+    }
+    #[inline]
+    fn write_i64(&mut self, i: i64) {
+        self.add(i as u64);
+    }
+    #[inline]
+    fn write_usize(&mut self, i: usize) {
+        self.add(i as u64);
+    }
+}
+
+/// A map from grid cells (integer coordinates) to what they hold, hashed by [`CellHasher`].
+pub(crate) type CellMap<V> = HashMap<[i64; 3], V, std::hash::BuildHasherDefault<CellHasher>>;
+
 /// A uniform grid over kept sphere centres, for overlap queries in O(1) per sphere.
 struct CentreGrid {
     cell: f64,
-    cells: HashMap<[i64; 3], Vec<usize>>,
+    cells: CellMap<Vec<usize>>,
 }
 
 impl CentreGrid {
     fn new(cell: f64) -> Self {
         CentreGrid {
             cell,
-            cells: HashMap::new(),
+            cells: CellMap::default(),
         }
     }
     fn key(&self, c: &[f64; 3]) -> [i64; 3] {
@@ -504,12 +548,37 @@ impl CentreGrid {
         self.cells.entry(k).or_default().push(id);
     }
     /// Ids in the 27 cells around `c` (all spheres that could touch one at `c`).
-    fn near(&self, c: &[f64; 3], mut f: impl FnMut(usize) -> bool) -> bool {
+    fn near(&self, c: &[f64; 3], f: impl FnMut(usize) -> bool) -> bool {
+        self.near_within(c, f64::INFINITY, f)
+    }
+    /// The ids of [`CentreGrid::near`] in the cells that a cube of half-side `reach` (metres)
+    /// around `c` overlaps, in the same order: all centres within `reach` of `c` in every
+    /// coordinate (and more). A point query whose spheres can only count when their centre is
+    /// that close (`reach` at most the cell size) visits about 9 of the 27 cells.
+    fn near_within(&self, c: &[f64; 3], reach: f64, mut f: impl FnMut(usize) -> bool) -> bool {
         let k = self.key(c);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    if let Some(v) = self.cells.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+        // Per axis the cells from the cube's low to its high side, never beyond the 27 of
+        // `near` (a NaN reach or coordinate keeps all three).
+        let range = |a: usize| -> (i64, i64) {
+            let lo = ((c[a] - reach) / self.cell).floor();
+            let hi = ((c[a] + reach) / self.cell).floor();
+            let lo = if lo >= (k[a] - 1) as f64 {
+                lo as i64
+            } else {
+                k[a] - 1
+            };
+            let hi = if hi <= (k[a] + 1) as f64 {
+                hi as i64
+            } else {
+                k[a] + 1
+            };
+            (lo, hi)
+        };
+        let (x, y, z) = (range(0), range(1), range(2));
+        for i in x.0..=x.1 {
+            for j in y.0..=y.1 {
+                for l in z.0..=z.1 {
+                    if let Some(v) = self.cells.get(&[i, j, l]) {
                         for &id in v {
                             if f(id) {
                                 return true;
@@ -520,6 +589,13 @@ impl CentreGrid {
             }
         }
         false
+    }
+    /// The largest distance (metres, a little more to cover rounding) from a sphere's centre
+    /// at which a point lies within `threshold` of its surface or inside: max radius +
+    /// `threshold` over `spheres`.
+    fn point_reach(spheres: &[Apple], threshold: f64) -> f64 {
+        let r = spheres.iter().map(|a| a.radius).fold(0.0f64, f64::max);
+        (r + threshold) * (1.0 + 1e-9) + 1e-9
     }
 }
 

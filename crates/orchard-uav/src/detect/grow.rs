@@ -27,11 +27,10 @@
 //! false positives on our medium synth and the foreign orchards (0.2–0.7 points of precision;
 //! BENCHMARKS.md, "Detector accuracy, session 11").
 
-use super::{Apple, CentreGrid};
+use super::{Apple, CellMap, CentreGrid};
 use crate::colour::{rgb_to_hsv, RedFilter};
 use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 
 /// Parameters of the growth from red seeds (`[detect.grow]`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -116,8 +115,10 @@ pub(super) fn seeded_points(
     for (i, a) in kept.iter().enumerate() {
         grid.insert(&a.centre, i);
     }
+    // only a centre within the largest radius + threshold of a point can explain it
+    let reach = CentreGrid::point_reach(kept, threshold);
     let explained = |p: &[f64; 3]| {
-        grid.near(p, |id| {
+        grid.near_within(p, reach, |id| {
             let a = &kept[id];
             let r = a.radius + threshold;
             dist_sq(p, &a.centre) <= r * r
@@ -126,7 +127,7 @@ pub(super) fn seeded_points(
     let seeds: Vec<[f64; 3]> = red.iter().filter(|p| !explained(p)).copied().collect();
     let key =
         |p: &[f64; 3]| -> [i64; 3] { std::array::from_fn(|k| (p[k] / reach_m).floor() as i64) };
-    let mut cells: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    let mut cells: CellMap<Vec<usize>> = CellMap::default();
     for (i, p) in seeds.iter().enumerate() {
         cells.entry(key(p)).or_default().push(i);
     }

@@ -14,16 +14,13 @@
 //! After the growth passes, each kept sphere's saturation is the mean saturation of the
 //! block's red and near-red points within the RANSAC threshold of its surface. The reference
 //! m is the median of this over the spheres of the red passes (blocks with fewer than
-//! [`MIN_APPLES`] of them are left alone). A kept sphere whose saturation is below `share` × m
-//! is removed.
+//! `min_block_apples`, 16 by default, of them are left alone: too few for a median that stands
+//! for the block's apples). A kept sphere whose saturation is below `share` × m is removed.
 
 use super::prior::Information;
 use super::{Apple, CentreGrid};
 use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
-
-/// Fewest red-pass spheres (with surface points) of a block for their median to be a reference.
-pub const MIN_APPLES: usize = 16;
 
 /// Parameters of the saturation test (`[detect.saturation]`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -33,11 +30,17 @@ pub struct SaturationTest {
     /// block's median (0–1; 0, the default, turns the test off; 0.6 with the growth,
     /// BENCHMARKS.md, session 11).
     pub share: f64,
+    /// Fewest red-pass spheres (with surface points) of a block for their median to be the
+    /// reference; a block with fewer is left alone (a count of spheres, ≥ 1).
+    pub min_block_apples: usize,
 }
 
 impl Default for SaturationTest {
     fn default() -> Self {
-        SaturationTest { share: 0.0 }
+        SaturationTest {
+            share: 0.0,
+            min_block_apples: 16,
+        }
     }
 }
 
@@ -48,6 +51,12 @@ impl SaturationTest {
             return Err(Error::param(
                 "detect.saturation.share",
                 format!("must be in [0, 1], got {}", self.share),
+            ));
+        }
+        if self.min_block_apples == 0 {
+            return Err(Error::param(
+                "detect.saturation.min_block_apples",
+                "must be at least 1 sphere, got 0",
             ));
         }
         Ok(())
@@ -85,10 +94,12 @@ pub(super) fn apply(
     for (i, a) in kept.iter().enumerate() {
         grid.insert(&a.centre, i);
     }
+    // only a centre within the largest radius + threshold of a point can count it
+    let reach = CentreGrid::point_reach(kept, threshold);
     let mut sum = vec![0.0f64; kept.len()];
     let mut count = vec![0usize; kept.len()];
     for (p, s) in points {
-        grid.near(p, |id| {
+        grid.near_within(p, reach, |id| {
             let a = &kept[id];
             let d = ((p[0] - a.centre[0]).powi(2)
                 + (p[1] - a.centre[1]).powi(2)
@@ -112,7 +123,7 @@ pub(super) fn apply(
         .filter(|(a, _)| a.pass <= red_passes)
         .filter_map(|(_, m)| *m)
         .collect();
-    if reference.len() < MIN_APPLES {
+    if reference.len() < test.min_block_apples.max(1) {
         return 0;
     }
     reference.sort_by(f64::total_cmp);
@@ -178,7 +189,10 @@ mod tests {
             0
         );
         assert_eq!(all.len(), 22);
-        let test = SaturationTest { share: 0.6 };
+        let test = SaturationTest {
+            share: 0.6,
+            ..SaturationTest::default()
+        };
         let n = apply(&mut kept, &mut info, &points, &test, 0.012, 0.058, 4);
         assert_eq!(n, 1);
         assert_eq!(kept.len(), 21);
@@ -191,5 +205,35 @@ mod tests {
             apply(&mut few, &mut info, &points, &test, 0.012, 0.058, 4),
             0
         );
+        // ... unless the block minimum is lowered to what the block has: then it is judged
+        let one = SaturationTest {
+            min_block_apples: 1,
+            ..test
+        };
+        assert_eq!(
+            apply(&mut few, &mut info, &points, &one, 0.012, 0.058, 4),
+            1
+        );
+        assert_eq!(few.len(), 1);
+        // and 20 reference apples are too few for a minimum of 21
+        let (mut all, mut all_info) = (kept.clone(), vec![Information::default(); kept.len()]);
+        let strict = SaturationTest {
+            min_block_apples: 22,
+            ..test
+        };
+        assert_eq!(
+            apply(&mut all, &mut all_info, &points, &strict, 0.012, 0.058, 4),
+            0
+        );
+        assert!(strict.check().is_ok());
+        let zero = SaturationTest {
+            min_block_apples: 0,
+            ..test
+        };
+        assert!(zero
+            .check()
+            .unwrap_err()
+            .to_string()
+            .contains("detect.saturation.min_block_apples"));
     }
 }

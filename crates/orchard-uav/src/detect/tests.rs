@@ -286,3 +286,77 @@ fn same_seed_same_result_and_seed_matters_little() {
     let diff = a.apples.len().abs_diff(c.apples.len());
     assert!(diff <= 2, "{} vs {} apples", a.apples.len(), c.apples.len());
 }
+
+#[test]
+fn near_within_finds_every_sphere_a_point_query_can_count() {
+    // Spheres and points in and around a few grid cells, some exactly on cell borders: each
+    // point's spheres within radius + threshold (the growth's test) and at the surface (the
+    // saturation test) are the same whether the grid visits all 27 cells or the few its reach
+    // overlaps, and come in the same order.
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(15);
+    let (threshold, radius_max) = (0.012, 0.058);
+    let cell = 2.0 * radius_max + threshold;
+    let spheres: Vec<Apple> = (0..300)
+        .map(|i| Apple {
+            centre: std::array::from_fn(|k| {
+                if i % 10 == 0 && k == 0 {
+                    cell * (i / 10) as f64 * 0.5
+                } else {
+                    rng.gen_range(-0.5..0.5)
+                }
+            }),
+            radius: rng.gen_range(0.018..radius_max),
+            pass: 1,
+            inliers: 10,
+            rms: 0.003,
+        })
+        .collect();
+    let mut grid = CentreGrid::new(cell);
+    for (i, a) in spheres.iter().enumerate() {
+        grid.insert(&a.centre, i);
+    }
+    let reach = CentreGrid::point_reach(&spheres, threshold);
+    assert!(reach < cell);
+    let mut counted = 0;
+    for j in 0..4000 {
+        let p: [f64; 3] = std::array::from_fn(|k| {
+            if j % 7 == 0 && k == 1 {
+                cell * ((j % 5) as f64 - 2.0)
+            } else {
+                rng.gen_range(-0.6..0.6)
+            }
+        });
+        let hits = |all: bool, surface: bool| {
+            let mut ids = Vec::new();
+            let f = |id: usize| {
+                let a = &spheres[id];
+                let d = ((p[0] - a.centre[0]).powi(2)
+                    + (p[1] - a.centre[1]).powi(2)
+                    + (p[2] - a.centre[2]).powi(2))
+                .sqrt();
+                let hit = if surface {
+                    (d - a.radius).abs() <= threshold
+                } else {
+                    d <= a.radius + threshold
+                };
+                if hit {
+                    ids.push(id);
+                }
+                false
+            };
+            if all {
+                grid.near(&p, f);
+            } else {
+                grid.near_within(&p, reach, f);
+            }
+            ids
+        };
+        for surface in [false, true] {
+            let (a, b) = (hits(true, surface), hits(false, surface));
+            assert_eq!(a, b, "point {p:?}");
+            counted += a.len();
+        }
+    }
+    assert!(counted > 300, "{counted}");
+}
