@@ -1,7 +1,7 @@
 //! Accuracy of the default `orchard process` on an orchard from an independent generator
 //! (`../shared/data/foreign/uav/small_3001`, scored in its own truth schema by `orchard
 //! evaluate`), with thresholds a little below the figures measured when they were set
-//! (BENCHMARKS.md, "Accuracy on orchards we did not make"), so a regression fails. The data is
+//! (BENCHMARKS.md, "Detector accuracy, session 13"), so a regression fails. The data is
 //! required when `CI=true`; elsewhere the test skips with a message when it is absent.
 
 mod common;
@@ -10,15 +10,18 @@ use common::arg as s;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
-/// Precision over apples >= 25 % seen, at least. Measured when set: precision 0.979, recall
-/// 0.950, F1 0.964, radius MAE 2.8 mm (2.2 mm with the radius prior), no fallen apple.
-const PRECISION_MIN: f64 = 0.95;
+/// Precision over apples >= 25 % seen, at least. Measured when set (session 13, the default
+/// detector with the growth from red seeds and the saturation test): precision 0.979, recall
+/// 0.955, F1 0.967, radius MAE 2.25 mm, no fallen apple. Without the growth recall was 0.938
+/// and F1 0.960 (BENCHMARKS.md, "Detector accuracy, session 13"), which the recall and F1
+/// minimums refuse.
+const PRECISION_MIN: f64 = 0.97;
 /// Recall over apples >= 25 % seen, at least.
-const RECALL_MIN: f64 = 0.92;
+const RECALL_MIN: f64 = 0.945;
 /// F1 over apples >= 25 % seen, at least.
-const F1_MIN: f64 = 0.94;
+const F1_MIN: f64 = 0.962;
 /// Radius MAE over matched apples, at most (mm).
-const RADIUS_MAE_MAX_MM: f64 = 2.6;
+const RADIUS_MAE_MAX_MM: f64 = 2.5;
 /// Fallen apples detected, at most.
 const FALLEN_MAX: u64 = 2;
 

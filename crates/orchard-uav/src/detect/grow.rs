@@ -22,10 +22,11 @@
 //! next to one stray red point does not become an apple.
 //!
 //! # Default
-//! Off (`[detect.grow] enabled = false`). With the saturation test (`detect/saturation.rs`,
-//! share 0.6) it lifts recall and F1 on our harder synthetic flights by 8–10 points, but adds
-//! false positives on our medium synth and the foreign orchards (0.2–0.7 points of precision;
-//! BENCHMARKS.md, "Detector accuracy, session 11").
+//! On (`[detect.grow] enabled = true`; the paper's configuration turns it off). With the
+//! saturation test (`detect/saturation.rs`, share 0.6) it lifts recall and F1 on our harder
+//! synthetic flights by 8–10 points and F1 on the foreign orchards, at 0.2–0.7 points of
+//! precision on our medium synth and the foreign orchards (BENCHMARKS.md, "Detector accuracy,
+//! session 11" and "session 13"; the cost in `process` on the medium synth: "session 13").
 
 use super::{Apple, CellMap, CentreGrid};
 use crate::colour::{rgb_to_hsv, RedFilter};
@@ -36,8 +37,8 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Grow {
-    /// Run the growth (the clip then keeps the near-red points). Off by default (it costs
-    /// some precision on our medium synth and the foreign orchards; BENCHMARKS.md, session 11).
+    /// Run the growth (the clip then keeps the near-red points). On by default (off in the
+    /// paper's configuration; BENCHMARKS.md, sessions 11 and 13).
     pub enabled: bool,
     /// Largest hue of a near-red point (0–1; orange is about 0.08, yellow 1/6).
     pub hue_max: f64,
@@ -52,7 +53,7 @@ pub struct Grow {
 impl Default for Grow {
     fn default() -> Self {
         Grow {
-            enabled: false,
+            enabled: true,
             hue_max: 0.08,
             near_saturation_min: 0.3,
             reach_m: 0.04,

@@ -27,8 +27,8 @@ use serde::{Deserialize, Serialize};
 #[serde(default, deny_unknown_fields)]
 pub struct SaturationTest {
     /// A kept sphere is removed when its mean surface saturation is below this share of the
-    /// block's median (0–1; 0, the default, turns the test off; 0.6 with the growth,
-    /// BENCHMARKS.md, session 11).
+    /// block's median (0–1; 0 turns the test off, as the paper's configuration does; 0.6, the
+    /// default, with the growth: BENCHMARKS.md, sessions 11 and 13).
     pub share: f64,
     /// Fewest red-pass spheres (with surface points) of a block for their median to be the
     /// reference; a block with fewer is left alone (a count of spheres, ≥ 1).
@@ -38,7 +38,7 @@ pub struct SaturationTest {
 impl Default for SaturationTest {
     fn default() -> Self {
         SaturationTest {
-            share: 0.0,
+            share: 0.6,
             min_block_apples: 16,
         }
     }
@@ -181,18 +181,19 @@ mod tests {
                 points.push((p, s));
             }
         }
-        // the default (share 0) judges nothing
+        // share 0 judges nothing
         let (mut all, mut all_info) = (kept.clone(), info.clone());
-        let off = SaturationTest::default();
+        let off = SaturationTest {
+            share: 0.0,
+            ..SaturationTest::default()
+        };
         assert_eq!(
             apply(&mut all, &mut all_info, &points, &off, 0.012, 0.058, 4),
             0
         );
         assert_eq!(all.len(), 22);
-        let test = SaturationTest {
-            share: 0.6,
-            ..SaturationTest::default()
-        };
+        let test = SaturationTest::default();
+        assert_eq!(test.share, 0.6);
         let n = apply(&mut kept, &mut info, &points, &test, 0.012, 0.058, 4);
         assert_eq!(n, 1);
         assert_eq!(kept.len(), 21);
