@@ -57,6 +57,13 @@
 //!    sits in a bunch of small fruit (a pollinator tree) or on a limb cut into parts
 //!    (`detect/small_fruit.rs`).
 //!
+//! 9. **Growth from red seeds** (after the red passes, before 7 and 8; ours, on by default;
+//!    `detect.grow`): the red points no kept sphere explains and the near-red (orange) points
+//!    beside them run the same passes once more (`detect/grow.rs`).
+//!
+//! 10. **Saturation test** (after the growth; ours, on by default; `detect.saturation`): a kept
+//!     sphere much paler than the block's red-pass apples is removed (`detect/saturation.rs`).
+//!
 //! # Doubled clouds
 //! A failed photogrammetric reconstruction can hold two copies of the surface shifted by a few
 //! centimetres (the paper's 7.5 m flight of 2020). Each apple then yields two spheres of about the
