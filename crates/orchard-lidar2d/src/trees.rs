@@ -475,6 +475,19 @@ impl SideWindows<'_> {
     }
 }
 
+/// A piece to test as a tree, with its circle fit ([`fit_circle`] of its points) when that
+/// was already computed (by [`split_oversized`]), so the dynamic test need not fit it again.
+struct Part {
+    pts: Vec<[f64; 2]>,
+    fit: Option<Option<Circle>>,
+}
+
+impl Part {
+    fn new(pts: Vec<[f64; 2]>) -> Self {
+        Part { pts, fit: None }
+    }
+}
+
 /// The pieces of one window to test as trees: its clusters, cut (LAPO-DBSCAN only) into crown
 /// chains or at valleys and split when oversized.
 fn window_parts(
@@ -482,7 +495,7 @@ fn window_parts(
     frame: &PathFrame,
     params: &TreeParams,
     rng: &mut rand_chacha::ChaCha8Rng,
-) -> Vec<Vec<[f64; 2]>> {
+) -> Vec<Part> {
     let clusters = match params.method {
         TreeMethod::LapoDbscan => lapo_dbscan(win, params, rng),
         TreeMethod::Dbscan => plain_dbscan(win, params),
@@ -495,7 +508,7 @@ fn window_parts(
         .collect();
     if params.method != TreeMethod::LapoDbscan {
         // The baselines stay as the paper ran them.
-        parts = cluster_pts;
+        parts = cluster_pts.into_iter().map(Part::new).collect();
     } else if params.arc_chain {
         for piece in super::arc_chain::runs(cluster_pts, frame, params) {
             split_oversized(piece, params, params.split_depth, &mut parts);
@@ -518,14 +531,15 @@ pub(crate) type Fits = Vec<(Verdict, Vec<[f64; 2]>)>;
 
 /// Each piece with its circle when it passes the dynamic test (and, for LAPO-DBSCAN, the
 /// surface, porosity and straight-edge tests, then the overlap merge), or why it failed.
-fn fit_parts(
-    parts: Vec<Vec<[f64; 2]>>,
-    frame: &PathFrame,
-    params: &TreeParams,
-) -> Vec<(Verdict, Vec<[f64; 2]>)> {
-    let mut fits: Vec<(Verdict, Vec<[f64; 2]>)> = parts
+fn fit_parts(parts: Vec<Part>, frame: &PathFrame, params: &TreeParams) -> Fits {
+    let mut fits: Fits = parts
         .into_iter()
-        .map(|cpts| (tree_test(&cpts, frame, params), cpts))
+        .map(|part| {
+            (
+                tree_test_fitted(&part.pts, part.fit, frame, params),
+                part.pts,
+            )
+        })
         .collect();
     if params.method == TreeMethod::LapoDbscan && params.overlap_merge > 0.0 {
         merge_overlapping(&mut fits, frame, params);
@@ -573,7 +587,17 @@ fn merge_overlapping(
 /// The tests a piece must pass to be a tree: the dynamic test, its centre behind its surface,
 /// and (LAPO-DBSCAN only) porosity and no straight edge.
 fn tree_test(cpts: &[[f64; 2]], frame: &PathFrame, params: &TreeParams) -> Verdict {
-    let c = dynamic_test(cpts, params)?;
+    tree_test_fitted(cpts, None, frame, params)
+}
+
+/// [`tree_test`], with the points' circle fit when it is known already.
+fn tree_test_fitted(
+    cpts: &[[f64; 2]],
+    fit: Option<Option<Circle>>,
+    frame: &PathFrame,
+    params: &TreeParams,
+) -> Verdict {
+    let c = dynamic_test(cpts, fit, params)?;
     if !behind_surface(&c, cpts, frame) {
         return Err(Reject::InFront);
     }
@@ -704,18 +728,15 @@ fn split_at_valleys(
 }
 
 /// Too big for a tree (more points than Dyn_pts or a fitted radius above Dyn_rad): split at the
-/// best 1D two-means cut of the projections on the cluster's long axis, recursively.
-fn split_oversized(
-    cpts: Vec<[f64; 2]>,
-    params: &TreeParams,
-    depth: usize,
-    out: &mut Vec<Vec<[f64; 2]>>,
-) {
-    let too_big = cpts.len() > params.dyn_pts[1]
-        || fit_circle(&cpts)
-            .is_none_or(|c| c.radius > params.dyn_rad_m[1] + params.dyn_rad_tolerance_m);
+/// best 1D two-means cut of the projections on the cluster's long axis, recursively. A piece
+/// kept whole keeps the circle fit computed here.
+fn split_oversized(cpts: Vec<[f64; 2]>, params: &TreeParams, depth: usize, out: &mut Vec<Part>) {
+    let fit = (cpts.len() <= params.dyn_pts[1]).then(|| fit_circle(&cpts));
+    let too_big = fit.is_none_or(|f| {
+        f.is_none_or(|c| c.radius > params.dyn_rad_m[1] + params.dyn_rad_tolerance_m)
+    });
     if depth == 0 || !too_big || cpts.len() < 2 * params.min_pts.max(2) {
-        out.push(cpts);
+        out.push(Part { pts: cpts, fit });
         return;
     }
     let m = mean(&cpts);
@@ -742,7 +763,7 @@ fn split_oversized(
     let Some(cut) =
         (lo..=n - lo).min_by(|&a, &b| (sse(0, a) + sse(a, n)).total_cmp(&(sse(0, b) + sse(b, n))))
     else {
-        out.push(cpts);
+        out.push(Part { pts: cpts, fit });
         return;
     };
     let left: Vec<[f64; 2]> = proj[..cut].iter().map(|(_, i)| cpts[*i]).collect();
@@ -761,15 +782,18 @@ fn behind_surface(c: &Circle, cpts: &[[f64; 2]], frame: &PathFrame) -> bool {
     frame.project(c.centre).1.abs() >= median + 0.1 * c.radius
 }
 
-/// Step 7: circle fit, Dyn_rad and Dyn_pts. `Ok(circle)` for a tree.
-fn dynamic_test(cpts: &[[f64; 2]], params: &TreeParams) -> Verdict {
+/// Step 7: circle fit, Dyn_rad and Dyn_pts. `Ok(circle)` for a tree. `fit`: the points'
+/// [`fit_circle`] when it is known already.
+fn dynamic_test(cpts: &[[f64; 2]], fit: Option<Option<Circle>>, params: &TreeParams) -> Verdict {
     if cpts.len() < params.dyn_pts[0] {
         return Err(Reject::FewPoints);
     }
     if cpts.len() > params.dyn_pts[1] {
         return Err(Reject::ManyPoints);
     }
-    let c = fit_circle(cpts).ok_or(Reject::NoCircle)?;
+    let c = fit
+        .unwrap_or_else(|| fit_circle(cpts))
+        .ok_or(Reject::NoCircle)?;
     let tol = params.dyn_rad_tolerance_m;
     if c.radius < params.dyn_rad_m[0] - tol {
         return Err(Reject::Small);
