@@ -152,6 +152,40 @@ pub fn within_cluster_distance(points: &[[f64; 2]], centres: &[[f64; 2]]) -> f64
         .sum()
 }
 
+/// [`within_cluster_distance`] over one point set for many sets of centres, with the same
+/// result to the bit: the points are held as separate x and y arrays and each point's nearest
+/// squared distance is found centre by centre over all points (a loop the compiler turns into
+/// vector instructions), then the square roots are summed in the points' order as before.
+struct Eq8 {
+    xs: Vec<f64>,
+    ys: Vec<f64>,
+    /// Per point, the smallest squared distance so far (m²).
+    nearest: Vec<f64>,
+}
+
+impl Eq8 {
+    fn new(points: &[[f64; 2]]) -> Self {
+        Eq8 {
+            xs: points.iter().map(|p| p[0]).collect(),
+            ys: points.iter().map(|p| p[1]).collect(),
+            nearest: vec![f64::INFINITY; points.len()],
+        }
+    }
+
+    /// `Σ_i min_j ‖p_i − c_j‖` for the centres `(x[2j], x[2j + 1])`, metres.
+    fn distance(&mut self, x: &[f64]) -> f64 {
+        self.nearest.fill(f64::INFINITY);
+        for c in x.chunks_exact(2) {
+            let (cx, cy) = (c[0], c[1]);
+            for ((m, &px), &py) in self.nearest.iter_mut().zip(&self.xs).zip(&self.ys) {
+                let d = (px - cx).powi(2) + (py - cy).powi(2);
+                *m = m.min(d);
+            }
+        }
+        self.nearest.iter().map(|m| m.sqrt()).sum()
+    }
+}
+
 /// LAPO over `groups` groups of `k` centres in the points' bounding box; returns all
 /// `groups·k` centres of the final population (best group first). Empty input gives no centre.
 pub fn search_centres<R: Rng>(
@@ -175,12 +209,9 @@ pub fn search_centres<R: Rng>(
     }
     let lb: Vec<f64> = (0..2 * k).map(|i| lo[i % 2]).collect();
     let ub: Vec<f64> = (0..2 * k).map(|i| hi[i % 2]).collect();
-    let mut centres = vec![[0.0; 2]; k];
+    let mut eq8 = Eq8::new(&sample);
     let (pop, _) = minimize(&lb, &ub, groups, iterations, rng, |x| {
-        for (j, c) in centres.iter_mut().enumerate() {
-            *c = [x[2 * j], x[2 * j + 1]];
-        }
-        within_cluster_distance(&sample, &centres)
+        eq8.distance(&x[..2 * k])
     });
     pop.iter()
         .flat_map(|x| (0..k).map(move |j| [x[2 * j], x[2 * j + 1]]))
@@ -206,6 +237,21 @@ mod tests {
         assert!(fit.windows(2).all(|w| w[0] <= w[1]));
         assert!(pop.iter().flatten().all(|v| (-5.0..=10.0).contains(v)));
         assert_eq!(pop0.len(), 20);
+    }
+
+    #[test]
+    fn the_vectorised_eq8_gives_the_same_bits() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let pts: Vec<[f64; 2]> = (0..397)
+            .map(|_| [rng.gen::<f64>() * 21.0 - 3.0, rng.gen::<f64>() * 2.5 + 1.0])
+            .collect();
+        let mut eq8 = Eq8::new(&pts);
+        for _ in 0..50 {
+            let x: Vec<f64> = (0..12).map(|_| rng.gen::<f64>() * 20.0).collect();
+            let centres: Vec<[f64; 2]> = x.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+            let want = within_cluster_distance(&pts, &centres);
+            assert_eq!(eq8.distance(&x).to_bits(), want.to_bits());
+        }
     }
 
     #[test]

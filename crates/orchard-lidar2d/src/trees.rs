@@ -393,7 +393,9 @@ struct WindowResult {
 }
 
 impl SideWindows<'_> {
-    /// The trees and rejected objects of window `w`.
+    /// The trees and rejected objects of window `w`. Never inlined, so that a profiler can
+    /// collect a window job by this name (BENCHMARKS.md's callgrind command).
+    #[inline(never)]
     fn detect(&self, w: usize) -> WindowResult {
         let (pts, s_of, s_min) = (&self.pts, &self.s_of, self.s_min);
         let (frame, seed) = (self.frame, self.seed);
