@@ -236,6 +236,36 @@ impl RegisterParams {
 
 /// A map cell's integer coordinates.
 type Cell = (i64, i64);
+
+/// A fast hash of cell coordinates (a multiply-rotate of each coordinate, as rustc's FxHash):
+/// the default SipHash showed in the registration's profile, and the maps' contents never
+/// depend on the hash (every output is sorted by cell).
+#[derive(Default, Clone, Copy)]
+pub(crate) struct CellHasher(u64);
+
+impl std::hash::Hasher for CellHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(u64::from(*b));
+        }
+    }
+
+    fn write_i64(&mut self, v: i64) {
+        self.write_u64(v as u64);
+    }
+
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
+    }
+
+    fn finish(&self) -> u64 {
+        // The table takes its bucket from the low bits: mix the high ones down.
+        self.0.rotate_left(26)
+    }
+}
+
+/// A hash map keyed by cells, with [`CellHasher`].
+pub(crate) type CellMap<V> = HashMap<Cell, V, std::hash::BuildHasherDefault<CellHasher>>;
 /// A map cell's sums: Σx, Σy (metres), the number of hits, the number of [`VoxelMap::add`]
 /// calls (keyframes) that hit it and the last of them.
 type CellSum = (f64, f64, u32, u32, u32);
@@ -245,7 +275,7 @@ type CellSum = (f64, f64, u32, u32, u32);
 #[derive(Debug, Clone, Default)]
 pub struct VoxelMap {
     cell: f64,
-    cells: HashMap<Cell, CellSum>,
+    cells: CellMap<CellSum>,
     adds: u32,
 }
 
@@ -254,7 +284,7 @@ impl VoxelMap {
     pub fn new(cell: f64) -> Self {
         VoxelMap {
             cell,
-            cells: HashMap::new(),
+            cells: CellMap::default(),
             adds: 0,
         }
     }
@@ -264,10 +294,7 @@ impl VoxelMap {
         self.adds += 1;
         let view = self.adds;
         for p in pts {
-            let k = (
-                (p[0] / self.cell).floor() as i64,
-                (p[1] / self.cell).floor() as i64,
-            );
+            let k = cell_of(p, self.cell);
             let e = self.cells.entry(k).or_insert((0.0, 0.0, 0, 0, 0));
             e.0 += p[0];
             e.1 += p[1];
@@ -329,22 +356,22 @@ impl VoxelMap {
 pub fn cell_means(points: &[[f64; 2]], cell: f64) -> Vec<[f64; 2]> {
     // (cell, input index): sorted, a cell's points stay in input order and are summed so, as the
     // map sums them (an unstable sort on unique keys is as good as a stable one, and faster).
-    let mut keyed: Vec<(Cell, usize)> = points
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let k = ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
-            (k, i)
-        })
-        .collect();
-    keyed.sort_unstable();
+    let keys: Vec<Cell> = points.iter().map(|p| cell_of(*p, cell)).collect();
+    let order = match packed_order(&keys) {
+        Some(o) => o,
+        None => {
+            let mut keyed: Vec<(Cell, usize)> = keys.iter().copied().zip(0..).collect();
+            keyed.sort_unstable();
+            keyed.into_iter().map(|(_, i)| i).collect()
+        }
+    };
     let mut out = Vec::new();
     let mut i = 0;
-    while i < keyed.len() {
-        let k = keyed[i].0;
+    while i < order.len() {
+        let k = keys[order[i]];
         let (mut sx, mut sy, mut n) = (0.0, 0.0, 0u32);
-        while i < keyed.len() && keyed[i].0 == k {
-            let p = points[keyed[i].1];
+        while i < order.len() && keys[order[i]] == k {
+            let p = points[order[i]];
             sx += p[0];
             sy += p[1];
             n += 1;
@@ -353,6 +380,59 @@ pub fn cell_means(points: &[[f64; 2]], cell: f64) -> Vec<[f64; 2]> {
         out.push([sx / n as f64, sy / n as f64]);
     }
     out
+}
+
+/// The cell of `p` in a grid of `cell`-metre cells: `(⌊x / cell⌋, ⌊y / cell⌋)`, the same
+/// integers as `f64::floor` and a saturating cast give, without a libm call.
+#[inline]
+fn cell_of(p: [f64; 2], cell: f64) -> Cell {
+    (floor_i64(p[0] / cell), floor_i64(p[1] / cell))
+}
+
+/// `x.floor() as i64` (saturating; NaN gives 0), without a libm call.
+#[inline]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x {
+        t.saturating_sub(1)
+    } else {
+        t
+    }
+}
+
+/// The input indices ordered by (cell, index), sorted as single `u64`s holding the cell's
+/// offsets from the smallest cell and the index, when they fit in 64 bits (a scan's cells
+/// always do); `None` otherwise.
+fn packed_order(keys: &[Cell]) -> Option<Vec<usize>> {
+    let (mut lo, mut hi) = ((i64::MAX, i64::MAX), (i64::MIN, i64::MIN));
+    for k in keys {
+        lo = (lo.0.min(k.0), lo.1.min(k.1));
+        hi = (hi.0.max(k.0), hi.1.max(k.1));
+    }
+    if keys.is_empty() {
+        return Some(Vec::new());
+    }
+    let bits = |span: u64| 64 - span.leading_zeros();
+    let bx = bits(hi.0.checked_sub(lo.0)? as u64);
+    let by = bits(hi.1.checked_sub(lo.1)? as u64);
+    let bi = bits(keys.len() as u64 - 1);
+    if bx + by + bi > 64 {
+        return None;
+    }
+    let mut packed: Vec<u64> = keys
+        .iter()
+        .enumerate()
+        .map(|(i, k)| {
+            let (x, y) = ((k.0 - lo.0) as u64, (k.1 - lo.1) as u64);
+            // Shifts of 64 are out of range; a field of 0 bits is 0 anyway.
+            let hi_part = if by + bi < 64 { x << (by + bi) } else { 0 };
+            let mid = if bi < 64 { y << bi } else { 0 };
+            hi_part | mid | i as u64
+        })
+        .collect();
+    packed.sort_unstable();
+    let mask = if bi == 64 { u64::MAX } else { (1u64 << bi) - 1 };
+    Some(packed.into_iter().map(|v| (v & mask) as usize).collect())
 }
 
 /// The registered trajectory and map.
@@ -479,6 +559,76 @@ mod tests {
         assert_eq!(p.len(), 1);
         assert_eq!(h, vec![2]);
         assert!((p[0][0] - 1.005).abs() < 1e-12);
+    }
+
+    #[test]
+    fn packed_cell_order_is_the_tuple_sort() {
+        use rand::{Rng, SeedableRng};
+        // The tuple sort with libm's floor, as cell_means ran before the packed keys.
+        let reference = |pts: &[[f64; 2]], cell: f64| {
+            let mut keyed: Vec<((i64, i64), usize)> = pts
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    (
+                        ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64),
+                        i,
+                    )
+                })
+                .collect();
+            keyed.sort_unstable();
+            keyed.into_iter().map(|(_, i)| i).collect::<Vec<usize>>()
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        for (n, spread) in [
+            (1usize, 1.0),
+            (2, 0.0),
+            (2500, 30.0),
+            (700, 4000.0),
+            (300, 1e7),
+        ] {
+            let pts: Vec<[f64; 2]> = (0..n)
+                .map(|_| {
+                    [
+                        rng.gen_range(-spread..=spread),
+                        rng.gen_range(-spread..=spread),
+                    ]
+                })
+                .collect();
+            for cell in [0.02, 0.05, 1.0] {
+                let keys: Vec<Cell> = pts.iter().map(|p| cell_of(*p, cell)).collect();
+                let want = reference(&pts, cell);
+                let packed = packed_order(&keys);
+                if spread < 1e6 {
+                    assert_eq!(packed.as_deref(), Some(&want[..]), "n {n}, spread {spread}");
+                } else if let Some(p) = packed {
+                    assert_eq!(p, want);
+                }
+            }
+        }
+        // Cells too far apart for 64 bits: no packed order, and cell_means still works.
+        let far = [[-1e15, 0.0], [1e15, 1.0], [0.0, -1e15]];
+        let keys: Vec<Cell> = far.iter().map(|p| cell_of(*p, 0.02)).collect();
+        assert!(packed_order(&keys).is_none());
+        assert_eq!(cell_means(&far, 0.02).len(), 3);
+        // The floor without libm, at the awkward values.
+        for x in [
+            -0.5,
+            -1.0,
+            0.0,
+            -0.0,
+            2.999_999_999,
+            -1e300,
+            1e300,
+            f64::NAN,
+            f64::INFINITY,
+        ] {
+            assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
+        }
+        assert_eq!(
+            floor_i64(f64::NEG_INFINITY),
+            f64::NEG_INFINITY.floor() as i64
+        );
     }
 
     #[test]

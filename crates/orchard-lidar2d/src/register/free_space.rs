@@ -13,8 +13,7 @@
 //! porous edge is passed by a few of them, and hit by more; a trail is hit by two or three and
 //! passed by every keyframe that saw the crown behind it before and after.
 
-use super::{Cell, Pose2, VoxelMap};
-use std::collections::HashMap;
+use super::{Cell, CellMap, Pose2, VoxelMap};
 
 /// Keyframes farther than this from a cell are not asked about it, metres.
 const REACH_M: f64 = 8.0;
@@ -36,7 +35,7 @@ struct KeyBeams {
 pub(crate) struct FreeSpace {
     margin_m: f64,
     keys: Vec<KeyBeams>,
-    tiles: HashMap<Cell, Vec<u32>>,
+    tiles: CellMap<Vec<u32>>,
 }
 
 impl FreeSpace {
@@ -45,7 +44,7 @@ impl FreeSpace {
         FreeSpace {
             margin_m,
             keys: Vec::new(),
-            tiles: HashMap::new(),
+            tiles: CellMap::default(),
         }
     }
 

@@ -32,6 +32,17 @@ impl OdometryCalibration {
     }
 }
 
+/// Side of the ICP target's grid-index cells, in map cells. The pairs do not depend on
+/// the index's cell (every search is exact, ties included, and a reused answer is proven
+/// unchanged), only the cost does: a grid of map cells over a 40 m local map has some 10⁵
+/// cells to clear and fill at every keyframe, most of them empty.
+const INDEX_CELL_FACTOR: f64 = 2.0;
+
+/// The cell of the ICP target's grid index, metres.
+fn index_cell(params: &RegisterParams) -> f64 {
+    params.voxel_m * INDEX_CELL_FACTOR
+}
+
 /// The state of one registration, scan by scan: the maps, the poses so far and the ICP target.
 pub(crate) struct Registrar<'a> {
     params: &'a RegisterParams,
@@ -98,7 +109,7 @@ impl<'a> Registrar<'a> {
             keyframes: 0,
             iterations: 0,
             last_key: Pose2::identity(),
-            target: icp::Target::new(Vec::new(), params.voxel_m),
+            target: icp::Target::new(Vec::new(), index_cell(params)),
             target_centre: [f64::INFINITY; 2],
             map_dirty: true,
             odo: OdometryCalibration {
@@ -149,7 +160,7 @@ impl<'a> Registrar<'a> {
                 f.add(Pose2::identity(), full);
             }
             if params.mode == RegisterMode::Frame {
-                self.target.rebuild(down.clone(), params.voxel_m);
+                self.target.rebuild(down.clone(), index_cell(params));
             }
             return;
         }
@@ -193,7 +204,7 @@ impl<'a> Registrar<'a> {
             self.map_dirty = true;
         }
         if params.mode == RegisterMode::Frame {
-            self.target.rebuild(down, params.voxel_m);
+            self.target.rebuild(down, index_cell(params));
         }
     }
 
@@ -268,7 +279,7 @@ impl<'a> Registrar<'a> {
             let (p, _) = self
                 .map
                 .points_seen(Some((c, params.local_map_radius_m)), views);
-            self.target.rebuild(p, params.voxel_m);
+            self.target.rebuild(p, index_cell(params));
             self.target_centre = c;
             self.map_dirty = false;
         }
