@@ -4,6 +4,16 @@
 use super::{lapo, mean, TreeParams};
 use orchard_spatial::cluster::dbscan::{dbscan_cells, DbscanParams};
 use orchard_spatial::index::KdIndex;
+use orchard_spatial::neighbours::{RadiusGrid, RadiusSearch};
+
+/// Number of `pts` within `radius` (inclusive) of `q`, from a [`RadiusGrid`] built for that
+/// radius: the same points as the k-d tree's radius query (orchard-spatial's `neighbours`
+/// guarantees it), in a fraction of its time for the Eps/MinPts test of the candidates.
+fn count_within(grid: &RadiusGrid<2>, q: &[f64; 2], radius: f64) -> usize {
+    let mut n = 0;
+    grid.for_each_within(q, radius, |_, _| n += 1);
+    n
+}
 
 /// Merges centres closer than `d` to their midpoint, closest pair first.
 fn merge_centres(mut c: Vec<[f64; 2]>, d: f64) -> Vec<[f64; 2]> {
@@ -46,7 +56,7 @@ pub fn lapo_dbscan<R: rand::Rng>(
     params: &TreeParams,
     rng: &mut R,
 ) -> Vec<Vec<usize>> {
-    let index = KdIndex::new(pts);
+    let index = RadiusGrid::new(pts, params.eps_m);
     let db = DbscanParams {
         eps: params.eps_m,
         min_pts: params.min_pts,
@@ -56,7 +66,7 @@ pub fn lapo_dbscan<R: rand::Rng>(
     let mut members: Vec<Vec<usize>> = Vec::new();
     for _round in 0..params.max_rounds {
         centres = merge_centres(centres, params.merge_distance_m);
-        centres.retain(|c| index.count_within(c, params.eps_m) >= params.min_pts);
+        centres.retain(|c| count_within(&index, c, params.eps_m) >= params.min_pts);
         if centres.is_empty() {
             members.clear();
             break;
