@@ -62,7 +62,6 @@ use super::icp::{self, IcpParams};
 use super::{wrap_angle, Pose2};
 use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 
 mod free_space;
 pub mod passes;
@@ -237,35 +236,10 @@ impl RegisterParams {
 /// A map cell's integer coordinates.
 type Cell = (i64, i64);
 
-/// A fast hash of cell coordinates (a multiply-rotate of each coordinate, as rustc's FxHash):
-/// the default SipHash showed in the registration's profile, and the maps' contents never
-/// depend on the hash (every output is sorted by cell).
-#[derive(Default, Clone, Copy)]
-pub(crate) struct CellHasher(u64);
-
-impl std::hash::Hasher for CellHasher {
-    fn write(&mut self, bytes: &[u8]) {
-        for b in bytes {
-            self.write_u64(u64::from(*b));
-        }
-    }
-
-    fn write_i64(&mut self, v: i64) {
-        self.write_u64(v as u64);
-    }
-
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-
-    fn finish(&self) -> u64 {
-        // The table takes its bucket from the low bits: mix the high ones down.
-        self.0.rotate_left(26)
-    }
-}
-
-/// A hash map keyed by cells, with [`CellHasher`].
-pub(crate) type CellMap<V> = HashMap<Cell, V, std::hash::BuildHasherDefault<CellHasher>>;
+/// A hash map keyed by cells, with rustc's Fx hash: the default SipHash showed in the
+/// registration's profile, and the maps' contents never depend on the hash (every output is
+/// sorted by cell).
+pub(crate) type CellMap<V> = rustc_hash::FxHashMap<Cell, V>;
 /// A map cell's sums: Σx, Σy (metres), the number of hits, the number of [`VoxelMap::add`]
 /// calls (keyframes) that hit it and the last of them.
 type CellSum = (f64, f64, u32, u32, u32);

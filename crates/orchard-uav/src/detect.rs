@@ -83,7 +83,6 @@ use orchard_spatial::cluster::dbscan::DbscanParams;
 use orchard_spatial::cluster::kmeans::KMeansParams;
 use orchard_spatial::fit::sphere::RansacParams;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 
 /// Parameters of the doubled-cloud diagnostic.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -486,49 +485,11 @@ pub fn overlap_fraction(c1: &[f64; 3], r1: f64, c2: &[f64; 3], r2: f64) -> f64 {
     (v / crate::yields::sphere_volume(rs)).clamp(0.0, 1.0)
 }
 
-/// A hasher for grid cell keys (the multiply-rotate hash of rustc's `FxHasher`): a key is three
-/// small integers, and the grid is queried once per point in the growth and the saturation test,
-/// where the standard SipHash cost more than everything else those steps do (BENCHMARKS.md,
-/// "Detector accuracy, session 13"). Only the bucket layout depends on it, never a result.
-#[derive(Default, Clone, Copy)]
-pub(crate) struct CellHasher(u64);
-
-impl CellHasher {
-    #[inline]
-    fn add(&mut self, w: u64) {
-        self.0 = (self.0.rotate_left(5) ^ w).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
-    }
-}
-
-impl std::hash::Hasher for CellHasher {
-    #[inline]
-    fn finish(&self) -> u64 {
-        self.0
-    }
-    #[inline]
-    fn write(&mut self, bytes: &[u8]) {
-        for chunk in bytes.chunks(8) {
-            let mut b = [0u8; 8];
-            b[..chunk.len()].copy_from_slice(chunk);
-            self.add(u64::from_le_bytes(b));
-        }
-    }
-    #[inline]
-    fn write_u64(&mut self, i: u64) {
-        self.add(i);
-    }
-    #[inline]
-    fn write_i64(&mut self, i: i64) {
-        self.add(i as u64);
-    }
-    #[inline]
-    fn write_usize(&mut self, i: usize) {
-        self.add(i as u64);
-    }
-}
-
-/// A map from grid cells (integer coordinates) to what they hold, hashed by [`CellHasher`].
-pub(crate) type CellMap<V> = HashMap<[i64; 3], V, std::hash::BuildHasherDefault<CellHasher>>;
+/// A map from grid cells (integer coordinates) to what they hold, hashed by rustc's Fx hash: the
+/// grid is queried once per point in the growth and the saturation test, where the standard
+/// SipHash cost more than everything else those steps do (BENCHMARKS.md, "Detector accuracy,
+/// session 13"). Only the bucket layout depends on the hash, never a result.
+pub(crate) type CellMap<V> = rustc_hash::FxHashMap<[i64; 3], V>;
 
 /// A uniform grid over kept sphere centres, for overlap queries in O(1) per sphere.
 struct CentreGrid {
