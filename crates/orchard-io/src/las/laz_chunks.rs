@@ -399,7 +399,6 @@ mod tests {
         garbage.extend(0..42u8);
         b.truncate(table + 8);
         b.extend(garbage);
-        std::fs::write(&path, &b).unwrap();
         set_chunk_count(&mut b, 20);
         std::fs::write(&path, &b).unwrap();
         let e = open_error(&path);
