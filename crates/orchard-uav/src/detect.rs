@@ -528,19 +528,10 @@ impl CentreGrid {
         // Per axis the cells from the cube's low to its high side, never beyond the 27 of
         // `near` (a NaN reach or coordinate keeps all three).
         let range = |a: usize| -> (i64, i64) {
-            let lo = ((c[a] - reach) / self.cell).floor();
-            let hi = ((c[a] + reach) / self.cell).floor();
-            let lo = if lo >= (k[a] - 1) as f64 {
-                lo as i64
-            } else {
-                k[a] - 1
-            };
-            let hi = if hi <= (k[a] + 1) as f64 {
-                hi as i64
-            } else {
-                k[a] + 1
-            };
-            (lo, hi)
+            // f64::max / min return the other operand for a NaN
+            let lo = ((c[a] - reach) / self.cell).floor().max((k[a] - 1) as f64);
+            let hi = ((c[a] + reach) / self.cell).floor().min((k[a] + 1) as f64);
+            (lo as i64, hi as i64)
         };
         let (x, y, z) = (range(0), range(1), range(2));
         for i in x.0..=x.1 {
