@@ -32,9 +32,11 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 mod breakdown;
+mod mass_parts;
 mod truth;
 
 pub use breakdown::{ClassRecall, FalsePositives};
+pub use mass_parts::{BlockMassParts, ClassRadius, MassParts, MassPartsR2};
 use truth::Table;
 pub use truth::{AppleExtra, Distractor, NonYieldApple};
 
@@ -249,6 +251,12 @@ pub struct Evaluation {
     /// False positives by what lies under them (duplicate, non-yield apple, distractor kind,
     /// unexplained).
     pub false_positives_by_kind: FalsePositives,
+    /// Radius error of the matched apples by class of true apple (visible fraction; red points
+    /// and wind smear when known).
+    pub radius_by_class: Vec<ClassRadius>,
+    /// Each block's detected mass in parts (matched seen apples, weakly seen ones, false
+    /// positives, misses) and the R² against the seen crop of masses rebuilt from them.
+    pub mass_parts: MassParts,
     /// What was inferred while reading the truth.
     pub notes: Vec<String>,
     /// Problems worth a user's attention (e.g. no detection matches any true apple).
@@ -354,19 +362,16 @@ pub fn evaluate(
         blocks: block_rows,
         recall_by_class: breakdown::recall_by_class(truth, &found),
         false_positives_by_kind: breakdown::false_positives(truth, detected, &matched),
+        radius_by_class: mass_parts::radius_by_class(truth, detected, &pairs),
+        mass_parts: mass_parts::mass_parts(truth, detected, &pairs, &cultivar_density(truth)),
         notes: truth.notes.clone(),
         warnings,
     }
 }
 
-/// Per-block estimates against the harvest truth, from `blocks.csv` when given, else from the
-/// detections (volume × the cultivar's mean truth density); returns the rows and the source.
-fn block_evaluations(
-    truth: &Truth,
-    detected: &[DetectedApple],
-    blocks: Option<&[BlockEstimate]>,
-    pairs: &[(usize, usize)],
-) -> (Vec<BlockEval>, &'static str) {
+/// The density (kg/m³) of a block's cultivar as the truth implies it: the mean of mass / volume
+/// over the cultivar's true apples (1460 for a block or cultivar the truth does not know).
+fn cultivar_density(truth: &Truth) -> impl Fn(&str) -> f64 + '_ {
     let mut density: HashMap<&str, (f64, usize)> = HashMap::new();
     for a in &truth.apples {
         let v = 4.0 / 3.0 * std::f64::consts::PI * a.radius_m.powi(3);
@@ -381,13 +386,24 @@ fn block_evaluations(
         .iter()
         .map(|h| (h.block_id.as_str(), h.cultivar.as_str()))
         .collect();
-    let dens = |block: &str| -> f64 {
+    move |block: &str| -> f64 {
         cultivar_of
             .get(block)
             .and_then(|c| density.get(c))
             .map(|(s, n)| s / *n as f64)
             .unwrap_or(1460.0)
-    };
+    }
+}
+
+/// Per-block estimates against the harvest truth, from `blocks.csv` when given, else from the
+/// detections (volume × the cultivar's mean truth density); returns the rows and the source.
+fn block_evaluations(
+    truth: &Truth,
+    detected: &[DetectedApple],
+    blocks: Option<&[BlockEstimate]>,
+    pairs: &[(usize, usize)],
+) -> (Vec<BlockEval>, &'static str) {
+    let dens = cultivar_density(truth);
     let mut est: BTreeMap<String, (f64, f64)> = BTreeMap::new();
     let source = match blocks {
         Some(bs) => {
@@ -601,6 +617,41 @@ pub fn format_table(e: &Evaluation) -> String {
             let _ = writeln!(s, "  {k:<20} {n:>6}");
         }
     }
+    if !e.radius_by_class.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n{:<30} {:>10} {:>7} {:>8} {:>8}",
+            "radius error by class", "class", "matched", "bias mm", "MAE mm"
+        );
+        let mm = |v: Option<f64>| f(v.map(|x| 1000.0 * x), 2);
+        for c in &e.radius_by_class {
+            let _ = writeln!(
+                s,
+                "{:<30} {:>10} {:>7} {:>8} {:>8}",
+                c.group,
+                c.class,
+                c.matched,
+                mm(c.bias_m),
+                mm(c.mae_m)
+            );
+        }
+    }
+    let r = &e.mass_parts.r2_vs_visible25;
+    let _ = writeln!(
+        s,
+        "\nblock mass vs visible25 R2, rebuilt from parts (A seen matched, A* at true mass, B \
+         matched < 25 % seen, C false positives, D seen missed):"
+    );
+    for (name, v) in [
+        ("A + B + C (detections)", r.detections),
+        ("A* + B + C (true radii)", r.true_radii),
+        ("A + B (no false positives)", r.no_false_positives),
+        ("A + C (no weakly seen)", r.no_weakly_seen),
+        ("A (seen matched only)", r.seen_matched_only),
+        ("A + B + C + D (misses added)", r.misses_added),
+    ] {
+        let _ = writeln!(s, "  {name:<30} {:>7}", f(v, 3));
+    }
     s
 }
 
@@ -731,6 +782,67 @@ mod tests {
         assert_eq!(e.all.tp, 0);
         assert_eq!(e.all.precision, Some(0.0));
         assert_eq!(e.all.f1, Some(0.0));
+    }
+
+    #[test]
+    fn mass_parts_split_the_block_mass_and_name_the_part_that_disagrees() {
+        let t = truth();
+        // Every apple found; the seen ones (visible 0.5) 3 mm too large in blocks B1 and B3
+        // only, one false positive in B1, the first seen apple of B0 missed.
+        let mut d: Vec<DetectedApple> = perfect(&t)
+            .into_iter()
+            .map(|mut a| {
+                let seen = t.apples[a.apple_id.parse::<usize>().unwrap() - 1].visible_fraction;
+                if seen >= 0.25 && (a.block_id == "B1" || a.block_id == "B3") {
+                    a.radius_m += 0.003;
+                }
+                a
+            })
+            .collect();
+        d.remove(0);
+        d.push(DetectedApple {
+            apple_id: "fp".into(),
+            block_id: "B1".into(),
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            radius_m: 0.04,
+        });
+        let e = evaluate(&t, &d, None);
+        let p = &e.mass_parts;
+        assert_eq!(p.blocks.len(), 4);
+        let vol = |r: f64| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3) * 1460.0;
+        assert!((p.blocks[1].false_positive_kg - vol(0.04)).abs() < 1e-9);
+        assert_eq!(p.blocks[0].false_positive_kg, 0.0);
+        assert!((p.blocks[0].seen_missed_kg - t.apples[0].mass_kg).abs() < 1e-12);
+        for (b, h) in p.blocks.iter().zip(&t.harvest) {
+            // A* + D is the seen crop; A + B + C is what the detections weigh
+            assert!((b.seen_matched_true_kg + b.seen_missed_kg - h.mass_visible25_kg).abs() < 1e-9);
+            let est = e.blocks.iter().find(|x| x.block_id == b.block_id).unwrap();
+            let parts = b.seen_matched_kg + b.weak_matched_kg + b.false_positive_kg;
+            assert!((parts - est.est_mass_kg).abs() < 1e-9);
+            assert!(b.weak_matched_kg > 0.0);
+        }
+        // B1 and B3 are heavier than their seen crop, B0 and B2 are not: the true radii mend
+        // the line better than dropping the false positive does
+        let r = p.r2_vs_visible25;
+        assert!(r.true_radii.unwrap() > r.detections.unwrap());
+        assert!(r.true_radii.unwrap() > r.no_false_positives.unwrap());
+        // radius error by visible fraction: +3 mm on half the seen apples, 0 on the weak ones
+        let c = |class: &str| {
+            e.radius_by_class
+                .iter()
+                .find(|c| c.group == "visible_fraction" && c.class == class)
+                .unwrap()
+                .clone()
+        };
+        assert!(c("0.10-0.25").bias_m.unwrap().abs() < 1e-12);
+        let seen = c("0.40-0.60");
+        assert!(seen.bias_m.unwrap() > 0.001 && seen.bias_m.unwrap() < 0.003);
+        assert_eq!(c("0.25-0.40").matched, 0);
+        assert!(c("0.25-0.40").bias_m.is_none());
+        let txt = format_table(&e);
+        assert!(txt.contains("A* + B + C (true radii)") && txt.contains("radius error by class"));
     }
 
     #[test]
