@@ -106,6 +106,32 @@ fn default_process_holds_its_accuracy_on_the_small_foreign_orchard() {
         .map(|c| c["apples"].as_u64().unwrap())
         .sum();
     assert_eq!(vis, 775);
+    // the block mass in parts: the detections' parts add up to the block estimate, and the
+    // matched seen apples' true mass plus the missed ones to the seen crop (up to the
+    // harvest's per-apple density scatter)
+    let parts = e["mass_parts"]["blocks"].as_array().unwrap();
+    let blocks = e["blocks"].as_array().unwrap();
+    assert_eq!(parts.len(), 2);
+    for (p, b) in parts.iter().zip(blocks) {
+        assert_eq!(p["block_id"], b["block_id"]);
+        let kg = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k} in {v}"));
+        let detected =
+            kg(p, "seen_matched_kg") + kg(p, "weak_matched_kg") + kg(p, "false_positive_kg");
+        let est = kg(b, "est_mass_kg");
+        assert!((detected - est).abs() < 0.01 * est, "{detected} vs {est}");
+        let seen = kg(p, "seen_matched_true_kg") + kg(p, "seen_missed_kg");
+        let truth = kg(b, "truth_mass_visible25_kg");
+        assert!((seen - truth).abs() < 0.02 * truth, "{seen} vs {truth}");
+        assert!(kg(p, "seen_missed_kg") < 0.1 * truth);
+    }
+    let radius: u64 = e["radius_by_class"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["group"] == "visible_fraction")
+        .map(|c| c["matched"].as_u64().unwrap())
+        .sum();
+    assert_eq!(radius, num("/all/tp") as u64);
 }
 
 /// `orchard evaluate` on the truth and the apples.csv in folder `t`.
