@@ -14,6 +14,10 @@
 # Columns: P, R, F1 over all yield apples; P, R, F1 over apples >= 25 % seen; radius MAE (mm);
 # R^2 of the block mass (line truth ~ estimate) against the seen-crop mass (mass_visible25_kg)
 # and against the full harvest.
+# A second table says which part makes the block masses disagree with the seen crop: the R^2
+# against it of block masses rebuilt from the parts that `evaluate` splits them into (A matched
+# apples >= 25 % seen, A* the same at their true mass, B matched apples < 25 % seen, C false
+# positives, D missed apples >= 25 % seen; `mass_parts` of `evaluate --json`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 work=${1:-}
@@ -61,7 +65,9 @@ run_one() { # name truth_dir cloud blocks [process flags instead of the extra on
     $B --quiet --force process --cloud "$cloud" --blocks "$blocks" --out "$out" "${flags[@]}" >/dev/null
     ${EVALUATOR:-$B} --quiet evaluate --truth "$truth" --apples "$out/apples.csv" --blocks "$out/blocks.csv" --json >"$out/eval.json"
     row "$name" "$truth" "$out"
+    runs+=("$name|$out")
 }
+runs=()
 
 echo "| orchard | P all | R all | F1 all | P ≥25 % | R ≥25 % | F1 ≥25 % | radius MAE mm | mass R² vs seen | mass R² vs harvest |"
 echo "|---|---|---|---|---|---|---|---|---|---|"
@@ -83,4 +89,15 @@ for set in small_3001 medium_3003; do
         continue
     fi
     run_one "foreign $set" "$dir" "$dir/cloud.laz" "$dir/blocks.shp"
+done
+
+echo
+echo "| orchard | R² A+B+C (estimate) | A*+B+C (true radii) | A+B (no false positives) | A+C (no weakly seen) | A (seen matched only) | A+B+C+D (misses added) |"
+echo "|---|---|---|---|---|---|---|"
+for r in "${runs[@]}"; do
+    jq -r --arg n "${r%%|*}" '
+      def f(x): if x == null then "–" else (x * 1000 | round / 1000 | tostring) end;
+      .mass_parts.r2_vs_visible25 as $m
+      | "| \($n) | \(f($m.detections)) | \(f($m.true_radii)) | \(f($m.no_false_positives)) | \(f($m.no_weakly_seen)) | \(f($m.seen_matched_only)) | \(f($m.misses_added)) |"
+    ' "${r#*|}/eval.json"
 done
