@@ -549,3 +549,39 @@ fn a_tilt_out_of_range_is_refused_in_the_flags_unit_and_a_bad_mount_key_by_name(
     assert!(err.contains("lidar2d.scan.mount_roll_rad"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn deskewing_a_spinning_sensors_scans_puts_the_trees_back_where_they_stand() {
+    // A swept scan (each beam taken from where the robot then is) bends the map: a row seen
+    // late in the sweep lies further along the drive than one seen early. Deskewing by the
+    // registered motion must bring the trees back towards the truth on every seed, and
+    // clearly on average.
+    use orchard::lidar2d::{eval, sim::Scene, Lidar2dParams};
+    let mut swept = Lidar2dParams::default();
+    swept.sim.sweep = true;
+    let mut deskewed = swept.clone();
+    deskewed.register.deskew = true;
+    let (mut before, mut after) = (0.0, 0.0);
+    for seed in 42..45 {
+        let a = eval::run_once(Scene::Paper, seed, &swept).unwrap();
+        let b = eval::run_once(Scene::Paper, seed, &deskewed).unwrap();
+        assert!(
+            b.detection.positive_rate() >= 0.99,
+            "seed {seed}: {:?}",
+            b.detection
+        );
+        assert!(
+            b.detection.false_rate() <= 0.01,
+            "seed {seed}: {:?}",
+            b.detection
+        );
+        before += a.detection.centre_error_m;
+        after += b.detection.centre_error_m;
+    }
+    assert!(
+        after < 0.85 * before,
+        "mean centre error as swept {:.4} m, deskewed {:.4} m",
+        before / 3.0,
+        after / 3.0
+    );
+}

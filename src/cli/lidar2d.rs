@@ -104,6 +104,10 @@ pub struct SimulateArgs {
     /// degrees, and the crowns get a height (lidar2d.sim.tilt_rad).
     #[arg(long, value_name = "DEG")]
     pub tilt_deg: Option<f64>,
+    /// Simulate a spinning sensor: each beam taken from where the robot is when the sweep
+    /// reaches it (lidar2d.sim.sweep).
+    #[arg(long)]
+    pub sweep: bool,
     /// Output folder.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
@@ -140,6 +144,13 @@ pub struct EvaluateArgs {
     /// Simulate a tilting scan plane, degrees (standard deviation; lidar2d.sim.tilt_rad).
     #[arg(long, value_name = "DEG")]
     pub tilt_deg: Option<f64>,
+    /// Simulate a spinning sensor: each beam taken from where the robot is when the sweep
+    /// reaches it (lidar2d.sim.sweep).
+    #[arg(long)]
+    pub sweep: bool,
+    /// Deskew each scan by the motion over its sweep (lidar2d.register.deskew).
+    #[arg(long)]
+    pub deskew: bool,
 }
 
 /// Runs `orchard lidar2d`.
@@ -166,6 +177,9 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             if let Some(t) = a.tilt_deg {
                 params.sim.tilt_rad = tilt_from_degrees(t)?;
             }
+            if a.sweep {
+                params.sim.sweep = true;
+            }
             params.check()?;
             simulate_cmd(a, &params, common, seed)
         }
@@ -179,6 +193,12 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             }
             if let Some(t) = a.tilt_deg {
                 params.sim.tilt_rad = tilt_from_degrees(t)?;
+            }
+            if a.sweep {
+                params.sim.sweep = true;
+            }
+            if a.deskew {
+                params.register.deskew = true;
             }
             params.check()?;
             evaluate_cmd(a, &params, common, seed)

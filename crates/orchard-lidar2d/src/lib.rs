@@ -306,6 +306,7 @@ mod mounting_tests {
             .iter()
             .map(|s| scan::Scan {
                 angles_rad: s.angles_rad.iter().map(|&a| wrap_angle(inv(a))).collect(),
+                sweep_start_rad: s.sweep_start_rad.map(|a| wrap_angle(inv(a))),
                 ..s.clone()
             })
             .collect();

@@ -66,7 +66,7 @@ use serde::{Deserialize, Serialize};
 mod free_space;
 pub mod passes;
 mod registrar;
-pub(crate) use registrar::Registrar;
+pub(crate) use registrar::{mean_step, Registrar};
 
 /// Registration mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -158,6 +158,18 @@ pub struct RegisterParams {
     /// hit it, and at least two, held something that moved (a person walking along the row
     /// leaves a trail the two-view filter keeps); it is dropped. 0 turns it off.
     pub free_space_margin_m: f64,
+    /// Deskew each scan by the robot's own motion during its sweep (our addition; off by
+    /// default): a spinning LiDAR takes its beams one after another over the scan interval, so
+    /// at 0.5 m/s and 10 Hz its last beam is taken 5 cm from where its first was, and a turn
+    /// of a few milliradians during the sweep moves far returns by centimetres. With this on,
+    /// beam `i` is taken to be measured at the share of one turn (2π) that its angle lies after
+    /// the scan's first beam (in the file's beam order; [`passes::sweep_fractions`]), and is
+    /// moved back to the sensor pose at the scan's stamp by that share of the sweep's motion,
+    /// read from the registered steps ([`Registrar`]'s `sweep_step`); the first
+    /// scans are registered twice, the second time deskewed by the motion the first showed.
+    /// Scans taken at one instant (our simulator without `lidar2d.sim.sweep`) get worse with
+    /// it. Measured effects: BENCHMARKS.md, "2D LiDAR, session 14".
+    pub deskew: bool,
 }
 
 impl Default for RegisterParams {
@@ -180,6 +192,7 @@ impl Default for RegisterParams {
             align_voxel_m: 0.05,
             align_min_keyframes: 2,
             free_space_margin_m: 0.2,
+            deskew: false,
         }
     }
 }

@@ -157,6 +157,10 @@ pub struct Scan {
     pub angles_rad: Vec<f64>,
     /// Ranges, metres.
     pub ranges_m: Vec<f64>,
+    /// Angle of the scan's first beam as the file gives it (valid or not), after the sensor
+    /// conventions, radians: where its sweep began (`None`: unknown, e.g. a simulated scan).
+    /// Deskewing ([`crate::register::RegisterParams::deskew`]) times the beams from it.
+    pub sweep_start_rad: Option<f64>,
 }
 
 impl Scan {
@@ -228,6 +232,9 @@ struct RawScan {
     t_s: f64,
     angles: Vec<f64>,
     ranges: Vec<f64>,
+    /// Angle of the sweep's first beam when the caller knows it better than `angles[0]`
+    /// (a scan already reduced to its valid beams), radians, before the sensor conventions.
+    sweep_start: Option<f64>,
 }
 
 /// Reads a scan file (CSV or BreezySLAM log) of the given format (or guessed with
@@ -483,6 +490,11 @@ fn valid_beams(
         } else {
             r.frame as f64 * 0.1
         },
+        sweep_start_rad: r
+            .sweep_start
+            .or(r.angles.first().copied())
+            .map(|a| conv.beam_angle(a))
+            .filter(|a| a.is_finite()),
         ..Default::default()
     };
     log.beams_read += r.ranges.len();
@@ -631,6 +643,7 @@ pub fn from_raw(
             t_s: s.t_s,
             angles: s.angles_rad,
             ranges: s.ranges_m,
+            sweep_start: s.sweep_start_rad,
         })
         .collect();
     finish(

@@ -119,6 +119,11 @@ pub struct SimParams {
     pub tilt_rad: f64,
     /// Height of the scan plane above the ground, metres (with [`SimParams::tilt_rad`]).
     pub sensor_height_m: f64,
+    /// A spinning sensor (our option; false: every beam of a scan from one pose): beam `k` of
+    /// `n`, at angle −π + k·2π/n, is cast `k/n` of a scan interval after the scan's stamp, from
+    /// the pose moved that far along the sensor's heading at the current speed (the rotation
+    /// during one sweep is left out), as a real 10 Hz LiDAR takes its beams one after another.
+    pub sweep: bool,
 }
 
 /// The largest [`SimParams::tilt_rad`] accepted is just below this, radians (about 11.5°).
@@ -141,6 +146,7 @@ impl Default for SimParams {
             odometry_yaw_sigma_rad: 0.002,
             tilt_rad: 0.0,
             sensor_height_m: 0.9,
+            sweep: false,
         }
     }
 }
@@ -450,6 +456,18 @@ struct Sway {
 impl Sway {
     /// The true pose at route position `y` (metres along the route) after `tm` seconds of
     /// driving.
+    /// The pose at `y`, `tm` without the vibration: the sensor's smooth motion, which a
+    /// sweep follows between two scans.
+    fn smooth_pose(&self, world: &World, y: f64, tm: f64) -> Pose2 {
+        let quiet = Sway {
+            vib_rad: 0.0,
+            vib_m: 0.0,
+            ..*self
+        };
+        // No noise is drawn with the vibration at zero; the generator is a throwaway.
+        quiet.pose(world, y, tm, &mut ChaCha8Rng::seed_from_u64(0))
+    }
+
     fn pose(&self, world: &World, y: f64, tm: f64, rng: &mut ChaCha8Rng) -> Pose2 {
         let wander = 0.1 * (TAU * tm / self.wander_period + self.wander_phase).sin();
         if world.route == Route::Straight {
@@ -564,13 +582,22 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
             None
         };
         let mut ranges = vec![f64::INFINITY; params.beams];
+        // With a sweep: the sensor's smooth motion over one scan interval, in its own frame
+        // (none while it stands still).
+        let sweep = if params.sweep && !matches!(pause, Some((at, _)) if y >= at) {
+            let v = speed * (1.0 + 0.1 * (TAU * tm / speed_period).sin());
+            let here = sway.smooth_pose(&world, y, tm);
+            Some(here.between(&sway.smooth_pose(&world, y + v * dt, tm + dt)))
+        } else {
+            None
+        };
         for o in &world.statics {
-            beams.cast(o, pose, tilt, &mut ranges, &mut rng);
+            beams.cast(o, pose, sweep, tilt, &mut ranges, &mut rng);
         }
         for w in &world.walkers {
             let c = [w.start[0] + w.vel[0] * t, w.start[1] + w.vel[1] * t];
             let o = solid_circle(c, w.r);
-            beams.cast(&o, pose, tilt, &mut ranges, &mut rng);
+            beams.cast(&o, pose, sweep, tilt, &mut ranges, &mut rng);
         }
         let angles = beams.finish(&mut ranges, pitch, tilt, &mut rng);
         scans.push(Scan {
@@ -578,6 +605,7 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
             t_s: t,
             angles_rad: angles,
             ranges_m: ranges,
+            sweep_start_rad: params.sweep.then_some(-PI),
         });
         poses.push(pose);
         t += dt;
@@ -622,6 +650,7 @@ impl Beams<'_> {
         &self,
         o: &Obstacle,
         pose: Pose2,
+        sweep: Option<Pose2>,
         tilt: Option<tilt::Tilt>,
         ranges: &mut [f64],
         rng: &mut ChaCha8Rng,
@@ -629,17 +658,30 @@ impl Beams<'_> {
         let (params, inc) = (self.params, self.inc);
         let (dx, dy) = (o.centre[0] - pose.x, o.centre[1] - pose.y);
         let d = dx.hypot(dy);
-        if d <= o.rmax + 0.05 || d - o.rmax > params.max_range_m {
+        // The beams that can reach the obstacle, from anywhere along the sweep's motion.
+        let (shift, turn) = sweep.map_or((0.0, 0.0), |m| (m.x.hypot(m.y), m.yaw.abs()));
+        let reach = o.rmax + shift;
+        if d <= reach + 0.05 || d - o.rmax > params.max_range_m {
             return;
         }
         let phi = wrap_angle(dy.atan2(dx) - pose.yaw);
-        let alpha = (o.rmax / d).asin();
+        let alpha = (reach / d).asin() + turn;
         let k0 = ((phi - alpha + PI) / inc).floor() as i64;
         let k1 = ((phi + alpha + PI) / inc).ceil() as i64;
+        let n = params.beams as f64;
         for kk in k0..=k1 {
             let k = kk.rem_euclid(params.beams as i64) as usize;
-            let a = -PI + k as f64 * inc + pose.yaw;
-            let (origin, dir) = ([pose.x, pose.y], [a.cos(), a.sin()]);
+            // Beam k is taken k/n of the way through the sweep, from the pose moved that far.
+            let at = match sweep {
+                None => pose,
+                Some(m) => {
+                    let f = k as f64 / n;
+                    pose.compose(&Pose2::new(m.x * f, m.y * f, m.yaw * f))
+                }
+            };
+            let a = -PI + k as f64 * inc + at.yaw;
+            let origin = [at.x, at.y];
+            let dir = [a.cos(), a.sin()];
             let (found, elevation) = match tilt {
                 None => (
                     ray_polygon(origin, dir, &o.verts).map(|t| (t, !o.porous)),
@@ -655,7 +697,7 @@ impl Beams<'_> {
                     let pass = if o.gaps.is_empty() {
                         params.leaf_gap
                     } else {
-                        let hit = [pose.x + tt * a.cos(), pose.y + tt * a.sin()];
+                        let hit = [origin[0] + tt * dir[0], origin[1] + tt * dir[1]];
                         let bearing = (hit[1] - o.centre[1]).atan2(hit[0] - o.centre[0]);
                         let in_gap = o
                             .gaps

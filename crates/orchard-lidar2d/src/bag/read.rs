@@ -331,6 +331,7 @@ pub(super) fn apply_convention(log: &mut ScanLog, params: &ScanParams) {
         for a in &mut s.angles_rad {
             *a = conv.beam_angle(*a);
         }
+        s.sweep_start_rad = s.sweep_start_rad.map(|a| conv.beam_angle(a));
         if tilted {
             crate::scan::level_scan(s, params);
         }
@@ -392,6 +393,7 @@ fn take_scan(
         t_s: 0.0,
         angles_rad: Vec::with_capacity(n),
         ranges_m: Vec::with_capacity(n),
+        sweep_start_rad: Some(a0),
     };
     let dt = m.time_increment as f64;
     let timed = timed && dt != 0.0 && dt.is_finite();

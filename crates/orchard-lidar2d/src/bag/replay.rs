@@ -118,6 +118,7 @@ impl BagScans {
                 for a in &mut scan.angles_rad {
                     *a = conv.beam_angle(*a);
                 }
+                scan.sweep_start_rad = scan.sweep_start_rad.map(|a| conv.beam_angle(a));
             }
             if k != next {
                 waiting.insert(k, scan);

@@ -32,6 +32,49 @@ impl OdometryCalibration {
     }
 }
 
+/// Registered steps the sensor's velocity over a sweep is read from when deskewing
+/// ([`Registrar::sweep_step`]): 8 scans, 0.8 s at 10 Hz.
+pub(crate) const SWEEP_VELOCITY_SCANS: usize = 8;
+
+/// The mean step of the last `m` steps of `poses` (fewer when there are fewer; none for fewer
+/// than two poses), linear in x, y and yaw, in the frame of the pose it starts from.
+pub(crate) fn mean_step(poses: &[Pose2], m: usize) -> Pose2 {
+    let n = poses.len();
+    let m = m.min(n.saturating_sub(1));
+    if m == 0 {
+        return Pose2::identity();
+    }
+    let d = poses[n - 1 - m].between(&poses[n - 1]);
+    let w = 1.0 / m as f64;
+    Pose2::new(d.x * w, d.y * w, d.yaw * w)
+}
+
+/// The step from the last pose of `poses` to the next, extrapolated by a straight line fitted
+/// to the last `m` steps (each in the frame of the pose it starts from), linear in x, y, yaw.
+pub(crate) fn trend_step(poses: &[Pose2], m: usize) -> Pose2 {
+    let n = poses.len();
+    let m = m.min(n.saturating_sub(1));
+    if m < 3 {
+        return mean_step(poses, m);
+    }
+    let steps: Vec<Pose2> = (n - m..n)
+        .map(|j| poses[j - 1].between(&poses[j]))
+        .collect();
+    // Steps at positions 0 … m−1; the next sweep's step sits at position m.
+    let xm = (m as f64 - 1.0) / 2.0;
+    let sxx: f64 = (0..m).map(|i| (i as f64 - xm).powi(2)).sum();
+    let fit = |g: &dyn Fn(&Pose2) -> f64| {
+        let mean = steps.iter().map(g).sum::<f64>() / m as f64;
+        let sxy: f64 = steps
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (i as f64 - xm) * (g(s) - mean))
+            .sum();
+        mean + sxy / sxx * (m as f64 - xm)
+    };
+    Pose2::new(fit(&|s| s.x), fit(&|s| s.y), fit(&|s| s.yaw))
+}
+
 /// Side of the ICP target's grid-index cells, in map cells. The pairs do not depend on
 /// the index's cell (every search is exact, ties included, and a reused answer is proven
 /// unchanged), only the cost does: a grid of map cells over a 40 m local map has some 10⁵
@@ -166,15 +209,7 @@ impl<'a> Registrar<'a> {
         }
         let prev = self.poses[k - 1];
         let odo_step = self.odometry.map(|o| o[k - 1].between(&o[k]));
-        let step = match odo_step {
-            Some(s) => Pose2::new(
-                s.x * self.odo.scale,
-                s.y * self.odo.scale,
-                s.yaw + self.odo.yaw_bias,
-            ),
-            None if k >= 2 => self.poses[k - 2].between(&prev),
-            None => Pose2::identity(),
-        };
+        let step = self.predicted_step(k);
         let predicted = prev.compose(&step);
         if pts.len() < params.min_points {
             self.poses.push(predicted);
@@ -206,6 +241,42 @@ impl<'a> Registrar<'a> {
         if params.mode == RegisterMode::Frame {
             self.target.rebuild(down, index_cell(params));
         }
+    }
+
+    /// The predicted motion from scan `k − 1` to scan `k` (`k` ≥ 1, scans 0 … k − 1
+    /// registered): the odometry step, calibrated, when there is odometry, else the previous
+    /// registered step (constant velocity), else none.
+    pub(crate) fn predicted_step(&self, k: usize) -> Pose2 {
+        match self.odometry {
+            Some(o) if k >= 1 => {
+                let s = o[k - 1].between(&o[k]);
+                Pose2::new(
+                    s.x * self.odo.scale,
+                    s.y * self.odo.scale,
+                    s.yaw + self.odo.yaw_bias,
+                )
+            }
+            None if k >= 2 => self.poses[k - 2].between(&self.poses[k - 1]),
+            _ => Pose2::identity(),
+        }
+    }
+
+    /// The sensor's motion over scan `k`'s sweep (`k` ≥ 1, scans 0 … k − 1 registered): a
+    /// straight line fitted to the last [`SWEEP_VELOCITY_SCANS`] registered steps, extrapolated
+    /// to scan `k` ([`trend_step`]; none before two scans are registered). Registered steps,
+    /// not odometry: a wheel odometry's yaw noise per step turns the far returns of a deskewed
+    /// scan by metres × milliradians. Several steps, not the last one alone: each registered
+    /// step carries the error of the deskew it was registered with, and deskewing with the
+    /// last step alone feeds that error back (the steps swing from scan to scan, growing; seen
+    /// on a foreign run). The line, not their mean: the mean lags half the window behind when
+    /// the robot speeds up or turns.
+    pub(crate) fn sweep_step(&self, k: usize) -> Pose2 {
+        trend_step(&self.poses[..k.min(self.poses.len())], SWEEP_VELOCITY_SCANS)
+    }
+
+    /// The poses registered so far, one per scan, in order.
+    pub(crate) fn poses(&self) -> &[Pose2] {
+        &self.poses
     }
 
     /// Aligns scan `k` by ICP (the subsample `icp_pts` first when there is one, then every
@@ -310,5 +381,37 @@ impl<'a> Registrar<'a> {
             icp_iterations: self.iterations,
             moving_cells,
         }
+    }
+}
+
+#[cfg(test)]
+mod sweep_step_tests {
+    use super::*;
+
+    /// Poses of a robot driving along x, its step growing by `accel` metres a scan.
+    fn speeding_up(n: usize, accel: f64) -> Vec<Pose2> {
+        let mut x = 0.0;
+        (0..n)
+            .map(|j| {
+                x += 0.02 + accel * j as f64;
+                Pose2::new(x, 0.0, 0.0)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_trend_of_the_steps_meets_a_speeding_robot_where_the_mean_lags() {
+        let poses = speeding_up(12, 0.001);
+        // The next step (from pose 11 to a pose 12) would be 0.02 + 0.012.
+        let want = 0.02 + 0.001 * 12.0;
+        let trend = trend_step(&poses, 8);
+        let mean = mean_step(&poses, 8);
+        assert!((trend.x - want).abs() < 1e-12, "trend {}", trend.x);
+        assert!(want - mean.x > 0.004, "mean {} should lag", mean.x);
+        // At constant speed both give the step; with fewer than two poses, no motion.
+        let steady = speeding_up(12, 0.0);
+        assert!((trend_step(&steady, 8).x - 0.02).abs() < 1e-12);
+        assert!((mean_step(&steady, 8).x - 0.02).abs() < 1e-12);
+        assert_eq!(trend_step(&steady[..1], 8), Pose2::identity());
     }
 }

@@ -77,6 +77,7 @@ pub(super) fn parse_long(
                 None => out.len(),
             };
             out.push(RawScan {
+                sweep_start: None,
                 frame,
                 t_s: t,
                 angles: Vec::new(),
@@ -142,6 +143,7 @@ pub(super) fn parse_wide(
             ranges.push(parse_f64(path, line, "range", f)?);
         }
         out.push(RawScan {
+            sweep_start: None,
             frame: out.len(),
             t_s: t,
             angles: (0..n).map(|k| a0 + k as f64 * da).collect(),
@@ -161,6 +163,7 @@ pub(super) fn parse_wide(
 pub(super) fn parse_pairs(path: &Path, text: &str) -> Result<Vec<RawScan>> {
     let mut rdr = csv_reader(text, false);
     let mut scan = RawScan {
+        sweep_start: None,
         frame: 0,
         t_s: 0.0,
         angles: Vec::new(),
@@ -260,6 +263,7 @@ pub(super) fn parse_breezy(
         prev_ticks = Some((left, right));
         odo.push(pose);
         out.push(RawScan {
+            sweep_start: None,
             frame: out.len(),
             t_s: (t_us - t0v) / 1e6,
             angles,
