@@ -39,6 +39,17 @@ pub struct BlockPoints {
     pub canopy: CanopySample,
 }
 
+/// Somewhere to move the blocks' held points to during the read (a spill to disk when they
+/// would exceed a memory budget). [`Spill::after_round`] is called on the reading thread after
+/// each round of the read (about 1 M points) has been merged into the blocks, in file order.
+pub trait Spill: Sync + std::fmt::Debug {
+    /// May move held points out of `blocks` (one entry per block of the block set, in its
+    /// order). What stays must be the points that came after the moved ones, so that the moved
+    /// points followed by those left give each block the points of a read without spilling, in
+    /// the same order (see [`crate::unseen::CanopySample::take_held`] for the canopy samples).
+    fn after_round(&self, blocks: &mut [BlockPoints]) -> Result<()>;
+}
+
 /// What clipping a cloud produced.
 #[derive(Debug, Clone)]
 pub struct ClipOutput {
@@ -144,6 +155,8 @@ struct ClipContext<'a> {
     near_red: Option<&'a crate::detect::Grow>,
     /// Per block: keep its red points and canopy sample (`None`: every block's).
     kept: Option<&'a [bool]>,
+    /// Where held points may go after each round ([`ClipStages::spill`]).
+    spill: Option<&'a dyn Spill>,
 }
 
 impl Partial {
@@ -255,6 +268,9 @@ fn clip_records(
             })
             .collect::<Result<_>>()?;
         merge(out, parts);
+        if let Some(spill) = ctx.spill {
+            spill.after_round(&mut out.blocks)?;
+        }
         out.points_read = (s1 * RECORD_SLICE).min(n);
         progress(out.points_read);
         s0 = s1;
@@ -363,6 +379,9 @@ fn clip_chunks(
                     })
                     .collect();
                 merge(&mut out, parts);
+                if let Some(spill) = ctx.spill {
+                    spill.after_round(&mut out.blocks)?;
+                }
                 out.points_read += n as u64;
                 progress(out.points_read);
                 let _ = back_tx.send(chunk);
@@ -476,6 +495,9 @@ pub struct ClipStages<'a> {
     /// goes where a whole run puts it) and count their points, so a run limited to some blocks
     /// holds memory for those alone.
     pub kept: Option<&'a [usize]>,
+    /// Hand the held points to this after each round of the read (`None`: all stay in
+    /// memory until the read ends).
+    pub spill: Option<&'a dyn Spill>,
 }
 
 impl Default for ClipStages<'_> {
@@ -487,6 +509,7 @@ impl Default for ClipStages<'_> {
             red_colour: true,
             near_red: None,
             kept: None,
+            spill: None,
         }
     }
 }
@@ -612,6 +635,7 @@ fn clip_cloud_via(
         red_colour: stages.red_colour,
         near_red: stages.near_red,
         kept: kept.as_deref(),
+        spill: stages.spill,
     };
     // Fixed-size records (uncompressed LAS, binary PLY): read by position on every core;
     // anything else through the chunk reader.

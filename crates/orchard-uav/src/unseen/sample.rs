@@ -149,6 +149,33 @@ impl CanopySample {
         }
     }
 
+    /// Bytes the held points take (their allocation, 24 bytes a point).
+    pub fn held_bytes(&self) -> usize {
+        self.held.capacity() * std::mem::size_of::<[f64; 3]>()
+    }
+
+    /// Moves the held points out (cut to the cap first, lowering the bound), keeping the cap,
+    /// the bound and the offered count: the sample goes on refusing what it refused, and
+    /// [`restore`](Self::restore) of the taken points (at any later time, in any order) gives
+    /// the sample it would have been. For spilling a block's sample to disk during a read.
+    pub fn take_held(&mut self) -> Vec<[f64; 3]> {
+        self.compact();
+        std::mem::take(&mut self.held)
+    }
+
+    /// Puts back points taken by [`take_held`](Self::take_held) (the offered count is not
+    /// changed: they were counted when first offered).
+    pub fn restore(&mut self, points: &[[f64; 3]]) {
+        if self.cap == 0 {
+            return;
+        }
+        for p in points {
+            if point_hash(p[0], p[1], p[2]) <= self.bound {
+                self.hold(*p);
+            }
+        }
+    }
+
     /// Most points held before cutting back to the cap (each cut costs O(held), so the slack
     /// spreads the cuts out).
     fn limit(&self) -> usize {
@@ -277,6 +304,33 @@ mod tests {
         let mut reversed = pts.clone();
         reversed.reverse();
         assert_eq!(sample_of(&reversed, 1000).points(), reference);
+    }
+
+    #[test]
+    fn points_taken_out_and_restored_later_give_the_same_sample() {
+        let pts = points(20_000);
+        let whole = sample_of(&pts, 1000);
+        for every in [700usize, 3_000, 9_999] {
+            let mut s = CanopySample::with_cap(1000);
+            let mut taken = Vec::new();
+            for (i, p) in pts.iter().enumerate() {
+                s.offer(p[0], p[1], p[2]);
+                if i % every == every - 1 {
+                    let t = s.take_held();
+                    assert!(t.len() <= 1000 && s.held_bytes() == 0);
+                    taken.push(t);
+                }
+            }
+            assert_ne!(
+                s.points(),
+                whole.points(),
+                "the sample lacks the taken points"
+            );
+            for t in taken.iter().rev() {
+                s.restore(t);
+            }
+            assert_eq!(s, whole, "taken every {every} points");
+        }
     }
 
     #[test]
