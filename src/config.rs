@@ -28,6 +28,10 @@ pub struct Config {
     pub lidar2d: orchard_lidar2d::Lidar2dParams,
     /// The unseen-crop model (whole-harvest estimate per block).
     pub unseen: orchard_uav::unseen::UnseenParams,
+    /// Resources of `process` (the memory budget of the read). Not serialized: it never
+    /// changes a result, so manifests, parts and `orchard config` leave it out.
+    #[serde(skip_serializing)]
+    pub process: crate::process::spill::ProcessParams,
 }
 
 /// Run-wide settings.

@@ -103,6 +103,8 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
         local_ground: args.ground == "local",
         only_blocks: only.clone(),
         cloud_units: args.cloud_units,
+        // spilled points go into the staging folder beside --out: removed with it
+        spill_dir: Some(out_dir.dir.clone()),
     };
     let mut processed = process::process(
         &args.flight.cloud,
@@ -167,6 +169,16 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
             "time: blocks {:.2} s, ground {:.2} s, read+clip {:.2} s, detect {:.2} s (sum over blocks {:.2} s), write {:.2} s; total {:.2} s",
             t.read_blocks, t.ground, t.clip, t.detect, t.detect_block_sum, t.write, t.total
         );
+        let s = &processed.spilled;
+        if s.bytes > 0 {
+            errln!(
+                "spilled {:.1} MB of the blocks' points to {} temporary file(s) ({} time(s) over [process] memory_budget_mb = {})",
+                s.bytes as f64 * 1e-6,
+                s.files,
+                s.spills,
+                cfg.process.memory_budget_mb
+            );
+        }
         errln!("outputs in {}", args.flight.out.display());
     }
     Ok(())

@@ -271,6 +271,7 @@ pub fn merge_parts(dirs: &[PathBuf]) -> Result<Merged> {
         all_block_ids: ids,
         units: orchard_core::crs::Units::of(cloud_crs.as_ref(), None),
         reprojection,
+        spilled: Default::default(),
     };
     Ok(Merged {
         processed,

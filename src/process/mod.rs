@@ -15,6 +15,7 @@ pub mod fingerprint;
 pub mod merge;
 pub mod part;
 pub mod plot;
+pub mod spill;
 pub mod write;
 
 pub use fingerprint::{describe_input, ChecksumMode, InputFile};
@@ -35,6 +36,7 @@ use orchard_uav::unseen::{estimate_block, UnseenEstimate, UnseenParams};
 use orchard_uav::yields::{block_yield, BlockYield, YieldParams};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -55,6 +57,9 @@ pub struct ProcessOptions {
     /// The unit of the cloud's coordinates when its CRS states a wrong one or none
     /// (`--cloud-units`); `None`: as the CRS says, metres when it says nothing.
     pub cloud_units: Option<orchard_core::crs::LinearUnit>,
+    /// The folder to make the spill store's temporary folder in when the blocks' points
+    /// exceed `[process] memory_budget_mb` ([`spill`]); `None`: the system's temporary folder.
+    pub spill_dir: Option<PathBuf>,
 }
 
 impl ProcessOptions {
@@ -177,6 +182,8 @@ pub struct Processed {
     pub units: orchard_core::crs::Units,
     /// What the polygons were reprojected from and to, when they were.
     pub reprojection: Option<orchard_core::reproject::Reprojection>,
+    /// What the spill store did (all zero when nothing was spilled; see [`spill`]).
+    pub spilled: spill::SpillSummary,
 }
 
 /// Checks, before any point is read, that every block has a known density.
@@ -207,29 +214,47 @@ pub fn detect_blocks(
     seed: u64,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Vec<BlockResult>> {
-    detect_blocks_then(blocks, points, densities, detect, seed, progress, &|_| {})
+    let sizes: Vec<usize> = points.iter().map(|p| p.red.len()).collect();
+    let load = |k: usize| Ok(Cow::Borrowed(&points[k]));
+    detect_blocks_then(
+        blocks,
+        &sizes,
+        &load,
+        densities,
+        detect,
+        seed,
+        progress,
+        &|_, _| {},
+    )
 }
 
-/// [`detect_blocks`], and `then` on each block's result, by the worker that detected it, right
-/// after the detection (so `process` runs a block's unseen-crop model without waiting for the
-/// other blocks). The blocks with the most red points start first ([`LargestFirst`]), so the
-/// last block to finish is a small one.
-fn detect_blocks_then(
+/// Gives block `k`'s points to the detection (borrowed, or loaded and owned: then freed right
+/// after the block's detection).
+type LoadBlock<'a> = dyn Fn(usize) -> Result<Cow<'a, BlockPoints>> + Sync + 'a;
+
+/// [`detect_blocks`] on the points `load` gives for each block (`sizes`: the blocks' red
+/// points, for the order), and `then` on each block's result and points, by the worker that
+/// detected it, right after the detection (so `process` runs a block's unseen-crop model
+/// without waiting for the other blocks). The blocks with the most red points start first
+/// ([`LargestFirst`]), so the last block to finish is a small one.
+#[allow(clippy::too_many_arguments)]
+fn detect_blocks_then<'a>(
     blocks: &BlockSet,
-    points: &[BlockPoints],
+    sizes: &[usize],
+    load: &LoadBlock<'a>,
     densities: &[f64],
     detect: &DetectParams,
     seed: u64,
     progress: &(dyn Fn(usize) + Sync),
-    then: &(dyn Fn(&mut BlockResult) + Sync),
+    then: &(dyn Fn(&mut BlockResult, &BlockPoints) + Sync),
 ) -> Result<Vec<BlockResult>> {
     detect.check()?;
-    let sizes: Vec<usize> = points.iter().map(|p| p.red.len()).collect();
-    LargestFirst::new(&sizes)
+    LargestFirst::new(sizes)
         .map(|k| {
             let start = Instant::now();
             let b = &blocks.blocks[k];
-            let p = &points[k];
+            let p = load(k)?;
+            let p: &BlockPoints = &p;
             let red = &p.red;
             let xyz = red.positions();
             let near = &p.near;
@@ -263,7 +288,7 @@ fn detect_blocks_then(
                 unseen: UnseenEstimate::default(),
                 seconds: start.elapsed().as_secs_f64(),
             };
-            then(&mut res);
+            then(&mut res, p);
             progress(blocks.blocks.len());
             Ok(res)
         })
@@ -353,13 +378,13 @@ pub fn estimate_unseen(
 ) {
     results
         .par_iter_mut()
-        .for_each(|r| estimate_one(r, points, densities, params, seed));
+        .for_each(|r| estimate_one(r, &points[r.index], densities, params, seed));
 }
 
 /// The whole-crop estimate of one block's result `r` (see [`estimate_unseen`]).
 fn estimate_one(
     r: &mut BlockResult,
-    points: &[BlockPoints],
+    points: &BlockPoints,
     densities: &[f64],
     params: &UnseenParams,
     seed: u64,
@@ -371,7 +396,7 @@ fn estimate_one(
     let k = r.index;
     // The canopy model sums over the sample in its order: the sample comes in the canonical
     // order, so the estimate is a function of the sampled points alone.
-    let sample = points[k].canopy.points();
+    let sample = points.canopy.points();
     r.unseen = estimate_block(
         &sample,
         &r.detection.apples,
@@ -384,22 +409,24 @@ fn estimate_one(
 /// [`detect_blocks`] and then [`estimate_unseen`] of each block in one go, by the worker that
 /// detected it (the same results, but no worker waits for the others between the two
 /// stages). Returns the results and the sum of the blocks' unseen-model times (seconds).
-pub fn detect_and_estimate(
+fn detect_and_estimate(
     blocks: &BlockSet,
-    points: &[BlockPoints],
+    source: &BlockSource,
     densities: &[f64],
     cfg: &Config,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<(Vec<BlockResult>, f64)> {
     let unseen_ns = std::sync::atomic::AtomicU64::new(0);
+    let load = |k: usize| source.load(k).map(Cow::Owned);
     let results = detect_blocks_then(
         blocks,
-        points,
+        &source.sizes,
+        &load,
         densities,
         &cfg.detect,
         cfg.run.seed,
         progress,
-        &|r| {
+        &|r, points| {
             let t = Instant::now();
             estimate_one(r, points, densities, &cfg.unseen, cfg.run.seed);
             let ns = t.elapsed().as_nanos() as u64;
@@ -546,17 +573,70 @@ pub fn block_warnings(results: &[BlockResult]) -> Vec<String> {
     warnings
 }
 
-/// Drops the red points that lie too close to the local ground (when its raster was built) and
-/// counts the points of each kind that the clip saw.
-fn drop_low_and_count(clipped: &mut ClipOutput, min_height_m: f64) -> ClipCounts {
-    let red_points_low: u64 = match clipped.low.take() {
-        Some(low) => clipped
-            .blocks
-            .par_iter_mut()
-            .map(|b| drop_low_points(b, &low, min_height_m) as u64)
-            .sum(),
-        None => 0,
-    };
+/// Where the detection takes each block's points from after the read: the clip's blocks, each
+/// taken out (and freed after its detection) when a worker starts it, with its spilled points
+/// when there is a spill store; the red points too close to the local ground (when its raster
+/// was built) are dropped then, and counted.
+struct BlockSource<'a> {
+    /// What stayed in memory of each block (taken when loaded).
+    slots: Vec<std::sync::Mutex<BlockPoints>>,
+    /// Each block's index in the spill store (its index among all the polygons).
+    store_index: &'a [usize],
+    spill: Option<&'a spill::SpillStore>,
+    low: Option<LowRaster>,
+    min_height_m: f64,
+    /// Red points of each block in all (spilled and in memory), before the local-ground test.
+    sizes: Vec<usize>,
+    /// Red points kept, and dropped by the local-ground test, over the loaded blocks.
+    red: std::sync::atomic::AtomicU64,
+    red_low: std::sync::atomic::AtomicU64,
+}
+
+impl<'a> BlockSource<'a> {
+    fn new(
+        clipped: &mut ClipOutput,
+        store_index: &'a [usize],
+        spill: Option<&'a spill::SpillStore>,
+        min_height_m: f64,
+    ) -> Self {
+        let blocks = std::mem::take(&mut clipped.blocks);
+        let sizes = blocks
+            .iter()
+            .zip(store_index)
+            .map(|(b, &i)| spill.map_or(b.red.len(), |s| s.red_points(i, b)))
+            .collect();
+        BlockSource {
+            slots: blocks.into_iter().map(std::sync::Mutex::new).collect(),
+            store_index,
+            spill,
+            low: clipped.low.take(),
+            min_height_m,
+            sizes,
+            red: Default::default(),
+            red_low: Default::default(),
+        }
+    }
+
+    /// Block `k`'s points (once: its slot is emptied).
+    fn load(&self, k: usize) -> Result<BlockPoints> {
+        use std::sync::atomic::Ordering::Relaxed;
+        let rest = std::mem::take(&mut *self.slots[k].lock().unwrap_or_else(|e| e.into_inner()));
+        let mut b = match self.spill {
+            Some(s) => s.load(self.store_index[k], rest)?,
+            None => rest,
+        };
+        if let Some(low) = &self.low {
+            let dropped = drop_low_points(&mut b, low, self.min_height_m);
+            self.red_low.fetch_add(dropped as u64, Relaxed);
+        }
+        self.red.fetch_add(b.red.len() as u64, Relaxed);
+        Ok(b)
+    }
+}
+
+/// Counts the points of each kind that the clip saw (the red ones are counted when the blocks
+/// are loaded for detection: [`BlockSource`]).
+fn count_points(clipped: &ClipOutput) -> ClipCounts {
     ClipCounts {
         points_read: clipped.points_read,
         points_invalid: clipped.points_invalid,
@@ -567,8 +647,8 @@ fn drop_low_and_count(clipped: &mut ClipOutput, min_height_m: f64) -> ClipCounts
         points_outside: clipped.points_outside,
         points_in_overlaps: clipped.points_in_overlaps,
         points_in_blocks: clipped.blocks.iter().map(|b| b.points_in_block).sum(),
-        red_points: clipped.blocks.iter().map(|b| b.red.len() as u64).sum(),
-        red_points_low,
+        red_points: 0,
+        red_points_low: 0,
     }
 }
 
@@ -604,6 +684,17 @@ pub fn process(
     timings.ground = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
+    let store = match cfg.process.budget_bytes() {
+        Some(budget) => {
+            let parent = opts.spill_dir.clone().unwrap_or_else(std::env::temp_dir);
+            Some(spill::SpillStore::create(
+                &parent,
+                all_blocks.blocks.len(),
+                budget,
+            )?)
+        }
+        None => None,
+    };
     let low_cell = opts.local_ground.then_some(cfg.local_ground.cell_m);
     // Every polygon clips (and feeds the local ground raster), so a block's points and ground
     // are the same whichever blocks were asked for.
@@ -622,6 +713,8 @@ pub fn process(
         near_red: cfg.detect.grow.enabled.then_some(&cfg.detect.grow),
         // a run limited to some blocks keeps the red points and samples of those alone
         kept: (!opts.only_blocks.is_empty()).then_some(selected.as_slice()),
+        // beyond the memory budget, held points go to temporary files
+        spill: store.as_ref().map(|s| s as &dyn orchard_uav::clip::Spill),
     };
     // A COPC input: only the octree nodes over the selected blocks (and the local ground's
     // reach around them) are read.
@@ -637,7 +730,7 @@ pub fn process(
     )?;
     timings.clip = t.elapsed().as_secs_f64();
     clipped.keep_blocks(&selected);
-    let counts = drop_low_and_count(&mut clipped, cfg.local_ground.min_height_m);
+    let mut counts = count_points(&clipped);
     check_usable_points(cloud, &counts)?;
     let units = check_metric(
         &clipped.cloud,
@@ -646,11 +739,17 @@ pub fn process(
         opts.cloud_units,
     )?;
     warnings.extend(clipped.cloud.warnings.iter().cloned());
-    warnings.extend(clip_warnings(&counts));
 
     let t = Instant::now();
+    let min_height = cfg.local_ground.min_height_m;
+    let source = BlockSource::new(&mut clipped, &selected, store.as_ref(), min_height);
     let (results, unseen_seconds) =
-        detect_and_estimate(&blocks, &clipped.blocks, &densities, cfg, block_progress)?;
+        detect_and_estimate(&blocks, &source, &densities, cfg, block_progress)?;
+    counts.red_points = source.red.into_inner();
+    counts.red_points_low = source.red_low.into_inner();
+    warnings.extend(clip_warnings(&counts));
+    let spilled = store.as_ref().map(|s| s.summary()).unwrap_or_default();
+    drop(store);
     timings.detect = t.elapsed().as_secs_f64();
     timings.detect_block_sum = results.iter().map(|r| r.seconds).sum();
     timings.unseen = unseen_seconds;
@@ -669,6 +768,7 @@ pub fn process(
         all_block_ids: all_blocks.blocks.iter().map(|b| b.id.clone()).collect(),
         units,
         reprojection,
+        spilled,
     })
 }
 
