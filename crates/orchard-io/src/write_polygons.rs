@@ -154,15 +154,10 @@ fn feature(geometry: Geometry, properties: Map<String, Value>) -> Feature {
 /// JSON. It goes through a `serde_json::Value`, whose maps keep keys in name order, so every
 /// object lists its members sorted (`crs`, `features`, `name`, `type`).
 fn collection_bytes(path: &Path, crs: Option<&Crs>, features: Vec<Feature>) -> Result<Vec<u8>> {
-    let mut members = Map::new();
-    members.insert("name".into(), json!(stem(path)));
-    if let Some(c) = crs_member(crs) {
-        members.insert("crs".into(), c);
-    }
     let fc = FeatureCollection {
         bbox: None,
         features,
-        foreign_members: Some(members),
+        foreign_members: Some(collection_members(path, crs)),
     };
     let mut bytes = serde_json::to_value(&fc)
         .and_then(|v| serde_json::to_vec_pretty(&v))
@@ -219,18 +214,75 @@ pub fn write_points_geojson(
             format!("point {i} has a non-finite coordinate"),
         ));
     }
-    let features = xyz
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let props = columns
-                .iter()
-                .map(|c| (c.name.clone(), c.values.json(i)))
-                .collect();
-            feature(Geometry::new_point(*p), props)
-        })
-        .collect();
-    write_bytes(path, &collection_bytes(path, crs, features)?, force)
+    // one feature at a time: a collection of 10⁵–10⁶ apples as one JSON tree would take GBs
+    let features = xyz.iter().enumerate().map(|(i, p)| {
+        let props = columns
+            .iter()
+            .map(|c| (c.name.clone(), c.values.json(i)))
+            .collect();
+        feature(Geometry::new_point(*p), props)
+    });
+    write_collection(path, crs, features, force)
+}
+
+/// Writes the bytes of [`collection_bytes`] (the same, byte for byte) one feature at a time,
+/// so that only one feature's JSON is in memory at once.
+fn write_collection(
+    path: &Path,
+    crs: Option<&Crs>,
+    features: impl Iterator<Item = Feature>,
+    force: bool,
+) -> Result<()> {
+    // the collection's other members, in the order serde_json's maps keep (sorted by name)
+    let empty = serde_json::to_value(FeatureCollection {
+        bbox: None,
+        features: Vec::new(),
+        foreign_members: Some(collection_members(path, crs)),
+    })
+    .map_err(|e| Error::bad_input(path, format!("cannot encode GeoJSON: {e}")))?;
+    let members = empty.as_object().cloned().unwrap_or_default();
+    // a pretty-printed value nested `depth` levels deep: its lines after the first indented
+    let nested = |v: &Value, depth: usize| -> std::io::Result<String> {
+        let text = serde_json::to_string_pretty(v).map_err(std::io::Error::other)?;
+        Ok(text.replace('\n', &format!("\n{}", "  ".repeat(depth))))
+    };
+    let mut features = features.peekable();
+    crate::atomic::write_with(path, force, |w| {
+        w.write_all(b"{")?;
+        for (i, (key, value)) in members.iter().enumerate() {
+            let name = serde_json::to_string(key).map_err(std::io::Error::other)?;
+            write!(w, "{}\n  {name}: ", if i > 0 { "," } else { "" })?;
+            if key == "features" && features.peek().is_some() {
+                w.write_all(b"[")?;
+                let mut first = true;
+                for f in features.by_ref() {
+                    let v = serde_json::to_value(&f).map_err(std::io::Error::other)?;
+                    write!(
+                        w,
+                        "{}\n    {}",
+                        if first { "" } else { "," },
+                        nested(&v, 2)?
+                    )?;
+                    first = false;
+                }
+                w.write_all(b"\n  ]")?;
+            } else {
+                w.write_all(nested(value, 1)?.as_bytes())?;
+            }
+        }
+        w.write_all(b"\n}\n")
+    })
+}
+
+/// The members of a collection besides its features: its name (the file's stem) and its
+/// `crs` when known.
+fn collection_members(path: &Path, crs: Option<&Crs>) -> Map<String, Value> {
+    let mut members = Map::new();
+    members.insert("name".into(), json!(stem(path)));
+    if let Some(c) = crs_member(crs) {
+        members.insert("crs".into(), c);
+    }
+    members
 }
 
 /// The sibling files of a shapefile: .shp, .shx, .dbf, .prj.
@@ -460,6 +512,50 @@ fn json_text(v: &Value) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn points_written_one_at_a_time_equal_the_collection_written_whole() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("apples.geojson");
+        for (n, crs) in [
+            (0, None),
+            (1, Some(Crs::from_epsg(32633))),
+            (5, None),
+            (3, Some(Crs::from_epsg(2056))),
+        ] {
+            let xyz: Vec<[f64; 3]> = (0..n)
+                .map(|i| [i as f64 * 1.5, -2.25 * i as f64, 0.1 + i as f64])
+                .collect();
+            let columns = vec![
+                Column::num("radius_m", (0..n).map(|i| 0.04 + i as f64 * 1e-3).collect()),
+                Column {
+                    name: "block_id".into(),
+                    values: ColumnValues::Text((0..n).map(|i| format!("B\"{i}\n")).collect()),
+                },
+                Column {
+                    name: "pass".into(),
+                    values: ColumnValues::Int((0..n).map(|i| i as i64).collect()),
+                },
+            ];
+            write_points_geojson(&path, crs.as_ref(), &xyz, &columns, true).unwrap();
+            let whole: Vec<Feature> = (0..n)
+                .map(|i| {
+                    let props = columns
+                        .iter()
+                        .map(|c| (c.name.clone(), c.values.json(i)))
+                        .collect();
+                    feature(Geometry::new_point(xyz[i]), props)
+                })
+                .collect();
+            let want = collection_bytes(&path, crs.as_ref(), whole).unwrap();
+            let got = std::fs::read(&path).unwrap();
+            assert_eq!(
+                String::from_utf8(got).unwrap(),
+                String::from_utf8(want).unwrap(),
+                "{n} points"
+            );
+        }
+    }
     use geo::{LineString, MultiPolygon, Polygon};
     use std::collections::BTreeMap;
 
