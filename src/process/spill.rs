@@ -272,16 +272,16 @@ impl SpillStore {
         }
         drop((red, near, canopy));
         let group = &mut inner.groups[k / GROUP_BLOCKS];
-        if group.file.is_none() {
-            let f = std::fs::OpenOptions::new()
+        let file = match group.file.take() {
+            Some(f) => f,
+            None => std::fs::OpenOptions::new()
                 .read(true)
                 .write(true)
                 .create_new(true)
                 .open(&group.path)
-                .map_err(|e| spill_error(&group.path, "creating", e))?;
-            group.file = Some(f);
-        }
-        let file = group.file.as_mut().expect("opened above");
+                .map_err(|e| spill_error(&group.path, "creating", e))?,
+        };
+        let file = group.file.insert(file);
         file.seek(SeekFrom::Start(group.len))
             .and_then(|_| file.write_all(&bytes))
             .map_err(|e| spill_error(&group.path, "writing", e))?;
