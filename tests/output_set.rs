@@ -183,7 +183,10 @@ fn disk_full_at_any_write_leaves_the_old_output_set_and_an_error() {
     let Some(f) = fixture_under_strace() else {
         return;
     };
-    for n in [1, 2, 4, 6, 8, 10, 12] {
+    // Every write of a run in turn, up to the first run with fewer writes than n: a failure at
+    // the last write of a file (a PNG's closing chunk once went unseen: a truncated
+    // yield_map.png and exit 0) must be an error like any other.
+    for n in 1..=64 {
         let code = run_with_fault(&f.out, 2, &format!("write:error=ENOSPC:when={n}"));
         match code {
             // the write failed: an error, and the old set untouched, nothing left behind
@@ -191,14 +194,16 @@ fn disk_full_at_any_write_leaves_the_old_output_set_and_an_error() {
                 assert_eq!(which_set(&f.out, &f.sets), 1, "ENOSPC at write {n}");
                 assert_eq!(leftovers(&f.parent), Vec::<String>::new());
             }
-            // fewer writes than n: the run completed with the new set; go back to the old one
+            // fewer writes than n: the run completed with the whole new set
             Some(0) => {
-                assert_eq!(which_set(&f.out, &f.sets), 2);
-                assert!(run(&f.out, 1).status.success());
+                assert!(n > 1, "ENOSPC at the first write went unseen");
+                assert_eq!(which_set(&f.out, &f.sets), 2, "ENOSPC at write {n}");
+                return;
             }
             other => panic!("ENOSPC at write {n}: exit {other:?}"),
         }
     }
+    panic!("a run of the sample makes more than 64 writes: raise the bound");
 }
 
 #[test]

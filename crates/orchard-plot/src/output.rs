@@ -3,7 +3,7 @@
 //! `force`). A panic inside plotters (it asserts on degenerate ranges) becomes an error.
 
 use orchard_core::{Error, Result};
-use orchard_io::atomic::{AtomicFile, OutputDir};
+use orchard_io::atomic::OutputDir;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -65,18 +65,10 @@ pub fn svg(fig: &impl Figure) -> Result<String> {
     Ok(svg)
 }
 
-/// Draws the figure as PNG into `path`, whose name must end in `.png` (plotters' bitmap
-/// encoder picks the format from it).
-fn png_into(fig: &impl Figure, path: &Path) -> Result<()> {
-    draw_contained(
-        fig,
-        BitMapBackend::new(path, fig.size()).into_drawing_area(),
-    )
-}
-
 /// The figure as PNG bytes, drawn and encoded in memory (no file is written: a run killed
-/// here leaves nothing behind). The bytes equal those [`write_png`] writes: plotters saves
-/// its bitmap with the same encoder.
+/// here leaves nothing behind). Every PNG file is written from these bytes: plotters' own file
+/// backend writes the PNG's last chunk when its encoder is dropped and loses an error there (a
+/// full disk left a truncated `yield_map.png` and exit 0).
 pub fn png_bytes(fig: &impl Figure) -> Result<Vec<u8>> {
     let (w, h) = fig.size();
     let mut rgb = vec![0u8; w as usize * h as usize * 3];
@@ -107,12 +99,11 @@ pub fn render(fig: &impl Figure) -> Result<Rendered> {
 /// Draws the figure as a PNG file at `target` (a `.png` name), atomically; refuses to
 /// overwrite an existing file without `force`.
 pub fn write_png(fig: &impl Figure, target: &Path, force: bool) -> Result<()> {
-    let png = AtomicFile::create(target, force)?;
-    png_into(fig, png.temp_path())?;
-    png.commit()
+    let png = png_bytes(fig)?;
+    orchard_io::atomic::write_bytes(target, &png, force)
 }
 
-/// Writes `png_name` (drawn into the file) and `svg_name` holding `svg`, the figure's SVG
+/// Writes `png_name` (drawn in memory, then written) and `svg_name` holding `svg`, the figure's SVG
 /// text from [`svg`], into `dir`, each atomically; errors here are drawing or write errors.
 pub fn write_png_with_svg(
     dir: &OutputDir,
@@ -121,9 +112,8 @@ pub fn write_png_with_svg(
     fig: &impl Figure,
     svg: &str,
 ) -> Result<()> {
-    let png = dir.file(png_name)?;
-    png_into(fig, png.temp_path())?;
-    png.commit()?;
+    let png = png_bytes(fig)?;
+    dir.write_with(png_name, |w| w.write_all(&png))?;
     dir.write_with(svg_name, |w| w.write_all(svg.as_bytes()))
 }
 
