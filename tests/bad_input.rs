@@ -271,28 +271,47 @@ fn ply_float_colour_in_0_255_reads_as_colour_not_white() {
     let dir = tempfile::tempdir().unwrap();
     for (name, red, depth) in [
         (
-            "unit.ply",
-            "0.8 0.1 0.1",
+            "unit",
+            [0.8f32, 0.1, 0.1],
             orchard::cloud::ColourDepth::Bits8,
         ),
         (
-            "byte.ply",
-            "204.0 25.5 25.5",
+            "byte",
+            [204.0, 25.5, 25.5],
             orchard::cloud::ColourDepth::Bits16,
         ),
     ] {
-        let p = dir.path().join(name);
-        let text = format!(
-            "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nproperty float red\nproperty float green\nproperty float blue\nend_header\n0 0 0 {red}\n"
-        );
-        std::fs::write(&p, text).unwrap();
-        let mut r = orchard::io::CloudReader::open(&p).unwrap();
-        assert_eq!(r.info().colour_depth, Some(depth), "{name}");
-        let mut chunk = orchard::cloud::PointChunk::default();
-        r.read_chunk(10, &mut chunk).unwrap();
-        let rgb = depth.normalise(chunk.rgb[0]);
-        assert!((rgb[0] - 0.8).abs() < 0.01, "{name}: red {}", rgb[0]);
-        assert!((rgb[1] - 0.1).abs() < 0.01, "{name}: green {}", rgb[1]);
+        // ASCII, and binary (whose records are read by position, another path)
+        for format in ["ascii", "binary_little_endian"] {
+            let head = format!(
+                "ply\nformat {format} 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nproperty float red\nproperty float green\nproperty float blue\nend_header\n"
+            );
+            let mut bytes = head.into_bytes();
+            if format == "ascii" {
+                bytes.extend(format!("0 0 0 {} {} {}\n", red[0], red[1], red[2]).bytes());
+            } else {
+                for v in [0.0f32, 0.0, 0.0, red[0], red[1], red[2]] {
+                    bytes.extend_from_slice(&v.to_le_bytes());
+                }
+            }
+            let p = dir.path().join(format!("{name}_{format}.ply"));
+            std::fs::write(&p, bytes).unwrap();
+            let mut r = orchard::io::CloudReader::open(&p).unwrap();
+            assert_eq!(r.info().colour_depth, Some(depth), "{name} {format}");
+            let mut chunk = orchard::cloud::PointChunk::default();
+            r.read_chunk(10, &mut chunk).unwrap();
+            let rgb = depth.normalise(chunk.rgb[0]);
+            assert!(
+                (rgb[0] - 0.8).abs() < 0.01,
+                "{name} {format}: red {}",
+                rgb[0]
+            );
+            assert!(
+                (rgb[1] - 0.1).abs() < 0.01,
+                "{name} {format}: green {}",
+                rgb[1]
+            );
+        }
     }
 }
 

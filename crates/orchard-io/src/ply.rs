@@ -261,7 +261,8 @@ impl PlySource {
         // type leaves it open) comes from the first chunk's records read by position.
         if let Some(records) = src.records()? {
             if src.rgb.is_some() {
-                let max = if src.colour_kind == ColourKind::Wide {
+                // float colour may be 0–1 or 0–255: like wide integers, only the data say
+                let max = if src.colour_kind != ColourKind::Byte {
                     records.max_colour(chunk_size as u64)?
                 } else {
                     0
