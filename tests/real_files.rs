@@ -144,6 +144,22 @@ fn las_and_laz_of_the_same_points_read_identically() {
     assert_eq!(key(&mut pa), key(&mut pc));
 }
 
+/// The legacy point-wise LASzip compressor (LASzip 1.x) has no decoder in the Rust laz crate:
+/// its file is refused naming the compressor and a way to decompress it, not with the crate's
+/// bare "Compressor type PointWise is not supported".
+#[test]
+fn legacy_point_wise_laz_is_refused_with_the_compressor_and_a_way_out_named() {
+    let Some(dir) = real_dir() else { return };
+    let (ok, _, err) = info(&dir.join("las/point-version-1-point-wise.laz"));
+    assert!(
+        !ok,
+        "the point-wise LAZ is now read: check its 11781 points instead"
+    );
+    assert!(err.contains("point-version-1-point-wise.laz"), "{err}");
+    assert!(err.contains("legacy point-wise LASzip compressor"), "{err}");
+    assert!(err.contains("decompress it to LAS"), "{err}");
+}
+
 #[test]
 fn broken_files_fail_cleanly_with_the_file_named() {
     let Some(dir) = real_dir() else { return };

@@ -321,6 +321,12 @@ fn contained<T>(path: &Path, what: &str, f: impl FnOnce() -> las::Result<T>) -> 
                 format!("{what}: the file ends early ({e}): truncated, corrupt compressed data, or a count in its header (VLRs, points) larger than what it holds"),
             ))
         }
+        Ok(Err(las::Error::LasZipError(laz::LasZipError::UnsupportedCompressorType(
+            laz::laszip::CompressorType::PointWise,
+        )))) => Err(Error::bad_input(
+            path,
+            format!("{what}: it uses the legacy point-wise LASzip compressor (LASzip 1.x, no chunks), which this build cannot decode; decompress it to LAS first (e.g. `laszip -i IN.laz -o OUT.las`, `pdal translate IN.laz OUT.las` or laspy) and give that file"),
+        )),
         Ok(Err(e)) => Err(Error::bad_input(path, format!("{what}: {e}"))),
         Err(p) => {
             let msg = p
