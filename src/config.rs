@@ -91,6 +91,16 @@ impl Config {
     /// The configuration as TOML, or an error when a value has no TOML form (TOML integers
     /// are 64-bit signed, so a seed of 2⁶³ or more cannot be written).
     pub fn try_to_toml(&self) -> Result<String> {
+        if self.run.seed > i64::MAX as u64 {
+            return Err(Error::param(
+                "run.seed",
+                format!(
+                    "{} cannot be written as TOML (its integers stop below 2^63 = {}); use a smaller seed",
+                    self.run.seed,
+                    1u64 << 63
+                ),
+            ));
+        }
         toml::to_string_pretty(self)
             .map_err(|e| Error::param("config", format!("cannot be written as TOML: {e}")))
     }
@@ -115,6 +125,10 @@ mod tests {
         cfg.run.seed = u64::MAX;
         let e = cfg.try_to_toml().unwrap_err().to_string();
         assert!(e.contains("cannot be written as TOML"), "{e}");
+        assert!(
+            e.contains("run.seed") && e.contains(&u64::MAX.to_string()),
+            "{e}"
+        );
         cfg.run.seed = 7;
         assert!(cfg.try_to_toml().unwrap().contains("seed = 7"));
     }
