@@ -441,6 +441,43 @@ fn angles_in_degrees_and_all_zero_ranges_are_clear_errors() {
     }
 }
 
+/// Odometry yaw within ±2π cannot be told from radians by its range: a simulated run's odometry
+/// with its yaw written in degrees is told by the motion (a warning naming the file), and the
+/// same odometry in radians gets no such warning.
+#[test]
+fn odometry_yaw_in_degrees_is_a_warning_naming_the_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sim = tmp.path().join("sim");
+    common::lidar2d_simulate(&sim, &[]);
+    let text = std::fs::read_to_string(sim.join("odometry.csv")).unwrap();
+    let mut lines = text.lines();
+    let head = lines.next().unwrap();
+    let yaw = head.split(',').position(|h| h == "yaw").unwrap();
+    let mut deg = format!("{head}\n");
+    for line in lines {
+        let mut f: Vec<String> = line.split(',').map(String::from).collect();
+        f[yaw] = format!("{:.6}", f[yaw].parse::<f64>().unwrap().to_degrees());
+        deg.push_str(&f.join(","));
+        deg.push('\n');
+    }
+    let deg_path = tmp.path().join("odometry_deg.csv");
+    std::fs::write(&deg_path, deg).unwrap();
+    for (k, (odo, warned)) in [(sim.join("odometry.csv"), false), (deg_path, true)]
+        .iter()
+        .enumerate()
+    {
+        let args = ["-q", "--odometry", common::arg(odo)];
+        let out = tmp.path().join(format!("out{k}"));
+        let o = common::lidar2d("register", &sim.join("scans.csv"), &args, &out);
+        let err = stderr(&o);
+        assert!(o.status.success(), "{err}");
+        assert_eq!(err.contains("yaw looks like degrees"), *warned, "{err}");
+        if *warned {
+            assert!(err.contains("odometry_deg.csv"), "{err}");
+        }
+    }
+}
+
 /// The simulated level scans of `level` (a long CSV) as a sensor pitched by `pitch` radians
 /// (right-hand rule about y: the forward beams look down) measures them off vertical surfaces:
 /// each beam's angle in the tilted plane and its slant range.

@@ -264,10 +264,14 @@ fn register_cmd(
     }
     warn(common, &log.warnings);
     let odo = match a.odometry.as_deref().filter(|_| !odometry_none) {
-        Some(p) => Some(scan::convert_odometry(
-            &params.scan,
-            scan::read_odometry(p, &log.scans)?,
-        )),
+        Some(p) => {
+            let poses = scan::read_odometry(p, &log.scans)?;
+            warn(
+                common,
+                &Vec::from_iter(scan::odometry_yaw_unit_warning(p, &poses)),
+            );
+            Some(scan::convert_odometry(&params.scan, poses))
+        }
         None => None,
     };
     let frame: lidar2d::direction::OutputFrame = a.frame.parse()?;

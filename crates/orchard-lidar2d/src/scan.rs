@@ -616,6 +616,59 @@ pub fn read_odometry(path: &Path, scans: &[Scan]) -> Result<Vec<Pose2>> {
         .collect())
 }
 
+/// The median, over the steps of `poses` that move at least 2 cm, of how far the direction of
+/// travel (forward or backward) lies from the heading `yaw × scale` plus the one constant offset
+/// that fits best (a sensor or odometry frame whose x is not the robot's forward axis), radians
+/// (0 to π/2); `None` with fewer than 10 such steps.
+fn median_heading_misfit(poses: &[Pose2], scale: f64) -> Option<f64> {
+    use std::f64::consts::PI;
+    let half_turn = |d: f64| d - PI * (d / PI).round();
+    let gaps: Vec<f64> = poses
+        .windows(2)
+        .filter_map(|w| {
+            let (dx, dy) = (w[1].x - w[0].x, w[1].y - w[0].y);
+            if dx.hypot(dy) < 0.02 {
+                return None;
+            }
+            let (a0, a1) = (w[0].yaw * scale, w[1].yaw * scale);
+            let heading = a0 + 0.5 * super::wrap_angle(a1 - a0);
+            Some(half_turn(dy.atan2(dx) - heading))
+        })
+        .collect();
+    if gaps.len() < 10 {
+        return None;
+    }
+    // the mean direction of the doubled gaps (defined modulo π) is the best constant offset
+    let (s, c) = gaps.iter().fold((0.0, 0.0), |(s, c), g| {
+        (s + (2.0 * g).sin(), c + (2.0 * g).cos())
+    });
+    let offset = 0.5 * s.atan2(c);
+    let mut misfit: Vec<f64> = gaps.iter().map(|g| half_turn(g - offset).abs()).collect();
+    let mid = misfit.len() / 2;
+    Some(*misfit.select_nth_unstable_by(mid, f64::total_cmp).1)
+}
+
+/// A warning when the yaw of an odometry file (read as radians, as its columns are documented)
+/// looks like degrees: the robot travels along its heading (forward or backward, give or take
+/// one constant offset) when the yaw is read as degrees (median misfit under 0.2 rad) but not
+/// when read as radians (over 0.4 rad, and three times the degrees misfit). Simulated runs in
+/// radians misfit 0.06–0.16 rad as radians; the same in degrees 0.60–0.77 (0.6 on the foreign
+/// run).
+/// Yaw within ±2π cannot be told apart by its range, as beam angles can; this checks the
+/// motion instead. `None` when the file fits radians or is too short to tell.
+pub fn odometry_yaw_unit_warning(path: &Path, poses: &[Pose2]) -> Option<String> {
+    let as_rad = median_heading_misfit(poses, 1.0)?;
+    let as_deg = median_heading_misfit(poses, std::f64::consts::PI / 180.0)?;
+    (as_rad > 0.4 && as_deg < 0.2 && 3.0 * as_deg < as_rad).then(|| {
+        format!(
+            "{}: the odometry yaw looks like degrees: the robot moves along its heading when the yaw is read as degrees (median misfit {:.2} rad) but not as radians ({:.2} rad); the yaw column must be radians: convert it (radians = degrees × π/180)",
+            path.display(),
+            as_deg,
+            as_rad
+        )
+    })
+}
+
 /// Turns scans holding every beam (zero or out-of-range ranges included, as the simulator writes
 /// them) into a [`ScanLog`] of valid beams, with the same counting and warnings as the readers.
 pub fn from_raw(

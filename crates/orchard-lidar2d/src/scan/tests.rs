@@ -106,3 +106,46 @@ fn bad_inputs_are_errors_not_panics() {
     let p = write(&d, "b.dat", "1 2 3\n");
     assert!(read_scan_file(&p, ScanFormat::Auto, &ScanParams::default()).is_err());
 }
+
+#[test]
+fn odometry_yaw_in_degrees_is_told_from_radians_by_the_motion() {
+    // a robot driving a gentle S (heading within ±0.3 rad, so within ±2π in either unit),
+    // forward along its heading, 5 cm a step; and a stretch driven backward
+    let mut poses = Vec::new();
+    let (mut x, mut y) = (0.0, 0.0);
+    for i in 0..200 {
+        let yaw = 0.3 * (i as f64 * 0.05).sin();
+        let dir = if (80..100).contains(&i) { -1.0 } else { 1.0 };
+        poses.push(Pose2::new(x, y, yaw));
+        x += dir * 0.05 * yaw.cos();
+        y += dir * 0.05 * yaw.sin();
+    }
+    let p = Path::new("odom.csv");
+    assert_eq!(odometry_yaw_unit_warning(p, &poses), None, "radians fit");
+    let degrees: Vec<Pose2> = poses
+        .iter()
+        .map(|q| Pose2::new(q.x, q.y, q.yaw.to_degrees()))
+        .collect();
+    let w = odometry_yaw_unit_warning(p, &degrees).expect("degrees are told");
+    assert!(
+        w.contains("odom.csv") && w.contains("looks like degrees"),
+        "{w}"
+    );
+    // a frame whose x is not the forward axis (travel at yaw + π/2) fits radians as well
+    let sideways: Vec<Pose2> = poses
+        .iter()
+        .map(|q| Pose2::new(q.x, q.y, q.yaw - std::f64::consts::FRAC_PI_2))
+        .collect();
+    assert_eq!(
+        odometry_yaw_unit_warning(p, &sideways),
+        None,
+        "offset radians fit"
+    );
+    // standing still (or too few moves) says nothing either way
+    assert_eq!(odometry_yaw_unit_warning(p, &degrees[..8]), None);
+    let still: Vec<Pose2> = degrees
+        .iter()
+        .map(|q| Pose2::new(0.0, 0.0, q.yaw))
+        .collect();
+    assert_eq!(odometry_yaw_unit_warning(p, &still), None);
+}
