@@ -494,3 +494,53 @@ fn ply_clouds_binary_and_ascii_are_filtered_like_their_las() {
         assert_eq!(cls.iter().filter(|&&c| c == 2).count() as u64, *g);
     }
 }
+
+/// A PLY whose some points have a NaN or infinite coordinate is labelled without them: the
+/// warning counts them and the labelled LAS and PLY hold the finite points, with their
+/// coordinates (the writer used to refuse the whole output on the first such point).
+#[test]
+fn ply_points_with_non_finite_coordinates_are_left_out_of_the_labelled_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 40;
+    let mut ply = format!("ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty double x\nproperty double y\nproperty double z\nend_header\n").into_bytes();
+    let mut finite = Vec::new();
+    for i in 0..n {
+        let (x, y, z) = ((i % 8) as f64, (i / 8) as f64, 0.1 * (i % 3) as f64);
+        let bad = [f64::INFINITY, f64::NAN, f64::NEG_INFINITY];
+        let (x, z) = match i % 10 {
+            3 => (bad[i / 10 % 3], z),
+            7 => (x, f64::NAN),
+            _ => {
+                finite.push((x, y, z));
+                (x, z)
+            }
+        };
+        for v in [x, y, z] {
+            ply.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    let input = dir.path().join("some_inf.ply");
+    std::fs::write(&input, ply).unwrap();
+    for out in ["labelled.las", "labelled.ply"] {
+        let out = dir.path().join(out);
+        let log = ground_ok(&input, Some(&out), &["--resolution", "0.5"]);
+        let skipped = n - finite.len();
+        assert!(
+            log.contains(&format!(
+                "{skipped} points with a NaN or infinite coordinate"
+            )),
+            "{log}"
+        );
+        let (_, pts) = orchard::io::CloudReader::read_all(&out).unwrap();
+        let got: Vec<(f64, f64, f64)> = (0..pts.len())
+            .map(|i| (pts.x[i], pts.y[i], pts.z[i]))
+            .collect();
+        assert_eq!(got.len(), finite.len(), "{}", out.display());
+        for (g, f) in got.iter().zip(&finite) {
+            assert!(
+                (g.0 - f.0).abs() < 1e-3 && (g.1 - f.1).abs() < 1e-3 && (g.2 - f.2).abs() < 1e-3,
+                "{g:?} vs {f:?}"
+            );
+        }
+    }
+}

@@ -453,7 +453,7 @@ pub fn model_from_raster(raster: &Raster, params: &CsfParams) -> Result<GroundMo
     let mut warnings = Vec::new();
     if raster.non_finite > 0 {
         warnings.push(format!(
-            "{} points with a NaN or infinite coordinate were skipped",
+            "{} points with a NaN or infinite coordinate were skipped (and are left out of a labelled output)",
             raster.non_finite
         ));
     }

@@ -157,7 +157,8 @@ pub fn write_labelled_las(
 
 /// [`write_labelled_las`] for a PLY input: x, y, z, colour (and the CRS the file names) are
 /// written with the classes to `output` (LAS, LAZ or PLY, by its extension; in PLY a
-/// `classification` uchar property). Other PLY properties are not carried over.
+/// `classification` uchar property). Other PLY properties are not carried over, nor points with
+/// a NaN or infinite coordinate (the model skipped them, with a warning).
 fn write_labelled_from_ply(
     input: &Path,
     output: &Path,
@@ -177,17 +178,26 @@ fn write_labelled_from_ply(
     let pb = reporter.stage(n, "ground labels");
     let mut counts = GroundCounts::default();
     let mut classes = Vec::new();
+    let mut kept = orchard_core::cloud::PointChunk::default();
     for_each_ply_chunk(input, |c| {
         classes.clear();
+        kept.clear();
         for i in 0..c.len() {
-            let class = count_one(&mut counts, model.classify_point(c.x[i], c.y[i], c.z[i]));
+            let (x, y, z) = (c.x[i], c.y[i], c.z[i]);
+            // a point with a NaN or infinite coordinate has no class and no place in a LAS
+            // file: it is left out, as the model's warning says it was skipped
+            if !(x.is_finite() && y.is_finite() && z.is_finite()) {
+                continue;
+            }
+            let class = count_one(&mut counts, model.classify_point(x, y, z));
             classes.push(match class {
                 PointClass::Ground => CLASS_GROUND,
                 PointClass::BelowGround => CLASS_LOW_NOISE,
                 PointClass::AboveGround => CLASS_UNCLASSIFIED,
             });
+            kept.push(x, y, z, c.rgb.get(i).copied());
         }
-        writer.write_chunk_with(c, Some(&classes), None)?;
+        writer.write_chunk_with(&kept, Some(&classes), None)?;
         pb.advance(c.len() as u64);
         Ok(())
     })?;
