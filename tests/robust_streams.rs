@@ -26,6 +26,10 @@ fn run_into_full(args: &[&str], stdout_full: bool) -> Option<i32> {
     if stdout_full {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!err.contains("panicked"), "{args:?}: {err}");
+        // the error says what could not be written, as errors name their file
+        if !o.status.success() {
+            assert!(err.contains("standard output: "), "{args:?}: {err}");
+        }
     }
     o.status.code()
 }

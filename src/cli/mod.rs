@@ -12,7 +12,7 @@ macro_rules! outln {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
         if let Err(e) = writeln!(std::io::stdout().lock(), $($arg)*) {
-            return Err(e.into());
+            return Err(orchard_core::Error::io("standard output", e).into());
         }
     }};
 }
@@ -32,7 +32,7 @@ macro_rules! out {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
         if let Err(e) = write!(std::io::stdout().lock(), $($arg)*) {
-            return Err(e.into());
+            return Err(orchard_core::Error::io("standard output", e).into());
         }
     }};
 }
