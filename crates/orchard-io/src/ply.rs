@@ -21,6 +21,10 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
+/// The coarsest step between representable vertex coordinates accepted (cloud units, 1 mm in
+/// metres): a LAS file's usual scale. [`PlySource::open`] refuses coarser ones.
+pub const MAX_COORDINATE_STEP: f64 = 1e-3;
+
 /// PLY scalar types (a `Copy` mirror of ply-rs-bw's `ScalarType`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Scalar {
@@ -260,6 +264,8 @@ impl PlySource {
         // Binary vertices all present: nothing is decoded here, the colour depth (when the
         // type leaves it open) comes from the first chunk's records read by position.
         if let Some(records) = src.records()? {
+            let (max, axis) = records.max_abs_coordinate(chunk_size as u64)?;
+            src.check_precision(max, axis)?;
             if src.rgb.is_some() {
                 // float colour may be 0–1 or 0–255: like wide integers, only the data say
                 let max = if src.colour_kind != ColourKind::Byte {
@@ -273,6 +279,13 @@ impl PlySource {
         }
         let mut first = PointChunk::default();
         src.decode_next(chunk_size, &mut first)?;
+        let (max, axis) = [&first.x, &first.y, &first.z]
+            .iter()
+            .enumerate()
+            .flat_map(|(axis, v)| v.iter().map(move |c| (c.abs(), axis)))
+            .filter(|(v, _)| v.is_finite())
+            .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a });
+        src.check_precision(max, axis)?;
         if src.rgb.is_some() {
             let max = first
                 .rgb
@@ -284,6 +297,32 @@ impl PlySource {
         }
         src.pending = Some(first);
         Ok(self)
+    }
+
+    /// An error when the vertex coordinates, at the largest magnitude `max` of the first chunk
+    /// (on `axis`), are stored too coarsely for apples: a step between representable values
+    /// above [`MAX_COORDINATE_STEP`]. A float (32-bit) PLY in UTM coordinates steps by 0.03 to
+    /// 0.5 m; a double one near 10¹⁵ by 0.1 m. Both would give wrong answers without a word.
+    fn check_precision(&self, max: f64, axis: usize) -> Result<()> {
+        let t = match self.vertex.props[self.xyz[axis]].1 {
+            Prop::Scalar(t) | Prop::List(_, t) => t,
+        };
+        let (eps, kind) = match t {
+            Scalar::Float => (f32::EPSILON as f64, "float (32-bit)"),
+            Scalar::Double => (f64::EPSILON, "double"),
+            _ => return Ok(()),
+        };
+        let step = max * eps;
+        if step > MAX_COORDINATE_STEP {
+            return Err(Error::bad_input(
+                &self.path,
+                format!(
+                    "the vertex coordinates are stored as {kind}: at |{}| = {max:.3e} they step by {step:.3} units, too coarse for apples (clusters of 1.5 cm); export the cloud with a local origin (e.g. CloudCompare's global shift) or with double coordinates",
+                    ["x", "y", "z"][axis]
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// What the file says of itself (bounds are not in a PLY header: empty until computed).
@@ -777,6 +816,54 @@ mod tests {
         std::fs::write(&p, body([2, 4_000_000_000, 1])).unwrap();
         let e = CloudReader::read_all(&p).unwrap_err().to_string();
         assert!(e.contains("lists.ply") && e.contains("truncated"), "{e}");
+    }
+
+    #[test]
+    fn coordinates_stored_too_coarsely_for_apples_are_an_error_naming_the_type_and_axis() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, ty: &str, format: &str, pts: &[[f64; 3]]| {
+            let head = format!("ply\nformat {format} 1.0\nelement vertex {}\nproperty {ty} x\nproperty {ty} y\nproperty {ty} z\nend_header\n", pts.len());
+            let mut b = head.into_bytes();
+            for p in pts {
+                for v in p {
+                    match (format, ty) {
+                        ("ascii", _) => b.extend_from_slice(format!("{v} ").as_bytes()),
+                        (_, "float") => b.extend_from_slice(&(*v as f32).to_le_bytes()),
+                        _ => b.extend_from_slice(&v.to_le_bytes()),
+                    }
+                }
+                if format == "ascii" {
+                    b.push(b'\n');
+                }
+            }
+            let path = dir.path().join(name);
+            std::fs::write(&path, b).unwrap();
+            path
+        };
+        // UTM northings as float (32-bit): steps of 0.5 m, binary and ascii.
+        let utm = [
+            [512_000.0, 5_800_000.0, 230.0],
+            [512_001.0, 5_800_001.0, 231.0],
+        ];
+        for format in ["binary_little_endian", "ascii"] {
+            let p = write("utm.ply", "float", format, &utm);
+            let e = CloudReader::read_all(&p).unwrap_err().to_string();
+            assert!(
+                e.contains("utm.ply") && e.contains("float (32-bit)") && e.contains("|y|"),
+                "{format}: {e}"
+            );
+        }
+        // The same in double is fine; a double near 1e15 is not.
+        let p = write("utm64.ply", "double", "binary_little_endian", &utm);
+        assert_eq!(CloudReader::read_all(&p).unwrap().1.len(), 2);
+        let far = [[1.0e15, 2.0, 3.0]];
+        let p = write("far.ply", "double", "binary_little_endian", &far);
+        let e = CloudReader::read_all(&p).unwrap_err().to_string();
+        assert!(e.contains("double") && e.contains("|x|"), "{e}");
+        // Local coordinates in float (a shifted export) read as before.
+        let local = [[12.5, 340.25, 2.0], [13.0, 341.0, 2.5]];
+        let p = write("local.ply", "float", "binary_little_endian", &local);
+        assert_eq!(CloudReader::read_all(&p).unwrap().1.y, [340.25, 341.0]);
     }
 
     #[test]

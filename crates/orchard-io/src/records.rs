@@ -169,6 +169,21 @@ pub trait PointRecords: Sync {
         self.file().read(first, n, buf)
     }
 
+    /// The largest absolute value of x, y or z among the first `n` records (0 for none), and
+    /// which axis (0, 1, 2) it is on: what the coordinates' precision is judged by.
+    fn max_abs_coordinate(&self, n: u64) -> Result<(f64, usize)> {
+        let n = n.min(self.count()) as usize;
+        let len = self.record_len();
+        let mut buf = Vec::new();
+        self.with_slice(0, n, &mut buf, |b| {
+            b.chunks_exact(len)
+                .flat_map(|r| self.xyz(r).into_iter().enumerate())
+                .map(|(axis, v)| (v.abs(), axis))
+                .filter(|(v, _)| v.is_finite())
+                .fold((0.0, 0), |a, b| if b.0 > a.0 { b } else { a })
+        })
+    }
+
     /// The largest raw colour channel value among the first `n` records (0 without colour),
     /// read by position on all cores: what the colour depth is found from.
     fn max_colour(&self, n: u64) -> Result<u16> {
