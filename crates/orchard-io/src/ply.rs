@@ -299,11 +299,16 @@ impl PlySource {
         Ok(self)
     }
 
-    /// An error when the vertex coordinates, at the largest magnitude `max` of the first chunk
-    /// (on `axis`), are stored too coarsely for apples: a step between representable values
-    /// above [`MAX_COORDINATE_STEP`]. A float (32-bit) PLY in UTM coordinates steps by 0.03 to
+    /// An error when binary vertex coordinates, at the largest magnitude `max` of the first
+    /// chunk (on `axis`), are stored too coarsely for apples: a step between representable
+    /// values (bounded by `max` × the type's epsilon) above [`MAX_COORDINATE_STEP`]. A float (32-bit) PLY in UTM coordinates steps by 0.03 to
     /// 0.5 m; a double one near 10¹⁵ by 0.1 m. Both would give wrong answers without a word.
     fn check_precision(&self, max: f64, axis: usize) -> Result<()> {
+        // ASCII values are read at full (f64) precision whatever type the header names: the
+        // digits written decide, and they are not judged here.
+        if self.encoding == Encoding::Ascii {
+            return Ok(());
+        }
         let t = match self.vertex.props[self.xyz[axis]].1 {
             Prop::Scalar(t) | Prop::List(_, t) => t,
         };
@@ -317,7 +322,7 @@ impl PlySource {
             return Err(Error::bad_input(
                 &self.path,
                 format!(
-                    "the vertex coordinates are stored as {kind}: at |{}| = {max:.3e} they step by {step:.3} units, too coarse for apples (clusters of 1.5 cm); export the cloud with a local origin (e.g. CloudCompare's global shift) or with double coordinates",
+                    "the vertex coordinates are stored as {kind}: at |{}| = {max:.3e} they step by up to {step:.3} units, too coarse for apples (clusters of 1.5 cm); export the cloud with a local origin (e.g. CloudCompare's global shift) or with double coordinates",
                     ["x", "y", "z"][axis]
                 ),
             ));
@@ -840,19 +845,23 @@ mod tests {
             std::fs::write(&path, b).unwrap();
             path
         };
-        // UTM northings as float (32-bit): steps of 0.5 m, binary and ascii.
+        // UTM northings as binary float (32-bit): steps of 0.5 m.
         let utm = [
             [512_000.0, 5_800_000.0, 230.0],
-            [512_001.0, 5_800_001.0, 231.0],
+            [512_001.0, 5_800_001.25, 231.0],
         ];
-        for format in ["binary_little_endian", "ascii"] {
-            let p = write("utm.ply", "float", format, &utm);
-            let e = CloudReader::read_all(&p).unwrap_err().to_string();
-            assert!(
-                e.contains("utm.ply") && e.contains("float (32-bit)") && e.contains("|y|"),
-                "{format}: {e}"
-            );
-        }
+        let p = write("utm.ply", "float", "binary_little_endian", &utm);
+        let e = CloudReader::read_all(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("utm.ply") && e.contains("float (32-bit)") && e.contains("|y|"),
+            "{e}"
+        );
+        // ASCII text keeps its digits whatever type the header names: read exactly.
+        let p = write("utm.ply", "float", "ascii", &utm);
+        assert_eq!(
+            CloudReader::read_all(&p).unwrap().1.y,
+            [5_800_000.0, 5_800_001.25]
+        );
         // The same in double is fine; a double near 1e15 is not.
         let p = write("utm64.ply", "double", "binary_little_endian", &utm);
         assert_eq!(CloudReader::read_all(&p).unwrap().1.len(), 2);
