@@ -114,6 +114,16 @@ fn las_and_laz_of_the_same_points_read_identically() {
         ("las/autzen_trim.las", "las/autzen_trim_7.las"),
         ("las/1.2-with-color.las", "las/simple.laz"),
         ("las/1_4_w_evlr.las", "las/1_4_w_evlr.laz"),
+        // the legacy point-wise LASzip compressor (LASzip 1.x), read by the sequential decoder
+        (
+            "las/point-version-1-point-wise.las",
+            "las/point-version-1-point-wise.laz",
+        ),
+        // the same, from LASzip 1.2r0, whose VLR stores a chunk size of 0
+        (
+            "las/1.2-with-color.las",
+            "las_broken/simple-laszip-compressor-version-1.2r0.laz",
+        ),
     ] {
         let (_, pa) = orchard::io::CloudReader::read_all(&dir.join(a)).unwrap();
         let (_, pb) = orchard::io::CloudReader::read_all(&dir.join(b)).unwrap();
@@ -144,20 +154,37 @@ fn las_and_laz_of_the_same_points_read_identically() {
     assert_eq!(key(&mut pa), key(&mut pc));
 }
 
-/// The legacy point-wise LASzip compressor (LASzip 1.x) has no decoder in the Rust laz crate:
-/// its file is refused naming the compressor and a way to decompress it, not with the crate's
-/// bare "Compressor type PointWise is not supported".
+/// `ground` reads a LAZ of the legacy point-wise LASzip compressor through the same opener
+/// as every reader: the labels are those of the same points as uncompressed LAS.
 #[test]
-fn legacy_point_wise_laz_is_refused_with_the_compressor_and_a_way_out_named() {
+fn ground_labels_a_point_wise_laz_as_it_labels_the_same_las() {
     let Some(dir) = real_dir() else { return };
-    let (ok, _, err) = info(&dir.join("las/point-version-1-point-wise.laz"));
-    assert!(
-        !ok,
-        "the point-wise LAZ is now read: check its 11781 points instead"
-    );
-    assert!(err.contains("point-version-1-point-wise.laz"), "{err}");
-    assert!(err.contains("legacy point-wise LASzip compressor"), "{err}");
-    assert!(err.contains("decompress it to LAS"), "{err}");
+    let tmp = tempfile::tempdir().unwrap();
+    let counts = |name: &str| {
+        let stats = tmp.path().join(format!("{name}.json"));
+        let out = tmp.path().join(format!("{name}.labelled.laz"));
+        common::run_ok(
+            [
+                "-q".as_ref(),
+                "ground".as_ref(),
+                "--cloud".as_ref(),
+                dir.join("las").join(name).as_os_str(),
+                "--out".as_ref(),
+                out.as_os_str(),
+                "--stats".as_ref(),
+                stats.as_os_str(),
+            ],
+            name,
+        );
+        let v: Value = serde_json::from_str(&std::fs::read_to_string(&stats).unwrap()).unwrap();
+        let (_, points) = orchard::io::CloudReader::read_all(&out).unwrap();
+        (v["counts"].clone(), points.len())
+    };
+    let las = counts("point-version-1-point-wise.las");
+    let laz = counts("point-version-1-point-wise.laz");
+    assert_eq!(las.1, 11781, "points written from the LAS");
+    assert!(las.0["ground"].as_u64().unwrap_or(0) > 0, "{:?}", las.0);
+    assert_eq!(las, laz);
 }
 
 #[test]
@@ -168,7 +195,6 @@ fn broken_files_fail_cleanly_with_the_file_named() {
         "las_broken/1.2-no-points.las",
         "las_broken/garbage_nVariableLength.las",
         "las_broken/bad_vlr_count.las",
-        "las_broken/simple-laszip-compressor-version-1.2r0.laz",
         "las_broken/broken_coder.laz",
         "las_broken/broken_compressor.laz",
         "las_broken/broken_type.laz",

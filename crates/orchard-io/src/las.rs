@@ -8,6 +8,9 @@
 //! every call into it is contained and turned into an error.
 
 mod laz_chunks;
+mod legacy_laz;
+
+pub use legacy_laz::open_reader;
 
 use crate::records::{PointRecords, RecordFile};
 use las::{PointData, PointDataBuilder, Reader};
@@ -321,12 +324,6 @@ fn contained<T>(path: &Path, what: &str, f: impl FnOnce() -> las::Result<T>) -> 
                 format!("{what}: the file ends early ({e}): truncated, corrupt compressed data, or a count in its header (VLRs, points) larger than what it holds"),
             ))
         }
-        Ok(Err(las::Error::LasZipError(laz::LasZipError::UnsupportedCompressorType(
-            laz::laszip::CompressorType::PointWise,
-        )))) => Err(Error::bad_input(
-            path,
-            format!("{what}: it uses the legacy point-wise LASzip compressor (LASzip 1.x, no chunks), which this build cannot decode; decompress it to LAS first (e.g. `laszip -i IN.laz -o OUT.las`, `pdal translate IN.laz OUT.las` or laspy) and give that file"),
-        )),
         Ok(Err(e)) => Err(Error::bad_input(path, format!("{what}: {e}"))),
         Err(p) => {
             let msg = p
@@ -470,7 +467,7 @@ impl LasSource {
         let (raw, file_len) = read_raw_header(path)?;
         let extra = validate(path, &raw, file_len)?;
         let p = path.to_path_buf();
-        let reader = contained(path, "cannot open", || Reader::from_path(&p))?;
+        let reader = contained(path, "cannot open", || open_reader(&p))?;
         let header = reader.header().clone();
         let format = *header.point_format();
         let fmt = format

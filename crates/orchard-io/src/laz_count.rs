@@ -36,6 +36,11 @@ pub(crate) struct LazLayout {
 
 /// The laszip VLR's data, if the file has one.
 pub(crate) fn laszip_vlr(f: &mut std::fs::File, l: &LazLayout) -> Option<Vec<u8>> {
+    laszip_vlr_at(f, l).map(|(_, data)| data)
+}
+
+/// The laszip VLR's data and where in the file it starts (bytes), if the file has one.
+pub(crate) fn laszip_vlr_at(f: &mut std::fs::File, l: &LazLayout) -> Option<(u64, Vec<u8>)> {
     let mut pos = l.header_size;
     for _ in 0..l.n_vlrs {
         let mut head = [0u8; 54];
@@ -47,7 +52,7 @@ pub(crate) fn laszip_vlr(f: &mut std::fs::File, l: &LazLayout) -> Option<Vec<u8>
         if user == "laszip encoded" && record_id == 22204 {
             let mut data = vec![0u8; len as usize];
             f.read_exact(&mut data).ok()?;
-            return Some(data);
+            return Some((pos + 54, data));
         }
         pos += 54 + len;
         if pos > l.data_offset {

@@ -59,7 +59,7 @@ pub(crate) fn open(path: &Path) -> Result<Reader> {
     // The shared reader checks the header against the file size and decodes a first chunk with
     // decoder panics contained, so corrupt or truncated files fail here with a clear message.
     orchard_io::las::LasSource::open(path, 4096)?;
-    Reader::from_path(path)
+    orchard_io::las::open_reader(path)
         .map_err(|e| Error::bad_input(path, format!("cannot read as LAS/LAZ: {e}")))
 }
 
