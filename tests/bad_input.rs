@@ -413,3 +413,41 @@ fn las_header_numbers_that_would_give_wrong_points_are_errors() {
         assert!(o.status.success(), "{}", stderr(&o));
     }
 }
+
+/// A refusal is shown after the warnings the run gathered before it, which may explain it: here
+/// a LAS header that declares fewer points than the file holds (the rest are not read), whose
+/// declared points all lie outside the polygons.
+#[test]
+fn a_refusal_is_shown_after_the_warnings_gathered_before_it() {
+    use orchard::io::write::LasPointFormat;
+    let dir = tempfile::tempdir().unwrap();
+    let las = dir.path().join("stale.las");
+    small_las(&las, 10, LasPointFormat::Las12Format3);
+    // the first 4 points 10 km east of the blocks, the header declaring those 4 only
+    let mut b = std::fs::read(&las).unwrap();
+    let offset = u32::from_le_bytes(b[96..100].try_into().unwrap()) as usize;
+    let record = u16::from_le_bytes(b[105..107].try_into().unwrap()) as usize;
+    let scale = f64::from_le_bytes(b[131..139].try_into().unwrap());
+    for k in 0..4 {
+        let at = offset + k * record;
+        let x = i32::from_le_bytes(b[at..at + 4].try_into().unwrap());
+        let moved = x + (10_000.0 / scale) as i32;
+        b[at..at + 4].copy_from_slice(&moved.to_le_bytes());
+    }
+    b[107..111].copy_from_slice(&4u32.to_le_bytes());
+    std::fs::write(&las, b).unwrap();
+    let out = dir.path().join("out");
+    let (code, e) = process(las.to_str().unwrap(), &sample("blocks.geojson"), &out);
+    assert_eq!(code, Some(1), "{e}");
+    let warning = e
+        .find("warning: ")
+        .filter(|&i| e[i..].contains("6 more complete point record(s)"));
+    let error = e
+        .find("error: ")
+        .filter(|&i| e[i..].contains("do not overlap"));
+    match (warning, error) {
+        (Some(w), Some(r)) => assert!(w < r, "the warning comes first: {e}"),
+        _ => panic!("both the header warning and the refusal are shown: {e}"),
+    }
+    assert!(!out.exists());
+}

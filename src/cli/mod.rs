@@ -291,10 +291,23 @@ pub fn main() -> ExitCode {
         // The reader of our output went away (`| head`): not a failure.
         Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
+            for w in warnings_before(&e) {
+                errln!("warning: {w}");
+            }
             errln!("error: {}", error_text(&e));
             ExitCode::from(1)
         }
     }
+}
+
+/// The warnings a run gathered before the error that ended it (see
+/// [`orchard_core::Error::AfterWarnings`]), so that a refusal is shown with what may explain it.
+pub fn warnings_before(e: &anyhow::Error) -> &[String] {
+    e.chain()
+        .filter_map(|c| c.downcast_ref::<orchard_core::Error>())
+        .map(|c| c.warnings())
+        .find(|w| !w.is_empty())
+        .unwrap_or(&[])
 }
 
 /// An error with its causes, `: `-separated, each cause left out when the text before it

@@ -664,10 +664,34 @@ pub fn process(
     clip_progress: &(dyn Fn(u64) + Sync),
     block_progress: &(dyn Fn(usize) + Sync),
 ) -> Result<Processed> {
+    // Warnings gathered before a refusal often explain it: the error carries them.
+    let mut warnings = Vec::new();
+    let progress = (ground_progress, clip_progress, block_progress);
+    run_pipeline(cloud, blocks_path, cfg, opts, progress, &mut warnings)
+        .map_err(|e| e.after_warnings(warnings))
+}
+
+/// The listeners of [`process`]'s progress: ground passes, points read, finished blocks.
+type ProgressSinks<'a> = (
+    &'a dyn orchard_core::progress::Progress,
+    &'a (dyn Fn(u64) + Sync),
+    &'a (dyn Fn(usize) + Sync),
+);
+
+/// [`process`]'s stages, each warning pushed to `warnings` as it arises.
+fn run_pipeline(
+    cloud: &Path,
+    blocks_path: &Path,
+    cfg: &Config,
+    opts: &ProcessOptions,
+    (ground_progress, clip_progress, block_progress): ProgressSinks,
+    warnings: &mut Vec<String>,
+) -> Result<Processed> {
     let t0 = Instant::now();
     check_settings(cfg, opts)?;
     let mut timings = Timings::default();
-    let (all_blocks, mut warnings, reprojection) = read_blocks_matching(cloud, blocks_path, cfg)?;
+    let (all_blocks, read_warnings, reprojection) = read_blocks_matching(cloud, blocks_path, cfg)?;
+    warnings.extend(read_warnings);
     let selected = all_blocks.select(&opts.only_blocks)?;
     let blocks = all_blocks.subset(&selected);
     let densities = check_cultivars(&blocks, &cfg.yields)?;
@@ -731,6 +755,7 @@ pub fn process(
     timings.clip = t.elapsed().as_secs_f64();
     clipped.keep_blocks(&selected);
     let mut counts = count_points(&clipped);
+    warnings.extend(clipped.cloud.warnings.iter().cloned());
     check_usable_points(cloud, &counts)?;
     let units = check_metric(
         &clipped.cloud,
@@ -738,7 +763,6 @@ pub fn process(
         blocks.crs.as_ref(),
         opts.cloud_units,
     )?;
-    warnings.extend(clipped.cloud.warnings.iter().cloned());
 
     let t = Instant::now();
     let min_height = cfg.local_ground.min_height_m;
@@ -761,7 +785,7 @@ pub fn process(
         results,
         counts,
         timings,
-        warnings,
+        warnings: std::mem::take(warnings),
         seed: cfg.run.seed,
         ground_filter: opts.ground,
         ground_mode: opts.ground_mode().to_string(),
@@ -787,12 +811,14 @@ pub fn read_blocks_matching(
     if set.crs.is_none() {
         return Ok((set, warnings, None));
     }
-    let cloud_crs = orchard_io::CloudReader::open(cloud)?.info().crs.clone();
-    let done = orchard_io::polygons::describe_reprojection(
-        blocks_path,
-        orchard_core::reproject::reproject_blocks(&mut set, cloud_crs.as_ref())?,
-        &mut warnings,
-    );
+    let reprojected = orchard_io::CloudReader::open(cloud).and_then(|reader| {
+        orchard_core::reproject::reproject_blocks(&mut set, reader.info().crs.as_ref())
+    });
+    let reprojected = match reprojected {
+        Ok(r) => r,
+        Err(e) => return Err(e.after_warnings(warnings)),
+    };
+    let done = orchard_io::polygons::describe_reprojection(blocks_path, reprojected, &mut warnings);
     Ok((set, warnings, done))
 }
 

@@ -43,6 +43,17 @@ pub enum Error {
     /// A computation could not produce a result (e.g. a singular fit).
     #[error("{0}")]
     Numeric(String),
+    /// An error that ended a run after it had gathered warnings (a header count smaller than
+    /// the data, polygons without attributes, …), which often explain the error: a program
+    /// shows them before it.
+    #[error("{error}")]
+    AfterWarnings {
+        /// The error that ended the run.
+        #[source]
+        error: Box<Error>,
+        /// The warnings gathered before it, in order.
+        warnings: Vec<String>,
+    },
 }
 
 impl Error {
@@ -59,6 +70,38 @@ impl Error {
         Error::Io {
             path: path.into(),
             source,
+        }
+    }
+
+    /// This error with `warnings` gathered before it ([`Error::AfterWarnings`]); itself when
+    /// there are none. Warnings it already carries come first.
+    pub fn after_warnings(self, warnings: Vec<String>) -> Self {
+        if warnings.is_empty() {
+            return self;
+        }
+        match self {
+            Error::AfterWarnings {
+                error,
+                warnings: mut earlier,
+            } => {
+                earlier.extend(warnings);
+                Error::AfterWarnings {
+                    error,
+                    warnings: earlier,
+                }
+            }
+            error => Error::AfterWarnings {
+                error: Box::new(error),
+                warnings,
+            },
+        }
+    }
+
+    /// The warnings gathered before this error ([`Error::AfterWarnings`]); empty otherwise.
+    pub fn warnings(&self) -> &[String] {
+        match self {
+            Error::AfterWarnings { warnings, .. } => warnings,
+            _ => &[],
         }
     }
 

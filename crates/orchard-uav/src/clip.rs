@@ -656,7 +656,11 @@ fn clip_cloud_via(
         && !out.cloud_bounds.overlaps_xy(&index.extent)
         && out.points_invalid < out.points_read
     {
-        return Err(no_overlap(&info, blocks, &out.cloud_bounds, &index.extent));
+        // what the reader noticed (a header count smaller than the data, …) may explain it
+        let warnings = reader.info().warnings.clone();
+        return Err(
+            no_overlap(&info, blocks, &out.cloud_bounds, &index.extent).after_warnings(warnings)
+        );
     }
     out.seconds_total = start.elapsed().as_secs_f64();
     // A reader learns some things about the file only at its end (surplus ascii PLY lines).
