@@ -439,15 +439,40 @@ fn a_refusal_is_shown_after_the_warnings_gathered_before_it() {
     let out = dir.path().join("out");
     let (code, e) = process(las.to_str().unwrap(), &sample("blocks.geojson"), &out);
     assert_eq!(code, Some(1), "{e}");
-    let warning = e
-        .find("warning: ")
-        .filter(|&i| e[i..].contains("6 more complete point record(s)"));
-    let error = e
-        .find("error: ")
-        .filter(|&i| e[i..].contains("do not overlap"));
-    match (warning, error) {
-        (Some(w), Some(r)) => assert!(w < r, "the warning comes first: {e}"),
-        _ => panic!("both the header warning and the refusal are shown: {e}"),
-    }
+    let shown_in_order = |e: &str| {
+        let warning = e
+            .find("warning: ")
+            .filter(|&i| e[i..].contains("6 more complete point record(s)"));
+        let error = e
+            .find("error: ")
+            .filter(|&i| e[i..].contains("do not overlap"));
+        match (warning, error) {
+            (Some(w), Some(r)) => assert!(w < r, "the warning comes first: {e}"),
+            _ => panic!("both the header warning and the refusal are shown: {e}"),
+        }
+    };
+    shown_in_order(&e);
     assert!(!out.exists());
+    // the same in `sweep`
+    let grid = dir.path().join("grid.toml");
+    std::fs::write(&grid, "\"detect.dbscan.eps\" = [0.018]\n").unwrap();
+    let reference = dir.path().join("counts.csv");
+    std::fs::write(&reference, "block_id,apples\nR1-B01,3\n").unwrap();
+    let o = orchard([
+        "-q",
+        "sweep",
+        "--cloud",
+        las.to_str().unwrap(),
+        "--blocks",
+        &sample("blocks.geojson"),
+        "--grid",
+        grid.to_str().unwrap(),
+        "--reference",
+        reference.to_str().unwrap(),
+        "--out",
+        dir.path().join("sweep").to_str().unwrap(),
+    ]);
+    no_panic(&o);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    shown_in_order(&stderr(&o));
 }

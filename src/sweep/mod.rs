@@ -308,12 +308,50 @@ pub struct Progress<'a> {
 /// Runs a planned sweep (no output written).
 pub fn run(plan: Plan, progress: &Progress) -> Result<Swept> {
     let t0 = Instant::now();
-    let mut timings = SweepTimings::default();
+    // Warnings gathered before a refusal often explain it: the error carries them.
     let mut warnings: Vec<String> = plan
         .block_sets
         .iter()
         .flat_map(|b| b.warnings.iter().cloned())
         .collect();
+    let (results, mut timings) = match run_settings(&plan, progress, &mut warnings) {
+        Ok(r) => r,
+        Err(e) => return Err(e.after_warnings(warnings)),
+    };
+    let values: Vec<Option<f64>> = results.iter().map(|r| r.objective).collect();
+    let best = objective::best_index(plan.objective, &values);
+    if best.is_none() {
+        warnings.push(format!(
+            "no setting gave a value for the objective `{}`; best.toml is not written",
+            plan.objective.name()
+        ));
+    }
+    let doubled: usize = results.iter().filter(|r| r.doubled_blocks > 0).count();
+    if doubled > 0 {
+        warnings.push(format!(
+            "{doubled} setting(s) flagged blocks as doubled clouds (two shifted copies of the surface); their counts are unreliable"
+        ));
+    }
+    timings.total = t0.elapsed().as_secs_f64();
+    let reads = plan.groups.len();
+    Ok(Swept {
+        plan,
+        results,
+        best,
+        warnings,
+        timings,
+        reads,
+    })
+}
+
+/// Every setting of `plan`, group by group (one read of the cloud per group), in setting
+/// order; warnings pushed to `warnings` as they arise.
+fn run_settings(
+    plan: &Plan,
+    progress: &Progress,
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<SettingResult>, SweepTimings)> {
+    let mut timings = SweepTimings::default();
     let mut results: Vec<Option<SettingResult>> = vec![None; plan.settings.len()];
     for (gi, g) in plan.groups.iter().enumerate() {
         (progress.group)(gi, plan.groups.len());
@@ -388,7 +426,7 @@ pub fn run(plan: Plan, progress: &Progress) -> Result<Swept> {
                     s.config.run.seed,
                     &|_total| (progress.block)(),
                 )?;
-                Ok(score(s, &r, &plan, truth.as_ref()))
+                Ok(score(s, &r, plan, truth.as_ref()))
             })
             .collect::<Result<_>>()?;
         timings.detect += t.elapsed().as_secs_f64();
@@ -401,30 +439,7 @@ pub fn run(plan: Plan, progress: &Progress) -> Result<Swept> {
     if results.len() != plan.settings.len() {
         return Err(Error::Numeric("a sweep setting produced no result".into()));
     }
-    let values: Vec<Option<f64>> = results.iter().map(|r| r.objective).collect();
-    let best = objective::best_index(plan.objective, &values);
-    if best.is_none() {
-        warnings.push(format!(
-            "no setting gave a value for the objective `{}`; best.toml is not written",
-            plan.objective.name()
-        ));
-    }
-    let doubled: usize = results.iter().filter(|r| r.doubled_blocks > 0).count();
-    if doubled > 0 {
-        warnings.push(format!(
-            "{doubled} setting(s) flagged blocks as doubled clouds (two shifted copies of the surface); their counts are unreliable"
-        ));
-    }
-    timings.total = t0.elapsed().as_secs_f64();
-    let reads = plan.groups.len();
-    Ok(Swept {
-        plan,
-        results,
-        best,
-        warnings,
-        timings,
-        reads,
-    })
+    Ok((results, timings))
 }
 
 fn score(
