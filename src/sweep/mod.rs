@@ -373,17 +373,25 @@ fn run_settings(
         let t = Instant::now();
         // the group's settings share the near-red band (`group_key`), and keep the red points'
         // colour for the saturation test of those that run it
+        // A sweep of some blocks (`--only-blocks`) holds the red points of those alone and
+        // reads only their octree nodes of a COPC; every polygon still clips, so a point in
+        // two overlapping polygons goes to the same block as in a sweep of all.
+        let limited = !plan.options.only_blocks.is_empty();
         let stages = ClipStages {
             ground: model.as_ref(),
             near_red: first.detect.grow.enabled.then_some(&first.detect.grow),
+            kept: limited.then_some(pb.selected.as_slice()),
             ..Default::default()
         };
+        let areas = limited.then(|| {
+            orchard_uav::clip::block_areas(&pb.blocks.subset(&pb.selected), 0.0)
+        });
         let clipped = clip_cloud_with(
             &plan.cloud,
             &pb.blocks,
             &first.colour,
             &stages,
-            None,
+            areas.as_deref(),
             progress.points,
         )?;
         drop(model);
