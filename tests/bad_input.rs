@@ -476,3 +476,39 @@ fn a_refusal_is_shown_after_the_warnings_gathered_before_it() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     shown_in_order(&stderr(&o));
 }
+
+/// `ground` reads every chunk after the first through the same guarded reader as `process`: a
+/// LAZ whose compressed data is damaged past its first chunk is an error naming the file and
+/// saying what may be wrong, as `process` says it, never a panic or the decoder's bare words.
+#[test]
+fn ground_on_laz_damaged_past_its_first_chunk_explains_like_process() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut b = std::fs::read(sample("cloud.laz")).unwrap();
+    let n = b.len();
+    for i in (2 * n / 3..n - 64).step_by(97) {
+        b[i] = 0xA5;
+    }
+    let laz = dir.path().join("damaged.laz");
+    std::fs::write(&laz, b).unwrap();
+    let o = orchard([
+        "-q",
+        "ground",
+        "--cloud",
+        laz.to_str().unwrap(),
+        "--out",
+        dir.path().join("labelled.laz").to_str().unwrap(),
+    ]);
+    no_panic(&o);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("damaged.laz: cannot read points"), "{e}");
+    assert!(e.contains("truncated, corrupt compressed data"), "{e}");
+    let (code, p) = process(
+        laz.to_str().unwrap(),
+        &sample("blocks.geojson"),
+        &dir.path().join("out"),
+    );
+    assert_eq!(code, Some(1), "{p}");
+    assert!(p.contains("truncated, corrupt compressed data"), "{p}");
+    assert!(!dir.path().join("labelled.laz").exists());
+}

@@ -383,9 +383,8 @@ fn run_settings(
             kept: limited.then_some(pb.selected.as_slice()),
             ..Default::default()
         };
-        let areas = limited.then(|| {
-            orchard_uav::clip::block_areas(&pb.blocks.subset(&pb.selected), 0.0)
-        });
+        let areas =
+            limited.then(|| orchard_uav::clip::block_areas(&pb.blocks.subset(&pb.selected), 0.0));
         let clipped = clip_cloud_with(
             &plan.cloud,
             &pb.blocks,

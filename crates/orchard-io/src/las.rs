@@ -311,6 +311,18 @@ fn validate_numbers(path: &Path, h: &RawHeader) -> Result<()> {
     Ok(())
 }
 
+/// Reads up to `n` points of `reader` (opened on `path`) into `buffer` with the decoder's panics
+/// contained and its errors explained as every LAS reader here explains them (a file that ends
+/// early, corrupt compressed data); returns how many were read, 0 at the end.
+pub fn fill_points(
+    path: &Path,
+    reader: &mut Reader,
+    n: u64,
+    buffer: &mut PointData,
+) -> Result<u64> {
+    contained(path, "cannot read points", || reader.fill_points(n, buffer))
+}
+
 /// Runs `f`, turning a panic inside the las/laz crates into an error naming the file.
 fn contained<T>(path: &Path, what: &str, f: impl FnOnce() -> las::Result<T>) -> Result<T> {
     let _quiet = crate::QuietPanics::new();

@@ -140,7 +140,8 @@ fn stream_chunks(path: &Path, mut f: impl FnMut(&PointData) -> Result<()>) -> Re
                 .map(|_| PointDataBuilder::new().for_header(reader.header()).build())
                 .collect();
             while let Some(mut c) = spare.pop().or_else(|| empty_rx.recv().ok()) {
-                match reader.fill_points(chunk_points(&reader), &mut c) {
+                let n = chunk_points(&reader);
+                match orchard_io::las::fill_points(path, &mut reader, n, &mut c) {
                     Ok(0) => break,
                     Ok(_) => {
                         if full_tx.send(Ok(c)).is_err() {
@@ -148,7 +149,7 @@ fn stream_chunks(path: &Path, mut f: impl FnMut(&PointData) -> Result<()>) -> Re
                         }
                     }
                     Err(e) => {
-                        let _ = full_tx.send(Err(read_err(path, e)));
+                        let _ = full_tx.send(Err(e));
                         break;
                     }
                 }
@@ -172,13 +173,13 @@ fn stream_chunks_here(path: &Path, mut f: impl FnMut(&PointData) -> Result<()>) 
     let mut c = PointDataBuilder::new().for_header(reader.header()).build();
     let mut total = 0;
     loop {
-        match reader.fill_points(chunk_points(&reader), &mut c) {
-            Ok(0) => break,
-            Ok(n) => {
+        let n = chunk_points(&reader);
+        match orchard_io::las::fill_points(path, &mut reader, n, &mut c)? {
+            0 => break,
+            n => {
                 total += n;
                 f(&c)?;
             }
-            Err(e) => return Err(read_err(path, e)),
         }
     }
     Ok(total)

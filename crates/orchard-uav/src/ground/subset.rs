@@ -44,14 +44,11 @@ fn for_each_point(
         .for_header(reader.header())
         .build();
     loop {
-        match reader.fill_points(1 << 16, &mut pd) {
-            Ok(0) => return Ok(()),
-            Ok(_) => {
-                for p in pd.points() {
-                    f(p.map_err(|e| read_err(path, e))?)?;
-                }
-            }
-            Err(e) => return Err(read_err(path, e)),
+        if orchard_io::las::fill_points(path, reader, 1 << 16, &mut pd)? == 0 {
+            return Ok(());
+        }
+        for p in pd.points() {
+            f(p.map_err(|e| read_err(path, e))?)?;
         }
     }
 }
