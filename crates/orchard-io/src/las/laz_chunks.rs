@@ -80,6 +80,21 @@ pub(super) fn check(path: &Path, h: &RawHeader, file_len: u64) -> Result<()> {
     // The compressor type, the VLR's first u16: 2 point-wise chunked, 3 layered chunked (0 and
     // 1, uncompressed and the legacy point-wise coder, have no chunks).
     let compressor = u16::from_le_bytes([data[0], data[1]]);
+    // The point-wise coder (LASzip 1.x) predates LAS 1.4's layered items, which only the
+    // layered compressor writes; the laz crate would read layer sizes from the point-wise
+    // stream and allocate by them.
+    if compressor == 1 {
+        if let Some(item) = vlr.items().iter().find(|i| item_layers(i).is_some()) {
+            return Err(Error::bad_input(
+                path,
+                format!(
+                    "the laszip VLR names the point-wise compressor (LASzip 1.x) with a {:?} \
+                     item, which only the layered compressor writes: corrupt laszip VLR",
+                    item.item_type()
+                ),
+            ));
+        }
+    }
     if !matches!(compressor, 2 | 3) {
         return Ok(());
     }
@@ -458,6 +473,24 @@ mod tests {
         std::fs::write(&path, &b).unwrap();
         let e = open_error(&path);
         assert!(e.contains("chunk table lists 3000000000 chunks"), "{e}");
+    }
+
+    #[test]
+    fn the_point_wise_compressor_with_layered_items_is_refused_before_allocating() {
+        // LAS 1.4 items (Point14, RGB14) are written only by the layered compressor: named
+        // point-wise, the laz crate's sequential decoder would read their layer sizes from the
+        // point-wise stream and allocate gigabytes by them.
+        let dir = tempfile::tempdir().unwrap();
+        let path = small_laz_as(dir.path(), 300, crate::write::LasPointFormat::Las14Format7);
+        let mut b = std::fs::read(&path).unwrap();
+        let vlr = laszip_payload(&b);
+        b[vlr..vlr + 2].copy_from_slice(&1u16.to_le_bytes());
+        std::fs::write(&path, &b).unwrap();
+        let e = open_error(&path);
+        assert!(
+            e.contains("point-wise compressor") && e.contains("Point14"),
+            "{e}"
+        );
     }
 
     #[test]
