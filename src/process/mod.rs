@@ -31,7 +31,7 @@ use orchard_uav::clip::{
 use orchard_uav::detect::{
     detect_block_grown, saturation, stable_seed, BlockDetection, DetectParams,
 };
-use orchard_uav::ground::local::LowRaster;
+use orchard_uav::ground::local::GroundSurface;
 use orchard_uav::unseen::{estimate_block, UnseenEstimate, UnseenParams};
 use orchard_uav::yields::{block_yield, BlockYield, YieldParams};
 use rayon::prelude::*;
@@ -583,7 +583,8 @@ struct BlockSource<'a> {
     /// Each block's index in the spill store (its index among all the polygons).
     store_index: &'a [usize],
     spill: Option<&'a spill::SpillStore>,
-    low: Option<LowRaster>,
+    /// The local ground of the raster built in the clipping pass, one height per cell.
+    low: Option<GroundSurface>,
     min_height_m: f64,
     /// Red points of each block in all (spilled and in memory), before the local-ground test.
     sizes: Vec<usize>,
@@ -609,7 +610,7 @@ impl<'a> BlockSource<'a> {
             slots: blocks.into_iter().map(std::sync::Mutex::new).collect(),
             store_index,
             spill,
-            low: clipped.low.take(),
+            low: clipped.low.take().map(|r| GroundSurface::of(&r)),
             min_height_m,
             sizes,
             red: Default::default(),
@@ -838,14 +839,14 @@ fn clip_warnings(counts: &ClipCounts) -> Vec<String> {
 
 /// Drops the red points of `block` that lie less than `min_height_m` above the local ground of
 /// `low`; returns how many were dropped.
-fn drop_low_points(block: &mut BlockPoints, low: &LowRaster, min_height_m: f64) -> usize {
+fn drop_low_points(block: &mut BlockPoints, low: &GroundSurface, min_height_m: f64) -> usize {
     drop_low(&mut block.near, low, min_height_m);
     drop_low(&mut block.red, low, min_height_m)
 }
 
 /// Drops the points of `red` less than `min_height_m` above the local ground of `low`; returns
 /// how many were dropped.
-fn drop_low(red: &mut PointChunk, low: &LowRaster, min_height_m: f64) -> usize {
+fn drop_low(red: &mut PointChunk, low: &GroundSurface, min_height_m: f64) -> usize {
     let n = red.len();
     let mut w = 0;
     for i in 0..n {

@@ -12,6 +12,7 @@ pub mod check;
 pub mod cloud;
 pub mod crs;
 pub mod error;
+pub mod floor;
 pub mod point_order;
 pub mod progress;
 pub mod random;

@@ -12,6 +12,7 @@
 //! contiguous memory), with an open-addressing hash table from cell key to its run of points.
 
 use crate::index::KdIndex;
+use orchard_core::floor::floor;
 
 /// Every point within a radius of a query, as indices into the slice the index was built from.
 pub trait RadiusSearch<const K: usize> {
@@ -160,7 +161,7 @@ impl<const K: usize> RadiusGrid<K> {
 
     #[inline]
     fn coords(&self, p: &[f64; K]) -> [i64; K] {
-        std::array::from_fn(|k| ((p[k] - self.origin[k]) * self.inv_cell).floor() as i64)
+        std::array::from_fn(|k| floor((p[k] - self.origin[k]) * self.inv_cell) as i64)
     }
 
     /// Index into `runs` of cell `c`, `None` when the cell holds no point.

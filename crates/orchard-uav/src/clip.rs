@@ -337,8 +337,9 @@ fn merge(out: &mut ClipOutput, parts: Vec<Partial>) {
             b.near.y.extend_from_slice(&q.y);
             b.near.z.extend_from_slice(&q.z);
             b.near.rgb.extend_from_slice(&q.rgb);
-            b.canopy.merge(&p.canopy[k]);
         }
+        // the round's samples at once: a block's first round brings many times the cap
+        b.canopy.merge_all(parts.iter().map(|p| &p.canopy[k]));
     });
 }
 

@@ -78,6 +78,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use orchard_core::check::positive;
+use orchard_core::floor::floor;
 use orchard_core::{Error, Result};
 use orchard_spatial::cluster::dbscan::DbscanParams;
 use orchard_spatial::cluster::kmeans::KMeansParams;
@@ -506,9 +507,9 @@ impl CentreGrid {
     }
     fn key(&self, c: &[f64; 3]) -> [i64; 3] {
         [
-            (c[0] / self.cell).floor() as i64,
-            (c[1] / self.cell).floor() as i64,
-            (c[2] / self.cell).floor() as i64,
+            floor(c[0] / self.cell) as i64,
+            floor(c[1] / self.cell) as i64,
+            floor(c[2] / self.cell) as i64,
         ]
     }
     fn insert(&mut self, c: &[f64; 3], id: usize) {
@@ -529,8 +530,8 @@ impl CentreGrid {
         // `near` (a NaN reach or coordinate keeps all three).
         let range = |a: usize| -> (i64, i64) {
             // f64::max / min return the other operand for a NaN
-            let lo = ((c[a] - reach) / self.cell).floor().max((k[a] - 1) as f64);
-            let hi = ((c[a] + reach) / self.cell).floor().min((k[a] + 1) as f64);
+            let lo = floor((c[a] - reach) / self.cell).max((k[a] - 1) as f64);
+            let hi = floor((c[a] + reach) / self.cell).min((k[a] + 1) as f64);
             (lo as i64, hi as i64)
         };
         let (x, y, z) = (range(0), range(1), range(2));

@@ -30,6 +30,7 @@
 
 use super::{Apple, CellMap, CentreGrid};
 use crate::colour::{rgb_to_hsv, RedFilter};
+use orchard_core::floor::floor;
 use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
 
@@ -126,8 +127,7 @@ pub(super) fn seeded_points(
         })
     };
     let seeds: Vec<[f64; 3]> = red.iter().filter(|p| !explained(p)).copied().collect();
-    let key =
-        |p: &[f64; 3]| -> [i64; 3] { std::array::from_fn(|k| (p[k] / reach_m).floor() as i64) };
+    let key = |p: &[f64; 3]| -> [i64; 3] { std::array::from_fn(|k| floor(p[k] / reach_m) as i64) };
     let mut cells: CellMap<Vec<usize>> = CellMap::default();
     for (i, p) in seeds.iter().enumerate() {
         cells.entry(key(p)).or_default().push(i);

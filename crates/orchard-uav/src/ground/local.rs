@@ -24,6 +24,9 @@
 use orchard_core::{Error, Result};
 use serde::{Deserialize, Serialize};
 
+pub mod surface;
+pub use surface::GroundSurface;
+
 /// Most cells of one block's raster; a larger block gets coarser cells.
 const MAX_CELLS: usize = 1 << 22;
 
@@ -218,6 +221,13 @@ impl LowRaster {
     /// cells around it, or `None` outside the grid or with fewer than two occupied cells there.
     pub fn ground_at(&self, x: f64, y: f64) -> Option<f64> {
         let (i, j) = self.cell(x, y)?;
+        let lo2 = self.ground_offset(i, j);
+        lo2.is_finite().then_some(self.z0 + lo2)
+    }
+
+    /// The second-lowest low height of the 3 × 3 cells around cell (i, j), relative to `z0`
+    /// (infinite with fewer than two occupied cells there).
+    fn ground_offset(&self, i: usize, j: usize) -> f64 {
         let (mut lo1, mut lo2) = (f64::INFINITY, f64::INFINITY);
         for jj in j.saturating_sub(1)..(j + 2).min(self.dims[1]) {
             for ii in i.saturating_sub(1)..(i + 2).min(self.dims[0]) {
@@ -230,7 +240,7 @@ impl LowRaster {
                 }
             }
         }
-        lo2.is_finite().then_some(self.z0 + lo2)
+        lo2
     }
 
     /// Whether a point at (x, y, z) is less than `min_height_m` above the local ground (false

@@ -10,6 +10,7 @@
 //! depth of a point is its cell's surface offset minus its own.
 
 use super::UnseenParams;
+use orchard_core::floor::floor;
 
 /// Why a block's canopy cannot be modelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -58,8 +59,8 @@ struct Grid2 {
 
 impl Grid2 {
     fn idx(&self, x: f64, y: f64) -> usize {
-        let i = (((x - self.o[0]) / self.cell).floor().max(0.0) as usize).min(self.n[0] - 1);
-        let j = (((y - self.o[1]) / self.cell).floor().max(0.0) as usize).min(self.n[1] - 1);
+        let i = (floor((x - self.o[0]) / self.cell).max(0.0) as usize).min(self.n[0] - 1);
+        let j = (floor((y - self.o[1]) / self.cell).max(0.0) as usize).min(self.n[1] - 1);
         i * self.n[1] + j
     }
 }
@@ -76,8 +77,8 @@ struct SurfaceCells {
 
 impl SurfaceCells {
     fn idx(&self, side: usize, u: f64, h: f64) -> usize {
-        let i = ((u / self.cell_u).floor().max(0.0) as usize).min(self.nu - 1);
-        let j = ((h / self.cell_h).floor().max(0.0) as usize).min(self.nh - 1);
+        let i = (floor(u / self.cell_u).max(0.0) as usize).min(self.nu - 1);
+        let j = (floor(h / self.cell_h).max(0.0) as usize).min(self.nh - 1);
         (side * self.nu + i) * self.nh + j
     }
 }
@@ -102,9 +103,12 @@ fn mid_range(v: &mut [f64]) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// The element of `v` at position round((n − 1)·q) of its ascending order (`f64::total_cmp`),
+/// found by selection: `v` is left partly reordered. The value is the one a full sort would put
+/// there (the order is total, and elements it calls equal have the same bits).
 fn quantile(v: &mut [f64], q: f64) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[((v.len() - 1) as f64 * q).round() as usize]
+    let i = ((v.len() - 1) as f64 * q).round() as usize;
+    *v.select_nth_unstable_by(i, |a, b| a.total_cmp(b)).1
 }
 
 fn ground_grid(xyz: &[[f64; 3]], origin: [f64; 3]) -> Grid2 {
@@ -262,7 +266,7 @@ impl Hedge {
     fn local_rel(&self, q: [f64; 3]) -> Local {
         let u = q[0] * self.axis[0] + q[1] * self.axis[1] - self.u0;
         let w = -q[0] * self.axis[1] + q[1] * self.axis[0];
-        let i = ((u / 0.25).floor().max(0.0) as usize).min(self.centre.len() - 1);
+        let i = (floor(u / 0.25).max(0.0) as usize).min(self.centre.len() - 1);
         Local {
             u,
             w: w - self.centre[i],

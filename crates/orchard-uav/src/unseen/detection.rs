@@ -87,7 +87,7 @@ impl DetectionFunction {
     /// `scale_factor` × the `ray_quantile` quantile of the depths, shape `shape`.
     pub fn new(mut depths: Vec<f64>, ray_quantile: f64, scale_factor: f64, shape: f64) -> Self {
         depths.retain(|d| d.is_finite());
-        depths.sort_by(|a, b| a.total_cmp(b));
+        depths.sort_unstable_by(|a, b| a.total_cmp(b));
         let mut f = DetectionFunction {
             depths,
             key: Key::Depth {
@@ -119,7 +119,7 @@ impl DetectionFunction {
             .copied()
             .filter(|x| x.is_finite())
             .collect();
-        d.sort_by(|a, b| a.total_cmp(b));
+        d.sort_unstable_by(|a, b| a.total_cmp(b));
         let q = match d.len() {
             0 => 0.0,
             n => {
@@ -140,7 +140,7 @@ impl DetectionFunction {
     /// (metres, any order): `views` slant views, `needed` of them clear, path factor `path`.
     pub fn views(mut depths: Vec<f64>, views: u32, needed: u32, path: f64) -> Self {
         depths.retain(|d| d.is_finite());
-        depths.sort_by(|a, b| a.total_cmp(b));
+        depths.sort_unstable_by(|a, b| a.total_cmp(b));
         DetectionFunction {
             depths,
             key: Key::Views {

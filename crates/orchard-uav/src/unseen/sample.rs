@@ -28,6 +28,11 @@ fn bits(p: &[f64; 3]) -> [u64; 3] {
     p.map(f64::to_bits)
 }
 
+/// Held points, in multiples of the cap, up to which [`CanopySample::merge_all`] gathers
+/// before it cuts (the memory of one block's merge for that moment: 5 × 60 000 × 24 bytes =
+/// 7.2 MB by default).
+pub const MERGE_SLACK: usize = 5;
+
 /// A bottom-k hash sample of points (world coordinates, metres).
 #[derive(Debug, Clone)]
 pub struct CanopySample {
@@ -149,6 +154,36 @@ impl CanopySample {
         }
     }
 
+    /// [`merge`](Self::merge) of every sample of `others` (parts of the same stream, in any
+    /// order): the same sample, but cut back to the cap only when the held points exceed
+    /// [`MERGE_SLACK`] times the cap, and once at the end, instead of every quarter of the cap.
+    /// A block's first round of the read brings several times the cap at once, and each cut
+    /// costs a hash and a selection step per held point.
+    pub fn merge_all<'a>(&mut self, others: impl IntoIterator<Item = &'a CanopySample>) {
+        let batch = self.cap.saturating_mul(MERGE_SLACK).max(self.limit());
+        for other in others {
+            self.offered += other.offered;
+            if self.cap == 0 {
+                continue;
+            }
+            for p in &other.held {
+                if point_hash(p[0], p[1], p[2]) <= self.bound {
+                    self.held.push(*p);
+                    if self.held.len() > batch {
+                        self.compact();
+                    }
+                }
+            }
+        }
+        if self.held.len() > self.limit() {
+            self.compact();
+        }
+        // back to the memory of a sample filled point by point
+        if self.held.capacity() > self.limit() + 1 {
+            self.held.shrink_to(self.limit() + 1);
+        }
+    }
+
     /// Bytes the held points take (their allocation, 24 bytes a point).
     pub fn held_bytes(&self) -> usize {
         self.held.capacity() * std::mem::size_of::<[f64; 3]>()
@@ -258,6 +293,16 @@ mod tests {
             .collect()
     }
 
+    impl CanopySample {
+        /// This sample after offering `pts`.
+        fn with_points(mut self, pts: &[[f64; 3]]) -> CanopySample {
+            for p in pts {
+                self.offer(p[0], p[1], p[2]);
+            }
+            self
+        }
+    }
+
     fn sample_of(pts: &[[f64; 3]], cap: usize) -> CanopySample {
         let mut s = CanopySample::with_cap(cap);
         for p in pts {
@@ -300,6 +345,27 @@ mod tests {
                 backwards.merge(&sample_of(chunk, 1000));
             }
             assert_eq!(backwards, merged, "{parts} parts, reversed");
+            // all parts at once (many times the cap before the first cut), in both orders
+            let samples: Vec<CanopySample> = pts
+                .chunks(pts.len().div_ceil(parts))
+                .map(|c| sample_of(c, 1000))
+                .collect();
+            let mut at_once = CanopySample::with_cap(1000);
+            at_once.merge_all(&samples);
+            assert_eq!(at_once, merged, "{parts} parts at once");
+            assert!(at_once.held.len() <= at_once.limit());
+            assert!(at_once.held_bytes() <= (at_once.limit() + 1) * 24);
+            let mut at_once_back = CanopySample::with_cap(1000);
+            at_once_back.merge_all(samples.iter().rev());
+            assert_eq!(at_once_back, merged, "{parts} parts at once, reversed");
+            // and onto a sample that already holds a part
+            let mut onto = sample_of(&pts[..3000], 1000);
+            let rest: Vec<CanopySample> = pts[3000..]
+                .chunks(pts.len().div_ceil(parts))
+                .map(|c| onto.empty_like().with_points(c))
+                .collect();
+            onto.merge_all(&rest);
+            assert_eq!(onto, merged, "{parts} parts onto a filled sample");
         }
         let mut reversed = pts.clone();
         reversed.reverse();
