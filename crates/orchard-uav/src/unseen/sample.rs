@@ -160,27 +160,54 @@ impl CanopySample {
     /// A block's first round of the read brings several times the cap at once, and each cut
     /// costs a hash and a selection step per held point.
     pub fn merge_all<'a>(&mut self, others: impl IntoIterator<Item = &'a CanopySample>) {
+        let others: Vec<&CanopySample> = others.into_iter().collect();
+        self.offered += others.iter().map(|o| o.offered).sum::<u64>();
+        if self.cap == 0 {
+            return;
+        }
         let batch = self.cap.saturating_mul(MERGE_SLACK).max(self.limit());
+        // one allocation for what may come (at most the batch)
+        let incoming: usize = others.iter().map(|o| o.held.len()).sum();
+        let room = (batch + 1).saturating_sub(self.held.len());
+        self.held.reserve_exact(incoming.min(room));
+        // the hashes of held[known..], so that a cut does not hash those points again
+        let mut known = self.held.len();
+        let mut hashes: Vec<u64> = Vec::new();
         for other in others {
-            self.offered += other.offered;
-            if self.cap == 0 {
-                continue;
-            }
             for p in &other.held {
-                if point_hash(p[0], p[1], p[2]) <= self.bound {
+                let h = point_hash(p[0], p[1], p[2]);
+                if h <= self.bound {
                     self.held.push(*p);
+                    hashes.push(h);
                     if self.held.len() > batch {
-                        self.compact();
+                        self.cut_hashed(known, &mut hashes);
+                        known = 0;
                     }
                 }
             }
         }
         if self.held.len() > self.limit() {
-            self.compact();
+            self.cut_hashed(known, &mut hashes);
         }
         // back to the memory of a sample filled point by point
         if self.held.capacity() > self.limit() + 1 {
             self.held.shrink_to(self.limit() + 1);
+        }
+    }
+
+    /// Cuts to the cap (lowering the bound) when `hashes` are the hashes of `held[known..]`;
+    /// afterwards they are the hashes of all the held points.
+    fn cut_hashed(&mut self, known: usize, hashes: &mut Vec<u64>) {
+        if known > 0 {
+            let mut all: Vec<u64> = self.held[..known]
+                .iter()
+                .map(|p| point_hash(p[0], p[1], p[2]))
+                .collect();
+            all.extend_from_slice(hashes);
+            *hashes = all;
+        }
+        if let Some(h) = cut_hashed_to_smallest(&mut self.held, hashes, self.cap) {
+            self.bound = self.bound.min(h);
         }
     }
 
@@ -240,7 +267,22 @@ fn cut_to_smallest(v: &mut Vec<[f64; 3]>, cap: usize) -> Option<u64> {
         return None;
     }
     // The hashes are computed once per cut (8 bytes a point, only while cutting).
-    let hashes: Vec<u64> = v.iter().map(|p| point_hash(p[0], p[1], p[2])).collect();
+    let mut hashes: Vec<u64> = v.iter().map(|p| point_hash(p[0], p[1], p[2])).collect();
+    cut_hashed_to_smallest(v, &mut hashes, cap)
+}
+
+/// [`cut_to_smallest`] of `v` whose hashes are `hashes` (one per point, in the same order):
+/// both are cut alike.
+fn cut_hashed_to_smallest(v: &mut Vec<[f64; 3]>, hashes: &mut Vec<u64>, cap: usize) -> Option<u64> {
+    debug_assert_eq!(v.len(), hashes.len());
+    if v.len() <= cap {
+        return None;
+    }
+    if cap == 0 {
+        v.clear();
+        hashes.clear();
+        return None;
+    }
     let mut scratch = hashes.clone();
     let (_, &mut t, _) = scratch.select_nth_unstable(cap - 1);
     drop(scratch);
@@ -248,7 +290,7 @@ fn cut_to_smallest(v: &mut Vec<[f64; 3]>, cap: usize) -> Option<u64> {
     // the points at the cut hash, smallest bits first, as many as there is room for
     let mut at: Vec<[u64; 3]> = v
         .iter()
-        .zip(&hashes)
+        .zip(hashes.iter())
         .filter(|(_, &h)| h == t)
         .map(|(p, _)| bits(p))
         .collect();
@@ -257,15 +299,15 @@ fn cut_to_smallest(v: &mut Vec<[f64; 3]>, cap: usize) -> Option<u64> {
     let room = cap - below;
     let last = at[room - 1];
     let mut last_left = at[..room].iter().filter(|&&b| b == last).count();
-    let mut i = 0;
-    v.retain(|p| {
-        let h = hashes[i];
-        i += 1;
-        match h.cmp(&t) {
+    // the kept points (and their hashes) moved to the front, in their order
+    let mut w = 0;
+    for r in 0..v.len() {
+        let h = hashes[r];
+        let keep = match h.cmp(&t) {
             std::cmp::Ordering::Less => true,
             std::cmp::Ordering::Greater => false,
             std::cmp::Ordering::Equal => {
-                let b = bits(p);
+                let b = bits(&v[r]);
                 if b < last {
                     true
                 } else if b == last && last_left > 0 {
@@ -275,8 +317,15 @@ fn cut_to_smallest(v: &mut Vec<[f64; 3]>, cap: usize) -> Option<u64> {
                     false
                 }
             }
+        };
+        if keep {
+            v[w] = v[r];
+            hashes[w] = h;
+            w += 1;
         }
-    });
+    }
+    v.truncate(w);
+    hashes.truncate(w);
     Some(t)
 }
 
