@@ -22,7 +22,7 @@ RULES = [
     ("detect: RANSAC, refine, tests", ["fit_sphere", "fit_part", "refine_geometric",
                                        "candidate::", "detect::prior", "detect::refit"]),
     ("detect: other", ["detect_block", "Detector", "detect::", "detect_blocks"]),
-    ("clip: canopy sample", ["CanopySample"]),
+    ("clip: canopy sample", ["CanopySample", "unseen::sample::", "merge_all"]),
     ("clip: merge partials", ["clip::merge"]),
     ("clip: colour filter", ["is_red", "colour::"]),
     ("clip: locate block", ["BlockIndex", "BlockShape"]),
@@ -31,7 +31,7 @@ RULES = [
                                      "records::", "las::", "laz::", "reader::"]),
     ("write outputs", ["process::write", "process::plot", "orchard_plot", "write::", "png",
                        "deflate", "miniz", "serde_json", "csv::"]),
-    ("drop low red points", ["drop_low"]),
+    ("drop low red points", ["drop_low", "GroundSurface"]),
 ]
 
 

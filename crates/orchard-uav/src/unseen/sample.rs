@@ -29,9 +29,9 @@ fn bits(p: &[f64; 3]) -> [u64; 3] {
 }
 
 /// Held points, in multiples of the cap, up to which [`CanopySample::merge_all`] gathers
-/// before it cuts (the memory of one block's merge for that moment: 5 × 60 000 × 24 bytes =
-/// 7.2 MB by default).
-pub const MERGE_SLACK: usize = 5;
+/// before it cuts (the memory of one block's merge for that moment: 2 × 60 000 × 24 bytes =
+/// 2.9 MB by default).
+pub const MERGE_SLACK: usize = 2;
 
 /// A bottom-k hash sample of points (world coordinates, metres).
 #[derive(Debug, Clone)]
