@@ -28,13 +28,17 @@ impl GroundSurface {
     pub fn of(raster: &LowRaster) -> GroundSurface {
         let [nx, ny] = raster.dims;
         let mut ground = vec![f32::INFINITY; nx * ny];
-        ground.par_chunks_mut(nx).enumerate().for_each(|(j, row)| {
-            for (i, g) in row.iter_mut().enumerate() {
-                // the raster's low heights are f32 offsets widened to f64 (or infinite), so
-                // narrowing back is exact
-                *g = raster.ground_offset(i, j) as f32;
-            }
-        });
+        // (a raster over an extent too large for its cells has no cells: `nx` is 0)
+        ground
+            .par_chunks_mut(nx.max(1))
+            .enumerate()
+            .for_each(|(j, row)| {
+                for (i, g) in row.iter_mut().enumerate() {
+                    // the raster's low heights are f32 offsets widened to f64 (or infinite), so
+                    // narrowing back is exact
+                    *g = raster.ground_offset(i, j) as f32;
+                }
+            });
         GroundSurface {
             origin: raster.origin,
             cell_m: raster.cell_m,
@@ -72,6 +76,15 @@ impl GroundSurface {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_raster_without_cells_gives_a_surface_without_ground() {
+        // an extent of ±1e308 (a hostile polygon) leaves the raster no cells
+        let r = LowRaster::new([-1e308, -1e308], [1e308, 1e308], 1.0, 0.0);
+        let s = GroundSurface::of(&r);
+        assert_eq!(s.ground_at(0.0, 0.0), r.ground_at(0.0, 0.0));
+        assert!(!s.is_ground(0.0, 0.0, 0.0, 0.3));
+    }
 
     #[test]
     fn surface_answers_as_the_raster_everywhere() {
