@@ -597,7 +597,7 @@ fn deskewing_a_spinning_sensors_scans_puts_the_trees_back_where_they_stand() {
     let mut swept = Lidar2dParams::default();
     swept.sim.sweep = true;
     let mut deskewed = swept.clone();
-    deskewed.register.deskew = true;
+    deskewed.register.deskew = orchard::lidar2d::register::Deskew::On;
     let (mut before, mut after) = (0.0, 0.0);
     for seed in 42..45 {
         let a = eval::run_once(Scene::Paper, seed, &swept).unwrap();
@@ -621,4 +621,43 @@ fn deskewing_a_spinning_sensors_scans_puts_the_trees_back_where_they_stand() {
         before / 3.0,
         after / 3.0
     );
+}
+
+#[test]
+fn deskew_auto_tells_swept_scans_from_scans_taken_at_one_instant() {
+    // Our simulator with each scan's first beam (and a sweep's start) at the robot's right:
+    // the default `deskew = "auto"` must deskew the swept run and leave the other as recorded,
+    // and say so; `deskew = false` in the config overrides it.
+    let tmp = tempfile::tempdir().unwrap();
+    let right = tmp.path().join("right.toml");
+    std::fs::write(
+        &right,
+        "[lidar2d.sim]\nfirst_beam_rad = -1.5707963267948966\n",
+    )
+    .unwrap();
+    let eval = |config: &std::path::Path, extra: &[&str]| {
+        let o = bin()
+            .arg("--config")
+            .arg(config)
+            .args(["-q", "--threads", "1", "lidar2d", "evaluate", "--runs", "1"])
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let swept = eval(&right, &["--sweep"]);
+    assert!(swept.contains("deskew auto: on in 1 of 1 runs"), "{swept}");
+    assert!(swept.contains("the scans are swept"), "{swept}");
+    let still = eval(&right, &[]);
+    assert!(still.contains("deskew auto: on in 0 of 1 runs"), "{still}");
+    assert!(still.contains("taken at one instant"), "{still}");
+    let off = tmp.path().join("off.toml");
+    std::fs::write(
+        &off,
+        "[lidar2d.sim]\nfirst_beam_rad = -1.5707963267948966\n[lidar2d.register]\ndeskew = false\n",
+    )
+    .unwrap();
+    let fixed = eval(&off, &["--sweep"]);
+    assert!(fixed.contains("deskew false: on in 0 of 1 runs"), "{fixed}");
 }

@@ -198,7 +198,7 @@ pub fn run(args: &Args, common: &Common) -> anyhow::Result<()> {
                 params.sim.sweep = true;
             }
             if a.deskew {
-                params.register.deskew = true;
+                params.register.deskew = lidar2d::register::Deskew::On;
             }
             params.check()?;
             evaluate_cmd(a, &params, common, seed)
@@ -312,6 +312,9 @@ fn register_cmd(
     let name = a.scans.display();
     for w in &warnings {
         errln!("warning: {name}: {w}");
+    }
+    if !common.quiet {
+        errln!("deskew: {}", reg.deskew.describe());
     }
     if let Some(t) = travel {
         if !common.quiet {
@@ -547,6 +550,15 @@ fn evaluate_cmd(
         100.0 * s.drift_fraction,
         100.0 * s.max_drift_fraction
     );
+    if let Some(first) = scores.first() {
+        outln!(
+            "deskew {}: on in {} of {} runs; first run {}",
+            params.register.deskew,
+            scores.iter().filter(|r| r.deskew.deskewed).count(),
+            scores.len(),
+            first.deskew.describe()
+        );
+    }
     if s.row_known > 0 {
         outln!(
             "rows: {:.2} % of {} found trees given their true row",

@@ -163,6 +163,8 @@ pub struct RunScore {
     pub register_s: f64,
     /// Tree detection time, seconds.
     pub trees_s: f64,
+    /// Whether the scans were deskewed, and (`"auto"`) why.
+    pub deskew: super::register::DeskewOutcome,
 }
 
 /// Simulates, runs and scores one seeded run.
@@ -221,6 +223,7 @@ pub fn score(input: &Truthed, params: &Lidar2dParams, seed: u64) -> Result<RunSc
         scans: input.log.scans.len(),
         register_s: out.register_s,
         trees_s: out.trees_s,
+        deskew: out.registration.deskew,
     })
 }
 

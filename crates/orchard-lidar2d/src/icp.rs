@@ -115,6 +115,9 @@ pub struct IcpResult {
     pub pairs: usize,
     /// Root mean square distance of the used pairs, metres.
     pub rms_m: f64,
+    /// Root mean square distance of the used pairs' source points from their target lines
+    /// (the target point where it has no normal, or without point-to-line), metres.
+    pub line_rms_m: f64,
 }
 
 /// The closed-form rigid motion (Eqs. 6–7) that best maps `src[i]` onto `dst[i]`; `None` when
@@ -274,6 +277,11 @@ impl Target {
             Search::Grid(g) => g.nearest_with_clearance(q, max_d),
             Search::Tree(t) => (t.nearest(q).filter(|&(_, d2)| d2 <= max_d * max_d), 0.0),
         }
+    }
+
+    /// The nearest point to `q` within `max_d` metres: index and squared distance.
+    pub fn nearest_within(&self, q: &[f64; 2], max_d: f64) -> Option<(usize, f64)> {
+        self.nearest_with_clearance(q, max_d).0
     }
 
     /// The `k` points nearest to `q` (index, squared distance), nearest first.
@@ -684,6 +692,7 @@ pub fn align(
         converged: false,
         pairs: 0,
         rms_m: f64::NAN,
+        line_rms_m: f64::NAN,
     };
     // Per source point, where its last search was made, what it found and the clearance of that
     // answer (see `GridIndex::nearest_with_clearance`): a later query that moved less than the
@@ -743,6 +752,7 @@ pub fn align(
         src.clear();
         dst.clear();
         let mut sum_sq = 0.0;
+        let mut line_sq = 0.0;
         for &(d2, i, j) in &pairs {
             src.push(moved[i]);
             let q = target.points[j];
@@ -752,8 +762,12 @@ pub fn align(
                     let p = moved[i];
                     let d = (p[0] - q[0]) * n[0] + (p[1] - q[1]) * n[1];
                     dst.push([p[0] - d * n[0], p[1] - d * n[1]]);
+                    line_sq += d * d;
                 }
-                _ => dst.push(q),
+                _ => {
+                    dst.push(q);
+                    line_sq += d2;
+                }
             }
             sum_sq += d2;
         }
@@ -767,6 +781,7 @@ pub fn align(
             converged: false,
             pairs: pairs.len(),
             rms_m: (sum_sq / pairs.len() as f64).sqrt(),
+            line_rms_m: (line_sq / pairs.len() as f64).sqrt(),
         };
         if delta.x.hypot(delta.y) < params.tolerance_m && delta.yaw.abs() < params.tolerance_rad {
             result.converged = true;

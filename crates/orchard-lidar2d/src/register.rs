@@ -168,8 +168,87 @@ pub struct RegisterParams {
     /// read from the registered steps ([`Registrar`]'s `sweep_step`); the first
     /// scans are registered twice, the second time deskewed by the motion the first showed.
     /// Scans taken at one instant (our simulator without `lidar2d.sim.sweep`) get worse with
-    /// it. Measured effects: BENCHMARKS.md, "2D LiDAR, session 14".
-    pub deskew: bool,
+    /// it. Measured effects: BENCHMARKS.md, "2D LiDAR, session 14". In the config: `false`,
+    /// `true` or `"auto"` ([`Deskew::Auto`]: decided from the data, [`passes`]).
+    pub deskew: Deskew,
+}
+
+/// Whether scans are deskewed ([`RegisterParams::deskew`]); in the config `false`, `true` or
+/// `"auto"`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Deskew {
+    /// Every scan taken as one instant (`false`).
+    #[default]
+    Off,
+    /// Every scan deskewed (`true`).
+    On,
+    /// Decided from the data (`"auto"`): the first moving scans, registered as recorded, are
+    /// searched for the bend a sweep gives ([`SweepEvidence`]); when it is clearly there they
+    /// are registered again deskewed, and so is the rest.
+    Auto,
+}
+
+impl Deskew {
+    /// Deskewing is on without asking the data.
+    pub fn is_on(self) -> bool {
+        self == Deskew::On
+    }
+}
+
+impl From<bool> for Deskew {
+    fn from(on: bool) -> Self {
+        if on {
+            Deskew::On
+        } else {
+            Deskew::Off
+        }
+    }
+}
+
+impl std::fmt::Display for Deskew {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Deskew::Off => "false",
+            Deskew::On => "true",
+            Deskew::Auto => "auto",
+        })
+    }
+}
+
+impl Serialize for Deskew {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self {
+            Deskew::Off => s.serialize_bool(false),
+            Deskew::On => s.serialize_bool(true),
+            Deskew::Auto => s.serialize_str("auto"),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Deskew {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct V;
+        impl serde::de::Visitor<'_> for V {
+            type Value = Deskew;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("true, false or \"auto\"")
+            }
+            fn visit_bool<E: serde::de::Error>(self, v: bool) -> std::result::Result<Deskew, E> {
+                Ok(v.into())
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Deskew, E> {
+                match v {
+                    "auto" => Ok(Deskew::Auto),
+                    "true" => Ok(Deskew::On),
+                    "false" => Ok(Deskew::Off),
+                    _ => Err(E::custom(format!(
+                        "`{v}`: expected true, false or \"auto\""
+                    ))),
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 impl Default for RegisterParams {
@@ -192,7 +271,7 @@ impl Default for RegisterParams {
             align_voxel_m: 0.05,
             align_min_keyframes: 2,
             free_space_margin_m: 0.2,
-            deskew: false,
+            deskew: Deskew::Auto,
         }
     }
 }
@@ -372,7 +451,7 @@ pub fn cell_means(points: &[[f64; 2]], cell: f64) -> Vec<[f64; 2]> {
 /// The cell of `p` in a grid of `cell`-metre cells: `(⌊x / cell⌋, ⌊y / cell⌋)`, the same
 /// integers as `f64::floor` and a saturating cast give, without a libm call.
 #[inline]
-fn cell_of(p: [f64; 2], cell: f64) -> Cell {
+pub(crate) fn cell_of(p: [f64; 2], cell: f64) -> Cell {
     (floor_i64(p[0] / cell), floor_i64(p[1] / cell))
 }
 
@@ -443,6 +522,71 @@ pub struct Registration {
     /// Map cells dropped as free space (something moved there; see
     /// [`RegisterParams::free_space_margin_m`]).
     pub moving_cells: usize,
+    /// Whether the scans were deskewed, and (`"auto"`) what the data showed.
+    pub deskew: DeskewOutcome,
+}
+
+/// Whether a registration deskewed its scans ([`RegisterParams::deskew`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DeskewOutcome {
+    /// The scans were deskewed.
+    pub deskewed: bool,
+    /// With `"auto"`: the comparison it was decided by (`None`: fixed by the config).
+    pub evidence: Option<SweepEvidence>,
+}
+
+/// What `lidar2d.register.deskew = "auto"` measured over the first scans, registered as
+/// recorded (see `passes.rs`, `SweepProbe`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepEvidence {
+    /// Scans looked at.
+    pub scans: usize,
+    /// Of them, the scans that moved, whose residuals were used.
+    pub moving_scans: usize,
+    /// Point pairs with the map used.
+    pub pairs: usize,
+    /// Of them, the pairs whose point and map point were seen at the two ends of the sweep.
+    pub seam_pairs: usize,
+    /// Moving scans with such pairs (the ones the share is measured on).
+    pub seam_scans: usize,
+    /// The share of a sweep's jump at its start found in the residuals: the slope of each
+    /// point's residual along the map's normal against the jump a sweep would give it there
+    /// (sign turned; the smooth part and rigid moves taken out): about 1 for swept scans, 0
+    /// for scans taken at one instant, negative for a sweep against the beam order.
+    pub sweep_share: f64,
+    /// [`SweepEvidence::sweep_share`] over its standard error.
+    pub z: f64,
+    /// The scans are taken to be swept and were deskewed.
+    pub deskewed: bool,
+}
+
+impl DeskewOutcome {
+    /// One line for a run's summary and manifest: on or off, and with `"auto"` why.
+    pub fn describe(&self) -> String {
+        match &self.evidence {
+            None => format!(
+                "{} (lidar2d.register.deskew)",
+                if self.deskewed { "on" } else { "off" }
+            ),
+            Some(e) => format!(
+                "{} (auto: {}; sweep share {:.2}, z {:.1}, from {} pair(s) across the sweep's start in {} of the first {} scan(s), {} moving)",
+                if self.deskewed { "on" } else { "off" },
+                if self.deskewed {
+                    "the scans are swept"
+                } else if e.seam_scans < passes::PROBE_MIN_SCANS {
+                    "too little seen twice across the sweep's start to tell, left as recorded"
+                } else {
+                    "the scans look taken at one instant"
+                },
+                e.sweep_share,
+                e.z,
+                e.seam_pairs,
+                e.seam_scans,
+                e.scans,
+                e.moving_scans
+            ),
+        }
+    }
 }
 
 /// Registers `scans` (points in each scan's sensor frame, already preprocessed): ICP aligns

@@ -124,6 +124,11 @@ pub struct SimParams {
     /// the pose moved that far along the sensor's heading at the current speed (the rotation
     /// during one sweep is left out), as a real 10 Hz LiDAR takes its beams one after another.
     pub sweep: bool,
+    /// Bearing of the first beam of each scan in the file and, with [`SimParams::sweep`], where
+    /// the sweep starts, radians (our option; default −π, behind the robot, where its mount
+    /// hides the beams): the beams run counter-clockwise from the one nearest this bearing, so
+    /// −π/2 starts a scan (and its sweep) at the robot's right, facing the right row.
+    pub first_beam_rad: f64,
 }
 
 /// The largest [`SimParams::tilt_rad`] accepted is just below this, radians (about 11.5°).
@@ -147,6 +152,7 @@ impl Default for SimParams {
             tilt_rad: 0.0,
             sensor_height_m: 0.9,
             sweep: false,
+            first_beam_rad: -std::f64::consts::PI,
         }
     }
 }
@@ -160,6 +166,12 @@ impl SimParams {
             return Err(Error::param("lidar2d.sim.beams", "must be at least 8"));
         }
         super::positive("lidar2d.sim.rate_hz", self.rate_hz)?;
+        if !(self.first_beam_rad.is_finite() && self.first_beam_rad.abs() <= TAU) {
+            return Err(Error::param(
+                "lidar2d.sim.first_beam_rad",
+                "must be a bearing within ±2π radians",
+            ));
+        }
         super::positive("lidar2d.sim.max_range_m", self.max_range_m)?;
         if !(0.0..MAX_TILT_RAD).contains(&self.tilt_rad) {
             return Err(Error::param(
@@ -233,6 +245,7 @@ impl SimRun {
             for a in &mut s.angles_rad {
                 *a = wrap_angle(*a + turn_rad);
             }
+            s.sweep_start_rad = s.sweep_start_rad.map(|a| wrap_angle(a + turn_rad));
         }
         let mount = Pose2::new(0.0, 0.0, -turn_rad);
         for p in &mut self.truth_poses {
@@ -544,9 +557,12 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
     let inc = TAU / params.beams as f64;
     let noise_sigma = params.noise_sigma_m * world.noise_scale;
     let noise_max = params.noise_max_m * world.noise_scale;
+    let first =
+        ((params.first_beam_rad + PI).rem_euclid(TAU) / inc).round() as usize % params.beams;
     let beams = Beams {
         params,
         inc,
+        first,
         noise_sigma,
         noise_max,
         dropout: world.dropout,
@@ -599,13 +615,16 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
             let o = solid_circle(c, w.r);
             beams.cast(&o, pose, sweep, tilt, &mut ranges, &mut rng);
         }
-        let angles = beams.finish(&mut ranges, pitch, tilt, &mut rng);
+        let mut angles = beams.finish(&mut ranges, pitch, tilt, &mut rng);
+        // The file's beams from the first one on (the sweep's order).
+        angles.rotate_left(beams.first);
+        ranges.rotate_left(beams.first);
         scans.push(Scan {
             frame: scans.len(),
             t_s: t,
             angles_rad: angles,
             ranges_m: ranges,
-            sweep_start_rad: params.sweep.then_some(-PI),
+            sweep_start_rad: params.sweep.then_some(-PI + beams.first as f64 * inc),
         });
         poses.push(pose);
         t += dt;
@@ -633,6 +652,8 @@ pub fn simulate(scene: Scene, seed: u64, params: &SimParams) -> Result<SimRun> {
 /// How the scanner's beams are laid out and disturbed in one run.
 struct Beams<'a> {
     params: &'a SimParams,
+    /// The first beam of the file and of the sweep (beam `k` lies at −π + k·inc).
+    first: usize,
     /// Angle between beams, radians.
     inc: f64,
     /// Range noise sd and bound, metres.
@@ -675,7 +696,7 @@ impl Beams<'_> {
             let at = match sweep {
                 None => pose,
                 Some(m) => {
-                    let f = k as f64 / n;
+                    let f = ((k + params.beams - self.first) % params.beams) as f64 / n;
                     pose.compose(&Pose2::new(m.x * f, m.y * f, m.yaw * f))
                 }
             };

@@ -13,7 +13,9 @@
 //! Poses and map are turned back into the first scan's frame at the end. The result is the
 //! same, bit for bit, as holding every scan and running each stage over all of them.
 
-use super::{Registrar, Registration};
+use super::{
+    cell_of, mean_step, CellMap, Deskew, DeskewOutcome, Registrar, Registration, SweepEvidence,
+};
 use crate::input::ScanSource;
 use crate::preprocess::{self, BandMode, Bands};
 use crate::{direction, wrap_angle, Lidar2dParams, Pose2};
@@ -101,7 +103,6 @@ pub fn register_source<S: ScanSource + ?Sized>(
             &params.icp,
         )
     };
-    let mut run = new_run();
     let feed = |run: &mut Registrar, k: usize, raw: &[[f64; 2]]| {
         let kept = preprocess::apply(raw, &bands, &params.preprocess);
         if split {
@@ -110,45 +111,62 @@ pub fn register_source<S: ScanSource + ?Sized>(
             run.add_scan(k, &kept, None);
         }
     };
-    let deskew = params.register.deskew;
+    let fixed = match params.register.deskew {
+        Deskew::Off => Some(false),
+        Deskew::On => Some(true),
+        Deskew::Auto => None,
+    };
+    // `auto`: the first scans are registered as recorded and held while the probe looks for
+    // the bend of a sweep in their residuals ([`SweepProbe`]); when it finds one, they are
+    // registered again from the start, deskewed. Either way the result is the fixed choice's,
+    // bit for bit.
+    let mut hyp = Hypothesis::new(fixed.unwrap_or(false), new_run());
+    let mut probe = fixed.is_none().then(SweepProbe::default);
+    let mut held: Vec<HeldScan> = Vec::new();
+    let mut evidence = None;
     let mut not_deskewed = 0usize;
-    // Deskewing: the first scans, registered as recorded, give the velocity the sweep needs
-    // from the start (the robot may already be moving); then the registration starts again
-    // with them deskewed ([`warm_start`]), and goes on deskewing each scan by the mean of the
-    // last registered steps.
-    let mut warm: Vec<HeldScan> = Vec::new();
     let warm_scans = WARM_START_SCANS.min(n);
     src.each_scan(&mut |k, s| {
-        let mut raw = turn(s.points());
-        if !deskew {
-            feed(&mut run, k, &raw);
-            return Ok(());
-        }
-        let fractions = sweep_fractions(&s.angles_rad, s.sweep_start_rad);
-        if fractions.is_none() {
+        let raw = turn(s.points());
+        let fractions = (hyp.deskew || probe.is_some())
+            .then(|| sweep_fractions(&s.angles_rad, s.sweep_start_rad));
+        if fractions.as_ref().is_some_and(|f| f.is_none()) {
             not_deskewed += 1;
         }
-        if k < warm_scans {
-            feed(&mut run, k, &raw);
-            warm.push((raw, fractions));
-            if k + 1 == warm_scans {
-                let first = std::mem::replace(&mut run, new_run());
-                warm_start(&mut run, first.poses(), &mut warm, &feed);
-            }
+        let fractions = fractions.flatten();
+        let Some(p) = probe.as_mut() else {
+            hyp.add(k, raw, fractions.as_deref(), warm_scans, &new_run, &feed);
             return Ok(());
+        };
+        let keyframes = hyp.run.keyframes();
+        hyp.add(k, raw.clone(), None, warm_scans, &new_run, &feed);
+        if let Some(f) = fractions.as_deref() {
+            let keyframe = hyp.run.keyframes() > keyframes;
+            p.add(&mut hyp.run, k, &raw, f, keyframe);
         }
-        if let Some(f) = fractions {
-            deskew_points(&mut raw, &f, run.sweep_step(k));
+        held.push((raw, fractions));
+        if let Some(ev) = p.decision(k, n) {
+            if ev.deskewed {
+                hyp = Hypothesis::new(true, new_run());
+                for (j, (r, f)) in held.drain(..).enumerate() {
+                    hyp.add(j, r, f.as_deref(), warm_scans, &new_run, &feed);
+                }
+            }
+            held = Vec::new();
+            evidence = Some(ev);
+            probe = None;
         }
-        feed(&mut run, k, &raw);
         Ok(())
     })?;
-    if not_deskewed > 0 {
+    let deskewed = hyp.deskew;
+    if deskewed && not_deskewed > 0 {
         warnings.push(format!(
             "lidar2d.register.deskew: {not_deskewed} of {n} scan(s) left as recorded: their beam angles do not run one way round within one turn"
         ));
     }
+    let run = hyp.run;
     let mut reg = run.finish();
+    reg.deskew = DeskewOutcome { deskewed, evidence };
     if reg.poses.len() != n {
         return Err(Error::Mismatch(format!(
             "registration: the source gave {} scans of {n}",
@@ -234,6 +252,196 @@ pub fn sweep_fractions(angles: &[f64], start: Option<f64>) -> Option<Vec<f64>> {
     Some(out)
 }
 
+/// One way of registering the scans (as recorded, or deskewed) and its state.
+struct Hypothesis<'a> {
+    deskew: bool,
+    run: Registrar<'a>,
+    /// The first scans, held until the warm start ([`warm_start`]) when deskewing.
+    warm: Vec<HeldScan>,
+}
+
+impl<'a> Hypothesis<'a> {
+    fn new(deskew: bool, run: Registrar<'a>) -> Self {
+        Hypothesis {
+            deskew,
+            run,
+            warm: Vec::new(),
+        }
+    }
+
+    /// Registers scan `k` (`raw`: its points, rows' frame; `fractions`: its beams' sweep
+    /// fractions, `None` when not deskewable): as recorded, or deskewed (the first
+    /// `warm_scans` registered twice, [`warm_start`]).
+    fn add(
+        &mut self,
+        k: usize,
+        mut raw: Vec<[f64; 2]>,
+        fractions: Option<&[f64]>,
+        warm_scans: usize,
+        new_run: &dyn Fn() -> Registrar<'a>,
+        feed: &FeedScan,
+    ) {
+        if !self.deskew {
+            feed(&mut self.run, k, &raw);
+            return;
+        }
+        if k < warm_scans {
+            feed(&mut self.run, k, &raw);
+            self.warm.push((raw, fractions.map(<[f64]>::to_vec)));
+            if k + 1 == warm_scans {
+                let first = std::mem::replace(&mut self.run, new_run());
+                warm_start(&mut self.run, first.poses(), &mut self.warm, feed);
+            }
+            return;
+        }
+        if let Some(f) = fractions {
+            deskew_points(&mut raw, f, self.run.sweep_step(k));
+        }
+        feed(&mut self.run, k, &raw);
+    }
+}
+
+/// Moving scans with pairs across the sweep's start the probe measures on ([`SweepProbe`]):
+/// about 3 s at 10 Hz.
+pub const PROBE_SEAM_SCANS: usize = 30;
+/// The probe decides by this scan at the latest (15 s at 10 Hz), whatever it has seen.
+pub const PROBE_MAX_SCANS: usize = 150;
+/// A scan moves when its registered step (as recorded) is at least this long, metres
+/// (0.1 m/s at 10 Hz), or turns at least [`PROBE_MIN_TURN_RAD`].
+pub const PROBE_MIN_STEP_M: f64 = 0.01;
+/// See [`PROBE_MIN_STEP_M`], radians.
+pub const PROBE_MIN_TURN_RAD: f64 = 0.005;
+/// Every this many points of a scan are paired by the probe.
+pub const PROBE_STRIDE: usize = 2;
+/// Pairs farther apart than this (or ICP's gate, if smaller) are left out of the probe, metres.
+pub const PROBE_GATE_M: f64 = 0.15;
+/// Registered steps the probe's sweep motion is the mean of.
+pub const PROBE_STEPS: usize = 4;
+/// The scans are taken to be swept when the jump a sweep gives at its start is found in the
+/// residuals at at least this share of its size ([`SweepEvidence::sweep_share`]: about 1 for
+/// swept scans, 0 for scans taken at one instant) ...
+pub const PROBE_MIN_SHARE: f64 = 0.5;
+/// ... that share is at least this many standard errors from 0 ...
+pub const PROBE_MIN_Z: f64 = 5.0;
+/// ... and it was measured on at least this many scans.
+pub const PROBE_MIN_SCANS: usize = 10;
+
+/// `lidar2d.register.deskew = "auto"`: the first scans, registered as recorded, are searched
+/// for the bend a sweep gives them. The keyframes' beams leave in each cell of the map the
+/// mean sweep share of the beams that hit it; a new scan's point, paired with a map point, is
+/// off it along the map's normal by `r`. A swept scan as recorded has each beam taken from
+/// where the sensor was at its share `f` of the sweep, so against a map point seen at share
+/// `f_map` it lies off by `−(f − f_map)` times the move deskewing gives at share 1. Most of
+/// that is smooth in the bearing and cannot be told from a crown's visible edge moving as
+/// the bearing changes; but where the sweep starts (a map point seen at the end of one sweep,
+/// a point at the start of another: `f − f_map` beyond ±½) it jumps by a whole sweep's motion,
+/// and nothing else jumps there. The slope of `r` on that jump, with the smooth part and the
+/// rigid moves taken out ([`Registrar`]'s `skew_sums`), is the share of the sweep found: about
+/// 1 for swept scans, 0 for scans taken at one instant. Scans whose sweep starts where nothing
+/// is seen twice (our simulator's: behind the robot, at its mount) give no such pairs: the
+/// probe then cannot tell, and leaves them as recorded.
+#[derive(Debug, Default)]
+struct SweepProbe {
+    /// Scans that moved, and of them the scans with pairs across the sweep's start.
+    moving: usize,
+    seam_scans: usize,
+    /// Σ x·r and Σ x² over the moving scans, rigid moves taken out ([`SkewSums::reduced`]).
+    xr: f64,
+    xx: f64,
+    /// Σ r², pairs, and pairs across the sweep's start.
+    rr: f64,
+    pairs: usize,
+    seam_pairs: usize,
+    /// Per map cell (the registration's map cells), Σ sweep share and beams of the keyframes'
+    /// beams in it.
+    shares: CellMap<(f64, u32)>,
+}
+
+impl SweepProbe {
+    /// Takes in scan `k`, just registered by `run` as recorded (`pts`: its points as the
+    /// registration took them; `fractions`: their sweep shares).
+    fn add(
+        &mut self,
+        run: &mut Registrar,
+        k: usize,
+        pts: &[[f64; 2]],
+        fractions: &[f64],
+        keyframe: bool,
+    ) {
+        let poses = run.poses();
+        let pose = poses[k];
+        let cell_m = run.map_cell_m();
+        let moves = k >= 1 && {
+            let step = poses[k - 1].between(&pose);
+            step.x.hypot(step.y) >= PROBE_MIN_STEP_M || step.yaw.abs() >= PROBE_MIN_TURN_RAD
+        };
+        if moves {
+            self.moving += 1;
+            let sweep = mean_step(poses, PROBE_STEPS);
+            let gate = run.icp_gate_m().min(PROBE_GATE_M);
+            let shares = &self.shares;
+            let share_at = |t: [f64; 2]| {
+                shares
+                    .get(&cell_of(t, cell_m))
+                    .map(|&(sf, n)| sf / f64::from(n))
+            };
+            let sums = run.skew_sums(k, pts, fractions, sweep, PROBE_STRIDE, gate, &share_at);
+            if let Some(sums) = sums {
+                if let Some((xr, xx)) = sums.reduced() {
+                    self.seam_scans += 1;
+                    self.xr += xr;
+                    self.xx += xx;
+                    self.rr += sums.rr;
+                    self.pairs += sums.pairs;
+                    self.seam_pairs += sums.seam_pairs;
+                }
+            }
+        }
+        if keyframe {
+            let to_map = pose.transform();
+            for (p, &f) in pts.iter().zip(fractions) {
+                let e = self
+                    .shares
+                    .entry(cell_of(to_map.apply(*p), cell_m))
+                    .or_insert((0.0, 0));
+                e.0 += f;
+                e.1 += 1;
+            }
+        }
+    }
+
+    /// The decision once it is due after scan `k` of `n`: enough scans measured, the probe's
+    /// limit, or the last scan.
+    fn decision(&self, k: usize, n: usize) -> Option<SweepEvidence> {
+        let due = self.seam_scans >= PROBE_SEAM_SCANS || k + 1 >= PROBE_MAX_SCANS || k + 1 == n;
+        if !due {
+            return None;
+        }
+        // r ≈ −β·x: β is the share of the sweep's bend in the residuals.
+        let (share, z) = if self.xx > 0.0 && self.pairs > 2 {
+            let beta = -self.xr / self.xx;
+            let resid = (self.rr - beta * beta * self.xx).max(0.0);
+            let sd = (resid / (self.pairs - 1) as f64).sqrt();
+            let se = sd / self.xx.sqrt();
+            (beta, if se > 0.0 { beta / se } else { 0.0 })
+        } else {
+            (0.0, 0.0)
+        };
+        Some(SweepEvidence {
+            scans: k + 1,
+            moving_scans: self.moving,
+            pairs: self.pairs,
+            seam_pairs: self.seam_pairs,
+            sweep_share: share,
+            z,
+            seam_scans: self.seam_scans,
+            deskewed: self.seam_scans >= PROBE_MIN_SCANS
+                && share >= PROBE_MIN_SHARE
+                && z >= PROBE_MIN_Z,
+        })
+    }
+}
+
 /// A scan held for the warm start: its points (rows' frame, metres) and its beams' sweep
 /// fractions (`None`: not deskewable).
 type HeldScan = (Vec<[f64; 2]>, Option<Vec<f64>>);
@@ -253,7 +461,7 @@ fn warm_start(run: &mut Registrar, first: &[Pose2], warm: &mut Vec<HeldScan>, fe
     for (k, (raw, fractions)) in warm.iter_mut().enumerate() {
         if let Some(f) = fractions {
             let (a, b) = (k.saturating_sub(2), (k + 3).min(n));
-            deskew_points(raw, f, super::mean_step(&first[a..b], b - a));
+            deskew_points(raw, f, mean_step(&first[a..b], b - a));
         }
         feed(run, k, raw);
     }
@@ -335,5 +543,76 @@ mod deskew_tests {
             .fold(0.0, f64::max);
         assert!(skewed > 0.02, "skew {skewed}");
         assert!(err < 1e-9, "deskewed off by {err} m");
+    }
+}
+
+#[cfg(test)]
+mod probe_tests {
+    use super::*;
+    use crate::sim::{simulate, Scene};
+
+    /// The paper scene from our simulator with each scan's first beam at the robot's right,
+    /// swept or taken at one instant, registered with `deskew = "auto"`.
+    fn probed(sweep: bool, seed: u64) -> DeskewOutcome {
+        let mut params = Lidar2dParams::default();
+        params.register.deskew = Deskew::Auto;
+        params.sim.sweep = sweep;
+        params.sim.first_beam_rad = -std::f64::consts::FRAC_PI_2;
+        let run = simulate(Scene::Paper, seed, &params.sim).unwrap();
+        let odometry = run.odometry.clone();
+        let log = crate::scan::from_raw(run.scans, None, &params.scan).unwrap();
+        let (reg, _, _) = register_source(&log, Some(&odometry), &params).unwrap();
+        reg.deskew
+    }
+
+    #[test]
+    fn the_probe_deskews_swept_scans_and_leaves_scans_taken_at_one_instant() {
+        for seed in [42, 43] {
+            let swept = probed(true, seed);
+            let e = swept.evidence.expect("auto measures");
+            assert!(swept.deskewed, "seed {seed}, swept: {e:?}");
+            assert!(e.sweep_share > 0.5, "seed {seed}: {e:?}");
+            let still = probed(false, seed);
+            let e = still.evidence.expect("auto measures");
+            assert!(!still.deskewed, "seed {seed}, one instant: {e:?}");
+            assert!(e.seam_scans >= PROBE_MIN_SCANS, "seed {seed}: {e:?}");
+            assert!(e.sweep_share.abs() < 0.3, "seed {seed}: {e:?}");
+        }
+    }
+
+    #[test]
+    fn auto_gives_the_fixed_choices_registration_bit_for_bit() {
+        let mut params = Lidar2dParams::default();
+        params.sim.sweep = true;
+        params.sim.first_beam_rad = -std::f64::consts::FRAC_PI_2;
+        let run = simulate(Scene::Paper, 44, &params.sim).unwrap();
+        let odometry = run.odometry.clone();
+        let log = crate::scan::from_raw(run.scans, None, &params.scan).unwrap();
+        let reg = |d: Deskew| {
+            let mut p = params.clone();
+            p.register.deskew = d;
+            register_source(&log, Some(&odometry), &p).unwrap().0
+        };
+        let auto = reg(Deskew::Auto);
+        assert!(auto.deskew.deskewed, "{:?}", auto.deskew);
+        let on = reg(Deskew::On);
+        assert_eq!(auto.poses, on.poses);
+        assert_eq!(auto.map, on.map);
+        assert_ne!(reg(Deskew::Off).poses, on.poses);
+    }
+
+    #[test]
+    fn deskew_reads_true_false_and_auto_and_names_what_it_expects() {
+        #[derive(serde::Deserialize)]
+        struct T {
+            d: Deskew,
+        }
+        let read = |s: &str| toml::from_str::<T>(s).map(|t| t.d);
+        assert_eq!(read("d = true").unwrap(), Deskew::On);
+        assert_eq!(read("d = false").unwrap(), Deskew::Off);
+        assert_eq!(read("d = \"auto\"").unwrap(), Deskew::Auto);
+        let e = read("d = \"maybe\"").unwrap_err().to_string();
+        assert!(e.contains("auto"), "{e}");
+        assert_eq!(Deskew::Auto.to_string(), "auto");
     }
 }

@@ -75,6 +75,79 @@ pub(crate) fn trend_step(poses: &[Pose2], m: usize) -> Pose2 {
     Pose2::new(fit(&|s| s.x), fit(&|s| s.y), fit(&|s| s.yaw))
 }
 
+/// Regressors of the sweep probe ([`SkewSums`]).
+const SKEW_COLUMNS: usize = 5;
+
+/// What a sweep probe adds up over one scan's points paired with the map
+/// ([`Registrar::skew_sums`]): the normal equations of each point's residual `r` along the
+/// map's normal (metres) against five moves along that normal. With `d` the move deskewing
+/// gives a beam at share 1 of the sweep and `w` the point's sweep share less its map point's:
+/// `seam`, the part of `w·d` that jumps where the sweep starts (`w` beyond ±½: the map point
+/// was seen at the other end of the sweep, from where the sensor was a whole sweep's motion
+/// away); `smooth`, `w` wrapped into [−½, ½) times `d` (the bearing changed a little since the
+/// map point was seen, which moves a crown's visible edge as much as a sweep would); and the
+/// three rigid moves (along the map's x and y, a turn about the sensor), which ICP has already
+/// taken out. Only the jump at the sweep's start is credited to the sweep.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct SkewSums {
+    /// Σ u·uᵀ over the pairs, u = (seam, smooth, n_x, n_y, turn).
+    pub uu: [[f64; SKEW_COLUMNS]; SKEW_COLUMNS],
+    /// Σ u·r.
+    pub ur: [f64; SKEW_COLUMNS],
+    /// Σ r².
+    pub rr: f64,
+    /// Pairs.
+    pub pairs: usize,
+    /// Pairs whose shares lie across the sweep's start.
+    pub seam_pairs: usize,
+}
+
+impl SkewSums {
+    /// Σ seam·r and Σ seam² with the other four moves taken out (the seam column less its
+    /// least-squares fit by them); `None` when that is singular or nothing is across the seam.
+    #[allow(clippy::needless_range_loop)] // index-wise elimination reads as the algebra
+    pub fn reduced(&self) -> Option<(f64, f64)> {
+        const M: usize = SKEW_COLUMNS - 1;
+        if self.pairs < 16 || self.seam_pairs < 4 {
+            return None;
+        }
+        // Solve A·[w | y] = [c | b]: A the nuisance block, c its cross terms with the seam
+        // column, b its sums with r; Gaussian elimination with partial pivoting.
+        let mut m = [[0.0; M + 2]; M];
+        for i in 0..M {
+            for j in 0..M {
+                m[i][j] = self.uu[i + 1][j + 1];
+            }
+            m[i][M] = self.uu[0][i + 1];
+            m[i][M + 1] = self.ur[i + 1];
+        }
+        let scale = (0..M).map(|i| m[i][i].abs()).fold(0.0, f64::max);
+        for col in 0..M {
+            let piv = (col..M).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))?;
+            let p = m[piv][col].abs();
+            if p.is_nan() || p <= 1e-12 * scale {
+                return None;
+            }
+            m.swap(col, piv);
+            for row in 0..M {
+                if row != col {
+                    let f = m[row][col] / m[col][col];
+                    for k in col..M + 2 {
+                        m[row][k] -= f * m[col][k];
+                    }
+                }
+            }
+        }
+        let (mut xx, mut xr) = (self.uu[0][0], self.ur[0]);
+        for i in 0..M {
+            let w = m[i][M] / m[i][i];
+            xx -= w * self.uu[0][i + 1];
+            xr -= w * self.ur[i + 1];
+        }
+        (xx > 0.0).then_some((xr, xx))
+    }
+}
+
 /// Side of the ICP target's grid-index cells, in map cells. The pairs do not depend on
 /// the index's cell (every search is exact, ties included, and a reused answer is proven
 /// unchanged), only the cost does: a grid of map cells over a 40 m local map has some 10⁵
@@ -113,6 +186,9 @@ pub(crate) struct Registrar<'a> {
     odo: OdometryCalibration,
     /// The keyframes' beams, for the free-space filter (`None`: off).
     free: Option<FreeSpace>,
+    /// Per scan, the point-to-line RMS of its accepted alignment, metres (NaN: the first
+    /// scan, or the alignment was rejected).
+    residuals: Vec<f64>,
 }
 
 impl<'a> Registrar<'a> {
@@ -162,6 +238,7 @@ impl<'a> Registrar<'a> {
             },
             free: (params.free_space_margin_m > 0.0)
                 .then(|| FreeSpace::new(params.free_space_margin_m)),
+            residuals: Vec::with_capacity(n_scans),
         }
     }
 
@@ -193,6 +270,7 @@ impl<'a> Registrar<'a> {
             };
         if k == 0 {
             self.poses.push(Pose2::identity());
+            self.residuals.push(f64::NAN);
             self.map.add(pts.iter().copied());
             let md = self.map_down(map_pts);
             if let (Some(om), Some(md)) = (self.out_map.as_mut(), md) {
@@ -213,10 +291,12 @@ impl<'a> Registrar<'a> {
         let predicted = prev.compose(&step);
         if pts.len() < params.min_points {
             self.poses.push(predicted);
+            self.residuals.push(f64::NAN);
             self.failed.push(k);
             return;
         }
-        let pose = self.align(k, pts, icp_pts, prev, step, predicted);
+        let (pose, residual) = self.align(k, pts, icp_pts, prev, step, predicted);
+        self.residuals.push(residual);
         if let (Some(s), false) = (odo_step, self.failed.last() == Some(&k)) {
             self.odo.update(prev, pose, s);
         }
@@ -274,14 +354,102 @@ impl<'a> Registrar<'a> {
         trend_step(&self.poses[..k.min(self.poses.len())], SWEEP_VELOCITY_SCANS)
     }
 
+    /// Scans that became keyframes so far.
+    pub(crate) fn keyframes(&self) -> usize {
+        self.keyframes
+    }
+
+    /// The map's cell, metres.
+    pub(crate) fn map_cell_m(&self) -> f64 {
+        self.params.voxel_m
+    }
+
+    /// ICP's pair gate, metres.
+    pub(crate) fn icp_gate_m(&self) -> f64 {
+        self.icp_params.gate_m
+    }
+
     /// The poses registered so far, one per scan, in order.
     pub(crate) fn poses(&self) -> &[Pose2] {
         &self.poses
     }
 
+    /// What a sweep probe adds up for scan `k`, just registered (`pts`: its points in the
+    /// frame [`Registrar::add_scan`] took them, in beam order; `fractions`: each point's
+    /// share of the sweep, [`super::passes::sweep_fractions`]; `step`: the motion over the
+    /// sweep): for every `stride`-th point paired with the local map (within `gate_m`, at a
+    /// target point with a line normal and a sweep share `share_at` knows: the mean share of
+    /// the beams that made it), its residual along the normal `r` and how far deskewing would
+    /// move it along that normal `x` relative to the map point (by its share less the map
+    /// point's). `None` in frame mode (the target is the scan itself), for the first scan and
+    /// for a rejected alignment.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn skew_sums(
+        &mut self,
+        k: usize,
+        pts: &[[f64; 2]],
+        fractions: &[f64],
+        step: Pose2,
+        stride: usize,
+        gate_m: f64,
+        share_at: &dyn Fn([f64; 2]) -> Option<f64>,
+    ) -> Option<SkewSums> {
+        if self.params.mode != RegisterMode::Map
+            || k == 0
+            || k >= self.poses.len()
+            || !self.residuals[k].is_finite()
+        {
+            return None;
+        }
+        let pose = self.poses[k];
+        let stride = stride.max(1);
+        let picked = || pts.iter().zip(fractions).step_by(stride);
+        let to_map = pose.transform();
+        let full = step.transform();
+        let (c, s) = (pose.yaw.cos(), pose.yaw.sin());
+        let mut sums = SkewSums::default();
+        for (p, &f) in picked() {
+            let q = to_map.apply(*p);
+            let Some((j, _)) = self.target.nearest_within(&q, gate_m) else {
+                continue;
+            };
+            let nrm = self.target.normal(j);
+            if nrm == [0.0, 0.0] {
+                continue;
+            }
+            let t = self.target.points()[j];
+            let Some(f_map) = share_at(t) else {
+                continue;
+            };
+            let r = (q[0] - t[0]) * nrm[0] + (q[1] - t[1]) * nrm[1];
+            let w = f - f_map;
+            let smooth = w - w.round();
+            // The move at share 1 along the normal (map frame).
+            let m1 = full.apply(*p);
+            let (dx, dy) = (m1[0] - p[0], m1[1] - p[1]);
+            let along = (c * dx - s * dy) * nrm[0] + (s * dx + c * dy) * nrm[1];
+            let turn = -(q[1] - pose.y) * nrm[0] + (q[0] - pose.x) * nrm[1];
+            let u = [(w - smooth) * along, smooth * along, nrm[0], nrm[1], turn];
+            for i in 0..SKEW_COLUMNS {
+                for j in 0..SKEW_COLUMNS {
+                    sums.uu[i][j] += u[i] * u[j];
+                }
+                sums.ur[i] += u[i] * r;
+            }
+            sums.rr += r * r;
+            sums.pairs += 1;
+            if w.abs() > 0.5 {
+                sums.seam_pairs += 1;
+            }
+        }
+        Some(sums)
+    }
+
+
     /// Aligns scan `k` by ICP (the subsample `icp_pts` first when there is one, then every
-    /// point) from its prediction; returns the aligned pose, or the prediction (and marks the
-    /// scan failed) when ICP fails or corrects too much.
+    /// point) from its prediction; returns the aligned pose and its point-to-line RMS
+    /// (metres), or the prediction and NaN (and marks the scan failed) when ICP fails or
+    /// corrects too much.
     fn align(
         &mut self,
         k: usize,
@@ -290,7 +458,7 @@ impl<'a> Registrar<'a> {
         prev: Pose2,
         step: Pose2,
         predicted: Pose2,
-    ) -> Pose2 {
+    ) -> (Pose2, f64) {
         let (params, icp_params) = (self.params, self.icp_params);
         let (init, to_world) = match params.mode {
             RegisterMode::Map => {
@@ -325,14 +493,14 @@ impl<'a> Registrar<'a> {
                     || (params.reject_unconverged && !r.converged)
                 {
                     self.failed.push(k);
-                    predicted
+                    (predicted, f64::NAN)
                 } else {
-                    to_world.compose(&r.pose)
+                    (to_world.compose(&r.pose), r.line_rms_m)
                 }
             }
             Err(_) => {
                 self.failed.push(k);
-                predicted
+                (predicted, f64::NAN)
             }
         }
     }
@@ -380,6 +548,7 @@ impl<'a> Registrar<'a> {
             keyframes: self.keyframes,
             icp_iterations: self.iterations,
             moving_cells,
+            deskew: super::DeskewOutcome::default(),
         }
     }
 }
