@@ -306,13 +306,18 @@ impl<'a> Hypothesis<'a> {
 pub const PROBE_SEAM_SCANS: usize = 30;
 /// The probe decides by this scan at the latest (15 s at 10 Hz), whatever it has seen.
 pub const PROBE_MAX_SCANS: usize = 150;
+/// ... or once the sensor has travelled this far (metres, two of the paper's tree spacings:
+/// every crown beside the path seen from ahead and from behind) with fewer than
+/// [`PROBE_MIN_SCANS`] scans showing pairs across the sweep's start: the start faces nothing
+/// seen twice, and it will not.
+pub const PROBE_GIVE_UP_M: f64 = 6.0;
 /// A scan moves when its registered step (as recorded) is at least this long, metres
 /// (0.1 m/s at 10 Hz), or turns at least [`PROBE_MIN_TURN_RAD`].
 pub const PROBE_MIN_STEP_M: f64 = 0.01;
 /// See [`PROBE_MIN_STEP_M`], radians.
 pub const PROBE_MIN_TURN_RAD: f64 = 0.005;
 /// Every this many points of a scan are paired by the probe.
-pub const PROBE_STRIDE: usize = 2;
+pub const PROBE_STRIDE: usize = 4;
 /// Pairs farther apart than this (or ICP's gate, if smaller) are left out of the probe, metres.
 pub const PROBE_GATE_M: f64 = 0.15;
 /// Registered steps the probe's sweep motion is the mean of.
@@ -345,6 +350,8 @@ struct SweepProbe {
     /// Scans that moved, and of them the scans with pairs across the sweep's start.
     moving: usize,
     seam_scans: usize,
+    /// Path length registered so far, metres.
+    travelled_m: f64,
     /// Σ x·r and Σ x² over the moving scans, rigid moves taken out ([`SkewSums::reduced`]).
     xr: f64,
     xx: f64,
@@ -373,6 +380,7 @@ impl SweepProbe {
         let cell_m = run.map_cell_m();
         let moves = k >= 1 && {
             let step = poses[k - 1].between(&pose);
+            self.travelled_m += step.x.hypot(step.y);
             step.x.hypot(step.y) >= PROBE_MIN_STEP_M || step.yaw.abs() >= PROBE_MIN_TURN_RAD
         };
         if moves {
@@ -410,10 +418,14 @@ impl SweepProbe {
         }
     }
 
-    /// The decision once it is due after scan `k` of `n`: enough scans measured, the probe's
-    /// limit, or the last scan.
+    /// The decision once it is due after scan `k` of `n`: enough scans measured, no hope of
+    /// them, the probe's limit, or the last scan.
     fn decision(&self, k: usize, n: usize) -> Option<SweepEvidence> {
-        let due = self.seam_scans >= PROBE_SEAM_SCANS || k + 1 >= PROBE_MAX_SCANS || k + 1 == n;
+        let hopeless = self.travelled_m >= PROBE_GIVE_UP_M && self.seam_scans < PROBE_MIN_SCANS;
+        let due = self.seam_scans >= PROBE_SEAM_SCANS
+            || hopeless
+            || k + 1 >= PROBE_MAX_SCANS
+            || k + 1 == n;
         if !due {
             return None;
         }

@@ -445,7 +445,6 @@ impl<'a> Registrar<'a> {
         Some(sums)
     }
 
-
     /// Aligns scan `k` by ICP (the subsample `icp_pts` first when there is one, then every
     /// point) from its prediction; returns the aligned pose and its point-to-line RMS
     /// (metres), or the prediction and NaN (and marks the scan failed) when ICP fails or
