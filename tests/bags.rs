@@ -345,7 +345,10 @@ fn deskew_moves_the_scans_of_a_bag_only() {
     let dir = tempfile::tempdir().unwrap();
     let plain = dir.path().join("plain");
     let said = lidar2d_run(&bags().join("paper.mcap"), &[], &plain);
-    assert!(!said.contains("deskew"), "{said}");
+    // Nothing about the bag's --deskew (the registration's own `deskew:` line, what
+    // lidar2d.register.deskew = "auto" decided, is another matter).
+    assert!(!said.contains("--deskew"), "{said}");
+    assert!(said.contains("deskew: off (auto"), "{said}");
     let desk = dir.path().join("deskew");
     let said = lidar2d_run(&bags().join("paper.mcap"), &["--deskew"], &desk);
     assert!(!said.contains("left as recorded"), "{said}");

@@ -148,7 +148,8 @@ pub struct EvaluateArgs {
     /// reaches it (lidar2d.sim.sweep).
     #[arg(long)]
     pub sweep: bool,
-    /// Deskew each scan by the motion over its sweep (lidar2d.register.deskew).
+    /// Deskew each scan by the motion over its sweep (lidar2d.register.deskew = true; the
+    /// default "auto" decides from the data).
     #[arg(long)]
     pub deskew: bool,
 }

@@ -158,8 +158,8 @@ pub struct RegisterParams {
     /// hit it, and at least two, held something that moved (a person walking along the row
     /// leaves a trail the two-view filter keeps); it is dropped. 0 turns it off.
     pub free_space_margin_m: f64,
-    /// Deskew each scan by the robot's own motion during its sweep (our addition; off by
-    /// default): a spinning LiDAR takes its beams one after another over the scan interval, so
+    /// Deskew each scan by the robot's own motion during its sweep (our addition; by default
+    /// decided from the data): a spinning LiDAR takes its beams one after another over the scan interval, so
     /// at 0.5 m/s and 10 Hz its last beam is taken 5 cm from where its first was, and a turn
     /// of a few milliradians during the sweep moves far returns by centimetres. With this on,
     /// beam `i` is taken to be measured at the share of one turn (2π) that its angle lies after
@@ -168,8 +168,9 @@ pub struct RegisterParams {
     /// read from the registered steps ([`Registrar`]'s `sweep_step`); the first
     /// scans are registered twice, the second time deskewed by the motion the first showed.
     /// Scans taken at one instant (our simulator without `lidar2d.sim.sweep`) get worse with
-    /// it. Measured effects: BENCHMARKS.md, "2D LiDAR, session 14". In the config: `false`,
-    /// `true` or `"auto"` ([`Deskew::Auto`]: decided from the data, [`passes`]).
+    /// it. In the config: `false`, `true` or `"auto"` (the default, [`Deskew::Auto`]: decided
+    /// from the data, [`passes`]). Measured effects: BENCHMARKS.md, "2D LiDAR, sessions 14
+    /// and 15".
     pub deskew: Deskew,
 }
 
@@ -178,13 +179,13 @@ pub struct RegisterParams {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Deskew {
     /// Every scan taken as one instant (`false`).
-    #[default]
     Off,
     /// Every scan deskewed (`true`).
     On,
     /// Decided from the data (`"auto"`): the first moving scans, registered as recorded, are
     /// searched for the bend a sweep gives ([`SweepEvidence`]); when it is clearly there they
-    /// are registered again deskewed, and so is the rest.
+    /// are registered again deskewed, and so is the rest. The default.
+    #[default]
     Auto,
 }
 
@@ -569,12 +570,12 @@ impl DeskewOutcome {
                 if self.deskewed { "on" } else { "off" }
             ),
             Some(e) => format!(
-                "{} (auto: {}; sweep share {:.2}, z {:.1}, from {} pair(s) across the sweep's start in {} of the first {} scan(s), {} moving)",
+                "{} (auto: {}; sweep share {:.2}, z {:.1}, from {} pair(s) across the sweep's start in {} of the first {} scan(s), {} moving ones probed)",
                 if self.deskewed { "on" } else { "off" },
                 if self.deskewed {
                     "the scans are swept"
                 } else if e.seam_scans < passes::PROBE_MIN_SCANS {
-                    "too little seen twice across the sweep's start to tell, left as recorded"
+                    "too little seen twice across the sweep's start to tell: not deskewed"
                 } else {
                     "the scans look taken at one instant"
                 },
