@@ -304,8 +304,12 @@ impl<'a> Hypothesis<'a> {
 /// Moving scans with pairs across the sweep's start the probe measures on ([`SweepProbe`]):
 /// about 3 s at 10 Hz.
 pub const PROBE_SEAM_SCANS: usize = 30;
-/// The probe decides by this scan at the latest (15 s at 10 Hz), whatever it has seen.
-pub const PROBE_MAX_SCANS: usize = 150;
+/// The probe decides after this many moving scans (15 s at 10 Hz) at the latest, whatever it
+/// has seen ...
+pub const PROBE_MAX_MOVING: usize = 150;
+/// ... or at this scan, moving or not (a minute at 10 Hz: a run that starts standing still
+/// is still judged on its drive; the scans are held until the decision).
+pub const PROBE_MAX_SCANS: usize = 600;
 /// ... or once the sensor has travelled this far (metres, two of the paper's tree spacings:
 /// every crown beside the path seen from ahead and from behind) with fewer than
 /// [`PROBE_MIN_SCANS`] scans showing pairs across the sweep's start: the start faces nothing
@@ -424,6 +428,7 @@ impl SweepProbe {
         let hopeless = self.travelled_m >= PROBE_GIVE_UP_M && self.seam_scans < PROBE_MIN_SCANS;
         let due = self.seam_scans >= PROBE_SEAM_SCANS
             || hopeless
+            || self.moving >= PROBE_MAX_MOVING
             || k + 1 >= PROBE_MAX_SCANS
             || k + 1 == n;
         if !due {
