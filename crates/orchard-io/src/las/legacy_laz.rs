@@ -49,16 +49,17 @@ fn open_point_wise(path: &Path) -> las::Result<Reader> {
 /// Where the laszip VLR's chunk size lies and the bytes to read there instead, when the file is
 /// point-wise LAZ with a "variable" (0 or u32::MAX) chunk size; `None` otherwise.
 fn chunk_size_patch(path: &Path) -> las::Result<Option<(u64, [u8; 4])>> {
-    let mut f = File::open(path)?;
-    let mut head = [0u8; 108];
-    f.read_exact(&mut head)?;
-    let u32_at = |o: usize| u32::from_le_bytes([head[o], head[o + 1], head[o + 2], head[o + 3]]);
-    let layout = LazLayout {
-        header_size: u16::from_le_bytes([head[94], head[95]]) as u64,
-        n_vlrs: u32_at(100),
-        data_offset: u32_at(96) as u64,
-        declared: 0,
+    // a header the shared check cannot read is left to the las crate, which names the problem
+    let Ok((h, _)) = super::read_raw_header(path) else {
+        return Ok(None);
     };
+    let layout = LazLayout {
+        header_size: h.header_size as u64,
+        n_vlrs: h.n_vlrs,
+        data_offset: h.offset_to_points as u64,
+        declared: h.n_points,
+    };
+    let mut f = File::open(path)?;
     let Some((at, data)) = laszip_vlr_at(&mut f, &layout) else {
         return Ok(None);
     };
